@@ -1,0 +1,65 @@
+"""The `hybrid` command line: a thin layer over the Python API.
+
+Each sub-command lives in its own module in this package exposing
+``add_parser(subparsers)``; the parser sets ``func(args) -> int``. Command modules
+must import heavy dependencies inside ``func`` so ``hybrid --help`` stays fast.
+Errors the user caused (:class:`hybrid.errors.InputError`) print one line and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from hybrid import __version__
+from hybrid.errors import EXIT_INPUT, EXIT_INTERRUPTED, HybridError
+
+COMMANDS = ("check", "plan", "validate", "generate", "bench")
+
+EPILOG = """examples:
+  hybrid check pddl/tower/domain.pddl pddl/tower/tower-12.pddl --scene geometry/tower-12.yaml
+  hybrid plan pddl/tower/domain.pddl pddl/tower/tower-12.pddl --scene geometry/tower-12.yaml --json out/report.json
+  hybrid generate tower --objects 12 --seed 0 --out out/
+  hybrid bench symbolic --json out/symbolic.json
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hybrid",
+        description="Logic-Geometric Programming planner: PDDL + geometry -> plan, end state, path.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"hybrid {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"hybrid.cli.{name}")
+        except ModuleNotFoundError as exc:  # a command not built yet
+            if exc.name != f"hybrid.cli.{name}":
+                raise
+            continue
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_INPUT
+    try:
+        return int(args.func(args) or 0)
+    except HybridError as exc:
+        print(f"hybrid {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print(f"hybrid {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
