@@ -1,0 +1,259 @@
+"""Augmented-Lagrangian Gauss-Newton solver for any :class:`~hybrid.komo.nlp.NLP`.
+
+Why this shape: with the PHR form of the augmented Lagrangian every term is a
+square, so the inner problem is a plain sum of squares
+
+    A(x) = sum_sos phi^2 + rho sum_eq (h + lam/2rho)^2 + rho sum_ineq max(0, g + lam/2rho)^2
+
+and Gauss-Newton applies unchanged: stack the residuals with row weights
+(1, sqrt(rho), sqrt(rho)*active) and solve (Jw^T Jw + damping I) dx = -Jw^T r.
+For KOMO that matrix is banded, which :mod:`hybrid.komo.linsolve` exploits.
+A is C^1 (the max(0, .) kink is squared away), so an Armijo line search on A
+is sound. Multipliers follow the usual updates lam_h += 2 rho h and
+lam_g = max(0, lam_g + 2 rho g); rho grows when violations stall.
+
+Never raises for numerical trouble: NaN/Inf in phi or J ends the solve with
+status ``'numerical-fault: ...'`` and ``feasible=False``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from hybrid.komo.linsolve import SolveFailed, StructureCache, solve_spd
+from hybrid.komo.nlp import EQ, INEQ, NLP, SOS, SolveResult, Tolerances, violations
+
+
+@dataclass
+class SolverOptions:
+    """Knobs of :func:`solve`; defaults suit both tiny level-1 NLPs and 1000-step paths."""
+
+    max_outer: int = 30
+    max_inner: int = 400  # Gauss-Newton iterations summed over all outer iterations
+    max_inner_per_outer: int = 60
+    rho: float = 10.0  # initial AL penalty
+    rho_factor: float = 10.0
+    rho_max: float = 1e8
+    constraint_tol: float = 1e-5  # outer loop stops once violations are below this
+    step_tol: float = 1e-7  # inner loop stops when max|dx| falls below this
+    rel_decrease_tol: float = 1e-12
+    damping: float = 1e-6  # Levenberg damping, adapted per step
+    damping_min: float = 1e-10
+    damping_max: float = 1e10
+    armijo: float = 1e-4
+    max_backtracks: int = 12
+    dense_max_dim: int = 300
+
+
+def _finite_jac(J: sp.csr_matrix) -> bool:
+    return bool(np.isfinite(J.data).all())
+
+
+class _Bounded:
+    """Adds box bounds ``nlp.bounds = (lo, hi)`` as INEQ rows (lo - x <= 0, x - hi <= 0)."""
+
+    def __init__(self, nlp: Any, lo: np.ndarray, hi: np.ndarray):
+        self.nlp = nlp
+        n = nlp.dim
+        lo = np.broadcast_to(np.asarray(lo, float), (n,))
+        hi = np.broadcast_to(np.asarray(hi, float), (n,))
+        self.ilo = np.flatnonzero(np.isfinite(lo))
+        self.ihi = np.flatnonzero(np.isfinite(hi))
+        self.lo, self.hi = lo[self.ilo], hi[self.ihi]
+        m = self.ilo.size + self.ihi.size
+        rows = np.arange(m)
+        cols = np.concatenate([self.ilo, self.ihi])
+        vals = np.concatenate([-np.ones(self.ilo.size), np.ones(self.ihi.size)])
+        self.B = sp.csr_matrix((vals, (rows, cols)), shape=(m, n))
+        self.types = np.concatenate([np.asarray(nlp.types, np.int8), np.full(m, INEQ, np.int8)])
+        self.dim = n
+        self.n_orig = len(nlp.types)
+
+    def evaluate(self, x: np.ndarray):
+        phi, J = self.nlp.evaluate(x)
+        b = np.concatenate([self.lo - x[self.ilo], x[self.ihi] - self.hi])
+        return np.concatenate([phi, b]), sp.vstack([J, self.B], format="csr")
+
+
+def solve(
+    nlp: NLP,
+    x0: np.ndarray | None = None,
+    *,
+    tol: Tolerances = Tolerances(),
+    options: SolverOptions | None = None,
+    observer: Callable[[dict], None] | None = None,
+) -> SolveResult:
+    """Minimize the SOS rows of ``nlp`` subject to its EQ (=0) and INEQ (<=0) rows.
+
+    ``nlp.bounds``, when present as ``(lo, hi)``, is enforced as extra INEQ rows
+    (reported in ``max_ineq``). ``observer(event)`` is called once per outer
+    iteration with the history entry (for loggers; it must not modify anything).
+    """
+    opt = options or SolverOptions()
+    t0 = time.perf_counter()
+    bounds = getattr(nlp, "bounds", None)
+    prob: Any = _Bounded(nlp, *bounds) if bounds is not None else nlp
+    types = np.asarray(prob.types, dtype=np.int8)
+    x = np.array(nlp.initial() if x0 is None else x0, dtype=float).ravel()
+    n = x.size
+    is_eq = types == EQ
+    is_in = types == INEQ
+    has_con = bool(is_eq.any() or is_in.any())
+    lam = np.zeros(types.size)
+    rho = opt.rho
+    cache = StructureCache(dense_max_dim=opt.dense_max_dim)
+    state = {"evals": 0}
+    history: list[dict] = []
+
+    def fault(msg: str, phi=None, its=0, outer=0) -> SolveResult:
+        if phi is not None and np.all(np.isfinite(phi)):
+            s, me, mi = violations(phi, types)
+        else:
+            s, me, mi = float("nan"), float("inf"), float("inf")
+        return SolveResult(
+            x=x, feasible=False, sos=s, max_eq=me, max_ineq=mi, iterations=its,
+            outer_iterations=outer, evaluations=state["evals"],
+            time_s=time.perf_counter() - t0, status=f"numerical-fault: {msg}", history=history,
+        )
+
+    def evaluate(z: np.ndarray):
+        state["evals"] += 1
+        phi, J = prob.evaluate(z)
+        phi = np.asarray(phi, dtype=float)
+        if not sp.isspmatrix_csr(J):
+            J = sp.csr_matrix(J)
+        return phi, J
+
+    def weights(phi: np.ndarray):
+        """Shifted residuals r and row weights w so that A = r @ r, Jw = diag(w) J."""
+        w = np.ones(phi.size)
+        shift = np.zeros(phi.size)
+        if has_con:
+            sr = np.sqrt(rho)
+            shift[~(types == SOS)] = lam[~(types == SOS)] / (2.0 * rho)
+            z = phi + shift
+            w[is_eq] = sr
+            w[is_in] = sr * (z[is_in] > 0.0)
+            return w * z, w
+        return phi, w
+
+    try:
+        phi, J = evaluate(x)
+    except FloatingPointError as e:
+        return fault(f"evaluation raised {e}")
+    if not np.all(np.isfinite(phi)):
+        return fault("NaN/Inf in phi at the initial point", phi)
+    if not _finite_jac(J):
+        return fault("NaN/Inf in the Jacobian at the initial point", phi)
+    if J.shape != (types.size, n):
+        raise ValueError(f"Jacobian shape {J.shape} does not match ({types.size}, {n})")
+
+    damping = opt.damping
+    total_inner = 0
+    status = "max-outer-iterations"
+    prev_viol = np.inf
+    stall = 0
+    outer = 0
+    for outer in range(1, opt.max_outer + 1):
+        r, w = weights(phi)
+        A = float(r @ r)
+        inner = 0
+        inner_status = "max-inner"
+        while inner < opt.max_inner_per_outer and total_inner < opt.max_inner:
+            inner += 1
+            total_inner += 1
+            if has_con:  # scale rows in place of a sparse product: the pattern stays fixed
+                Jw = J.copy()
+                Jw.data *= np.repeat(w, np.diff(J.indptr))
+            else:
+                Jw = J
+            g = Jw.T @ r  # half the gradient of A
+            method = cache.choose(Jw)
+            dx = None
+            while dx is None:
+                try:
+                    dx = solve_spd(method, Jw, -g, damping, cache.bandwidth)
+                except SolveFailed:
+                    damping *= 10.0
+                    if damping > opt.damping_max:
+                        return fault("normal matrix not positive definite", phi, total_inner, outer)
+            slope = 2.0 * float(g @ dx)  # directional derivative of A (< 0)
+            alpha = 1.0
+            accepted = False
+            for _ in range(opt.max_backtracks):
+                xn = x + alpha * dx
+                phin, Jn = evaluate(xn)
+                if np.all(np.isfinite(phin)):
+                    rn, wn = weights(phin)
+                    An = float(rn @ rn)
+                    if An <= A + opt.armijo * alpha * slope:
+                        accepted = True
+                        break
+                alpha *= 0.5
+            if not accepted:
+                if not np.all(np.isfinite(phin)):
+                    return fault("NaN/Inf in phi along every step", phi, total_inner, outer)
+                damping = min(damping * 10.0, opt.damping_max)
+                inner_status = "line-search"
+                if np.max(np.abs(dx)) * alpha < opt.step_tol:
+                    break
+                continue
+            if not _finite_jac(Jn):
+                x = xn
+                return fault("NaN/Inf in the Jacobian", phin, total_inner, outer)
+            damping = max(damping / 3.0, opt.damping_min) if alpha == 1.0 else min(
+                damping * 3.0, opt.damping_max
+            )
+            step = float(np.max(np.abs(alpha * dx))) if n else 0.0
+            dec = A - An
+            x, phi, J, r, w, A = xn, phin, Jn, rn, wn, An
+            if step < opt.step_tol or dec <= opt.rel_decrease_tol * max(A, 1e-300):
+                inner_status = "converged"
+                break
+        s, me, mi = violations(phi, types)
+        viol = max(me, mi)
+        entry = {
+            "outer": outer, "inner": inner, "sos": s, "max_eq": me, "max_ineq": mi,
+            "rho": rho, "damping": damping, "inner_status": inner_status,
+            "time_s": time.perf_counter() - t0,
+        }
+        history.append(entry)
+        if observer is not None:
+            observer(dict(entry))
+        if not has_con:
+            status = "converged" if inner_status == "converged" else inner_status
+            break
+        if viol <= opt.constraint_tol and inner_status == "converged":
+            status = "converged"
+            break
+        if total_inner >= opt.max_inner:
+            status = "max-iterations"
+            break
+        # multiplier updates (rai / PHR): lam_h += 2 rho h, lam_g = max(0, lam_g + 2 rho g)
+        lam[is_eq] += 2.0 * rho * phi[is_eq]
+        lam[is_in] = np.maximum(0.0, lam[is_in] + 2.0 * rho * phi[is_in])
+        if viol > 0.25 * prev_viol:
+            if rho >= opt.rho_max:
+                stall += 1
+                if stall >= 3:
+                    status = "stalled (constraints not satisfiable?)"
+                    break
+            rho = min(rho * opt.rho_factor, opt.rho_max)
+        prev_viol = min(prev_viol, viol)
+
+    s, me, mi = violations(phi, types)
+    feasible = bool(me <= tol.eq and mi <= tol.ineq)
+    if not feasible and status == "converged":
+        status = "infeasible"
+    elif not feasible and not status.startswith("numerical"):
+        status = f"infeasible ({status})"
+    return SolveResult(
+        x=x, feasible=feasible, sos=s, max_eq=me, max_ineq=mi, iterations=total_inner,
+        outer_iterations=outer, evaluations=state["evals"], time_s=time.perf_counter() - t0,
+        status=status, history=history,
+    )
