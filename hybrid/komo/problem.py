@@ -1,0 +1,200 @@
+"""A KOMO problem as pure data, and its adapter to the :class:`~hybrid.komo.nlp.NLP` contract.
+
+Decision variables are x_0..x_{T-1} in R^n; a fixed prefix x_{-k}..x_{-1}
+(the start, repeated for zero initial velocity) closes the finite differences.
+A :class:`Term` is feature x time slices x type x scale x target x order: its
+residual at slice t is ``scale * (D_k y(x_{t-k:t}) - target)`` where
+D_0 y = y_t, D_1 y = (y_t - y_{t-1}) / tau, D_2 y = (y_t - 2 y_{t-1} + y_{t-2}) / tau^2.
+
+The problem knows nothing about solvers (cvxpy's Problem/solver split);
+:meth:`KOMOProblem.nlp` builds a :class:`KOMONLP` whose ``evaluate`` runs
+every feature once per term over all its slices (vectorized over time) and
+writes one CSR Jacobian through a cached COO->CSR permutation, so repeated
+evaluations do no sorting. A term only touches x_{t-k:t}, so the Jacobian is
+banded with half-bandwidth below (k+1) n, the property the solver exploits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, Sequence, runtime_checkable
+
+import numpy as np
+import scipy.sparse as sp
+
+from hybrid.komo.nlp import EQ, INEQ, SOS
+
+_FD = {0: (1.0,), 1: (1.0, -1.0), 2: (1.0, -2.0, 1.0)}
+
+
+@runtime_checkable
+class Feature(Protocol):
+    """A differentiable map of single configurations, batched over time slices.
+
+    ``evaluate(X, t)`` gets ``X`` (B, n) configurations at time indices ``t`` (B,)
+    (negative for prefix slices; features of switching kinematics use ``t`` to
+    know which object is held) and returns ``y`` (B, dim) and ``J`` (B, dim, len(columns)),
+    the Jacobian with respect to ``X[:, columns]`` only (a declared sparsity, as Drake's
+    Bindings declare theirs).
+    """
+
+    dim: int
+    columns: np.ndarray
+
+    def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+@dataclass
+class Term:
+    """One objective or constraint block: ``feature`` at ``times``, finite-differenced to ``order``."""
+
+    feature: Feature
+    times: np.ndarray
+    type: int = SOS
+    order: int = 0
+    scale: float | np.ndarray = 1.0  # broadcast to (len(times), dim)
+    target: float | np.ndarray = 0.0  # broadcast to (len(times), dim)
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        self.times = np.atleast_1d(np.asarray(self.times, dtype=np.int64))
+        if self.order not in _FD:
+            raise ValueError(f"term '{self.name}': order must be 0, 1 or 2, got {self.order}")
+        if self.type not in (SOS, EQ, INEQ):
+            raise ValueError(f"term '{self.name}': unknown type {self.type}")
+
+    @property
+    def rows(self) -> int:
+        return self.times.size * self.feature.dim
+
+
+@dataclass
+class KOMOProblem:
+    """Pure data: horizon ``T``, configuration size ``n``, fixed prefix, terms, initialization."""
+
+    T: int
+    n: int
+    prefix: np.ndarray  # (k, n): x_{-k}..x_{-1}
+    tau: float = 1.0
+    terms: list[Term] = field(default_factory=list)
+    x_init: np.ndarray | None = None  # (T, n); default: the last prefix row everywhere
+    bounds: tuple[np.ndarray, np.ndarray] | None = None  # per coordinate, (n,) each
+
+    def __post_init__(self) -> None:
+        self.prefix = np.atleast_2d(np.asarray(self.prefix, dtype=float))
+        if self.prefix.shape[1] != self.n:
+            raise ValueError(f"prefix has {self.prefix.shape[1]} columns, expected n={self.n}")
+
+    @property
+    def k(self) -> int:
+        return self.prefix.shape[0]
+
+    def add(
+        self,
+        feature: Feature,
+        times: Sequence[int] | np.ndarray | slice,
+        type: int = SOS,
+        order: int = 0,
+        scale: float | np.ndarray = 1.0,
+        target: float | np.ndarray = 0.0,
+        name: str = "",
+    ) -> Term:
+        """Append a term; ``times`` may be a slice of 0..T-1."""
+        if isinstance(times, slice):
+            times = np.arange(self.T)[times]
+        term = Term(feature, np.asarray(times), type, order, scale, target, name)
+        if term.times.size and (term.times.min() < 0 or term.times.max() >= self.T):
+            raise ValueError(f"term '{name}': times outside 0..{self.T - 1}")
+        if order > self.k:
+            raise ValueError(f"term '{name}': order {order} needs a prefix of {order} slices, have {self.k}")
+        self.terms.append(term)
+        return term
+
+    def initial(self) -> np.ndarray:
+        if self.x_init is not None:
+            return np.asarray(self.x_init, dtype=float).reshape(self.T, self.n).copy()
+        return np.repeat(self.prefix[-1:], self.T, axis=0)
+
+    def nlp(self) -> "KOMONLP":
+        return KOMONLP(self)
+
+
+class KOMONLP:
+    """The NLP view of a :class:`KOMOProblem` (x flattened row-major: x[t*n + i])."""
+
+    def __init__(self, problem: KOMOProblem):
+        self.problem = problem
+        self._types = np.concatenate(
+            [np.full(tm.rows, tm.type, np.int8) for tm in problem.terms] or [np.zeros(0, np.int8)]
+        )
+        self._row0 = np.cumsum([0] + [tm.rows for tm in problem.terms])
+        self._perm: np.ndarray | None = None
+        self._indices: np.ndarray | None = None
+        self._indptr: np.ndarray | None = None
+        if problem.bounds is not None:
+            lo, hi = (np.broadcast_to(np.asarray(b, float), (problem.n,)) for b in problem.bounds)
+            self.bounds = (np.tile(lo, problem.T), np.tile(hi, problem.T))
+
+    @property
+    def dim(self) -> int:
+        return self.problem.T * self.problem.n
+
+    @property
+    def types(self) -> np.ndarray:
+        return self._types
+
+    def initial(self) -> np.ndarray:
+        return self.problem.initial().ravel()
+
+    def term_slices(self) -> dict[str, slice]:
+        """Row range of each (named) term, for reports."""
+        return {tm.name or f"term{i}": slice(self._row0[i], self._row0[i + 1])
+                for i, tm in enumerate(self.problem.terms)}
+
+    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
+        P = self.problem
+        n, k = P.n, P.k
+        X = np.concatenate([P.prefix, np.asarray(x, dtype=float).reshape(P.T, n)])  # row t+k is x_t
+        phis, vals = [], []
+        build = self._perm is None
+        rows_l, cols_l = [], []
+        for i, tm in enumerate(P.terms):
+            f = tm.feature
+            d, m = f.dim, tm.times.size
+            coef = _FD[tm.order]
+            kk = len(coef)
+            # every slice this term reads, evaluated once: t - j for j = 0..order
+            need = (tm.times[None, :] - np.arange(kk)[:, None]).ravel()  # (kk*m,)
+            y, Jf = f.evaluate(X[need + k], need)
+            y = y.reshape(kk, m, d)
+            Jf = Jf.reshape(kk, m, d, -1)
+            c = np.asarray(coef)[:, None, None] / P.tau ** tm.order
+            scale = np.broadcast_to(np.asarray(tm.scale, float), (m, d))
+            target = np.broadcast_to(np.asarray(tm.target, float), (m, d))
+            val = (c * y).sum(axis=0)
+            phis.append((scale * (val - target)).ravel())
+            Jv = (c[..., None] * Jf) * scale[None, :, :, None]  # (kk, m, d, nc)
+            valid = need >= 0  # prefix slices are constants: no columns
+            vals.append(Jv.reshape(kk * m, d, -1)[valid].ravel())
+            if build:
+                nc = f.columns.size
+                r = self._row0[i] + np.arange(m * d).reshape(1, m, d, 1)
+                r = np.broadcast_to(r, (kk, m, d, nc)).reshape(kk * m, d, nc)
+                cc = need.reshape(kk, m)[:, :, None, None] * n + np.asarray(f.columns)[None, None, None, :]
+                cc = np.broadcast_to(cc, (kk, m, d, nc)).reshape(kk * m, d, nc)
+                rows_l.append(r[valid].ravel())
+                cols_l.append(cc[valid].ravel())
+        phi = np.concatenate(phis) if phis else np.zeros(0)
+        data = np.concatenate(vals) if vals else np.zeros(0)
+        if build:
+            self._build_pattern(np.concatenate(rows_l) if rows_l else np.zeros(0, np.int64),
+                                np.concatenate(cols_l) if cols_l else np.zeros(0, np.int64))
+        J = sp.csr_matrix((data[self._perm], self._indices, self._indptr), shape=(phi.size, self.dim))
+        return phi, J
+
+    def _build_pattern(self, rows: np.ndarray, cols: np.ndarray) -> None:
+        perm = np.lexsort((cols, rows))
+        self._perm = perm
+        self._indices = cols[perm].astype(np.int32)
+        counts = np.bincount(rows, minlength=self._types.size)
+        self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
