@@ -53,6 +53,7 @@ class StructureCache:
     """
 
     dense_max_dim: int = 300
+    force: str | None = None  # 'dense' | 'banded' | 'sparse' overrides the choice (tests, benchmarks)
     key: tuple | None = None
     method: str = "dense"
     bandwidth: int = 0
@@ -62,7 +63,9 @@ class StructureCache:
         if key != self.key:
             self.key = key
             n = J.shape[1]
-            if n <= self.dense_max_dim:
+            if self.force is not None:
+                self.method, self.bandwidth = self.force, half_bandwidth(J)
+            elif n <= self.dense_max_dim:
                 self.method, self.bandwidth = "dense", n - 1
             else:
                 u = half_bandwidth(J)

@@ -48,6 +48,7 @@ class SolverOptions:
     armijo: float = 1e-4
     max_backtracks: int = 12
     dense_max_dim: int = 300
+    linear_solver: str | None = None  # force 'dense' | 'banded' | 'sparse' (default: by structure)
 
 
 def _finite_jac(J: sp.csr_matrix) -> bool:
@@ -106,7 +107,7 @@ def solve(
     has_con = bool(is_eq.any() or is_in.any())
     lam = np.zeros(types.size)
     rho = opt.rho
-    cache = StructureCache(dense_max_dim=opt.dense_max_dim)
+    cache = StructureCache(dense_max_dim=opt.dense_max_dim, force=opt.linear_solver)
     state = {"evals": 0}
     history: list[dict] = []
 

@@ -96,7 +96,7 @@ def test_rest_to_rest_path_is_symmetric_and_monotone():
 
 
 def test_long_path_uses_banded_solver_and_matches_dense():
-    T, n = 300, 3
+    T, n = 150, 3
     start, goal = np.zeros(n), np.array([1.0, 2.0, 2.4])
     P = _straight_line_problem(T, n, start, goal)
     # a pull beyond the upper limit in the middle makes the limits active
@@ -111,9 +111,10 @@ def test_long_path_uses_banded_solver_and_matches_dense():
     X = res.x.reshape(T, n)
     assert X.max() <= 2.5 + 1e-3 and X.min() >= -0.2 - 1e-3
     assert X.max() > 2.45  # the limit is active
-    res_dense = solve(nlp, options=SolverOptions(dense_max_dim=10**6))
-    assert res_dense.feasible
-    np.testing.assert_allclose(res.x, res_dense.x, atol=1e-4)
+    for method in ("dense", "sparse"):
+        other = solve(nlp, options=SolverOptions(linear_solver=method))
+        assert other.feasible
+        np.testing.assert_allclose(res.x, other.x, atol=1e-4)
 
 
 def test_bad_terms_rejected():
