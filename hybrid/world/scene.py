@@ -1,0 +1,538 @@
+"""Scene files: YAML -> validated :class:`Scene` (objects + robot).
+
+A scene file holds the geometry that the PDDL problem leaves out::
+
+    robot: default                 # geometry/robots/default.yaml, a path, or an inline robot
+    objects:
+      side:   {shape: box, size: [1.7, 2.5, 0.04], position: [-1.15, 0, 0.58], fixed: true}
+      c1:     {shape: cylinder, size: [0.05, 0.2], position: [-1.0, 0.3, 0.7], yaw: 0.4}
+
+Conventions (documented once, used everywhere): ``position`` is the centre of the
+shape; box ``size`` is the FULL extent (sx, sy, sz); cylinder and cup ``size`` is
+(radius, height); orientation is ``yaw`` (about world z) or ``quaternion``
+(w, x, y, z), never both. Pieces stand upright; an object resting on a supporter
+has centre z = supporter top + own height / 2.
+
+Why pydantic plus a second YAML pass: pydantic gives precise field paths
+(``objects.c1.size``) and the composed YAML node tree gives the line of that
+field, so every error names file, line and field. Physical checks (objects
+floating or interpenetrating at the start) run after the schema check because
+they need whole-scene geometry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Mapping
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, FiniteFloat, ValidationError, model_validator
+
+from hybrid.errors import SceneError
+from hybrid.world.rotations import quat_to_matrix, rot_z, rpy_to_matrix
+
+SHAPES = ("box", "cylinder", "cup")
+JOINT_TYPES = ("fixed", "revolute", "prismatic", "planar", "free")
+JOINT_DOFS = {"fixed": 0, "revolute": 1, "prismatic": 1, "planar": 3, "free": 6}
+ROBOTS_DIR = Path(__file__).resolve().parents[2] / "geometry" / "robots"
+
+#: tolerance (m) for "rests on" and "interpenetrates" at load time
+CONTACT_TOL = 2e-3
+
+# ----------------------------------------------------------------------------- schema
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+def _check_size(shape: str, size: list[float]) -> None:
+    want = 3 if shape == "box" else 2
+    if len(size) != want:
+        what = "(sx, sy, sz) full sizes" if shape == "box" else "(radius, height)"
+        raise ValueError(f"a {shape} needs {want} numbers {what}, got {len(size)}")
+    for v in size:
+        if not v > 0:
+            raise ValueError(f"sizes must be positive and finite, got {v}")
+
+
+class OriginModel(_Model):
+    xyz: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 0.0)
+    rpy: tuple[FiniteFloat, FiniteFloat, FiniteFloat] | None = None
+    quaternion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
+
+    @model_validator(mode="after")
+    def _one_rotation(self) -> "OriginModel":
+        if self.rpy is not None and self.quaternion is not None:
+            raise ValueError("give rpy or quaternion, not both")
+        if self.quaternion is not None and math.hypot(*self.quaternion) < 1e-9:
+            raise ValueError("quaternion must be non-zero")
+        return self
+
+
+class ShapeModel(_Model):
+    shape: Literal["box", "cylinder", "cup"]
+    size: list[FiniteFloat]
+    origin: OriginModel = OriginModel()
+    color: tuple[FiniteFloat, ...] | None = None
+
+    @model_validator(mode="after")
+    def _size(self) -> "ShapeModel":
+        _check_size(self.shape, self.size)
+        return self
+
+
+class JointModel(_Model):
+    name: str
+    type: Literal["fixed", "revolute", "prismatic", "planar", "free"]
+    parent: str = "world"
+    axis: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 1.0)
+    origin: OriginModel = OriginModel()
+    limits: list[tuple[FiniteFloat, FiniteFloat]] | None = None
+    home: list[FiniteFloat] | None = None
+    shapes: list[ShapeModel] = []
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "JointModel":
+        n = JOINT_DOFS[self.type]
+        if math.sqrt(sum(a * a for a in self.axis)) < 1e-9:
+            raise ValueError("axis must be non-zero")
+        if self.limits is not None:
+            if len(self.limits) != n:
+                raise ValueError(f"a {self.type} joint has {n} DOFs, limits has {len(self.limits)} pairs")
+            for i, (lo, hi) in enumerate(self.limits):
+                if lo > hi:
+                    raise ValueError(f"inverted limits for DOF {i}: lower {lo} > upper {hi}")
+        if self.home is not None:
+            if len(self.home) != n:
+                raise ValueError(f"a {self.type} joint has {n} DOFs, home has {len(self.home)} values")
+            if self.limits is not None:
+                for i, (h, (lo, hi)) in enumerate(zip(self.home, self.limits)):
+                    if not lo <= h <= hi:
+                        raise ValueError(f"home {h} of DOF {i} is outside the limits [{lo}, {hi}]")
+        return self
+
+
+class RobotModel(_Model):
+    name: str = "robot"
+    joints: list[JointModel]
+    gripper: str
+
+    @model_validator(mode="after")
+    def _tree(self) -> "RobotModel":
+        seen = {"world"}
+        for j in self.joints:
+            if j.name in seen:
+                raise ValueError(f"duplicate joint/frame name '{j.name}'")
+            if j.parent not in seen:
+                raise ValueError(
+                    f"joint '{j.name}': parent '{j.parent}' is not 'world' or an earlier joint"
+                )
+            seen.add(j.name)
+        if self.gripper not in seen - {"world"}:
+            raise ValueError(f"gripper '{self.gripper}' is not one of the joints")
+        return self
+
+
+class ObjectModel(_Model):
+    shape: Literal["box", "cylinder", "cup"]
+    size: list[FiniteFloat]
+    position: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+    yaw: FiniteFloat | None = None
+    quaternion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
+    fixed: bool = False
+    color: tuple[FiniteFloat, ...] | None = None
+
+    @model_validator(mode="after")
+    def _valid(self) -> "ObjectModel":
+        _check_size(self.shape, self.size)
+        if self.yaw is not None and self.quaternion is not None:
+            raise ValueError("give yaw or quaternion, not both")
+        if self.quaternion is not None and math.hypot(*self.quaternion) < 1e-9:
+            raise ValueError("quaternion must be non-zero")
+        if self.color is not None and (len(self.color) not in (3, 4) or not all(0 <= c <= 1 for c in self.color)):
+            raise ValueError("color is 3 or 4 numbers in [0, 1]")
+        return self
+
+
+class SceneModel(_Model):
+    robot: str | RobotModel = "default"
+    objects: dict[str, ObjectModel]
+
+
+# ----------------------------------------------------------------------------- data
+
+
+@dataclass(frozen=True)
+class Origin:
+    """A rigid transform: rotation R (3, 3) and translation t (3,)."""
+
+    R: np.ndarray = field(default_factory=lambda: np.eye(3))
+    t: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @staticmethod
+    def from_model(m: OriginModel) -> "Origin":
+        if m.quaternion is not None:
+            R = quat_to_matrix(np.array(m.quaternion))
+        elif m.rpy is not None:
+            R = rpy_to_matrix(np.array(m.rpy))
+        else:
+            R = np.eye(3)
+        return Origin(R, np.array(m.xyz, dtype=float))
+
+
+@dataclass(frozen=True)
+class ShapeSpec:
+    """A collision/visual shape attached to a frame at a local origin."""
+
+    shape: str
+    size: tuple[float, ...]
+    origin: Origin = field(default_factory=Origin)
+    color: tuple[float, ...] = (0.5, 0.5, 0.5, 1.0)
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One joint = one frame (named like the joint) with its parent and shapes."""
+
+    name: str
+    type: str
+    parent: str
+    axis: np.ndarray
+    origin: Origin
+    limits: np.ndarray  # (dofs, 2)
+    home: np.ndarray  # (dofs,)
+    shapes: tuple[ShapeSpec, ...] = ()
+
+    @property
+    def dofs(self) -> int:
+        return JOINT_DOFS[self.type]
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    name: str
+    joints: tuple[JointSpec, ...]
+    gripper: str
+    path: Path | None = None
+
+    @property
+    def n(self) -> int:
+        return sum(j.dofs for j in self.joints)
+
+    def home(self) -> np.ndarray:
+        return np.concatenate([j.home for j in self.joints]) if self.joints else np.zeros(0)
+
+
+def _default_limits(jtype: str) -> np.ndarray:
+    big = 10.0
+    if jtype == "revolute":
+        return np.array([[-np.pi, np.pi]])
+    if jtype == "prismatic":
+        return np.array([[-big, big]])
+    if jtype == "planar":
+        return np.array([[-big, big], [-big, big], [-np.pi, np.pi]])
+    if jtype == "free":
+        return np.array([[-big, big]] * 3 + [[-2 * np.pi, 2 * np.pi]] * 3)
+    return np.zeros((0, 2))
+
+
+def _robot_from_model(m: RobotModel, path: Path | None) -> RobotSpec:
+    joints = []
+    for j in m.joints:
+        axis = np.array(j.axis, dtype=float)
+        lim = np.array(j.limits, dtype=float).reshape(-1, 2) if j.limits is not None else _default_limits(j.type)
+        home = np.array(j.home, dtype=float) if j.home is not None else np.clip(np.zeros(JOINT_DOFS[j.type]), lim[:, 0], lim[:, 1])
+        shapes = tuple(
+            ShapeSpec(s.shape, tuple(s.size), Origin.from_model(s.origin), _rgba(s.color, (0.3, 0.3, 0.35)))
+            for s in j.shapes
+        )
+        joints.append(
+            JointSpec(j.name, j.type, j.parent, axis / np.linalg.norm(axis), Origin.from_model(j.origin), lim, home, shapes)
+        )
+    return RobotSpec(m.name, tuple(joints), m.gripper, path)
+
+
+def _rgba(c: tuple[float, ...] | None, default: tuple[float, ...]) -> tuple[float, ...]:
+    c = tuple(c) if c is not None else default
+    return c if len(c) == 4 else (*c, 1.0)
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One object of the scene; names match PDDL objects."""
+
+    name: str
+    shape: str
+    size: tuple[float, ...]
+    position: np.ndarray
+    quaternion: np.ndarray  # (w, x, y, z)
+    fixed: bool = False
+    color: tuple[float, ...] = (0.7, 0.7, 0.7, 1.0)
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return quat_to_matrix(self.quaternion)
+
+    @property
+    def yaw(self) -> float:
+        R = self.rotation
+        return float(np.arctan2(R[1, 0], R[0, 0]))
+
+    @property
+    def height(self) -> float:
+        """Vertical extent of the (possibly tilted) shape."""
+        R = self.rotation
+        if self.shape == "box":
+            return float(np.abs(R[2, :]) @ np.array(self.size))
+        r, h = self.size
+        c = abs(R[2, 2])
+        return float(c * h + 2 * r * math.sqrt(max(0.0, 1 - c * c)))
+
+    @property
+    def half_xy(self) -> tuple[float, float]:
+        """Support-area half extents in the object's own frame."""
+        if self.shape == "box":
+            return (self.size[0] / 2, self.size[1] / 2)
+        return (self.size[0], self.size[0])
+
+    @property
+    def top_z(self) -> float:
+        return float(self.position[2] + self.height / 2)
+
+    @property
+    def bottom_z(self) -> float:
+        return float(self.position[2] - self.height / 2)
+
+    @property
+    def radius(self) -> float:
+        """Bounding circle radius in xy (upright object)."""
+        hx, hy = self.half_xy
+        return math.hypot(hx, hy) if self.shape == "box" else self.size[0]
+
+    def shape_spec(self) -> ShapeSpec:
+        return ShapeSpec(self.shape, self.size, Origin(), self.color)
+
+
+@dataclass(frozen=True)
+class Scene:
+    objects: dict[str, ObjectSpec]
+    robot: RobotSpec
+    path: Path | None = None
+
+    def supporter_of(self, name: str, tol: float = CONTACT_TOL) -> str | None:
+        """The object `name` rests on at the start (highest top under its centre), if any."""
+        return _supporter(self.objects[name], self.objects, tol)
+
+    @property
+    def movable(self) -> list[str]:
+        return [n for n, o in self.objects.items() if not o.fixed]
+
+
+# ----------------------------------------------------------------------------- YAML
+
+
+def _line_map(text: str) -> dict[tuple, int]:
+    """Field path -> 1-based line of its value, from the composed YAML node tree."""
+    out: dict[tuple, int] = {}
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError:
+        return out
+
+    def walk(node: Any, path: tuple) -> None:
+        out[path] = node.start_mark.line + 1
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                key = k.value
+                out[path + (key,)] = k.start_mark.line + 1
+                walk(v, path + (key,))
+                out[path + (key,)] = k.start_mark.line + 1
+        elif isinstance(node, yaml.SequenceNode):
+            for i, v in enumerate(node.value):
+                walk(v, path + (i,))
+
+    if root is not None:
+        walk(root, ())
+    return out
+
+
+def _field_name(loc: tuple) -> str:
+    s = ""
+    for p in loc:
+        if isinstance(p, int):
+            s += f"[{p}]"
+        else:
+            s += ("." if s else "") + str(p)
+    return s
+
+
+def _read_yaml(path: Path) -> tuple[Any, dict[tuple, int]]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SceneError("scene file not found", file=path) from None
+    except IsADirectoryError:
+        raise SceneError("scene path is a directory, expected a YAML file", file=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SceneError(f"cannot read scene file: {exc}", file=path) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = mark.line + 1 if mark is not None else None
+        col = mark.column + 1 if mark is not None else None
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise SceneError(f"not valid YAML: {problem}", file=path, line=line, column=col) from None
+    return data, _line_map(text)
+
+
+def _validation_error(exc: ValidationError, path: Path, lines: dict[tuple, int], prefix: tuple = ()) -> SceneError:
+    err = exc.errors()[0]
+    loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p in ("str", "RobotModel"))))
+    msg = err["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if err["type"] == "missing":
+        msg = "required field is missing"
+    elif err["type"] == "extra_forbidden":
+        msg = "unknown field"
+    elif err["type"] == "literal_error":
+        msg = f"{msg}, got {err.get('input')!r}"
+    line = None
+    for k in range(len(loc), -1, -1):
+        if loc[:k] in lines:
+            line = lines[loc[:k]]
+            break
+    return SceneError(msg, file=path, line=line, field=_field_name(prefix + loc) or None)
+
+
+def load_robot(name_or_path: str | Path, base_dir: Path | None = None) -> RobotSpec:
+    """A robot by name (``geometry/robots/<name>.yaml``) or by path (relative to base_dir)."""
+    p = Path(name_or_path)
+    if p.suffix not in (".yaml", ".yml"):
+        p = ROBOTS_DIR / f"{name_or_path}.yaml"
+    elif not p.is_absolute() and base_dir is not None:
+        p = base_dir / p
+    if not p.exists():
+        known = sorted(x.stem for x in ROBOTS_DIR.glob("*.yaml"))
+        raise SceneError(f"unknown robot '{name_or_path}'; known: {', '.join(known)} (or a .yaml path)", file=p, field="robot")
+    data, lines = _read_yaml(p)
+    if not isinstance(data, dict):
+        raise SceneError("a robot file is a YAML mapping with 'joints' and 'gripper'", file=p)
+    try:
+        model = RobotModel.model_validate(data)
+    except ValidationError as exc:
+        raise _validation_error(exc, p, lines) from None
+    return _robot_from_model(model, p)
+
+
+def load_scene(path: str | Path, task: Any = None) -> Scene:
+    """Read, validate and (with ``task``) cross-check a scene file.
+
+    ``task`` is anything with ``objects: Mapping[name, type]`` (the symbolic
+    Task) or a plain mapping. Every task object must have geometry unless the task
+    exposes ``geometric_objects`` (then only those), and every scene object must
+    be a task object. Raises :class:`SceneError` with file, line and field.
+    """
+    path = Path(path)
+    data, lines = _read_yaml(path)
+    if not isinstance(data, dict):
+        raise SceneError("a scene file is a YAML mapping with 'objects' (and optionally 'robot')", file=path, line=1)
+    try:
+        model = SceneModel.model_validate(data)
+    except ValidationError as exc:
+        raise _validation_error(exc, path, lines) from None
+
+    if isinstance(model.robot, str):
+        robot = load_robot(model.robot, base_dir=path.parent)
+    else:
+        robot = _robot_from_model(model.robot, path)
+
+    objects: dict[str, ObjectSpec] = {}
+    for name, o in model.objects.items():
+        if o.quaternion is not None:
+            q = np.array(o.quaternion, dtype=float)
+            q = q / np.linalg.norm(q)
+        else:
+            yaw = o.yaw or 0.0
+            q = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+        default = (0.45, 0.35, 0.25) if o.fixed else (0.8, 0.6, 0.2)
+        objects[name] = ObjectSpec(
+            name, o.shape, tuple(float(s) for s in o.size), np.array(o.position, dtype=float), q, o.fixed, _rgba(o.color, default)
+        )
+    scene = Scene(objects, robot, path)
+    _check_physics(scene, lines)
+    if task is not None:
+        check_against_task(scene, task)
+    return scene
+
+
+# ----------------------------------------------------------------------------- checks
+
+
+def _inside_support(o: ObjectSpec, s: ObjectSpec, tol: float) -> bool:
+    """Is o's centre (xy) within s's support area, in s's frame?"""
+    d = s.rotation.T @ (o.position - s.position)
+    hx, hy = s.half_xy
+    if s.shape == "box":
+        return abs(d[0]) <= hx + tol and abs(d[1]) <= hy + tol
+    return math.hypot(d[0], d[1]) <= hx + tol
+
+
+def _supporter(o: ObjectSpec, objects: Mapping[str, ObjectSpec], tol: float) -> str | None:
+    best = None
+    for n, s in objects.items():
+        if n == o.name:
+            continue
+        if abs(o.bottom_z - s.top_z) <= tol and _inside_support(o, s, tol):
+            if best is None or s.top_z > objects[best].top_z:
+                best = n
+    return best
+
+
+def _check_physics(scene: Scene, lines: dict[tuple, int]) -> None:
+    objs = scene.objects
+    for name, o in objs.items():
+        if o.fixed:
+            continue
+        if _supporter(o, objs, CONTACT_TOL) is None:
+            below = [s for n, s in objs.items() if n != name and _inside_support(o, s, CONTACT_TOL) and s.top_z <= o.bottom_z + CONTACT_TOL]
+            hint = f"; nearest top below is {max(below, key=lambda s: s.top_z).name} at z={max(s.top_z for s in below):.4g}" if below else ""
+            field_ = ("objects", name, "position")
+            raise SceneError(
+                f"'{name}' floats: its bottom is at z={o.bottom_z:.4g} and it rests on nothing{hint}",
+                file=scene.path, line=lines.get(field_), field=_field_name(field_),
+            )
+    from hybrid.world.collision import scene_penetrations  # fcl only when needed
+
+    for a, b, depth in scene_penetrations(scene, tol=CONTACT_TOL):
+        field_ = ("objects", b, "position")
+        raise SceneError(
+            f"'{b}' interpenetrates '{a}' by {depth:.4g} m at the start",
+            file=scene.path, line=lines.get(field_), field=_field_name(field_),
+        )
+
+
+def check_against_task(scene: Scene, task: Any) -> None:
+    """Every geometric PDDL object has geometry; every scene object is a PDDL object."""
+    objects = getattr(task, "objects", task)
+    if not isinstance(objects, Mapping):
+        objects = {str(o): None for o in objects}
+    names = {str(n) for n in objects}
+    geometric = getattr(task, "geometric_objects", None)
+    need = {str(n) for n in geometric} if geometric is not None else names
+    missing = sorted(need - set(scene.objects))
+    if missing:
+        raise SceneError(
+            f"PDDL object(s) without geometry: {', '.join(missing)}", file=scene.path, field="objects"
+        )
+    extra = sorted(set(scene.objects) - names)
+    if extra:
+        raise SceneError(
+            f"scene object(s) not in the PDDL problem: {', '.join(extra)}",
+            file=scene.path, field=f"objects.{extra[0]}",
+        )
