@@ -1,0 +1,33 @@
+"""Search over action sequences (skeletons), informed by level 1 (paper, section 4.3).
+
+Strategies are plugins (entry-point group ``hybrid.search``): ``mcts``,
+``best-first`` and ``beam`` are built in; :func:`get_strategy` /
+:func:`make_strategy` find any installed one by name. All of them share
+:class:`SearchNode`, read a :class:`SearchProblem` (task + backend + limits +
+observers) and return a :class:`SearchResult` with the best skeleton and the
+ranked top-k candidates for levels 2 and 3. Searches emit events
+(:mod:`hybrid.search.events`) and never print.
+
+Example::
+
+    from hybrid.search import Limits, SearchProblem, make_strategy
+    result = make_strategy("mcts", ["rollouts=200", "c=1.0"]).search(
+        SearchProblem(task, backend, Limits(seed=0, time_limit=10)))
+    print(result.plan(task), result.best_score, result.stop_reason)
+"""
+
+from hybrid.search.core import (Candidate, Limits, SearchContext, SearchNode, SearchProblem,
+                                SearchResult, SymbolicTask)
+from hybrid.search.events import (Expanded, Finished, NewBest, Observer, Pruned, Scored,
+                                  SearchEvent)
+from hybrid.search.options import describe_options, parse_options
+from hybrid.search.registry import (StrategyRegistry, available_strategies, default_registry,
+                                    get_strategy, make_strategy)
+from hybrid.search.strategy import Strategy
+
+__all__ = [
+    "Candidate", "Limits", "SearchContext", "SearchNode", "SearchProblem", "SearchResult",
+    "SymbolicTask", "Expanded", "Finished", "NewBest", "Observer", "Pruned", "Scored",
+    "SearchEvent", "describe_options", "parse_options", "StrategyRegistry",
+    "available_strategies", "default_registry", "get_strategy", "make_strategy", "Strategy",
+]

@@ -1,0 +1,183 @@
+"""Best-first search: by level-1 score, or by a goal heuristic for plain PDDL.
+
+Two priorities, one open list:
+
+- ``heuristic=score`` (the LGP default): a node's priority is the level-1
+  score of its end state, computed when the node is generated, highest first.
+  A node that may not stop there (the tower, holding a piece) is not scored
+  and inherits its parent's priority, so pick-place pairs are explored as one
+  step. States are expanded once: level 1 depends only on the end state.
+- ``heuristic=ff|add|blind`` (the default when goals are terminal, i.e. plain
+  PDDL): greedy best-first on h (ties: lower g) or, with ``greedy=false``,
+  weighted A* on g + weight * h with re-opening. Dead ends (h = inf) are pruned.
+  The goal test is made when a node is popped, so weighted A* keeps its bound.
+
+Ties always fall back to insertion order: runs are deterministic.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from hybrid.errors import InputError
+from hybrid.search.core import (STOP_EXHAUSTED, STOP_EXPANSIONS, STOP_GOAL, SearchContext,
+                                SearchNode, SearchProblem, SearchResult, feasible_score)
+from hybrid.search.events import Expanded, Pruned
+from hybrid.search.heuristics import make_heuristic
+from hybrid.search.strategy import Strategy
+
+Heuristic = Literal["auto", "score", "ff", "add", "blind"]
+
+
+def resolve_heuristic(name: str, ctx: SearchContext) -> str:
+    if name != "auto":
+        return name
+    return "ff" if ctx.goal_terminal else "score"
+
+
+@dataclass
+class BestFirstOptions:
+    heuristic: Heuristic = field(default="auto", metadata={
+        "help": "score (level 1), ff / add / blind (goal distance); auto: ff for plain PDDL"})
+    greedy: bool = field(default=True, metadata={
+        "help": "goal heuristics: order by h alone (greedy) or by g + weight*h (A*)"})
+    weight: float = field(default=1.0, metadata={"help": "weight of h in weighted A*"})
+    max_expansions: int = field(default=1_000_000, metadata={"help": "expansion budget"})
+    goals: int = field(default=1, metadata={
+        "help": "plain PDDL: goal plans to collect before stopping"})
+    prune_infeasible: bool = field(default=True, metadata={
+        "help": "score mode: do not expand nodes whose end state is infeasible"})
+
+    def __post_init__(self) -> None:
+        if self.weight < 0:
+            raise InputError(f"weight must be >= 0, got {self.weight}", field="weight")
+        if self.max_expansions < 1:
+            raise InputError(f"max_expansions must be >= 1, got {self.max_expansions}",
+                             field="max_expansions")
+        if self.goals < 1:
+            raise InputError(f"goals must be >= 1, got {self.goals}", field="goals")
+
+
+class BestFirst(Strategy):
+    name = "best-first"
+    Options = BestFirstOptions
+
+    def search(self, problem: SearchProblem) -> SearchResult:
+        ctx = SearchContext(problem, self.name)
+        h = resolve_heuristic(self.options.heuristic, ctx)
+        opts = self.options_dict() | {"heuristic": h}
+        if h == "score":
+            return ctx.result(self._by_score(ctx), opts)
+        return ctx.result(self._by_heuristic(ctx, make_heuristic(h, ctx.task)), opts)
+
+    # --- goal heuristic ------------------------------------------------------------
+    def _by_heuristic(self, ctx: SearchContext, hfun: Any) -> str:
+        o: BestFirstOptions = self.options
+        greedy, w = o.greedy, o.weight
+        observe = bool(ctx.observers)
+        root = ctx.root()
+        h0 = hfun(root.state)
+        if math.isinf(h0):
+            if observe:
+                ctx.emit(Pruned((), "dead-end"))
+            return STOP_EXHAUSTED
+        counter = 0
+        heap: list[tuple[float, float, int, SearchNode]] = [
+            (h0 if greedy else w * h0, 0.0 if greedy else h0, counter, root)]
+        best_g: dict[Any, float] = {root.state: 0.0}
+        goals = 0
+        while heap:
+            reason = ctx.budget_reason()
+            if reason:
+                return reason
+            if ctx.expanded >= o.max_expansions:
+                return STOP_EXPANSIONS
+            _, _, _, node = heapq.heappop(heap)
+            if node.g > best_g.get(node.state, math.inf):
+                continue  # a cheaper path to this state was found after this push
+            ctx.iterations += 1
+            if node.is_candidate:
+                ctx.evaluate_node(node)
+                if ctx.goal_terminal:
+                    goals += 1
+                    if goals >= o.goals:
+                        return STOP_GOAL
+                    continue
+            actions = node.actions
+            for i in range(len(actions)):
+                child = node.transition(i, keep=False)
+                old = best_g.get(child.state)
+                if old is not None and (greedy or old <= child.g):
+                    if observe:
+                        ctx.emit(Pruned(child.skeleton, "duplicate"))
+                    continue
+                hc = hfun(child.state)
+                if math.isinf(hc):
+                    if observe:
+                        ctx.emit(Pruned(child.skeleton, "dead-end"))
+                    best_g[child.state] = -math.inf  # never again
+                    continue
+                best_g[child.state] = child.g
+                counter += 1
+                if greedy:
+                    heapq.heappush(heap, (hc, child.g, counter, child))
+                else:
+                    heapq.heappush(heap, (child.g + w * hc, hc, counter, child))
+            ctx.expanded += 1
+            if observe:
+                ctx.emit(Expanded(node.skeleton, len(actions), ctx.expanded))
+        return STOP_EXHAUSTED
+
+    # --- level-1 score -------------------------------------------------------------
+    def _by_score(self, ctx: SearchContext) -> str:
+        o: BestFirstOptions = self.options
+        observe = bool(ctx.observers)
+        root = ctx.root()
+        root.priority = self._score(ctx, root, -math.inf)
+        counter = 0
+        heap: list[tuple[float, int, int, SearchNode]] = [(-root.priority, 0, counter, root)]
+        seen = {root.state}
+        while heap:
+            reason = ctx.budget_reason()
+            if reason:
+                return reason
+            if ctx.expanded >= o.max_expansions:
+                return STOP_EXPANSIONS
+            _, _, _, node = heapq.heappop(heap)
+            ctx.iterations += 1
+            actions = node.actions
+            for i in range(len(actions)):
+                if ctx.evaluated >= ctx.max_evaluations:
+                    break  # the budget check at the loop's top reports it
+                child = node.transition(i, keep=False)
+                if child.state in seen:
+                    if observe:
+                        ctx.emit(Pruned(child.skeleton, "duplicate"))
+                    continue
+                seen.add(child.state)
+                p = self._score(ctx, child, node.priority)
+                if p is None:
+                    continue
+                child.priority = p
+                counter += 1
+                heapq.heappush(heap, (-p, -child.depth, counter, child))
+            ctx.expanded += 1
+            if observe:
+                ctx.emit(Expanded(node.skeleton, len(actions), ctx.expanded))
+        return STOP_EXHAUSTED
+
+    def _score(self, ctx: SearchContext, node: SearchNode, inherited: float) -> float | None:
+        """Priority of a new node; None when it is pruned as infeasible."""
+        if not node.is_candidate:
+            return inherited
+        s = feasible_score(ctx.evaluate_node(node))
+        if s is None:
+            if self.options.prune_infeasible and node.parent is not None:
+                if ctx.observers:
+                    ctx.emit(Pruned(node.skeleton, "infeasible"))
+                return None
+            return -math.inf
+        return s

@@ -1,0 +1,81 @@
+"""Events a search emits to its observers (it never prints).
+
+Observers are plain callables ``observer(event) -> None`` (a rerun logger, a
+progress bar, a JSON trace). Events are small frozen dataclasses; ``kind``
+names them for consumers that dispatch on a string, ``as_dict()`` gives a
+JSON-ready form. Skeletons are tuples of ground action indices
+(``task.action_name`` names them), so events stay cheap to build and to store.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Callable, ClassVar
+
+Skeleton = tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class SearchEvent:
+    kind: ClassVar[str] = "event"
+
+    def as_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["kind"] = self.kind
+        return d
+
+
+@dataclass(frozen=True)
+class Expanded(SearchEvent):
+    """A node's children were generated (best-first, beam) or one was added (MCTS)."""
+
+    kind: ClassVar[str] = "expanded"
+    skeleton: Skeleton
+    children: int
+    expansion: int  # running count
+
+
+@dataclass(frozen=True)
+class Scored(SearchEvent):
+    """Level 1 (``backend.end_state``) was asked about a skeleton."""
+
+    kind: ClassVar[str] = "scored"
+    skeleton: Skeleton
+    score: float
+    feasible: bool
+    cached: bool
+    evaluation: int  # running count of end_state calls
+
+
+@dataclass(frozen=True)
+class NewBest(SearchEvent):
+    """A feasible candidate better than every earlier one."""
+
+    kind: ClassVar[str] = "new-best"
+    skeleton: Skeleton
+    score: float
+    evaluation: int
+
+
+@dataclass(frozen=True)
+class Pruned(SearchEvent):
+    """A node dropped without expansion: dead end (h = inf), duplicate, out of beam,
+    infeasible end state."""
+
+    kind: ClassVar[str] = "pruned"
+    skeleton: Skeleton
+    reason: str
+
+
+@dataclass(frozen=True)
+class Finished(SearchEvent):
+    kind: ClassVar[str] = "finished"
+    strategy: str
+    stop_reason: str
+    expanded: int
+    evaluated: int
+    best_score: float | None
+    time_s: float
+
+
+Observer = Callable[[SearchEvent], None]

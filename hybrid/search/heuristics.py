@@ -1,0 +1,30 @@
+"""Goal-directed heuristics by name, for best-first and beam on plain PDDL.
+
+The heuristics themselves live in :mod:`hybrid.symbolic.heuristics` (they need
+the task's grounded internals); this adapter only maps option values to them,
+importing lazily so strategies load without the symbolic layer's cost.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from hybrid.errors import InputError
+
+GOAL_HEURISTICS = ("ff", "add", "blind")
+
+
+def make_heuristic(name: str, task: Any) -> Callable[[Any], float]:
+    """``h(state) -> float`` (``inf`` marks a dead end)."""
+    if name == "blind":
+        return lambda state: 0.0
+    if name not in GOAL_HEURISTICS:
+        raise InputError(f"unknown heuristic '{name}'; valid: {', '.join(GOAL_HEURISTICS)}",
+                         field="heuristic")
+    try:
+        from hybrid.symbolic import heuristics as hs
+    except ImportError as exc:  # pragma: no cover - the symbolic layer is part of the package
+        raise InputError(f"heuristic '{name}' needs hybrid.symbolic.heuristics: {exc}",
+                         field="heuristic") from exc
+    fn = hs.h_ff if name == "ff" else hs.h_add
+    return lambda state: float(fn(task, state))

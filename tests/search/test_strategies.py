@@ -1,0 +1,196 @@
+"""Each strategy on fake problems whose optimum is known by brute force."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from hybrid.search import Limits, SearchProblem, make_strategy
+from hybrid.search.events import Expanded, Finished, NewBest, Pruned, Scored
+
+from search_fakes import ScoreBackend, TreeTask, brute_force_best, weight_score
+
+# options under which each strategy enumerates a small tree completely
+EXHAUSTIVE = {
+    "mcts": ["rollouts=100000"],
+    "best-first": [],
+    "beam": ["width=1000"],
+}
+
+
+def _scores_of(task, score, feasible=None):
+    return sorted((score(s) for s in task.all_states()
+                   if task.is_goal(s) and (feasible is None or feasible(s))), reverse=True)
+
+
+@pytest.mark.parametrize("name", sorted(EXHAUSTIVE))
+def test_finds_optimum_without_goal(name):
+    task = TreeTask(3, 4)
+    score = weight_score(3, 4, seed=1)
+    best = brute_force_best(task, score)
+    res = make_strategy(name, EXHAUSTIVE[name]).search(
+        SearchProblem(task, ScoreBackend(score), Limits(seed=0, top_k=5)))
+    assert res.best_score == pytest.approx(best)
+    assert score(res.best_skeleton) == pytest.approx(best)
+    # the ranked candidates are the true top 5 (one per end state, best first)
+    assert [c.score for c in res.candidates] == pytest.approx(_scores_of(task, score)[:5])
+    assert len({c.skeleton for c in res.candidates}) == 5
+    assert res.stop_reason in ("exhausted", "depth-limit")
+
+
+def _even(s):
+    return len(s) % 2 == 0  # like the tower's (handempty): stop only after a place
+
+
+def _no_double_two(s):
+    return all(not (a == 2 and b == 2) for a, b in zip(s, s[1:]))
+
+
+@pytest.mark.parametrize("name", sorted(EXHAUSTIVE))
+def test_finds_optimum_with_nonterminal_goal_and_infeasible_states(name):
+    task = TreeTask(3, 6, goal=_even)
+    score = weight_score(3, 6, seed=4)
+    best = brute_force_best(task, score, _no_double_two)
+    res = make_strategy(name, EXHAUSTIVE[name]).search(
+        SearchProblem(task, ScoreBackend(score, _no_double_two), Limits(seed=2)))
+    assert res.best_score == pytest.approx(best)
+    assert _even(res.best_skeleton) and _no_double_two(res.best_skeleton)
+    for c in res.candidates:
+        assert c.end.feasible and _even(c.skeleton)
+
+
+@pytest.mark.parametrize("name, opts", [
+    ("best-first", ["heuristic=blind", "greedy=false"]),  # uniform cost: optimal
+    ("beam", ["heuristic=blind", "width=100"]),
+])
+def test_symbolic_goal_without_backend(name, opts):
+    target = (2, 0, 1)
+    task = TreeTask(3, 6, goal=lambda s: s[-3:] == target)
+    res = make_strategy(name, opts).search(SearchProblem(task, None, Limits()))
+    assert res.stop_reason == "goal-found"
+    assert res.best_skeleton == target
+    assert res.best.feasible and res.best.score == -3.0
+    assert res.plan(task) == ["(act a2)", "(act a0)", "(act a1)"]
+
+
+def test_mcts_finds_a_good_sequence_in_a_big_tree_with_few_rollouts():
+    """Not exhaustive: 300 rollouts in a 4^8 tree beat the mean of random sequences."""
+    task = TreeTask(4, 8)
+    score = weight_score(4, 8, seed=5)
+    res = make_strategy("mcts", ["rollouts=300"]).search(
+        SearchProblem(task, ScoreBackend(score), Limits(seed=0)))
+    assert res.stop_reason == "iterations" and res.iterations == 300
+    best = brute_force_best(TreeTask(4, 8), score)
+    assert res.best_score > 0.6 * best  # the random-sequence mean is 0
+
+
+@pytest.mark.parametrize("name", ["mcts", "best-first", "beam"])
+def test_same_seed_same_result(name):
+    task = TreeTask(4, 7)
+    score = weight_score(4, 7, seed=3)
+    opts = {"mcts": ["rollouts=150"], "best-first": ["max_expansions=60"], "beam": ["width=5"]}[name]
+
+    def run(seed):
+        trace = []
+        res = make_strategy(name, opts).search(SearchProblem(
+            task, ScoreBackend(score), Limits(seed=seed), observers=[trace.append]))
+        return res, [e.skeleton for e in trace if isinstance(e, Scored)]
+
+    (r1, t1), (r2, t2) = run(7), run(7)
+    assert t1 == t2 and len(t1) > 10
+    assert r1.best_skeleton == r2.best_skeleton
+    assert [c.skeleton for c in r1.candidates] == [c.skeleton for c in r2.candidates]
+    assert (r1.expanded, r1.evaluated, r1.generated) == (r2.expanded, r2.evaluated, r2.generated)
+    if name == "mcts":
+        assert run(8)[1] != t1  # the seed matters
+
+
+def test_mcts_node_cap_bounds_the_tree():
+    task = TreeTask(4, 6)
+    res = make_strategy("mcts", ["rollouts=300", "node_cap=25"]).search(
+        SearchProblem(task, ScoreBackend(weight_score(4, 6)), Limits(seed=1)))
+    assert res.generated == 25  # the tree grew to the cap and no further
+    assert res.iterations == 300  # rollouts went on from the frontier
+    assert res.stop_reason == "iterations"
+
+
+class SlowBackend(ScoreBackend):
+    def end_state(self, skeleton):
+        time.sleep(0.002)
+        return super().end_state(skeleton)
+
+
+@pytest.mark.parametrize("name, opts", [
+    ("mcts", ["rollouts=100000000"]), ("best-first", []), ("beam", ["width=100000"])])
+def test_time_limit_stops_the_search(name, opts):
+    task = TreeTask(6, 12)  # ~2.6e9 sequences: only the clock can stop it
+    res = make_strategy(name, opts).search(
+        SearchProblem(task, SlowBackend(weight_score(6, 12)), Limits(time_limit=0.05)))
+    assert res.stop_reason == "time-limit"
+    assert res.found and res.evaluated >= 1
+
+
+@pytest.mark.parametrize("name", ["mcts", "best-first", "beam"])
+def test_max_evaluations(name):
+    task = TreeTask(5, 8)
+    backend = ScoreBackend(weight_score(5, 8))
+    res = make_strategy(name, ["width=1000"] if name == "beam" else []).search(
+        SearchProblem(task, backend, Limits(max_evaluations=37)))
+    assert res.stop_reason == "max-evaluations"
+    assert res.evaluated == backend.calls == 37
+
+
+@pytest.mark.parametrize("name, opts", [
+    ("mcts", ["rollouts=60"]), ("best-first", ["max_expansions=30"]), ("beam", ["width=3"])])
+def test_events_reach_observers_and_nothing_prints(name, opts, capsys):
+    task = TreeTask(3, 5)
+    events = []
+    res = make_strategy(name, opts).search(SearchProblem(
+        task, ScoreBackend(weight_score(3, 5)), Limits(seed=0), observers=[events.append]))
+    kinds = {e.kind for e in events}
+    assert {"expanded", "scored", "new-best", "finished"} <= kinds
+    if name == "beam":
+        assert "pruned" in kinds  # width 3 drops children
+    bests = [e for e in events if isinstance(e, NewBest)]
+    assert all(a.score < b.score for a, b in zip(bests, bests[1:]))
+    assert bests[-1].skeleton == res.best_skeleton
+    assert isinstance(events[-1], Finished) and events[-1].stop_reason == res.stop_reason
+    assert sum(isinstance(e, Scored) for e in events) == res.evaluated
+    assert sum(isinstance(e, Expanded) for e in events) == res.expanded
+    assert all(isinstance(e.as_dict()["kind"], str) for e in events)
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == ""
+
+
+def test_best_first_prunes_duplicates_and_dead_ends_events():
+    # two actions that commute reach the same state: the second path is a duplicate
+    class Commuting(TreeTask):
+        def successor(self, state, a):
+            return tuple(sorted(state + (a,)))
+
+    task = Commuting(2, 3)
+    events = []
+    res = make_strategy("best-first").search(SearchProblem(
+        task, ScoreBackend(lambda s: -abs(sum(s) - 2)), Limits(), observers=[events.append]))
+    assert any(isinstance(e, Pruned) and e.reason == "duplicate" for e in events)
+    assert res.best_score == 0.0
+    assert len({c.state for c in res.candidates}) == len(res.candidates)
+
+
+def test_mcts_prefix_modes_and_backup_variants_run():
+    task = TreeTask(3, 4)
+    score = weight_score(3, 4, seed=1)
+    best = brute_force_best(task, score)
+    for opts in (["prefixes=all"], ["prefixes=last"], ["backup=max"], ["normalize=none"]):
+        res = make_strategy("mcts", ["rollouts=100000"] + opts).search(
+            SearchProblem(task, ScoreBackend(score), Limits(seed=0)))
+        assert res.stop_reason == "exhausted"
+        if opts != ["prefixes=last"]:  # last scores only complete sequences
+            assert res.best_score == pytest.approx(best)
+        else:
+            assert len(res.best_skeleton) == 4
+            assert res.best_score == pytest.approx(max(score(s) for s in task.all_states()
+                                                       if len(s) == 4))
+    assert math.isfinite(best)
