@@ -8,6 +8,8 @@
 # joints (axis y) in the vertical plane the base yaw turns. The gripper frame's
 # z axis is the approach direction (it points out of the hand); the planner adds
 # a free 6-DoF "manipulation frame" under it for grasps (paper section 4.2).
+# Home: elbow up, hand 0.3 m above table height, 0.4 m in front of the base,
+# pointing down (the paper's weak homing prior "implies reaching from above").
 #
 # Format (any chain can be written so): each joint creates a frame named like
 # the joint, child of `parent` ("world" or an earlier joint), placed at `origin`
@@ -29,7 +31,7 @@ joints:
     parent: base
     axis: [0, 0, 1]
     limits: [[0.3, 3.5]]
-    home: [1.0]
+    home: [1.2]
     shapes:
       - {shape: box, size: [0.2, 0.2, 0.16], color: [0.25, 0.25, 0.3]}
   - name: shoulder
@@ -37,7 +39,7 @@ joints:
     parent: lift
     axis: [0, 1, 0]
     limits: [[-2.6, 2.6]]
-    home: [0.4]
+    home: [-0.6195]
     shapes:
       - {shape: box, size: [0.5, 0.08, 0.08], origin: {xyz: [0.25, 0, 0]}}
   - name: elbow
@@ -46,7 +48,7 @@ joints:
     axis: [0, 1, 0]
     origin: {xyz: [0.5, 0, 0]}
     limits: [[-2.6, 2.6]]
-    home: [0.8]
+    home: [1.9823]
     shapes:
       - {shape: box, size: [0.45, 0.07, 0.07], origin: {xyz: [0.225, 0, 0]}}
   - name: wrist
@@ -55,7 +57,7 @@ joints:
     axis: [0, 1, 0]
     origin: {xyz: [0.45, 0, 0]}
     limits: [[-2.6, 2.6]]
-    home: [0.37]
+    home: [0.208]
     shapes:
       - {shape: box, size: [0.1, 0.12, 0.05], origin: {xyz: [0.05, 0, 0]}}
   - name: gripper
