@@ -1,0 +1,173 @@
+"""Level 1: optimize the final configuration over the effective end space X*.
+
+From a symbolic end state's kinematic structure and the scene geometry, the
+objective builds psi as an NLP over the end-space variables (planar poses of
+placed objects, heights from contact; see :mod:`hybrid.objectives.space`),
+which the KOMO solver (augmented Lagrangian + Gauss-Newton) solves from a
+start point: a deterministic *naive* layout (every object over its supporters'
+centroid, siblings on a small circle), the 2015 code's *random* one (uniform
+offsets of +-0.1 m and random yaw), either optionally refined by the convex
+warm start (:mod:`hybrid.lgp.warmstart`).
+
+Infeasible end states get ``score = -inf`` so no search ever prefers them: a
+structural height mismatch (posts of different heights under one board) is
+reported at once without optimizing, as is an end state the objective rejects
+(``objective.admissible``, e.g. the cup in the gripper). A held object is not
+part of X* (see :func:`hybrid.objectives.space.build_space`) and gets no pose.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from hybrid.komo.nlp import Tolerances
+from hybrid.lgp.backend import EndStateResult
+from hybrid.objectives.geometry import BOX, Geometry
+from hybrid.objectives.space import EndSpace, build_space
+from hybrid.symbolic.kinematics import KinematicStructure
+
+
+@dataclass
+class Level1Options:
+    warm_start: bool = True
+    start: str = "naive"  # 'naive' | 'random': the point the warm start (or the solver) starts from
+    seed: int = 0  # for start='random'
+    warm_iterations: int = 1
+    tol: Tolerances = field(default_factory=Tolerances)
+    solver_options: Any = None  # hybrid.komo.solver.SolverOptions
+
+
+def naive_start(space: EndSpace) -> np.ndarray:
+    """Each placed object over its supporters' centroid; k > 1 objects on one
+    supporter on a circle of 0.3x the supporter's smaller half extent (so the
+    spread directions are defined); yaw 0."""
+    P = space.P0.copy()
+    yaw = np.zeros(space.n)
+    yaw[space.col[:, 2] < 0] = space.yaw0[space.col[:, 2] < 0]
+    kids = space.children()
+    var = set(space.variables)
+    for x in space.names:
+        if x not in var:
+            continue
+        i = space.index[x]
+        sup = [space.index[s] for s in space.supports.get(x, ())]
+        if not sup:
+            continue
+        P[i, :2] = P[sup, :2].mean(axis=0)
+        first = space.supports[x][0]
+        sib = [k for k in kids.get(first, ()) if k in var and space.supports[k][0] == first]
+        if len(sib) > 1:
+            j = sib.index(x)
+            rad = 0.3 * float(space.half[sup[0]].min())
+            ang = 2.0 * math.pi * j / len(sib) + 0.3
+            P[i, :2] += rad * np.array([math.cos(ang), math.sin(ang)])
+    return space.to_x(P, yaw)
+
+
+def random_start(space: EndSpace, rng: np.random.Generator) -> np.ndarray:
+    """The 2015 code's start: relative offsets uniform in +-0.1 m, yaw uniform."""
+    P = space.P0.copy()
+    yaw = space.yaw0.copy()
+    var = set(space.variables)
+    for x in space.names:
+        if x not in var:
+            continue
+        i = space.index[x]
+        sup = [space.index[s] for s in space.supports.get(x, ())]
+        if sup:
+            P[i, :2] = P[sup, :2].mean(axis=0) + rng.uniform(-0.1, 0.1, 2)
+        if space.code[i] == BOX:
+            yaw[i] = rng.uniform(-math.pi, math.pi)
+    return space.to_x(P, yaw)
+
+
+def yaw_quaternion(yaw: np.ndarray) -> np.ndarray:
+    """(N, 4) wxyz quaternions of rotations about z."""
+    h = 0.5 * np.asarray(yaw, float)
+    q = np.zeros((h.size, 4))
+    q[:, 0], q[:, 3] = np.cos(h), np.sin(h)
+    return q
+
+
+def _poses(space: EndSpace, geometry: Geometry, x: np.ndarray | None, held: str | None) -> dict:
+    out: dict[str, np.ndarray] = {}
+    for name, b in geometry.items():
+        if name == held:
+            continue
+        q = yaw_quaternion(np.array([b.yaw]))[0]
+        out[name] = np.concatenate([np.asarray(b.position, float), q])
+    if x is not None and space.n:
+        P, yaw = space.pose_arrays(x)
+        Q = yaw_quaternion(yaw)
+        for i, name in enumerate(space.names):
+            out[name] = np.concatenate([P[i], Q[i]])
+    return out
+
+
+def solve_end_state(
+    structure: KinematicStructure,
+    geometry: Geometry,
+    objective: Any,
+    options: Level1Options | None = None,
+    solver: Callable[..., Any] | None = None,
+) -> EndStateResult:
+    """Level 1 for one structure. ``solver(nlp, x0, tol=, options=)`` defaults
+    to :func:`hybrid.komo.solver.solve`."""
+    opt = options or Level1Options()
+    t0 = time.perf_counter()
+    admissible = getattr(objective, "admissible", None)
+    why = admissible(structure, geometry) if admissible else None
+    if why:
+        return EndStateResult(feasible=False, cost=float("inf"), status=f"infeasible: {why}",
+                              time_s=time.perf_counter() - t0)
+    space = build_space(structure, geometry)
+    reward = float(objective.reward(structure, space))
+    if space.mismatch:
+        return EndStateResult(
+            feasible=False, cost=float("inf"), reward=reward,
+            status="infeasible: height mismatch: " + "; ".join(space.mismatch),
+            time_s=time.perf_counter() - t0, poses=_poses(space, geometry, None, structure.held),
+        )
+    nlp = objective.build(structure, geometry, space)
+    if opt.start == "random":
+        x0 = random_start(space, np.random.default_rng(opt.seed))
+    elif opt.start == "naive":
+        x0 = naive_start(space)
+    else:
+        raise ValueError(f"unknown level-1 start '{opt.start}' (naive, random)")
+    terms: dict[str, float] = {}
+    if opt.warm_start and nlp.dim:
+        from hybrid.lgp.warmstart import warm_start
+
+        ws = warm_start(nlp, x0, iterations=opt.warm_iterations)
+        x0 = ws.x
+        terms["warm_qp_iterations"] = float(ws.iterations)
+        terms["warm_time_s"] = ws.time_s
+    if solver is None:
+        from hybrid.komo.solver import solve as solver
+    if nlp.dim:
+        res = solver(nlp, x0, tol=opt.tol, options=opt.solver_options)
+        x, feasible, status = res.x, bool(res.feasible), res.status
+        f, max_eq, max_ineq = float(res.sos), float(res.max_eq), float(res.max_ineq)
+        its, evals = int(res.iterations), int(res.evaluations)
+    else:  # nothing placed: psi is a constant
+        from hybrid.komo.nlp import violations
+
+        x = x0
+        phi, _ = nlp.evaluate(x)
+        f, max_eq, max_ineq = violations(phi, nlp.types)
+        feasible = max_eq <= opt.tol.eq and max_ineq <= opt.tol.ineq
+        status, its, evals = "no variables", 0, 1
+    terms.update(nlp.terms(x))
+    return EndStateResult(
+        feasible=feasible, cost=f, max_eq=max_eq, max_ineq=max_ineq,
+        time_s=time.perf_counter() - t0, iterations=its, evaluations=evals,
+        status=status if feasible else (f"infeasible: {status}" if not status.startswith("infeasible") else status),
+        score=(reward - f) if feasible else float("-inf"), reward=reward,
+        poses=_poses(space, geometry, x, structure.held), terms=terms,
+    )

@@ -1,0 +1,97 @@
+"""psi(x(T)) as an NLP: term blocks over an end space, one sparse Jacobian.
+
+Why this shape: the sparsity pattern of psi's Jacobian depends only on the
+structure, so the map from every block's entries to CSR storage (including
+entries that hit the same (row, column) and must be summed, and entries on
+constants that are dropped) is computed once; ``evaluate`` is then a handful
+of numpy calls per block plus one ``bincount``.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from hybrid.komo.nlp import EQ, INEQ, SOS, violations
+from hybrid.objectives.space import EndSpace
+from hybrid.objectives.terms import Block
+
+
+class PsiNLP:
+    """The end-state NLP of one structure (satisfies :class:`hybrid.komo.nlp.NLP`)."""
+
+    def __init__(self, space: EndSpace, blocks: Sequence[Block], x0: np.ndarray | None = None):
+        self.space = space
+        self.blocks = [b for b in blocks if b.n_rows > 0]
+        self._dim = space.dim
+        offs = np.cumsum([0] + [b.n_rows for b in self.blocks])
+        self.row_slices = {}
+        for b, lo, hi in zip(self.blocks, offs[:-1], offs[1:]):
+            self.row_slices.setdefault(b.name, []).append((int(lo), int(hi)))
+        self.m = int(offs[-1])
+        self._types = np.concatenate(
+            [np.full(b.n_rows, b.row_type, np.int8) for b in self.blocks]
+        ) if self.blocks else np.zeros(0, np.int8)
+        if self.blocks:
+            rows = np.concatenate([b.ent_row + lo for b, lo in zip(self.blocks, offs[:-1])])
+            cols = np.concatenate([space.col[b.ent_obj, b.ent_coord] for b in self.blocks])
+        else:
+            rows = cols = np.zeros(0, np.int64)
+        self._keep = np.flatnonzero(cols >= 0)
+        rows, cols = rows[self._keep], cols[self._keep]
+        # unique (row, col) pairs in CSR order; target[e] = slot of entry e
+        key = rows.astype(np.int64) * max(self._dim, 1) + cols
+        uniq, target = np.unique(key, return_inverse=True)
+        self._target = target.ravel()
+        self._nnz = uniq.size
+        urow = uniq // max(self._dim, 1)
+        self._indices = (uniq % max(self._dim, 1)).astype(np.int32)
+        self._indptr = np.searchsorted(urow, np.arange(self.m + 1)).astype(np.int32)
+        self._x0 = space.to_x(space.P0, space.yaw0) if x0 is None else np.asarray(x0, float)
+
+    @property
+    def dim(self) -> int:
+        return self._dim
+
+    @property
+    def types(self) -> np.ndarray:
+        return self._types
+
+    def initial(self) -> np.ndarray:
+        return self._x0.copy()
+
+    def residuals(self, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+        P, yaw = self.space.pose_arrays(np.asarray(x, float))
+        phis, jacs = [], []
+        for b in self.blocks:
+            p, j = b.evaluate(P, yaw)
+            phis.append(p)
+            jacs.append(j)
+        phi = np.concatenate(phis) if phis else np.zeros(0)
+        return phi, jacs
+
+    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
+        phi, jacs = self.residuals(x)
+        data = np.concatenate(jacs)[self._keep] if jacs else np.zeros(0)
+        vals = np.bincount(self._target, weights=data, minlength=self._nnz)
+        J = sp.csr_matrix((vals, self._indices, self._indptr), shape=(self.m, self._dim))
+        return phi, J
+
+    def terms(self, x: np.ndarray) -> dict[str, float]:
+        """Per block name: its sos cost, or its max constraint violation."""
+        phi, _ = self.residuals(x)
+        out: dict[str, float] = {}
+        for name, slices in self.row_slices.items():
+            seg = np.concatenate([phi[lo:hi] for lo, hi in slices])
+            t = self._types[slices[0][0]]
+            if t == SOS:
+                out[name] = float(seg @ seg)
+            elif t == EQ:
+                out[name + "_max_eq"] = float(np.abs(seg).max())
+            elif t == INEQ:
+                out[name + "_max_ineq"] = float(max(0.0, seg.max()))
+        s, me, mi = violations(phi, self._types)
+        out["f"] = s
+        return out

@@ -1,0 +1,148 @@
+"""The effective end space X*(a_1:K) of one kinematic structure, as numbers.
+
+Level 1's decision variables are the world-frame planar pose of every placed
+(movable) object of the build structure: (x, y) for round objects, (x, y, yaw)
+for boxes (a cylinder's yaw changes nothing, and a free direction without cost
+only slows Gauss-Newton down). Heights are not variables: an upright object
+rests on its supporters' tops, so z follows from contact. Objects with several
+supporters need those tops to be equal; a mismatch is found here, structurally,
+so level 1 can report the end state infeasible without optimizing.
+
+Everything is indexed once per structure (``col[i, k]`` is the variable column of
+object ``i``'s coordinate ``k`` in (x, y, yaw), or -1 for a constant), so
+objectives can build their terms as numpy index arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hybrid.objectives.geometry import BOX, Geometry
+from hybrid.symbolic.kinematics import KinematicStructure
+
+HEIGHT_TOL = 1e-4  # m: supporters' tops closer than this count as level
+
+
+@dataclass
+class EndSpace:
+    """Index arrays of one structure's end space (built by :func:`build_space`)."""
+
+    names: tuple[str, ...]  # objects in the build structure (supporters first)
+    index: dict[str, int]
+    code: np.ndarray  # shape code per object (BOX / CYLINDER)
+    half: np.ndarray  # (N, 2) footprint half extents (hx, hy); r, r for round objects
+    height: np.ndarray  # (N,) full heights
+    P0: np.ndarray  # (N, 3) initial positions (constants for non-variables)
+    yaw0: np.ndarray  # (N,) initial yaws
+    col: np.ndarray  # (N, 3) int: variable column of (x, y, yaw), -1 if constant
+    dim: int
+    supports: dict[str, tuple[str, ...]]  # restricted to the build structure
+    variables: tuple[str, ...]  # objects with variables
+    ignored: tuple[str, ...] = ()  # movable objects not in X* (held)
+    mismatch: list[str] = field(default_factory=list)  # structural height conflicts
+    geometry: Geometry | None = None  # the whole scene's bodies (for objects outside X*)
+
+    @property
+    def n(self) -> int:
+        return len(self.names)
+
+    def pose_arrays(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(P (N,3), yaw (N,)) at decision vector ``x``."""
+        P = self.P0.copy()
+        yaw = self.yaw0.copy()
+        m = self._mask
+        P[m[0], 0] = x[self.col[m[0], 0]]
+        P[m[1], 1] = x[self.col[m[1], 1]]
+        yaw[m[2]] = x[self.col[m[2], 2]]
+        return P, yaw
+
+    @property
+    def _mask(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        try:
+            return self.__dict__["_m"]
+        except KeyError:
+            m = tuple(np.flatnonzero(self.col[:, k] >= 0) for k in range(3))
+            self.__dict__["_m"] = m
+            return m  # type: ignore[return-value]
+
+    def to_x(self, P: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+        """The decision vector holding the variable parts of (P, yaw)."""
+        x = np.zeros(self.dim)
+        for k in range(3):
+            rows = np.flatnonzero(self.col[:, k] >= 0)
+            x[self.col[rows, k]] = (P[rows, k] if k < 2 else yaw[rows])
+        return x
+
+    def children(self) -> dict[str, tuple[str, ...]]:
+        out: dict[str, list[str]] = {}
+        for x in self.names:
+            for y in self.supports.get(x, ()):
+                out.setdefault(y, []).append(x)
+        return {k: tuple(v) for k, v in out.items()}
+
+
+def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
+    """The end space of ``structure``: movable objects (minus the held one) and
+    everything they rest on, transitively; other objects are not part of it.
+
+    A held object is not in X*: the end state of a skeleton that ends holding
+    something still defines a placement of everything else (its score just does
+    not count the held piece). It is listed in ``ignored``.
+    """
+    held = structure.held
+    movable = set(structure.movable) - ({held} if held else set())
+    build: set[str] = set()
+    stack = sorted(movable)
+    while stack:
+        x = stack.pop()
+        if x in build:
+            continue
+        build.add(x)
+        stack.extend(structure.supporters(x))
+    missing = sorted(b for b in build if b not in geometry)
+    if missing:
+        from hybrid.errors import SceneError
+
+        raise SceneError(f"objects {missing} of the symbolic state have no geometry in the scene")
+    depth = structure.depth
+    names = tuple(sorted(build, key=lambda x: (depth.get(x, 1), x)))
+    index = {x: i for i, x in enumerate(names)}
+    N = len(names)
+    bodies = [geometry[x] for x in names]
+    code = np.array([b.code for b in bodies], dtype=np.int8)
+    half = np.array([(b.hx, b.hy) for b in bodies], float).reshape(N, 2)
+    height = np.array([b.height for b in bodies], float)
+    P0 = np.array([b.position for b in bodies], float).reshape(N, 3)
+    yaw0 = np.array([b.yaw for b in bodies], float)
+    supports = {x: tuple(structure.supporters(x)) for x in names if structure.supporters(x)}
+    col = -np.ones((N, 3), dtype=np.int64)
+    mismatch: list[str] = []
+    variables: list[str] = []
+    k = 0
+    for i, x in enumerate(names):
+        b = bodies[i]
+        if x not in movable or b.fixed:
+            continue
+        variables.append(x)
+        col[i, 0], col[i, 1] = k, k + 1
+        k += 2
+        if code[i] == BOX:
+            col[i, 2] = k
+            k += 1
+        sup = supports.get(x, ())
+        if sup:
+            tops = np.array([P0[index[s], 2] + 0.5 * height[index[s]] for s in sup])
+            if tops.max() - tops.min() > HEIGHT_TOL:
+                mismatch.append(
+                    f"'{x}' rests on {list(sup)} whose tops differ "
+                    f"({', '.join(f'{t:.3f}' for t in tops)} m)"
+                )
+            P0[i, 2] = tops.max() + 0.5 * height[i]
+    ignored = (held,) if held and held in structure.movable else ()
+    return EndSpace(
+        names=names, index=index, code=code, half=half, height=height, P0=P0, yaw0=yaw0,
+        col=col, dim=k, supports=supports, variables=tuple(variables), ignored=ignored,
+        mismatch=mismatch, geometry=geometry,
+    )

@@ -1,0 +1,249 @@
+"""Vectorized psi terms over an :class:`~hybrid.objectives.space.EndSpace`.
+
+Each block holds the index arrays of all its terms, built once per structure;
+``evaluate(P, yaw)`` returns the block's residuals and the values of its
+Jacobian entries in a fixed order, with no Python loop over terms. The
+entries' (row, object, coordinate) triples are fixed too, so the assembled
+NLP maps them to CSR storage once (:class:`hybrid.objectives.psi.PsiNLP`).
+
+Coordinates are 0 = x, 1 = y, 2 = yaw (z never varies: heights come from contact).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hybrid.komo.nlp import INEQ, SOS
+
+EPS_ABS = 1e-3  # smoothing of |t| as sqrt(t^2 + eps^2): keeps box extents C^1 in yaw
+EPS_LEN = 1e-9
+
+
+def _sabs(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smooth |t| and its derivative."""
+    v = np.sqrt(t * t + EPS_ABS * EPS_ABS)
+    return v, t / v
+
+
+@dataclass
+class Block:
+    """Common layout: ``n_rows`` rows of one type, entries (row, obj, coord)."""
+
+    name: str
+    n_rows: int
+    row_type: int
+    ent_row: np.ndarray  # local row of each Jacobian entry
+    ent_obj: np.ndarray  # object index of each entry
+    ent_coord: np.ndarray  # coordinate (0 x, 1 y, 2 yaw) of each entry
+
+    def evaluate(self, P: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+
+class SupportBlock(Block):
+    """Per support pair: the inner object's centre within the outer's area shrunk
+    by the inner's extent, per axis of the outer's frame: 4 rows
+    ``s*(+-r_a - R_a) <= 0`` with ``R_a = |H_a - E_a|`` (the author's |d1 - d2|).
+
+    ``inner`` is the object with the smaller footprint (the post under a board,
+    the board on the table), ``outer`` the other; ``E`` is the inner's half
+    extent along the outer's axes: its radius, or for a box
+    ``hx|cos t| + hy|sin t|`` and ``hx|sin t| + hy|cos t|`` with t the relative
+    yaw, so yaw matters for boards. A round outer object uses world axes (a
+    square approximation of its disc, as the 2015 code does).
+    """
+
+    # d(rx, ry)/d(xi, yi, xo, yo) = c * CC + s * CS
+    CC = np.array([[1.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, -1.0]])
+    CS = np.array([[0.0, 1.0, 0.0, -1.0], [-1.0, 0.0, 1.0, 0.0]])
+    SEL = np.array([0, 0, 1, 1])  # row r of a pair uses axis SEL[r] with sign SGN[r]
+    SGN = np.array([1.0, -1.0, 1.0, -1.0])
+
+    def __init__(self, inner: np.ndarray, outer: np.ndarray, space, scale: float = 10.0):
+        m = inner.size
+        self.inner, self.outer, self.scale, self.m = inner, outer, scale, m
+        H = space.half[outer]
+        hi = space.half[inner]
+        ib = (space.code[inner] == 0).astype(float)
+        ob = (space.code[outer] == 0).astype(float)
+        self.ob = ob
+        self.any_box = bool(ib.any())
+        self.ti, self.to = ib, -ib * ob  # t = ti*yaw_i + to*yaw_o (relative yaw of a box inner)
+        self.hxb, self.hyb = hi[:, 0] * ib, hi[:, 1] * ib
+        self.Hc = H - hi * (1.0 - ib)[:, None]  # H - E for round inners (constant part)
+        self.yaw_objs = np.stack([inner, outer], axis=1)
+        objs = np.stack([inner, inner, outer, outer, inner, outer], axis=1)  # (m, 6)
+        coords = np.array([0, 1, 0, 1, 2, 2])
+        rows = (4 * np.arange(m)[:, None, None] + np.arange(4)[None, :, None]) * np.ones((1, 1, 6), int)
+        super().__init__(
+            "support", 4 * m, INEQ, rows.ravel(),
+            np.repeat(objs[:, None, :], 4, axis=1).ravel(),
+            np.broadcast_to(coords, (m, 4, 6)).ravel(),
+        )
+
+    def evaluate(self, P, yaw):
+        i, o = self.inner, self.outer
+        yo = yaw[o] * self.ob
+        c, s = np.cos(yo), np.sin(yo)
+        d = P[i, :2] - P[o, :2]
+        r = np.empty((self.m, 2))
+        r[:, 0] = c * d[:, 0] + s * d[:, 1]
+        r[:, 1] = c * d[:, 1] - s * d[:, 0]
+        D = self.Hc.copy()  # H - E
+        dE = np.zeros((self.m, 2))  # dE/dt
+        if self.any_box:
+            t = self.ti * yaw[i] + self.to * yaw[o]
+            ct, st = np.cos(t), np.sin(t)
+            ac = np.sqrt(ct * ct + EPS_ABS * EPS_ABS)
+            as_ = np.sqrt(st * st + EPS_ABS * EPS_ABS)
+            D[:, 0] -= self.hxb * ac + self.hyb * as_
+            D[:, 1] -= self.hxb * as_ + self.hyb * ac
+            u = -ct * st / ac  # d|cos t|/dt
+            v = st * ct / as_  # d|sin t|/dt
+            dE[:, 0] = self.hxb * u + self.hyb * v
+            dE[:, 1] = self.hxb * v + self.hyb * u
+        sg = np.where(D >= 0.0, 1.0, -1.0)
+        R = sg * D
+        dR = sg * dE  # dR/dt = -sg dE/dt, so d(-R)/dt = +sg dE/dt
+        k = self.scale
+        phi = k * (self.SGN * r[:, self.SEL] - R[:, self.SEL])
+        J = np.empty((self.m, 2, 6))
+        J[:, :, :4] = c[:, None, None] * self.CC + s[:, None, None] * self.CS
+        J[:, 0, 4] = 0.0
+        J[:, 1, 4] = 0.0
+        J[:, 0, 5] = self.ob * r[:, 1]
+        J[:, 1, 5] = -self.ob * r[:, 0]
+        Jr = self.SGN[None, :, None] * J[:, self.SEL, :]
+        Jr[:, :, 4] += (dR * self.ti[:, None])[:, self.SEL]
+        Jr[:, :, 5] += (dR * self.to[:, None])[:, self.SEL]
+        return phi.ravel(), (k * Jr).ravel()
+
+
+class SpreadBlock(Block):
+    """Per group member j: ``w (1 - d_j)``, d_j the 3D distance of j to the group's
+    centroid (the supporters of one object, or the objects on one object):
+    maximizing the spread of a support polygon."""
+
+    def __init__(self, groups: list[np.ndarray], weights: np.ndarray, space):
+        self.members = np.concatenate(groups)
+        sizes = np.array([g.size for g in groups])
+        self.gid = np.repeat(np.arange(len(groups)), sizes)
+        self.w = np.repeat(np.asarray(weights, float), sizes)
+        self.inv_n = np.repeat(1.0 / sizes, sizes)
+        self.n_groups = len(groups)
+        # entries: for row (g, j), every member k of g, coords x, y
+        er, ek, ec = [], [], []
+        start = np.concatenate([[0], np.cumsum(sizes)])
+        for g, grp in enumerate(groups):
+            rows = np.arange(start[g], start[g + 1])
+            rr, kk = np.meshgrid(rows, np.arange(start[g], start[g + 1]), indexing="ij")
+            er.append(np.repeat(rr.ravel(), 2))
+            ek.append(np.repeat(kk.ravel(), 2))
+            ec.append(np.tile([0, 1], rr.size))
+        self.e_row = np.concatenate(er)
+        self.e_k = np.concatenate(ek)  # member position (in self.members) of the entry's object
+        self.e_c = np.concatenate(ec)
+        self.coef = (self.e_row == self.e_k).astype(float) - self.inv_n[self.e_row]
+        super().__init__("spread", self.members.size, SOS, self.e_row, self.members[self.e_k], self.e_c)
+
+    def evaluate(self, P, yaw):
+        Pm = P[self.members]
+        cen = np.stack([np.bincount(self.gid, Pm[:, a], self.n_groups) for a in range(3)], axis=1)
+        cen *= (1.0 / np.bincount(self.gid, minlength=self.n_groups))[:, None]
+        v = Pm - cen[self.gid]
+        d = np.sqrt((v * v).sum(axis=1) + EPS_LEN)
+        phi = self.w * (1.0 - d)
+        nrm = v / d[:, None]
+        jac = -self.w[self.e_row] * nrm[self.e_row, self.e_c] * self.coef
+        return phi, jac
+
+
+class OffsetBlock(Block):
+    """Per anchor a with group G: 3 rows ``w (p_a - mean_G p)`` (the 3D offset of an
+    object from its supporters' centroid, or of the objects above it). Linear in
+    x, so its Jacobian is constant; the z row is a constant of the structure."""
+
+    def __init__(self, anchors: np.ndarray, groups: list[np.ndarray], weights: np.ndarray, space):
+        self.anchors = anchors
+        self.w = np.asarray(weights, float)
+        na = anchors.size
+        sizes = np.array([g.size for g in groups]) if groups else np.zeros(0, int)
+        A = np.zeros((na, space.n))
+        for a, (an, g) in enumerate(zip(anchors, groups)):
+            A[a, an] += 1.0
+            np.add.at(A[a], g, -1.0 / g.size)
+        self.A = self.w[:, None] * A  # (na, N): residual = A @ P
+        er, eo, ec, ev = [], [], [], []
+        for a in range(na):
+            objs = np.flatnonzero(self.A[a])
+            for c in (0, 1):
+                er.append(np.full(objs.size, 3 * a + c))
+                eo.append(objs)
+                ec.append(np.full(objs.size, c))
+                ev.append(self.A[a, objs])
+        cat = (lambda L, dt: np.concatenate(L).astype(dt) if L else np.zeros(0, dt))
+        self.vals = cat(ev, float)
+        super().__init__("center", 3 * na, SOS, cat(er, np.int64), cat(eo, np.int64), cat(ec, np.int64))
+        del sizes
+
+    def evaluate(self, P, yaw):
+        return (self.A @ P).ravel(), self.vals
+
+
+class SeparationBlock(Block):
+    """Non-penetration of two objects resting on a common supporter (same base
+    height): ``s (h_a(n) + h_b(n) - |p_b - p_a|) <= 0`` with n the unit vector
+    between their centres and h the footprint's support function along n
+    (r for a disc, ``hx|n.u| + hy|n.v|`` for a box with axes u, v).
+
+    The centre line is one candidate separating axis, so this is sufficient for
+    non-overlap: exact for two discs, conservative for boxes (two boards offset
+    diagonally are kept a little farther apart than needed).
+    """
+
+    def __init__(self, a: np.ndarray, b: np.ndarray, space, scale: float = 10.0):
+        self.a, self.b, self.scale = a, b, scale
+        m = a.size
+        self.m = m
+        self.ab = np.concatenate([a, b])
+        half = space.half[self.ab]
+        box = (space.code[self.ab] == 0).astype(float)
+        self.hxb, self.hyb = half[:, 0] * box, half[:, 1] * box
+        self.r = half[:, 0] * (1.0 - box)
+        objs = np.stack([a, a, b, b, a, b], axis=1)
+        coords = np.broadcast_to(np.array([0, 1, 0, 1, 2, 2]), (m, 6))
+        super().__init__("separation", m, INEQ, np.repeat(np.arange(m), 6), objs.ravel(), coords.ravel())
+
+    def evaluate(self, P, yaw):
+        m = self.m
+        d = P[self.b, :2] - P[self.a, :2]
+        L = np.sqrt(np.einsum("ij,ij->i", d, d) + EPS_LEN)
+        n = d / L[:, None]
+        n0 = np.concatenate([n[:, 0], n[:, 0]])
+        n1 = np.concatenate([n[:, 1], n[:, 1]])
+        y = yaw[self.ab]
+        c, s = np.cos(y), np.sin(y)
+        nu = n0 * c + n1 * s
+        nv = n1 * c - n0 * s
+        au = np.sqrt(nu * nu + EPS_ABS * EPS_ABS)
+        av = np.sqrt(nv * nv + EPS_ABS * EPS_ABS)
+        A = self.hxb * (nu / au)
+        B = self.hyb * (nv / av)
+        h = self.hxb * au + self.hyb * av + self.r
+        gx = A * c - B * s
+        gy = A * s + B * c
+        dyaw = A * nv - B * nu
+        Gx, Gy = gx[:m] + gx[m:], gy[:m] + gy[m:]
+        phi = self.scale * (h[:m] + h[m:] - L)
+        gn = Gx * n[:, 0] + Gy * n[:, 1]
+        J = np.empty((m, 6))
+        J[:, 2] = (Gx - gn * n[:, 0]) / L - n[:, 0]
+        J[:, 3] = (Gy - gn * n[:, 1]) / L - n[:, 1]
+        J[:, 0] = -J[:, 2]
+        J[:, 1] = -J[:, 3]
+        J[:, 4] = dyaw[:m]
+        J[:, 5] = dyaw[m:]
+        J *= self.scale
+        return phi, J.ravel()

@@ -1,0 +1,155 @@
+"""The tower objective psi(x(T)) of Toussaint (IJCAI 2015), appendix A.
+
+Terms, following the author's 2015 code (15-LGP-endStateOptim.cpp) in order:
+
+1. every support (X supports Y): 4 inequalities, scaled by 10, keeping the
+   smaller footprint's centre inside the larger one's area shrunk by the
+   smaller's half extent (radius, or a box's yaw-dependent extent), per axis;
+2. every object with n >= 2 supporters: ``0.3 (1 - d)`` per supporter (d its 3D
+   distance to the supporters' centroid: spread them) and ``0.1 (p - centroid)``
+   (3 rows); a *box* on a single supporter: ``1.0 (p - p_supporter)``;
+3. the same for the objects resting directly on each object, with weights
+   ``0.1 (1 - d)`` and ``1.0 (p - centroid)``; a *box* carrying a single object:
+   ``1.0 (p - p_above)`` (this centres one cylinder on a board);
+4. (ours, the issue's addition) non-penetration of objects sharing a supporter,
+   see :class:`~hybrid.objectives.terms.SeparationBlock`.
+
+Where the code and the paper's prose differ, the code wins: "above" means
+directly on top (not transitively), and single-support centring only applies
+when the aligned object (the upper in 2, the lower in 3) is a box. The rows
+are grouped by kind (all supports, then spreads, centrings, separations):
+ordering does not change the NLP.
+
+Reward r = 10 h + S: h the depth of the highest piece (table = 1, each
+placement one deeper), S = sum of 0.2 n^2 over placed objects with n supporters.
+Score = r - f, f the sum of squares at the optimum. Only the build structure
+counts (movable objects and what they rest on); pieces never placed are ignored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hybrid.objectives.geometry import BOX, Geometry
+from hybrid.objectives.psi import PsiNLP
+from hybrid.objectives.space import EndSpace
+from hybrid.objectives.terms import OffsetBlock, SeparationBlock, SpreadBlock, SupportBlock
+from hybrid.symbolic.kinematics import KinematicStructure
+
+
+@dataclass
+class TowerParams:
+    support_scale: float = 10.0
+    spread_below: float = 0.3
+    center_below: float = 0.1
+    align_single: float = 1.0
+    spread_above: float = 0.1
+    center_above: float = 1.0
+    separation: bool = True
+    separation_scale: float = 10.0
+    height_weight: float = 10.0
+    support_weight: float = 0.2
+
+
+def support_pairs(space: EndSpace) -> tuple[np.ndarray, np.ndarray]:
+    """(inner, outer) object indices of every support in the space, the inner
+    being the smaller footprint (ties: the supported object is inner)."""
+    area = np.where(space.code == BOX, 4.0, np.pi) * space.half[:, 0] * space.half[:, 1]
+    inner, outer = [], []
+    for y in space.names:
+        for x in space.supports.get(y, ()):
+            iy, ix = space.index[y], space.index[x]
+            if area[iy] <= area[ix]:
+                inner.append(iy), outer.append(ix)
+            else:
+                inner.append(ix), outer.append(iy)
+    return np.array(inner, np.int64), np.array(outer, np.int64)
+
+
+def sharing_pairs(space: EndSpace) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs of objects resting on a common supporter (each pair once)."""
+    pairs: set[tuple[int, int]] = set()
+    for kids in space.children().values():
+        idx = sorted(space.index[k] for k in kids)
+        for a in range(len(idx)):
+            for b in range(a + 1, len(idx)):
+                pairs.add((idx[a], idx[b]))
+    ps = sorted(pairs)
+    return np.array([p[0] for p in ps], np.int64), np.array([p[1] for p in ps], np.int64)
+
+
+def tower_blocks(space: EndSpace, p: TowerParams) -> list:
+    inner, outer = support_pairs(space)
+    blocks: list = [SupportBlock(inner, outer, space, p.support_scale)]
+    s_groups: list[np.ndarray] = []
+    s_w: list[float] = []
+    anchors: list[int] = []
+    o_groups: list[np.ndarray] = []
+    o_w: list[float] = []
+    for y in space.names:  # below: supporters of y
+        sup = np.array([space.index[s] for s in space.supports.get(y, ())], np.int64)
+        iy = space.index[y]
+        if sup.size >= 2:
+            s_groups.append(sup), s_w.append(p.spread_below)
+            anchors.append(iy), o_groups.append(sup), o_w.append(p.center_below)
+        elif sup.size == 1 and space.code[iy] == BOX:
+            anchors.append(iy), o_groups.append(sup), o_w.append(p.align_single)
+    children = space.children()
+    for x in space.names:  # above: objects directly on x
+        kids = np.array([space.index[k] for k in children.get(x, ())], np.int64)
+        ix = space.index[x]
+        if kids.size >= 2:
+            s_groups.append(kids), s_w.append(p.spread_above)
+            anchors.append(ix), o_groups.append(kids), o_w.append(p.center_above)
+        elif kids.size == 1 and space.code[ix] == BOX:
+            anchors.append(ix), o_groups.append(kids), o_w.append(p.align_single)
+    if s_groups:
+        blocks.append(SpreadBlock(s_groups, np.array(s_w), space))
+    if anchors:
+        blocks.append(OffsetBlock(np.array(anchors, np.int64), o_groups, np.array(o_w), space))
+    if p.separation:
+        a, b = sharing_pairs(space)
+        if a.size:
+            blocks.append(SeparationBlock(a, b, space, p.separation_scale))
+    return blocks
+
+
+def tower_reward(structure: KinematicStructure, space: EndSpace | None = None,
+                 height_weight: float = 10.0, support_weight: float = 0.2) -> float:
+    """r = 10 h + S over the build structure (see the module docstring); 0 when
+    nothing is placed."""
+    held = structure.held
+    placed = set(structure.movable) - ({held} if held else set())
+    if not placed:
+        return 0.0
+    depth = structure.depth
+    h = max(depth[x] for x in placed)
+    S = sum(support_weight * len(structure.supporters(x)) ** 2 for x in placed)
+    return height_weight * h + S
+
+
+class TowerObjective:
+    """Highest stable tower: ``tower`` in the ``hybrid.objectives`` group.
+
+    Options (``--objective-opt key=value``): any field of :class:`TowerParams`.
+    """
+
+    name = "tower"
+
+    def __init__(self, **options: Any):
+        from hybrid.objectives.registry import parse_params
+
+        self.params = parse_params(TowerParams, options, self.name)
+
+    def build(self, structure: KinematicStructure, geometry: Geometry,
+              space: EndSpace | None = None) -> PsiNLP:
+        from hybrid.objectives.space import build_space
+
+        sp_ = space if space is not None else build_space(structure, geometry)
+        return PsiNLP(sp_, tower_blocks(sp_, self.params))
+
+    def reward(self, structure: KinematicStructure, space: EndSpace | None = None) -> float:
+        return tower_reward(structure, space, self.params.height_weight, self.params.support_weight)

@@ -1,0 +1,204 @@
+"""The tower psi: Jacobian, known optima, reward, independent pose checks, SLSQP."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hybrid.komo.nlp import EQ, INEQ, SOS
+from hybrid.lgp.endstate import Level1Options, naive_start, random_start, solve_end_state
+from hybrid.objectives import build_space, get_objective
+from hybrid.objectives.tower import TowerObjective, tower_reward
+
+from .helpers import board, check_poses, cyl, structure, table
+
+
+def _geo(*bodies):
+    return {b.name: b for b in (table(), *bodies)}
+
+
+STRUCTS = {
+    "board-on-two-cylinders": (
+        {"c1": ("target",), "c2": ("target",), "b1": ("c1", "c2")},
+        _geo(cyl("c1", 0), cyl("c2", 1), board("b1", 0.3, 0.6, 2, yaw=0.3)),
+    ),
+    "boards-on-table-and-board": (
+        {"b1": ("target",), "b2": ("b1",), "c1": ("b2",), "c2": ("b2",), "c3": ("b2",)},
+        _geo(board("b1", 0.4, 0.7, 0), board("b2", 0.3, 0.5, 1), cyl("c1", 2), cyl("c2", 3), cyl("c3", 4)),
+    ),
+    "mixed": (
+        {"c1": ("target",), "c2": ("target",), "b1": ("c1", "c2"), "c3": ("b1",), "b2": ("c3",),
+         "c4": ("b2",), "b3": ("target",)},
+        _geo(cyl("c1", 0), cyl("c2", 1), board("b1", 0.35, 0.6, 2), cyl("c3", 3),
+             board("b2", 0.2, 0.3, 4), cyl("c4", 5), board("b3", 0.15, 0.2, 6)),
+    ),
+}
+
+
+def _fd(nlp, x, eps=1e-6):
+    J = np.zeros((len(nlp.types), nlp.dim))
+    for k in range(nlp.dim):
+        e = np.zeros(nlp.dim)
+        e[k] = eps
+        J[:, k] = (nlp.evaluate(x + e)[0] - nlp.evaluate(x - e)[0]) / (2 * eps)
+    return J
+
+
+@pytest.mark.parametrize("name", sorted(STRUCTS))
+def test_jacobian_matches_central_differences(name):
+    sup, geo = STRUCTS[name]
+    ks = structure(sup)
+    nlp = TowerObjective().build(ks, geo)
+    rng = np.random.default_rng(1)
+    for _ in range(4):
+        x = random_start(nlp.space, rng)
+        phi, J = nlp.evaluate(x)
+        assert phi.shape == (len(nlp.types),) and J.shape == (len(nlp.types), nlp.dim)
+        np.testing.assert_allclose(J.toarray(), _fd(nlp, x), atol=2e-6, rtol=1e-5)
+    # every kind of term is present and typed
+    assert set(nlp.row_slices) >= {"support", "spread", "center"} or name != "mixed"
+    assert (nlp.types == INEQ).any() and (nlp.types == SOS).any() and not (nlp.types == EQ).any()
+
+
+def test_board_on_two_cylinders_spreads_to_the_shrunk_corners():
+    sup, geo = STRUCTS["board-on-two-cylinders"]
+    ks = structure(sup)
+    res = solve_end_state(ks, geo, TowerObjective(), Level1Options(warm_start=False))
+    assert res.feasible, res.status
+    b = geo["b1"]
+    pb, yb = res.poses["b1"], 2 * math.atan2(res.poses["b1"][6], res.poses["b1"][3])
+    c, s = math.cos(yb), math.sin(yb)
+    rel = [np.array([[c, s], [-s, c]]) @ (res.poses[k][:2] - pb[:2]) for k in ("c1", "c2")]
+    r = 0.05
+    corner = np.array([b.hx - r, b.hy - r])
+    for v in rel:  # each cylinder at a corner of the board shrunk by its radius
+        np.testing.assert_allclose(np.abs(v), corner, atol=1e-3)
+    np.testing.assert_allclose(rel[0], -rel[1], atol=1e-3)  # opposite corners
+    np.testing.assert_allclose(pb[:2], geo["target"].position[:2], atol=1e-3)  # centred on the table
+    # f analytically: spreads below (0.3) and above the table (0.1), z offsets
+    d = float(np.hypot(*corner))
+    z_c = geo["target"].top_z + 0.1
+    dz_board = (z_c + 0.1 + 0.01) - z_c
+    dz_table = geo["target"].position[2] - z_c
+    f = 2 * (0.3 * (1 - d)) ** 2 + (0.1 * dz_board) ** 2 + 2 * (0.1 * (1 - d)) ** 2 + dz_table ** 2
+    assert res.cost == pytest.approx(f, abs=1e-5)
+    assert res.reward == pytest.approx(10 * 3 + 0.2 * (1 + 1 + 4))
+    assert res.score == pytest.approx(res.reward - res.cost)
+
+
+def test_one_cylinder_on_a_board_is_centred():
+    geo = _geo(board("b1", 0.3, 0.5, 0, yaw=0.7), cyl("c1", 1))
+    ks = structure({"b1": ("target",), "c1": ("b1",)})
+    res = solve_end_state(ks, geo, TowerObjective(), Level1Options(warm_start=False, start="random", seed=3))
+    assert res.feasible
+    np.testing.assert_allclose(res.poses["c1"][:2], res.poses["b1"][:2], atol=1e-4)
+    np.testing.assert_allclose(res.poses["b1"][:2], geo["target"].position[:2], atol=1e-4)
+    assert res.poses["c1"][2] == pytest.approx(geo["target"].top_z + 0.02 + 0.1)
+
+
+def test_reward_of_hand_built_structures():
+    ks = structure({"c1": ("target",), "c2": ("target",), "b1": ("c1", "c2"), "c3": ("b1",)})
+    assert tower_reward(ks) == pytest.approx(10 * 4 + 0.2 * (1 + 1 + 4 + 1))
+    # a held piece and pieces never placed do not count
+    ks2 = structure({"c1": ("target",), "c2": ("side",)}, held="b1", movable={"c1", "b1"})
+    assert tower_reward(ks2) == pytest.approx(10 * 2 + 0.2)
+    assert tower_reward(structure({}, movable=set())) == 0.0
+
+
+@pytest.mark.parametrize("name", sorted(STRUCTS))
+@pytest.mark.parametrize("warm", [False, True])
+def test_end_state_poses_pass_an_independent_check(name, warm):
+    sup, geo = STRUCTS[name]
+    ks = structure(sup)
+    res = solve_end_state(ks, geo, TowerObjective(), Level1Options(warm_start=warm))
+    assert res.feasible, res.status
+    assert check_poses(ks, geo, res.poses) == []
+    assert res.max_ineq <= 1e-3 and res.score == pytest.approx(res.reward - res.cost)
+
+
+def test_three_cylinders_on_a_small_board_do_not_overlap():
+    # the shrunk area is a 0.2 x 0.02 strip: three r=0.05 discs fit only 0.1 apart in a row
+    geo = _geo(board("b1", 0.3, 0.12, 0), cyl("c1", 1), cyl("c2", 2), cyl("c3", 3))
+    ks = structure({"b1": ("target",), "c1": ("b1",), "c2": ("b1",), "c3": ("b1",)})
+    res = solve_end_state(ks, geo, TowerObjective(), Level1Options())
+    assert res.feasible
+    P = np.array([res.poses[k][:2] for k in ("c1", "c2", "c3")])
+    dist = np.linalg.norm(P[:, None] - P[None], axis=2)[np.triu_indices(3, 1)]
+    assert dist.min() >= 0.1 - 1e-3
+    assert check_poses(ks, geo, res.poses) == []
+    # without the separation term two of them coincide (spreading 3 points on a
+    # segment puts two at one end)
+    res2 = solve_end_state(ks, geo, TowerObjective(separation=False), Level1Options())
+    P2 = np.array([res2.poses[k][:2] for k in ("c1", "c2", "c3")])
+    d2 = np.linalg.norm(P2[:, None] - P2[None], axis=2)[np.triu_indices(3, 1)]
+    assert d2.min() < 0.1 - 1e-2
+
+
+def test_too_many_posts_for_a_board_is_infeasible():
+    # two r=0.05 cylinders under a 0.12 x 0.1 board cannot be 0.1 apart
+    geo = _geo(cyl("c1", 0), cyl("c2", 1), board("b1", 0.12, 0.1, 2))
+    ks = structure({"c1": ("target",), "c2": ("target",), "b1": ("c1", "c2")})
+    res = solve_end_state(ks, geo, TowerObjective(), Level1Options())
+    assert not res.feasible and res.score == float("-inf")
+
+
+def test_height_mismatch_is_infeasible_without_optimizing():
+    geo = _geo(cyl("c1", 0), cyl("c2", 1, h=0.15), board("b1", 0.3, 0.6, 2))
+    ks = structure({"c1": ("target",), "c2": ("target",), "b1": ("c1", "c2")})
+    res = solve_end_state(ks, geo, TowerObjective(), Level1Options())
+    assert not res.feasible and res.iterations == 0
+    assert "height mismatch" in res.status and res.score == float("-inf")
+
+
+def test_held_object_is_not_in_the_end_space():
+    geo = _geo(cyl("c1", 0), board("b1", 0.3, 0.6, 1))
+    ks = structure({"c1": ("target",)}, held="b1", movable={"c1", "b1"})
+    sp_ = build_space(ks, geo)
+    assert "b1" not in sp_.names and sp_.ignored == ("b1",)
+    res = solve_end_state(ks, geo, TowerObjective(), Level1Options())
+    assert res.feasible and "b1" not in res.poses and res.reward == pytest.approx(20.2)
+
+
+def test_objective_options_change_terms():
+    sup, geo = STRUCTS["board-on-two-cylinders"]
+    ks = structure(sup)
+    base = solve_end_state(ks, geo, get_objective("tower"), Level1Options())
+    weak = solve_end_state(ks, geo, get_objective("tower", {"spread_below": "0.0"}), Level1Options())
+    assert weak.cost < base.cost  # fewer sos terms weigh in
+
+
+def _slsqp_best(nlp, starts):
+    from scipy.optimize import minimize
+
+    sos, ineq = nlp.types == SOS, nlp.types == INEQ
+    best = None
+    for x0 in starts:
+        def f(x):
+            p, J = nlp.evaluate(x)
+            return float(p[sos] @ p[sos]), 2 * (J[sos].T @ p[sos])
+
+        cons = {"type": "ineq", "fun": lambda x: -nlp.evaluate(x)[0][ineq],
+                "jac": lambda x: -nlp.evaluate(x)[1][ineq].toarray()}
+        r = minimize(f, x0, jac=True, constraints=[cons], method="SLSQP",
+                     options={"maxiter": 500, "ftol": 1e-12})
+        if r.success and (best is None or r.fun < best.fun):
+            best = r
+    return best
+
+
+@pytest.mark.parametrize("name", ["board-on-two-cylinders", "boards-on-table-and-board"])
+def test_level1_optimum_matches_scipy_slsqp(name):
+    sup, geo = STRUCTS[name]
+    ks = structure(sup)
+    obj = TowerObjective()
+    res = solve_end_state(ks, geo, obj, Level1Options())
+    nlp = obj.build(ks, geo)
+    rng = np.random.default_rng(0)
+    starts = [naive_start(nlp.space)] + [random_start(nlp.space, rng) for _ in range(5)]
+    best = _slsqp_best(nlp, starts)
+    assert best is not None
+    assert res.feasible
+    assert res.cost <= best.fun + 1e-5  # level 1 finds the best SLSQP optimum (or better)
+    assert res.cost == pytest.approx(best.fun, abs=5e-4)
