@@ -1,0 +1,25 @@
+"""The geometric backend of LGP: level 1 (end space), 2 (keyframes), 3 (path).
+
+Public names: :class:`Backend` (the Protocol search talks to), the result
+types, :class:`DefaultBackend` (KOMO), :class:`SymbolicBackend` (plain PDDL),
+:func:`solve_end_state` and :class:`Level1Options`.
+"""
+
+from __future__ import annotations
+
+from hybrid.lgp.backend import Backend, EndStateResult, KeyframesResult, LevelResult, PathResult
+
+__all__ = ["Backend", "EndStateResult", "KeyframesResult", "LevelResult", "PathResult",
+           "DefaultBackend", "SymbolicBackend", "Level1Options", "solve_end_state"]
+
+
+def __getattr__(name: str):
+    if name in ("DefaultBackend", "SymbolicBackend"):
+        from hybrid.lgp import default
+
+        return getattr(default, name)
+    if name in ("Level1Options", "solve_end_state"):
+        from hybrid.lgp import endstate
+
+        return getattr(endstate, name)
+    raise AttributeError(f"module 'hybrid.lgp' has no attribute '{name}'")

@@ -1,0 +1,149 @@
+"""The default geometric backend (levels 1-3 on our KOMO) and the symbolic-only one.
+
+Level 1 depends only on the symbolic end state's kinematic structure, so
+``end_state`` rolls the skeleton through the task, takes
+``task.kinematics(final_state)`` and caches the result by
+``structure.key()``: two skeletons that reach the same structure (posts placed
+in another order) cost one optimization. Levels 2 and 3 are KOMO problems
+over the whole skeleton; they are built by :mod:`hybrid.komo` and called here
+through ``keyframes_fn`` / ``path_fn`` (resolved from ``hybrid.komo.skeleton``
+when not given).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Any, Callable, Sequence
+
+from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
+from hybrid.lgp.endstate import Level1Options, solve_end_state
+
+import numpy as np
+
+
+def rollout_state(task: Any, skeleton: Sequence[int]):
+    """The symbolic state after applying ``skeleton`` from ``task.init``; raises
+    ValueError on an inapplicable action (a search bug, not user input)."""
+    s = task.init
+    for k, a in enumerate(skeleton):
+        if hasattr(task, "is_applicable") and not task.is_applicable(s, a):
+            raise ValueError(f"action {k} ({task.action_name(a)}) is not applicable")
+        s = task.successor(s, a)
+    return s
+
+
+def _komo_level(name: str) -> Callable[..., Any]:
+    try:
+        from hybrid.komo import skeleton as mod  # type: ignore[attr-defined]
+    except ImportError as exc:
+        raise NotImplementedError(
+            f"level '{name}' needs hybrid.komo.skeleton.{name}(...), which is not available: {exc}"
+        ) from None
+    fn = getattr(mod, name, None)
+    if fn is None:
+        raise NotImplementedError(f"hybrid.komo.skeleton has no '{name}' function")
+    return fn
+
+
+class DefaultBackend:
+    """Levels 1-3: end state (cached), keyframes, path."""
+
+    name = "default"
+
+    def __init__(self, task: Any, scene: Any, objective: Any,
+                 level1: Level1Options | None = None,
+                 keyframes_fn: Callable[..., KeyframesResult] | None = None,
+                 path_fn: Callable[..., PathResult] | None = None,
+                 geometry: Any = None):
+        from hybrid.objectives.geometry import geometry_from_scene
+
+        self.task, self.scene, self.objective = task, scene, objective
+        self.geometry = geometry if geometry is not None else geometry_from_scene(scene)
+        self.level1 = level1 or Level1Options()
+        self._keyframes_fn, self._path_fn = keyframes_fn, path_fn
+        self._cache: dict[tuple, EndStateResult] = {}
+        self._stats = {"end_state_calls": 0, "end_state_solves": 0, "cache_hits": 0,
+                       "end_state_time_s": 0.0, "keyframes_calls": 0, "keyframes_time_s": 0.0,
+                       "path_calls": 0, "path_time_s": 0.0}
+
+    def structure(self, skeleton: Sequence[int]):
+        return self.task.kinematics(rollout_state(self.task, skeleton))
+
+    def end_state(self, skeleton: Sequence[int]) -> EndStateResult:
+        t0 = time.perf_counter()
+        self._stats["end_state_calls"] += 1
+        ks = self.structure(skeleton)
+        key = ks.key()
+        hit = self._cache.get(key)
+        if hit is not None:
+            self._stats["cache_hits"] += 1
+            self._stats["end_state_time_s"] += time.perf_counter() - t0
+            return replace(hit, cached=True)
+        res = solve_end_state(ks, self.geometry, self.objective, self.level1)
+        self._cache[key] = res
+        self._stats["end_state_solves"] += 1
+        self._stats["end_state_time_s"] += time.perf_counter() - t0
+        return res
+
+    def keyframes(self, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
+        fn = self._keyframes_fn or _komo_level("keyframes")
+        t0 = time.perf_counter()
+        res = fn(self.task, self.scene, list(skeleton), end)
+        self._stats["keyframes_calls"] += 1
+        self._stats["keyframes_time_s"] += time.perf_counter() - t0
+        return res
+
+    def path(self, skeleton: Sequence[int], keyframes: KeyframesResult) -> PathResult:
+        fn = self._path_fn or _komo_level("path")
+        t0 = time.perf_counter()
+        res = fn(self.task, self.scene, list(skeleton), keyframes)
+        self._stats["path_calls"] += 1
+        self._stats["path_time_s"] += time.perf_counter() - t0
+        return res
+
+    def stats(self) -> dict[str, Any]:
+        return dict(self._stats, cache_size=len(self._cache))
+
+
+class SymbolicBackend:
+    """Plain PDDL with no scene: every skeleton is geometrically feasible.
+
+    ``end_state`` scores a skeleton by plan cost: ``-cost`` when it reaches the
+    symbolic goal, else ``-cost - goal_penalty * (unmet goal atoms)`` when the
+    task can count them (``task.goal_distance``), else ``-inf``; the result is
+    "feasible" either way (geometry never objects), and ``terms['goal']`` says
+    whether the goal holds. Keyframes and path are trivially feasible and empty.
+    """
+
+    name = "symbolic"
+
+    def __init__(self, task: Any, goal_penalty: float = 100.0):
+        self.task = task
+        self.goal_penalty = goal_penalty
+        self._stats = {"end_state_calls": 0}
+
+    def end_state(self, skeleton: Sequence[int]) -> EndStateResult:
+        t0 = time.perf_counter()
+        self._stats["end_state_calls"] += 1
+        s = rollout_state(self.task, skeleton)
+        cost_fn = getattr(self.task, "action_cost", None)
+        cost = float(sum(cost_fn(a) for a in skeleton)) if cost_fn else float(len(skeleton))
+        goal = bool(self.task.is_goal(s))
+        if goal:
+            score = -cost
+        else:
+            dist = getattr(self.task, "goal_distance", None)
+            score = -cost - self.goal_penalty * float(dist(s)) if dist else float("-inf")
+        return EndStateResult(feasible=True, cost=cost, score=score, reward=0.0,
+                              time_s=time.perf_counter() - t0, status="goal" if goal else "no-goal",
+                              terms={"goal": float(goal), "plan_cost": cost})
+
+    def keyframes(self, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
+        return KeyframesResult(feasible=True, cost=0.0, q=np.zeros((0, 0)), status="symbolic")
+
+    def path(self, skeleton: Sequence[int], keyframes: KeyframesResult) -> PathResult:
+        return PathResult(feasible=True, cost=0.0, q=np.zeros((0, 0)), status="symbolic")
+
+    def stats(self) -> dict[str, Any]:
+        return dict(self._stats)

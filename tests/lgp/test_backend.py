@@ -1,0 +1,106 @@
+"""The default backend on real tower instances, and the symbolic-only backend."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybrid.lgp import Backend, DefaultBackend, SymbolicBackend
+from hybrid.lgp.endstate import Level1Options
+from hybrid.objectives import get_objective
+
+from tests.objectives.helpers import check_poses
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _tower(name: str):
+    from hybrid.symbolic import load_task
+    from hybrid.world import load_scene
+
+    pddl = ROOT / "pddl" / "tower" / f"{name}.pddl"
+    scene = ROOT / "geometry" / f"{name}.yaml"
+    if not pddl.exists() or not scene.exists():
+        pytest.skip(f"{name} instance not in the repository")
+    return load_task(ROOT / "pddl" / "tower" / "domain.pddl", pddl), load_scene(scene)
+
+
+def _act(task, *names):
+    return [task.action_index(n) for n in names]
+
+
+def test_default_backend_caches_by_structure():
+    task, scene = _tower("tower-3")
+    be = DefaultBackend(task, scene, get_objective("tower"))
+    assert isinstance(be, Backend)
+    a = _act(task, "(pick c1 side)", "(place-post-on-table c1 target)",
+             "(pick c2 side)", "(place-post-on-table c2 target)",
+             "(pick b1 side)", "(place-board-on-two-posts b1 c1 c2)")
+    b = a[2:4] + a[0:2] + a[4:]  # the posts in the other order: same end structure
+    r1 = be.end_state(a)
+    r2 = be.end_state(b)
+    assert r1.feasible and not r1.cached and r2.cached
+    assert r2.score == r1.score
+    st = be.stats()
+    assert st["end_state_solves"] == 1 and st["cache_hits"] == 1
+    ks = be.structure(a)
+    assert check_poses(ks, be.geometry, r1.poses) == []
+    assert r1.reward == pytest.approx(10 * 3 + 0.2 * 6)
+    # a shorter prefix is a different structure, with a lower reward
+    r3 = be.end_state(a[:4])
+    assert not r3.cached and r3.reward == pytest.approx(20.4)
+
+
+def test_default_backend_rejects_inapplicable_skeleton():
+    task, scene = _tower("tower-3")
+    be = DefaultBackend(task, scene, get_objective("tower"))
+    with pytest.raises(ValueError):
+        be.end_state(_act(task, "(place-post-on-table c1 target)"))
+
+
+def test_random_rollouts_give_checked_end_states():
+    task, scene = _tower("tower-6-s0")
+    be = DefaultBackend(task, scene, get_objective("tower"), Level1Options(warm_start=True))
+    rng = np.random.default_rng(4)
+    n_feasible = 0
+    for _ in range(12):
+        ro = task.rollout(rng, 40)
+        res = be.end_state(ro.actions)
+        ks = be.structure(ro.actions)
+        if res.feasible:
+            n_feasible += 1
+            assert check_poses(ks, be.geometry, res.poses) == []
+            assert res.score == pytest.approx(res.reward - res.cost)
+        else:
+            assert res.score == float("-inf")
+    assert n_feasible >= 3
+
+
+def test_symbolic_backend_scores_by_plan_cost():
+    from hybrid.symbolic import load_task
+
+    dom = ROOT / "pddl" / "blocksworld" / "domain.pddl"
+    probs = sorted((ROOT / "pddl" / "blocksworld").glob("blocks-3*.pddl"))
+    if not dom.exists() or not probs:
+        pytest.skip("blocksworld domain not in the repository")
+    task = load_task(dom, probs[0])
+    be = SymbolicBackend(task)
+    assert isinstance(be, Backend)
+    r0 = be.end_state([])
+    assert r0.feasible and (r0.score == 0.0) == task.is_goal(task.init)
+    # a random walk that reaches the goal scores -(its length)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        ro = task.rollout(rng, 30, until_goal=True)
+        if task.is_goal(ro.state):
+            r = be.end_state(ro.actions)
+            assert r.terms["goal"] == 1.0
+            assert r.score == pytest.approx(-sum(task.action_cost(a) for a in ro.actions))
+            break
+    else:
+        pytest.fail("no random walk reached the goal")
+    k = be.keyframes(ro.actions, r)
+    p = be.path(ro.actions, k)
+    assert k.feasible and p.feasible and k.q.size == 0 and p.q.size == 0
