@@ -100,9 +100,11 @@ class SearchProblem:
 
     @property
     def goal_terminal(self) -> bool:
+        """Plain PDDL: a state that may stop ends its branch (with no goal, or an
+        empty one, that is the initial state: the empty plan)."""
         if self.stop_at_goal is not None:
-            return bool(self.stop_at_goal) and bool(self.task.has_goal)
-        return self.backend is None and bool(self.task.has_goal)
+            return bool(self.stop_at_goal)
+        return self.backend is None
 
 
 @dataclass
@@ -217,7 +219,7 @@ class SearchNode:
         the depth limit or at a goal when goals are terminal."""
         if self._actions is None:
             ctx = self.ctx
-            if self.depth >= ctx.max_depth or (ctx.goal_terminal and self.is_goal):
+            if self.depth >= ctx.max_depth or (ctx.goal_terminal and self.is_candidate):
                 self._actions = ()
             else:
                 self._actions = tuple(sorted(ctx.task.applicable(self.state)))

@@ -210,7 +210,7 @@ class _Run:
                         later.append((len(skel), state))
                     else:
                         later[-1] = (len(skel), state)  # only the last one is scored
-                if goal and goal_terminal:
+                if goal_terminal and (goal or not has_goal):
                     break
         results = []
         if anchor is not None and (mode != "last" or not later):
