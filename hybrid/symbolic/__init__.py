@@ -1,0 +1,47 @@
+"""The symbolic layer: PDDL -> a grounded, fast STRIPS task with kinematic meaning.
+
+Public API (others code against these names)::
+
+    task = load_task("pddl/tower/domain.pddl", "pddl/tower/tower-3.pddl")
+    s = task.init
+    for a in task.applicable(s):
+        print(task.action_name(a), task.action_cost(a))
+    s2 = task.successor(s, task.action_index("(pick c1 side)"))
+    task.kinematics(s2)            # KinematicStructure: supports, held, movable, fixed
+    task.is_goal(s2), task.atoms(s2), task.holds(s2, "(holding c1)")
+
+Reading goes through unified-planning's PDDLReader (kept as ``task.up_problem``
+for plan validation); grounding is our own (``grounding.py``), done once.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from hybrid.errors import PDDLError
+from hybrid.symbolic.extension import Extension
+from hybrid.symbolic.kinematics import KinematicStructure
+from hybrid.symbolic.task import Rollout, State, Task
+
+__all__ = ["load_task", "Task", "State", "Rollout", "Extension", "KinematicStructure", "PDDLError"]
+
+
+def load_task(domain: str | Path, problem: str | Path) -> Task:
+    """Parse, validate the movable/support extension, and ground. PDDLError on bad input."""
+    from hybrid.symbolic.extension import parse_extension, validate_extension
+    from hybrid.symbolic.grounding import ground
+    from hybrid.symbolic.reader import read_problem
+
+    t0 = time.perf_counter()
+    up_problem, dom, _prob = read_problem(domain, problem)
+    ext = parse_extension(dom)
+    arity = {f.name.lower(): f.arity for f in up_problem.fluents if f.type.is_bool_type()}
+    types = {t.name.lower() for t in up_problem.user_types} | {"object"}
+    validate_extension(ext, dom, arity, types)
+    t1 = time.perf_counter()
+    g = ground(up_problem, dom)
+    task = Task(g, ext, up_problem, Path(domain), Path(problem))
+    task.parse_time_s = t1 - t0
+    task.ground_time_s = time.perf_counter() - t1  # grounding + the applicability index
+    return task

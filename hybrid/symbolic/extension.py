@@ -1,0 +1,91 @@
+"""The movable/support extension: structured comments in the domain file.
+
+Every PDDL tool ignores comments, so declaring the kinematic meaning of
+predicates there keeps the domain readable by unified-planning and Fast
+Downward (a custom ``:requirements`` flag would break them). Syntax, one per
+line, anywhere in the domain file::
+
+    ;; hybrid: support <predicate>   ; binary (?x ?y): ?x rests on ?y
+    ;; hybrid: grasp <predicate>     ; unary (?x) or binary (?x ?gripper): ?x is held
+    ;; hybrid: movable <predicate>   ; unary (?x): ?x's pose is free in the end space
+    ;; hybrid: fixed <type>          ; objects of this type (and subtypes) never move
+
+A role may be declared several times (several support predicates, several
+fixed types). Validation against the parsed domain happens in
+:func:`validate_extension`, because it needs the predicates' arities.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+from hybrid.errors import PDDLError
+from hybrid.symbolic.reader import SourceText
+
+ROLES = ("support", "grasp", "movable", "fixed")
+_DECL_RE = re.compile(r"^\s*;+\s*hybrid\s*:(.*)$", re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class Extension:
+    """The parsed declarations; empty tuples when a domain has none (classical PDDL)."""
+
+    support: tuple[str, ...] = ()
+    grasp: tuple[str, ...] = ()
+    movable: tuple[str, ...] = ()
+    fixed_types: tuple[str, ...] = ()
+    lines: dict[str, int] = field(default_factory=dict, compare=False)  # "role name" -> line
+
+    @property
+    def declared(self) -> bool:
+        return bool(self.support or self.grasp or self.movable or self.fixed_types)
+
+
+def parse_extension(src: SourceText) -> Extension:
+    """Collect ``;; hybrid: ROLE NAME`` lines (syntax only)."""
+    found: dict[str, list[str]] = {r: [] for r in ROLES}
+    lines: dict[str, int] = {}
+    for lineno, line in enumerate(src.text.splitlines(), start=1):
+        m = _DECL_RE.match(line)
+        if not m:
+            continue
+        col = line.lower().find("hybrid") + 1
+        words = m.group(1).split(";")[0].split()
+        if not words:
+            raise PDDLError("empty hybrid declaration; expected ';; hybrid: ROLE NAME' with ROLE one of "
+                            + ", ".join(ROLES), file=src.path, line=lineno, column=col)
+        role = words[0].lower()
+        if role not in ROLES:
+            raise PDDLError(f"unknown hybrid declaration role '{words[0]}'; expected one of "
+                            + ", ".join(ROLES), file=src.path, line=lineno, column=col)
+        if len(words) != 2:
+            what = "a predicate" if role != "fixed" else "a type"
+            raise PDDLError(f"';; hybrid: {role}' takes exactly one name ({what}), got "
+                            f"{len(words) - 1}", file=src.path, line=lineno, column=col)
+        name = words[1].lower()
+        found[role].append(name)
+        lines[f"{role} {name}"] = lineno
+    return Extension(tuple(found["support"]), tuple(found["grasp"]), tuple(found["movable"]),
+                     tuple(found["fixed"]), lines)
+
+
+def validate_extension(ext: Extension, src: SourceText, arity: dict[str, int],
+                       types: set[str]) -> None:
+    """Each declared name exists with the arity its role needs, or a PDDLError at its line."""
+    want = {"support": (2,), "grasp": (1, 2), "movable": (1,)}
+    for role, allowed in want.items():
+        for name in getattr(ext, role):
+            line = ext.lines.get(f"{role} {name}")
+            if name not in arity:
+                raise PDDLError(f"';; hybrid: {role} {name}': no predicate '{name}' in the domain "
+                                f"(predicates: {', '.join(sorted(arity))})", file=src.path, line=line)
+            if arity[name] not in allowed:
+                need = " or ".join(str(a) for a in allowed)
+                raise PDDLError(f"';; hybrid: {role} {name}': a {role} predicate takes {need} "
+                                f"argument(s), '{name}' has {arity[name]}", file=src.path, line=line)
+    for t in ext.fixed_types:
+        if t not in types:
+            raise PDDLError(f"';; hybrid: fixed {t}': no type '{t}' in the domain "
+                            f"(types: {', '.join(sorted(types)) or 'none'})",
+                            file=src.path, line=ext.lines.get(f"fixed {t}"))

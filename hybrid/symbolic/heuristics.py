@@ -1,0 +1,149 @@
+"""Goal-directed delete-relaxation heuristics for best-first search on plain PDDL.
+
+``h_add`` / ``h_max`` are the additive and max costs of the goal in the delete
+relaxation (Bonet & Geffner); ``h_ff`` is the cost of a relaxed plan extracted
+with h_add best supporters (as Fast Downward's "ff"). All are 0 at goal states
+and ``inf`` when the goal is unreachable even ignoring deletes. Negative
+preconditions and negative goal literals are ignored by the relaxation (so a
+state that fails the goal only through a negative literal gets 0). ``h_max`` is
+admissible; ``h_add`` and ``h_ff`` are not, but guide search far better.
+
+The fixpoint is computed over whole arrays: each round evaluates every ground
+action's precondition cost with one gather ``c[pre]`` and every atom's best
+achiever with one ``minimum.reduceat`` over achievers sorted by atom, so the
+Python work per call is one loop over the rounds (the relaxed depth).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hybrid.symbolic.task import State, Task
+
+INF = float("inf")
+
+
+@dataclass(frozen=True)
+class _Relaxed:
+    pre: np.ndarray  # (A, w) positive preconditions, padded with F
+    cost: np.ndarray  # (A,)
+    owners: np.ndarray  # achiever action of each (atom, action) add pair, sorted by atom
+    starts: np.ndarray  # first pair of each achieved atom
+    atoms: np.ndarray  # the achieved atoms (one per group)
+    goal: np.ndarray  # positive goal atoms
+
+
+def _relaxed(task: Task) -> _Relaxed:
+    r = task.cache.get("relaxed")
+    if r is None:
+        g = task.grounding
+        owner = np.repeat(np.arange(g.num_actions), np.diff(g.add_ptr))
+        order = np.argsort(g.add_idx, kind="stable")
+        atoms_sorted = g.add_idx[order]
+        starts = np.flatnonzero(np.r_[True, atoms_sorted[1:] != atoms_sorted[:-1]]) if len(order) else np.zeros(0, np.int64)
+        r = _Relaxed(g.pre_pos, g.cost, owner[order], starts, atoms_sorted[starts],
+                     np.asarray(g.goal_pos, dtype=np.int64))
+        task.cache["relaxed"] = r
+    return r
+
+
+def _fixpoint(task: Task, state: State, use_max: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Atom costs c (length F+2, pad slot F = 0) and action costs at the fixpoint."""
+    R = _relaxed(task)
+    F = task.num_atoms
+    b = task.bits(state)
+    c = np.full(F + 2, INF)
+    c[: F + 1][b[: F + 1]] = 0.0
+    c[F] = 0.0
+    ac = np.zeros(0)
+    for _ in range(F + 1):
+        pc = c[R.pre]
+        ac = (pc.max(axis=1) if use_max else pc.sum(axis=1)) + R.cost if len(pc) else np.zeros(0)
+        if not len(R.starts):
+            break
+        best = np.minimum.reduceat(ac[R.owners], R.starts)
+        old = c[R.atoms]
+        new = np.minimum(old, best)
+        if np.array_equal(new, old):
+            break
+        c[R.atoms] = new
+    return c, ac
+
+
+def _trivial(task: Task, state: State) -> float | None:
+    if not task.has_goal:
+        return 0.0
+    if task.grounding.goal_false:
+        return INF
+    if task.is_goal(state):
+        return 0.0
+    return None
+
+
+def h_add(task: Task, state: State) -> float:
+    """Additive delete-relaxation cost of the goal."""
+    t = _trivial(task, state)
+    if t is not None:
+        return t
+    c, _ = _fixpoint(task, state, use_max=False)
+    return float(c[_relaxed(task).goal].sum())
+
+
+def h_max(task: Task, state: State) -> float:
+    """Max delete-relaxation cost of the goal (admissible)."""
+    t = _trivial(task, state)
+    if t is not None:
+        return t
+    c, _ = _fixpoint(task, state, use_max=True)
+    goal = _relaxed(task).goal
+    return float(c[goal].max()) if len(goal) else 0.0
+
+
+def relaxed_plan(task: Task, state: State) -> list[int] | None:
+    """A relaxed plan (ground action indices, supporters before their users) or None
+    when the goal is relaxed-unreachable."""
+    R = _relaxed(task)
+    c, ac = _fixpoint(task, state, use_max=False)
+    if not np.isfinite(c[R.goal]).all():
+        return None
+    F = task.num_atoms
+    vals = ac[R.owners]
+    # best supporter of each achieved atom: the cheapest achiever (first index on ties)
+    best = np.full(F + 2, -1, dtype=np.int64)
+    if len(R.starts):
+        grp = np.repeat(np.arange(len(R.starts)), np.diff(np.r_[R.starts, len(vals)]))
+        order = np.lexsort((np.arange(len(vals)), vals, grp))
+        best[R.atoms] = R.owners[order[R.starts]]
+    chosen: dict[int, None] = {}
+    done: set[int] = set()
+
+    def support(p: int) -> None:
+        stack = [(p, False)]
+        while stack:
+            q, expanded = stack.pop()
+            if expanded:
+                chosen.setdefault(int(best[q]), None)
+                continue
+            if q in done or c[q] == 0.0:
+                continue
+            done.add(q)
+            a = int(best[q])
+            stack.append((q, True))
+            stack.extend((int(x), False) for x in R.pre[a] if x < F and c[x] > 0.0)
+
+    for p in R.goal.tolist():
+        support(p)
+    return list(chosen)
+
+
+def h_ff(task: Task, state: State) -> float:
+    """Cost of a relaxed plan with h_add best supporters (FF heuristic)."""
+    t = _trivial(task, state)
+    if t is not None:
+        return t
+    plan = relaxed_plan(task, state)
+    if plan is None:
+        return INF
+    return float(task.grounding.cost[plan].sum()) if plan else 0.0

@@ -1,0 +1,219 @@
+"""Reading PDDL through unified-planning, with every failure turned into a PDDLError.
+
+unified-planning's reader raises whatever its layers raise — pyparsing's
+``ParseException`` (with a line and column but no file), ``SyntaxError`` (with a
+location in the message text), a bare ``KeyError`` for an unknown type in
+``:objects``, ``UPTypeError``... A user must see one message naming the file,
+the line and what is wrong, so this module is the only place that calls the
+reader and it translates at the boundary. Where unified-planning gives no
+location we search the offending token in the file text ourselves.
+
+It also checks what the reader accepts silently: a problem naming another
+domain, and ``:types`` without ``:typing``.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from hybrid.errors import PDDLError
+
+_LOC_RE = re.compile(r"line:?\s*(\d+),\s*col:?\s*(\d+)")
+_DOMAIN_SECTIONS = {
+    "requirements", "types", "constants", "predicates", "functions", "action",
+    "durative-action", "derived", "constraints", "process", "event",
+}
+_PROBLEM_SECTIONS = {"domain", "objects", "init", "goal", "metric", "requirements", "constraints"}
+
+
+@dataclass(frozen=True)
+class SourceText:
+    """A PDDL file's text with comments blanked out (same offsets), for locating tokens."""
+
+    path: Path
+    text: str
+    code: str  # comments replaced by spaces, so offsets and lines are preserved
+
+    @classmethod
+    def read(cls, path: str | Path, role: str) -> "SourceText":
+        p = Path(path)
+        try:
+            raw = p.read_bytes()
+        except FileNotFoundError:
+            raise PDDLError(f"{role} file not found", file=p) from None
+        except IsADirectoryError:
+            raise PDDLError(f"{role} path is a directory, expected a PDDL file", file=p) from None
+        except OSError as exc:
+            raise PDDLError(f"cannot read {role} file: {exc.strerror or exc}", file=p) from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            line = raw[: exc.start].count(b"\n") + 1
+            raise PDDLError(f"{role} file is not UTF-8 text", file=p, line=line) from None
+        if not text.strip():
+            raise PDDLError(f"{role} file is empty", file=p, line=1, column=1)
+        code = re.sub(r";[^\n]*", lambda m: " " * len(m.group(0)), text)
+        return cls(p, text, code)
+
+    def position(self, offset: int) -> tuple[int, int]:
+        """(line, column), both 1-based, of a character offset."""
+        line = self.text.count("\n", 0, offset) + 1
+        col = offset - (self.text.rfind("\n", 0, offset) + 1) + 1
+        return line, col
+
+    def find(self, pattern: str, start: int = 0) -> tuple[int, int] | None:
+        """Location of the first match of a regex (case-insensitive) outside comments."""
+        m = re.compile(pattern, re.IGNORECASE).search(self.code, start)
+        return self.position(m.start()) if m else None
+
+    def find_token(self, token: str, after: str | None = None) -> tuple[int, int] | None:
+        """Location of a whole PDDL token, optionally searched after a section header."""
+        start = 0
+        if after is not None:
+            m = re.compile(after, re.IGNORECASE).search(self.code)
+            if m:
+                start = m.end()
+        return self.find(r"(?<![\w\-?])" + re.escape(token) + r"(?![\w\-])", start)
+
+
+def _error(src: SourceText, msg: str, loc: tuple[int, int] | None) -> PDDLError:
+    return PDDLError(msg, file=src.path, line=loc[0] if loc else None, column=loc[1] if loc else None)
+
+
+def _check_sections(src: SourceText, allowed: set[str], role: str) -> None:
+    """A misspelled section keyword: pyparsing only says "Expected ')'" somewhere near."""
+    for m in re.finditer(r"\(\s*:([\w\-]+)", src.code):
+        word = m.group(1).lower()
+        if word not in allowed:
+            # keywords inside a section (e.g. ":parameters") are not sections
+            if word in {"parameters", "precondition", "effect", "duration", "condition", "vars"}:
+                continue
+            raise _error(src, f"unknown {role} section '(:{m.group(1)}'; expected one of "
+                         + ", ".join(f":{w}" for w in sorted(allowed)), src.position(m.start()))
+
+
+def _check_parens(src: SourceText, sections: set[str]) -> None:
+    """Unbalanced parentheses, located where a person would fix them.
+
+    pyparsing reports a missing ')' at the end of the file; we report the
+    section that is still open when the next section keyword starts."""
+    stack: list[int] = []
+    code = src.code
+    for m in re.finditer(r"[()]", code):
+        i = m.start()
+        if code[i] == "(":
+            kw = re.match(r"\(\s*:([\w\-]+)", code[i:i + 40])
+            if kw and kw.group(1).lower() in sections and len(stack) > 1:
+                opened = stack[1]
+                head = re.match(r"\(\s*:?[^\s()]*(?:\s+[^\s()]+)?", code[opened:]).group(0)
+                line, _ = src.position(i)
+                raise _error(src, f"missing ')': '{head}' is not closed before '(:{kw.group(1)}' "
+                             f"on line {line}", src.position(opened))
+            stack.append(i)
+        else:
+            if not stack:
+                raise _error(src, "unmatched ')'", src.position(i))
+            stack.pop()
+    if stack:
+        opened = stack[1] if len(stack) > 1 else stack[0]
+        head = re.match(r"\(\s*:?[^\s()]*(?:\s+[^\s()]+)?", code[opened:]).group(0)
+        raise _error(src, f"missing ')': '{head}' is never closed", src.position(opened))
+
+
+def _check_header(src: SourceText, kind: str) -> str:
+    m = re.search(r"\(\s*define\s*\(\s*(domain|problem)\s+([^\s()]+)", src.code, re.IGNORECASE)
+    if not m:
+        raise _error(src, f"expected '(define ({kind} NAME) ...)' at the start of the {kind} file",
+                     src.find(r"\S"))
+    if m.group(1).lower() != kind:
+        raise _error(src, f"this is a {m.group(1).lower()} file, expected a {kind} file",
+                     src.position(m.start(1)))
+    return m.group(2)
+
+
+def _check_consistency(dom: SourceText, prob: SourceText) -> None:
+    _check_parens(dom, _DOMAIN_SECTIONS)
+    _check_parens(prob, _PROBLEM_SECTIONS)
+    dname = _check_header(dom, "domain")
+    _check_header(prob, "problem")
+    _check_sections(dom, _DOMAIN_SECTIONS, "domain")
+    _check_sections(prob, _PROBLEM_SECTIONS, "problem")
+    m = re.search(r"\(\s*:domain\s+([^\s()]+)", prob.code, re.IGNORECASE)
+    if m is None:
+        raise _error(prob, "problem has no '(:domain NAME)' section", prob.find(r"\(\s*define"))
+    if m.group(1).lower() != dname.lower():
+        raise _error(prob, f"problem is for domain '{m.group(1)}' but the domain file defines "
+                     f"'{dname}' ({dom.path})", prob.position(m.start(1)))
+    req = re.search(r"\(\s*:requirements([^)]*)\)", dom.code, re.IGNORECASE)
+    flags = set(req.group(1).lower().split()) if req else set()
+    types = dom.find(r"\(\s*:types\b")
+    if types is not None and not flags & {":typing", ":adl"}:
+        raise _error(dom, "the domain declares (:types ...) but ':typing' is not in its "
+                     ":requirements", types)
+
+
+def _translate(exc: Exception, dom: SourceText, prob: SourceText, in_domain: bool) -> PDDLError:
+    """One PDDLError from whatever unified-planning raised."""
+    src = dom if in_domain else prob
+    name = type(exc).__name__
+    if name == "ParseException":
+        line, col = getattr(exc, "lineno", None), getattr(exc, "col", None)
+        msg = str(getattr(exc, "msg", exc))
+        found = re.search(r"found (.*?)\s*\(at char", str(exc))
+        what = f"syntax error: {msg}" + (f", found {found.group(1)}" if found and "found" not in msg else "")
+        if "end of text" in str(exc):
+            what = "syntax error: unbalanced parentheses, the file ends before a ')' closes '(define'"
+        return PDDLError(what, file=src.path, line=line, column=col)
+    text = str(exc.args[0]) if exc.args else str(exc)
+    if isinstance(exc, KeyError):
+        token = text.strip("'\"")
+        loc = src.find(r"-\s*" + re.escape(token) + r"(?![\w\-])")
+        section = ":objects" if not in_domain else "the domain"
+        return _error(src, f"unknown type '{token}' in {section}", loc)
+    m = _LOC_RE.search(text)
+    loc = (int(m.group(1)), int(m.group(2))) if m else None
+    msg = text.split("\n")[0]
+    inner = re.match(r"\w+\('(.*)'\)$", msg)
+    if inner:
+        msg = inner.group(1)
+    msg = re.sub(r"\s*found at line.*$", "", msg)
+    ar = re.match(r"In FluentExp, fluent: (\S+) has arity (\d+) but (\d+) parameters were passed", msg)
+    if ar:
+        msg = f"wrong arity: '{ar.group(1)}' takes {ar.group(2)} argument(s), {ar.group(3)} given"
+    ut = re.match(r"Undefined parameter's type: (\S+?)\.?$", msg)
+    if ut:
+        msg = f"unknown type '{ut.group(1)}' in action parameters"
+    nh = re.match(r"Not able to handle: (\(.*\))", msg)
+    if nh:
+        head = nh.group(1).strip("()").split()[0] if nh.group(1).strip("()").split() else ""
+        msg = f"cannot read {nh.group(1)}: '{head}' is not a declared predicate or function (or the expression is unsupported)"
+    elif loc is None:
+        tok = re.search(r"'([^']+)'", msg) or re.search(r":\s*([\w\-]+)\.?$", msg)
+        if tok:
+            loc = src.find_token(tok.group(1))
+    return _error(src, msg.rstrip("."), loc)
+
+
+def read_problem(domain: str | Path, problem: str | Path):
+    """Parse with unified-planning's PDDLReader; return (up Problem, domain text, problem text)."""
+    dom = SourceText.read(domain, "domain")
+    prob = SourceText.read(problem, "problem")
+    _check_consistency(dom, prob)
+
+    from unified_planning.io import PDDLReader
+    from unified_planning.shortcuts import get_environment
+
+    get_environment().credits_stream = None
+    try:
+        up_problem = PDDLReader().parse_problem_string(dom.text, prob.text)
+    except Exception as exc:  # noqa: BLE001 - the boundary: anything the reader raises
+        in_domain = True
+        try:  # which file is wrong? the domain alone parses iff it is the problem
+            PDDLReader().parse_problem_string(dom.text, None)
+            in_domain = False
+        except Exception:  # noqa: BLE001
+            pass
+        raise _translate(exc, dom, prob, in_domain) from None
+    return up_problem, dom, prob

@@ -1,0 +1,353 @@
+"""The grounded task: a fast STRIPS state space over a PDDL problem.
+
+A state is a Python ``int`` used as a bitset over the fluent atoms: hashable,
+immutable, compared and hashed in C, and a successor is two big-int operations
+``(s & ~del) | add``. Static atoms (of predicates no action changes) are not in
+the state; :meth:`Task.holds` still answers for them.
+
+Applicable actions come from a trigger index, not a scan: each ground action
+is filed under one of its positive preconditions (the one shared by the fewest
+actions), so a state only looks at actions triggered by its true atoms and
+checks those candidates' full preconditions in one vectorized gather.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from hybrid.symbolic.extension import Extension
+from hybrid.symbolic.grounding import Grounding
+from hybrid.symbolic.kinematics import KinematicStructure
+
+State = int  # bitset over Task.atom ids; see the module docstring
+
+_NAME_RE = re.compile(r"^\(\s*([^\s()]+)((?:\s+[^\s()]+)*)\s*\)$")
+
+
+@dataclass
+class Rollout:
+    """A random walk: the actions taken and the state reached."""
+
+    actions: list[int]
+    state: State
+    dead_end: bool  # stopped because nothing was applicable
+
+
+class Task:
+    """A grounded PDDL problem. Build it with :func:`hybrid.symbolic.load_task`."""
+
+    def __init__(self, g: Grounding, extension: Extension, up_problem, domain_path: Path,
+                 problem_path: Path, parse_time_s: float = 0.0, ground_time_s: float = 0.0):
+        self._g = g
+        self.extension = extension
+        self.up_problem = up_problem
+        self.domain_path = Path(domain_path)
+        self.problem_path = Path(problem_path)
+        self.parse_time_s = parse_time_s
+        self.ground_time_s = ground_time_s
+        self.objects: dict[str, str] = dict(zip(g.objects, g.obj_type))
+        self.types: dict[str, str | None] = dict(g.types)
+        self._oid = {n: i for i, n in enumerate(g.objects)}
+        self._pid = {n: i for i, n in enumerate(g.preds)}
+        self._sid = {sc.name: i for i, sc in enumerate(g.schemas)}
+        F = g.num_atoms
+        self._F = F
+        self._nbytes = (F + 2 + 7) // 8
+        self.init: State = self._to_state(g.init)
+        self.has_goal: bool = g.has_goal
+        self._goal_pos = self._mask(g.goal_pos)
+        self._goal_neg = self._mask(g.goal_neg)
+        self._build_trigger_index()
+        self._masks: dict[int, tuple[int, int]] = {}
+        self.cache: dict[str, object] = {}  # derived structures (e.g. heuristics' arrays)
+        self._fixed = self._fixed_objects()
+
+    # ------------------------------------------------------------------ basics
+    @property
+    def num_actions(self) -> int:
+        return self._g.num_actions
+
+    @property
+    def num_atoms(self) -> int:
+        return self._F
+
+    @property
+    def grounding(self) -> Grounding:
+        """The raw arrays (for heuristics and benchmarks)."""
+        return self._g
+
+    def schema_counts(self) -> dict[str, int]:
+        """Ground actions per action schema."""
+        off = self._g.offsets
+        return {sc.name: int(off[i + 1] - off[i]) for i, sc in enumerate(self._g.schemas)}
+
+    def action_cost(self, a: int) -> float:
+        return float(self._g.cost[a])
+
+    def action_name(self, a: int) -> str:
+        """PDDL form, e.g. ``(pick c1 side)``."""
+        g = self._g
+        if not 0 <= a < g.num_actions:
+            raise IndexError(f"action index {a} out of range (0..{g.num_actions - 1})")
+        s = int(np.searchsorted(g.offsets, a, side="right") - 1)
+        sc = g.schemas[s]
+        args = sc.args[a - g.offsets[s]]
+        return "(" + " ".join([sc.name, *(g.objects[i] for i in args)]) + ")"
+
+    def action_index(self, name: str) -> int:
+        """Inverse of :meth:`action_name` (case-insensitive); KeyError if no such ground action."""
+        m = _NAME_RE.match(name.strip().lower())
+        if not m:
+            raise KeyError(f"not an action in PDDL form: {name!r}")
+        s = self._sid.get(m.group(1))
+        if s is None:
+            raise KeyError(f"no action schema '{m.group(1)}'")
+        g, sc = self._g, self._g.schemas[s]
+        try:
+            args = [self._oid[x] for x in m.group(2).split()]
+        except KeyError as exc:
+            raise KeyError(f"unknown object {exc} in {name!r}") from None
+        if len(args) != len(sc.params):
+            raise KeyError(f"'{sc.name}' takes {len(sc.params)} arguments: {name!r}")
+        k = 0
+        for x in args:
+            k = k * g.radix + x
+        pos = int(np.searchsorted(sc.keys, k))
+        if pos >= len(sc.keys) or sc.keys[pos] != k:
+            raise KeyError(f"no ground action {name!r} (types or static preconditions exclude it)")
+        return int(g.offsets[s] + pos)
+
+    # ------------------------------------------------------------------ atoms
+    def atom_name(self, i: int) -> str:
+        g = self._g
+        args = [g.objects[x] for x in g.atom_args[i] if x >= 0]
+        return "(" + " ".join([g.preds[int(g.atom_pred[i])], *args]) + ")"
+
+    def _parse_atom(self, atom: str) -> tuple[int, list[int]]:
+        m = _NAME_RE.match(atom.strip().lower())
+        if not m or m.group(1) not in self._pid:
+            raise KeyError(f"not an atom of a declared predicate: {atom!r}")
+        p = self._pid[m.group(1)]
+        try:
+            args = [self._oid[x] for x in m.group(2).split()]
+        except KeyError as exc:
+            raise KeyError(f"unknown object {exc} in {atom!r}") from None
+        if len(args) != self._g.arity[p]:
+            raise KeyError(f"'{m.group(1)}' takes {self._g.arity[p]} arguments: {atom!r}")
+        return p, args
+
+    def atom_index(self, atom: str) -> int | None:
+        """Id of a fluent atom in the state bitset, or None (static or never relevant)."""
+        p, args = self._parse_atom(atom)
+        k = self._g.key(p, args)
+        pos = int(np.searchsorted(self._g.atom_keys, k))
+        if pos < self._F and self._g.atom_keys[pos] == k:
+            return pos
+        return None
+
+    def holds(self, state: State, atom: str) -> bool:
+        """Truth of an atom such as ``"(on c1 side)"``, static atoms included."""
+        p, args = self._parse_atom(atom)
+        g = self._g
+        if g.static[p]:
+            sk = g.static_keys[p]
+            k = g.key(p, args)
+            return bool(len(sk)) and bool(np.isin(k, sk))
+        i = self.atom_index(atom)
+        return i is not None and bool((state >> i) & 1)
+
+    def atoms(self, state: State) -> set[str]:
+        """The true fluent atoms, e.g. ``{"(on c1 side)", "(handempty)"}``."""
+        return {self.atom_name(int(i)) for i in np.flatnonzero(self.bits(state)[: self._F])}
+
+    def state_from_atoms(self, atoms: Iterable[str]) -> State:
+        """A state from fluent atom strings (statics are not part of states)."""
+        s = 0
+        for atom in atoms:
+            i = self.atom_index(atom)
+            if i is None:
+                p, _ = self._parse_atom(atom)
+                if self._g.static[p]:
+                    continue
+                raise KeyError(f"atom {atom!r} is not relevant to any action or the goal")
+            s |= 1 << i
+        return s
+
+    # ------------------------------------------------------------------ states
+    def bits(self, state: State) -> np.ndarray:
+        """The state as a bool array of length num_atoms + 2 (slot F true, F+1 false)."""
+        raw = np.frombuffer(state.to_bytes(self._nbytes, "little"), dtype=np.uint8)
+        b = np.unpackbits(raw, bitorder="little", count=self._F + 2).view(bool)
+        b[self._F] = True
+        b[self._F + 1] = False
+        return b
+
+    def _to_state(self, b: np.ndarray) -> State:
+        return int.from_bytes(np.packbits(b[: self._F], bitorder="little").tobytes(), "little")
+
+    @staticmethod
+    def _mask(ids: np.ndarray) -> int:
+        s = 0
+        for i in np.asarray(ids).tolist():
+            s |= 1 << i
+        return s
+
+    def is_goal(self, state: State) -> bool:
+        """All goal literals hold (True everywhere when the problem has no goal)."""
+        if self._g.goal_false:
+            return False
+        return (state & self._goal_pos) == self._goal_pos and not (state & self._goal_neg)
+
+    def _build_trigger_index(self) -> None:
+        """File each action under its positive precondition shared by the fewest actions.
+
+        The precondition columns are reordered by that fan-out too, so column 1
+        is the next most selective atom: a cheap first filter on the candidates
+        before the full check."""
+        g, F = self._g, self._F
+        pp = g.pre_pos
+        fan = np.bincount(pp.ravel(), minlength=F + 2).astype(np.int64)
+        fan[F:] = np.iinfo(np.int64).max  # the padding slots: not real preconditions
+        order_cols = np.argsort(fan[pp], axis=1, kind="stable")
+        pp = np.take_along_axis(pp, order_cols, axis=1)
+        self._pp = np.ascontiguousarray(pp)
+        self._pp1 = np.ascontiguousarray(pp[:, 1]) if pp.shape[1] > 1 else None
+        self._pn = np.ascontiguousarray(g.pre_neg)
+        self._pn0 = np.ascontiguousarray(g.pre_neg[:, 0]) if g.pre_neg.shape[1] == 1 else None
+        trig = pp[:, 0] if len(pp) else np.zeros(0, np.int64)
+        order = np.argsort(trig, kind="stable")
+        self._trig_act = order.astype(np.int64)
+        self._trig_ptr = np.searchsorted(trig[order], np.arange(F + 2)).astype(np.int64)
+        self._has_trig = (self._trig_ptr[1:F + 1] - self._trig_ptr[:F]) > 0
+        self._free = order[trig[order] == F]  # no positive precondition: always candidates
+        self._add_ptr = g.add_ptr.tolist()
+        self._del_ptr = g.del_ptr.tolist()
+
+    def _applicable_bits(self, b: np.ndarray) -> np.ndarray:
+        """Applicable ground actions for a bool state array (not sorted)."""
+        true = np.flatnonzero(b[: self._F] & self._has_trig)
+        ptr = self._trig_ptr
+        if len(true) == 1:
+            t = int(true[0])
+            cand = self._trig_act[ptr[t]:ptr[t + 1]]
+        elif len(true) == 0:
+            cand = self._trig_act[:0]
+        else:
+            lo = ptr[true]
+            n = ptr[true + 1] - lo
+            tot = int(n.sum())
+            # concatenated ranges [lo_i, lo_i + n_i) without a Python loop
+            cand = self._trig_act[np.repeat(lo - np.cumsum(n) + n, n) + np.arange(tot)]
+        if len(self._free):
+            cand = np.concatenate([cand, self._free])
+        if self._pp1 is not None:
+            cand = cand[b[self._pp1[cand]]]
+        ok = np.logical_and.reduce(b[self._pp[cand]], axis=1)
+        if self._pn0 is not None:
+            ok &= ~b[self._pn0[cand]]
+        else:
+            ok &= ~np.logical_or.reduce(b[self._pn[cand]], axis=1)
+        return cand[ok]
+
+    def applicable(self, state: State) -> Sequence[int]:
+        """Indices of the ground actions applicable in ``state``, ascending."""
+        out = self._applicable_bits(self.bits(state))
+        out.sort()
+        return out.tolist()
+
+    def is_applicable(self, state: State, a: int) -> bool:
+        b = self.bits(state)
+        g = self._g
+        return bool(b[g.pre_pos[a]].all() and not b[g.pre_neg[a]].any())
+
+    def _effect_masks(self, a: int) -> tuple[int, int]:
+        m = self._masks.get(a)
+        if m is None:
+            g = self._g
+            add = self._mask(g.add_idx[g.add_ptr[a]:g.add_ptr[a + 1]])
+            dele = self._mask(g.del_idx[g.del_ptr[a]:g.del_ptr[a + 1]])
+            m = (add, ~dele)
+            self._masks[a] = m
+        return m
+
+    def successor(self, state: State, a: int) -> State:
+        """The state after ``a`` (delete effects first, then add effects, as in PDDL).
+        Does not check applicability (see :meth:`is_applicable`)."""
+        add, keep = self._effect_masks(int(a))
+        return (state & keep) | add
+
+    def rollout(self, rng: np.random.Generator, max_steps: int, state: State | None = None,
+                until_goal: bool = False) -> Rollout:
+        """A uniformly random walk of up to ``max_steps`` actions.
+
+        Works on a bool array in place (no big-int conversions per step); this is
+        the inner loop of MCTS-style search and of the symbolic benchmark."""
+        g = self._g
+        b = self.bits(self.init if state is None else state).copy()
+        taken: list[int] = []
+        dead = False
+        aptr, aidx, dptr, didx = self._add_ptr, g.add_idx, self._del_ptr, g.del_idx
+        u = rng.random(max_steps)  # one draw per step, batched (Generator calls are slow)
+        for i in range(max_steps):
+            if until_goal and self.is_goal(self._to_state(b)):
+                break
+            app = self._applicable_bits(b)
+            if len(app) == 0:
+                dead = True
+                break
+            a = int(app[int(u[i] * len(app))])
+            b[didx[dptr[a]:dptr[a + 1]]] = False
+            b[aidx[aptr[a]:aptr[a + 1]]] = True
+            taken.append(a)
+        return Rollout(taken, self._to_state(b), dead)
+
+    # ------------------------------------------------------------------ kinematics
+    def _fixed_objects(self) -> frozenset[str]:
+        fixed_types = set(self.extension.fixed_types)
+        out = set()
+        for name, t in self.objects.items():
+            while t is not None:
+                if t in fixed_types:
+                    out.add(name)
+                    break
+                t = self.types.get(t)
+        return frozenset(out)
+
+    def _true_tuples(self, state: State, pred: str) -> list[tuple[str, ...]]:
+        g = self._g
+        p = self._pid[pred]
+        if g.static[p]:
+            keys = g.static_keys[p]
+            ar = g.arity[p]
+            cols = [(keys // g.radix ** (g.max_arity - 1 - j)) % g.radix for j in range(ar)]
+            return [tuple(g.objects[int(c[r])] for c in cols) for r in range(len(keys))]
+        b = self.bits(state)[: self._F]
+        sel = np.flatnonzero(b & (g.atom_pred == p))
+        return [tuple(g.objects[x] for x in g.atom_args[i] if x >= 0) for i in sel]
+
+    def kinematics(self, state: State) -> KinematicStructure:
+        """The support forest, held object and movable set that ``state`` implies."""
+        ext = self.extension
+        supports: dict[str, list[str]] = {}
+        for pred in ext.support:
+            for x, y in self._true_tuples(state, pred):
+                supports.setdefault(x, []).append(y)
+        held = sorted({t[0] for pred in ext.grasp for t in self._true_tuples(state, pred)})
+        movable = frozenset(t[0] for pred in ext.movable for t in self._true_tuples(state, pred))
+        return KinematicStructure(
+            supports={x: tuple(sorted(set(ys))) for x, ys in sorted(supports.items())},
+            held=held[0] if held else None,
+            movable=movable,
+            fixed=self._fixed,
+            objects=tuple(self.objects),
+        )
+
+    def __repr__(self) -> str:
+        return (f"Task({self.problem_path.name}: {len(self.objects)} objects, "
+                f"{self.num_actions} ground actions, {self._F} atoms)")
+

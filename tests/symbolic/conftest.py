@@ -1,0 +1,56 @@
+"""Shared paths and helpers for the symbolic-layer tests."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+PDDL = REPO / "pddl"
+CORPUS = (REPO / ".." / "shared" / "corpus" / "pddl").resolve()
+
+
+def corpus_pairs() -> list[tuple[Path, Path]]:
+    """(domain, problem) for every problem file in the corpus.
+
+    A folder may hold several domains (tmkit): a problem goes with the domain of
+    the same name that shares the longest file-name prefix with it."""
+    if not CORPUS.is_dir():
+        return []
+    pairs = []
+    for d in sorted(p for p in CORPUS.rglob("*") if p.is_dir()):
+        files = sorted(d.glob("*.pddl"))
+        doms, probs = [], []
+        for f in files:
+            head = f.read_text(errors="replace")
+            m = re.search(r"\(\s*define\s*\(\s*(domain|problem)\s+([^\s()]+)", head, re.I)
+            if not m:
+                continue
+            if m.group(1).lower() == "domain":
+                doms.append((f, m.group(2).lower()))
+            else:
+                dn = re.search(r"\(\s*:domain\s+([^\s()]+)", head, re.I)
+                probs.append((f, dn.group(1).lower() if dn else ""))
+        for p, dname in probs:
+            cands = [f for f, n in doms if n == dname] or [f for f, _ in doms]
+            if not cands:
+                continue
+
+            def shared_prefix(f: Path) -> int:
+                a, b = f.stem, p.stem
+                return next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
+
+            pairs.append((max(cands, key=shared_prefix), p))
+    return pairs
+
+
+def run_check(*args: str | Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hybrid", "check", *map(str, args)],
+                          capture_output=True, text=True, cwd=REPO, timeout=120)
+
+
+needs_corpus = pytest.mark.skipif(not CORPUS.is_dir(), reason="../shared/corpus/pddl absent")
