@@ -6,3 +6,22 @@ full path across kinematic switches (Toussaint, IJCAI 2015).
 """
 
 __version__ = "0.1.0"
+
+__all__ = ["load", "plan", "validate", "Problem", "Solution"]
+
+
+def __getattr__(name: str):
+    # Lazy: `import hybrid` stays cheap (the CLI imports what each command needs).
+    if name in ("load", "plan", "Problem"):
+        from hybrid import api
+
+        return getattr(api, name)
+    if name == "validate":
+        from hybrid.validate import validate
+
+        return validate
+    if name == "Solution":
+        from hybrid.report import Solution
+
+        return Solution
+    raise AttributeError(f"module 'hybrid' has no attribute '{name}'")

@@ -1,0 +1,1 @@
+"""Observers that visualize a run. Planning never depends on them."""

@@ -1,0 +1,188 @@
+"""A rerun recording of a whole run, written as an observer.
+
+The logger only *receives* what search and the optimizers emit; it never feeds
+anything back, so planning gives identical results with or without it. Any
+failure inside rerun is swallowed after one warning: a broken viewer must not
+break a plan.
+
+Timelines (``set_time`` is sticky in rerun, so each phase resets the others):
+
+- ``search``    sequence = candidate index; the candidate's action sequence as
+  text, its end-state object transforms, its score and the best-so-far as scalars,
+  pruned/failed candidates marked in the text log;
+- ``keyframe``  sequence = switch index; robot and objects at each keyframe;
+- ``path``      sequence = time step; robot and objects along the full path;
+- ``solver``    sequence = outer iteration; cost and violations per level.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+TIMELINES = ("search", "keyframe", "path", "solver")
+
+
+def _xyzw(q_wxyz: np.ndarray) -> list[float]:
+    w, x, y, z = (float(v) for v in q_wxyz)
+    return [x, y, z, w]
+
+
+class RerunLogger:
+    """Write a .rrd file (``path``) or stream to a spawned viewer (``spawn=True``)."""
+
+    def __init__(self, path: str | Path | None = None, *, spawn: bool = False,
+                 recording_id: str = "hybrid") -> None:
+        import rerun as rr
+
+        self._rr = rr
+        self.rec = rr.RecordingStream("hybrid", recording_id=recording_id)
+        self.path = Path(path) if path else None
+        self._ok = True
+        self._candidates = 0
+        self._best = -np.inf
+        self._solver_steps: dict[str, int] = {}
+        if self.path is not None:
+            self.rec.save(str(self.path))
+        elif spawn:
+            self.rec.spawn()
+
+    # -- safety -----------------------------------------------------------------
+    def _guard(self, fn, *args, **kw) -> None:
+        if not self._ok:
+            return
+        try:
+            fn(*args, **kw)
+        except Exception as exc:  # pragma: no cover - depends on rerun internals
+            self._ok = False
+            warnings.warn(f"rerun logging disabled after an error: {exc}", stacklevel=2)
+
+    def _time(self, timeline: str, i: int) -> None:
+        self.rec.reset_time()
+        self.rec.set_time(timeline, sequence=int(i))
+
+    # -- world ------------------------------------------------------------------
+    def log_scene(self, scene: Any) -> None:
+        """Static shapes (at the origin of each object's entity) + initial poses."""
+        self._guard(self._log_scene, scene)
+
+    def _log_scene(self, scene: Any) -> None:
+        rr = self._rr
+        for name, obj in scene.objects.items():
+            color = getattr(obj, "color", None)
+            rgb = [int(255 * c) if max(color) <= 1.0 else int(c) for c in color][:3] if color is not None else None
+            ent = f"world/objects/{name}"
+            if obj.shape == "box":
+                arch = rr.Boxes3D(half_sizes=[[s / 2 for s in obj.size]], colors=rgb and [rgb],
+                                  fill_mode="solid", labels=[name])
+            else:
+                r, h = obj.size[0], obj.size[1]
+                arch = rr.Cylinders3D(lengths=[h], radii=[r], colors=rgb and [rgb],
+                                      fill_mode="solid", labels=[name])
+            self.rec.log(f"{ent}/shape", arch, static=True)
+        initial = {n: np.r_[o.position, o.quaternion] for n, o in scene.objects.items()}
+        for tl in ("search", "keyframe", "path"):
+            self._time(tl, 0)
+            self._log_poses(initial)
+        self._initial = initial
+
+    def _log_poses(self, poses: Mapping[str, np.ndarray]) -> None:
+        rr = self._rr
+        for name in sorted(poses):
+            p = np.asarray(poses[name], dtype=float)
+            ent = f"world/objects/{name}" if not name.startswith("robot") else f"world/{name}"
+            if p.shape[0] >= 7:
+                self.rec.log(ent, rr.Transform3D(translation=p[:3], quaternion=rr.Quaternion(xyzw=_xyzw(p[3:7]))))
+            else:
+                self.rec.log(ent, rr.Transform3D(translation=p[:3]))
+
+    # -- search events ----------------------------------------------------------
+    def __call__(self, event: Any) -> None:
+        self._guard(self._on_event, event)
+
+    def _on_event(self, event: Any) -> None:
+        rr = self._rr
+        kind = getattr(event, "kind", None) or (event.get("kind") if isinstance(event, dict) else None)
+        get = (lambda k, d=None: event.get(k, d)) if isinstance(event, dict) else (lambda k, d=None: getattr(event, k, d))
+        if kind in ("scored", "evaluated", "candidate"):
+            self._candidates += 1
+            i = self._candidates
+            self._time("search", i)
+            result = get("result")
+            score = float(getattr(result, "score", get("score", np.nan)) if result is not None else get("score", np.nan))
+            names = get("actions") or get("plan") or []
+            feasible = bool(getattr(result, "feasible", True)) if result is not None else True
+            tag = "" if feasible else " [infeasible]"
+            self.rec.log("search/candidates", rr.TextLog(f"#{i} score={score:.4g}{tag}: " + " ".join(names),
+                                                         level="INFO" if feasible else "WARN"))
+            if np.isfinite(score):
+                self.rec.log("search/score", rr.Scalars(score))
+                if feasible and score > self._best:
+                    self._best = score
+            if np.isfinite(self._best):
+                self.rec.log("search/best", rr.Scalars(self._best))
+            poses = getattr(result, "poses", None) if result is not None else None
+            if poses:
+                self._log_poses(poses)
+        elif kind in ("pruned", "failed"):
+            self._time("search", self._candidates)
+            reason = get("reason", "")
+            self.rec.log("search/candidates", rr.TextLog(f"{kind}: {reason}", level="WARN"))
+        elif kind in ("solver",):  # per outer iteration of an optimizer
+            level = str(get("level", "nlp"))
+            k = self._solver_steps.get(level, 0)
+            self._solver_steps[level] = k + 1
+            self._time("solver", k)
+            for key in ("sos", "max_eq", "max_ineq"):
+                v = get(key)
+                if v is not None and np.isfinite(v):
+                    self.rec.log(f"solver/{level}/{key}", rr.Scalars(float(v)))
+
+    # -- solution ---------------------------------------------------------------
+    def log_solution(self, solution: Any) -> None:
+        self._guard(self._log_solution, solution)
+
+    def _log_solution(self, solution: Any) -> None:
+        rr = self._rr
+        kf = getattr(solution, "keyframes", None)
+        if kf is not None and getattr(kf, "poses", None):
+            for i, poses in enumerate(kf.poses):
+                self._time("keyframe", i)
+                self._log_poses(poses)
+        path = getattr(solution, "path", None)
+        if path is not None and getattr(path, "poses", None):
+            grip = []
+            for i, poses in enumerate(path.poses):
+                self._time("path", i)
+                self._log_poses(poses)
+                g = next((poses[k] for k in sorted(poses) if "gripper" in k), None)
+                if g is not None:
+                    grip.append(np.asarray(g)[:3])
+            if grip:
+                self.rec.log("world/gripper_trace", rr.LineStrips3D([np.array(grip)]), static=True)
+        plan = getattr(solution, "plan", None)
+        if plan:
+            self.rec.log("plan", rr.TextDocument("\n".join(plan)), static=True)
+
+    def close(self) -> None:
+        if self._ok:
+            try:
+                self.rec.flush()
+            except Exception:  # pragma: no cover
+                print("hybrid: warning: could not flush the rerun recording", file=sys.stderr)
+
+
+def read_back(path: str | Path) -> dict[str, set[str]]:
+    """Entity path -> timelines it has data on (static data: ``'static'``); for tests."""
+    from rerun.chunk import RrdReader
+
+    out: dict[str, set[str]] = {}
+    for chunk in RrdReader(str(path)).stream():
+        ent = str(chunk.entity_path)
+        tls = set(chunk.timeline_names) if not chunk.is_static else {"static"}
+        out.setdefault(ent, set()).update(tls)
+    return out
