@@ -48,6 +48,10 @@ class KinState:
     rot: np.ndarray  # (n,) bool
     anc: np.ndarray  # (F, n) bool: DOF c moves frame f
 
+    def take(self, rows: np.ndarray) -> "KinState":
+        """The FK of a subset of the batch (slices of a trajectory)."""
+        return KinState(self.R[rows], self.p[rows], self.axes[rows], self.anchors[rows], self.rot, self.anc)
+
     def pos_jac(self, f: np.ndarray | int, points: np.ndarray) -> np.ndarray:
         """d points / dx, points (B, 3) rigidly attached to frame(s) f -> (B, 3, n)."""
         lin = np.cross(self.axes, points[:, None, :] - self.anchors)  # (B, n, 3)

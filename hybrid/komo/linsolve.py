@@ -9,7 +9,7 @@ banded storage goes to a sparse LU. The choice is made once per pattern
 (:class:`StructureCache`) from the Jacobian's sparsity, so repeated
 iterations pay only the numeric work.
 
-BLAS is limited to one thread for the banded factorization: measured here,
+BLAS is limited to one thread for every factorization: measured here,
 ``cholesky_banded`` at n=15000, u=44 takes 6 ms on one thread and anywhere from
 28 ms to 11 s with two (the threads fight over two shared cores).
 """
@@ -100,6 +100,11 @@ def solve_spd(
 ) -> np.ndarray:
     """Solve (Jw^T Jw + damping I) dx = g by the chosen method."""
     n = Jw.shape[1]
+    with _blas_controller().limit(limits=1, user_api="blas"):
+        return _solve(method, Jw, g, damping, u, n)
+
+
+def _solve(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int, n: int) -> np.ndarray:
     if method == "dense":
         H = normal_matrix_dense(Jw)
         H[np.diag_indices(n)] += damping
@@ -111,12 +116,11 @@ def solve_spd(
     if method == "banded":
         ab = normal_matrix_banded(Jw, u)
         ab[u] += damping
-        with _blas_controller().limit(limits=1, user_api="blas"):
-            try:
-                cb = sla.cholesky_banded(ab, lower=False, check_finite=False)
-            except np.linalg.LinAlgError as e:
-                raise SolveFailed(str(e)) from e
-            return sla.cho_solve_banded((cb, False), g, check_finite=False)
+        try:
+            cb = sla.cholesky_banded(ab, lower=False, check_finite=False)
+        except np.linalg.LinAlgError as e:
+            raise SolveFailed(str(e)) from e
+        return sla.cho_solve_banded((cb, False), g, check_finite=False)
     H = (Jw.T.tocsr() @ Jw + damping * sp.eye(n, format="csr")).tocsc()
     try:
         lu = spla.splu(H, permc_spec="MMD_AT_PLUS_A")

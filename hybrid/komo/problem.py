@@ -35,7 +35,9 @@ class Feature(Protocol):
     (negative for prefix slices; features of switching kinematics use ``t`` to
     know which object is held) and returns ``y`` (B, dim) and ``J`` (B, dim, len(columns)),
     the Jacobian with respect to ``X[:, columns]`` only (a declared sparsity, as Drake's
-    Bindings declare theirs).
+    Bindings declare theirs). Kinematic features may also offer
+    ``evaluate_fk(K, X, t)`` taking precomputed FK of their ``chain`` (see
+    :meth:`hybrid.komo.kin.KinState.take`), which the adapter prefers.
     """
 
     dim: int
@@ -157,6 +159,7 @@ class KOMONLP:
         X = np.concatenate([P.prefix, np.asarray(x, dtype=float).reshape(P.T, n)])  # row t+k is x_t
         phis, vals = [], []
         build = self._perm is None
+        fk: dict[int, object] = {}  # forward kinematics once per chain and evaluation
         rows_l, cols_l = [], []
         for i, tm in enumerate(P.terms):
             f = tm.feature
@@ -165,7 +168,13 @@ class KOMONLP:
             kk = len(coef)
             # every slice this term reads, evaluated once: t - j for j = 0..order
             need = (tm.times[None, :] - np.arange(kk)[:, None]).ravel()  # (kk*m,)
-            y, Jf = f.evaluate(X[need + k], need)
+            if hasattr(f, "evaluate_fk"):
+                key = id(f.chain)
+                if key not in fk:
+                    fk[key] = f.chain.fk(X)
+                y, Jf = f.evaluate_fk(fk[key].take(need + k), X[need + k], need)
+            else:
+                y, Jf = f.evaluate(X[need + k], need)
             y = y.reshape(kk, m, d)
             Jf = Jf.reshape(kk, m, d, -1)
             c = np.asarray(coef)[:, None, None] / P.tau ** tm.order

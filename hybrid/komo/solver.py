@@ -40,7 +40,8 @@ class SolverOptions:
     rho_factor: float = 10.0
     rho_max: float = 1e8
     constraint_tol: float = 1e-5  # outer loop stops once violations are below this
-    step_tol: float = 1e-7  # inner loop stops when max|dx| falls below this
+    step_tol: float = 1e-7  # inner loop stops when max|dx| falls below this (final outer loops)
+    step_tol_first: float = 1e-3  # ...and below this in the first outer loop, tightening x0.1 per loop
     rel_decrease_tol: float = 1e-12
     damping: float = 1e-6  # Levenberg damping, adapted per step
     damping_min: float = 1e-10
@@ -165,6 +166,7 @@ def solve(
         A = float(r @ r)
         inner = 0
         inner_status = "max-inner"
+        step_tol = max(opt.step_tol, opt.step_tol_first * 0.1 ** (outer - 1)) if has_con else opt.step_tol
         while inner < opt.max_inner_per_outer and total_inner < opt.max_inner:
             inner += 1
             total_inner += 1
@@ -201,7 +203,7 @@ def solve(
                     return fault("NaN/Inf in phi along every step", phi, total_inner, outer)
                 damping = min(damping * 10.0, opt.damping_max)
                 inner_status = "line-search"
-                if np.max(np.abs(dx)) * alpha < opt.step_tol:
+                if np.max(np.abs(dx)) * alpha < step_tol:
                     break
                 continue
             if not _finite_jac(Jn):
@@ -213,7 +215,7 @@ def solve(
             step = float(np.max(np.abs(alpha * dx))) if n else 0.0
             dec = A - An
             x, phi, J, r, w, A = xn, phin, Jn, rn, wn, An
-            if step < opt.step_tol or dec <= opt.rel_decrease_tol * max(A, 1e-300):
+            if step < step_tol or dec <= opt.rel_decrease_tol * max(A, 1e-300):
                 inner_status = "converged"
                 break
         s, me, mi = violations(phi, types)
@@ -229,7 +231,7 @@ def solve(
         if not has_con:
             status = "converged" if inner_status == "converged" else inner_status
             break
-        if viol <= opt.constraint_tol and inner_status == "converged":
+        if viol <= opt.constraint_tol and inner_status == "converged" and step_tol <= opt.step_tol:
             status = "converged"
             break
         if total_inner >= opt.max_inner:

@@ -1,0 +1,193 @@
+"""Pick-and-place sequences as KOMO problems across kinematic switches (paper section 4.2).
+
+x_t = (robot joints, 6-DoF manipulation frame m). Manipulation i has two phases
+(approach, carry) of ``steps`` slices each; it grasps at t_g = (2i+1)S - 1 and
+places at t_p = (2i+2)S - 1. Terms:
+
+- control cost: squared velocities (order 1, keyframes) or accelerations (order 2, path);
+- a weak homing prior on the arm joints, joint limits (INEQ);
+- grasp: pose of m == the object's current pose at t_g (9 EQ rows, :class:`FramePose`);
+- in hand: zero velocity of m on (t_g, t_p] (EQ, order 1), and the grasp point
+  inside the object (|m translation| <= bound, INEQ);
+- place: pose of m == the given placement at t_p (from level 1);
+- collisions (one accumulated INEQ row per slice, :class:`Collisions`).
+
+The held object's pose is always m's pose, every other object is at its last
+placement: long-range dependencies never appear, so the Jacobian stays banded.
+Every multi-manipulation term is ONE term with per-slice targets, so evaluation
+cost does not grow with a Python loop over manipulations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hybrid.komo.collisions import Body, Collisions, Schedule
+from hybrid.komo.features import JointLimits, JointState
+from hybrid.komo.kin import Chain
+from hybrid.komo.nlp import EQ, INEQ, SOS
+from hybrid.komo.problem import KOMOProblem
+from hybrid.komo.world_features import FramePose, pose_target
+
+
+@dataclass(frozen=True)
+class PickPlace:
+    """Move ``obj`` from ``pick_support`` onto ``place_support`` at pose (R, p)."""
+
+    obj: str
+    pick_support: str
+    place_support: str
+    R: np.ndarray
+    p: np.ndarray
+
+
+@dataclass
+class ManipulationProblem:
+    """The built problem plus what is needed to interpret its solution."""
+
+    problem: KOMOProblem
+    chain: Chain
+    bodies: list[Body]
+    collisions: Collisions
+    grasp_times: np.ndarray
+    place_times: np.ndarray
+    steps: int
+    robot_columns: np.ndarray
+
+
+def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, steps: int) -> Schedule:
+    names = {b.name: i for i, b in enumerate(bodies)}
+    O, Tk = len(bodies), T + k
+    holder = np.full(Tk, -1, np.int64)
+    R = np.broadcast_to(np.array([b.R for b in bodies]), (Tk, O, 3, 3)).copy()
+    p = np.broadcast_to(np.array([b.p for b in bodies]), (Tk, O, 3)).copy()
+    contact = np.zeros((Tk, O), dtype=bool)
+    for i, op in enumerate(ops):
+        o = names[op.obj]
+        tg, tp = (2 * i + 1) * steps - 1 + k, (2 * i + 2) * steps - 1 + k
+        holder[tg: tp + 1] = o
+        R[tp + 1:, o] = op.R
+        p[tp + 1:, o] = op.p
+        contact[tg: tp + 1, names[op.pick_support]] = True
+        contact[tg: tp + 1, names[op.place_support]] = True
+    return Schedule(holder, R, p, contact, k)
+
+
+def build(
+    chain: Chain,
+    bodies: list[Body],
+    ops: list[PickPlace],
+    start: np.ndarray,
+    steps: int = 1,
+    order: int = 1,
+    margin: float = 0.02,
+    control_scale: float = 1.0,
+    manip_scale: float = 0.3,
+    home_scale: float = 0.05,
+    x_init: np.ndarray | None = None,
+) -> ManipulationProblem:
+    """Keyframes: ``steps=1, order=1``; full path: ``steps=20, order=2``."""
+    M = len(ops)
+    T = 2 * M * steps
+    n = chain.n
+    mcols = chain.manip_columns()
+    rcols = np.setdiff1d(np.arange(n), mcols)
+    start = np.asarray(start, float)
+    P = KOMOProblem(T=T, n=n, prefix=np.repeat(start[None], order, axis=0), tau=1.0)
+    P.x_init = x_init
+    allt = slice(None)
+    P.add(JointState(rcols), allt, SOS, order=order, scale=control_scale, name="control")
+    P.add(JointState(mcols), allt, SOS, order=order, scale=manip_scale, name="control-manip")
+    arm = np.array([c for c in rcols if chain.rot[c] and chain.joints[_joint_of(chain, c)].type == "revolute"])
+    if arm.size and home_scale > 0:
+        P.add(JointState(arm), allt, SOS, scale=home_scale, target=chain.home[arm], name="home")
+    lo, hi = chain.limits[rcols, 0], chain.limits[rcols, 1]
+    fin = np.isfinite(lo) & np.isfinite(hi)
+    P.add(JointLimits(rcols[fin], lo[fin], hi[fin]), allt, INEQ, name="limits")
+
+    names = {b.name: i for i, b in enumerate(bodies)}
+    tg = (2 * np.arange(M) + 1) * steps - 1
+    tp = (2 * np.arange(M) + 2) * steps - 1
+    sched = build_schedule(bodies, ops, T, order, steps)
+    # where each object is when grasped: its last placement before t_g
+    grasp_targets = np.array([pose_target(sched.R[t + order, names[op.obj]], sched.p[t + order, names[op.obj]])
+                              for t, op in zip(tg, ops)])
+    place_targets = np.array([pose_target(op.R, op.p) for op in ops])
+    pose = FramePose(chain, "manip")
+    P.add(pose, tg, EQ, target=grasp_targets, name="grasp")
+    P.add(pose, tp, EQ, target=place_targets, name="place")
+    held = np.concatenate([np.arange(a + 1, b + 1) for a, b in zip(tg, tp)])
+    P.add(JointState(mcols), held, EQ, order=1, name="in-hand")
+    bound = np.array([0.5 * bodies[names[op.obj]].half.min() for op in ops])[:, None]
+    tcols = mcols[:3]
+    P.add(JointState(tcols), tg, INEQ, scale=1.0, target=np.repeat(bound, 3, axis=1), name="grasp-in-object+")
+    P.add(JointState(tcols), tg, INEQ, scale=-1.0, target=-np.repeat(bound, 3, axis=1), name="grasp-in-object-")
+    coll = Collisions(chain, bodies, sched, margin=margin)
+    P.add(coll, allt, INEQ, name="collisions")
+    return ManipulationProblem(P, chain, bodies, coll, tg, tp, steps, rcols)
+
+
+def _joint_of(chain: Chain, col: int) -> int:
+    for i, j in enumerate(chain.joints):
+        if j.offset <= col < j.offset + j.dofs:
+            return i
+    raise IndexError(col)
+
+
+def interpolate_keyframes(keyframes: np.ndarray, start: np.ndarray, steps: int) -> np.ndarray:
+    """Full-path initialization: per phase, a linear blend from the previous keyframe
+    (the start for the first) to the phase's keyframe (paper section 4.2)."""
+    K = np.asarray(keyframes, float)
+    prev = np.vstack([np.asarray(start, float)[None], K[:-1]])
+    s = (np.arange(1, steps + 1) / steps)[None, :, None]
+    X = prev[:, None, :] + s * (K - prev)[:, None, :]
+    return X.reshape(-1, K.shape[1])
+
+
+def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start: np.ndarray,
+                   grasp_offset: float = 0.01) -> np.ndarray:
+    """A collision-aware-enough initialization of the 2M keyframes, no optimization.
+
+    For robots that start with a planar base and a vertical lift (the default
+    robot): keep the arm in its home posture (which approaches from above),
+    drive the base so that the gripper sits ``grasp_offset`` above the object's
+    centre, and use one base heading per manipulation (pick -> place direction)
+    so the in-hand grasp pose m can stay constant. Other robots get ``start``
+    everywhere. Returns (2M, n).
+    """
+    from hybrid.world.rotations import matrix_to_rotvec, rot_z
+
+    n = chain.n
+    M = len(ops)
+    X = np.repeat(np.asarray(start, float)[None], 2 * M, axis=0)
+    j0, j1 = chain.joints[0], chain.joints[1] if len(chain.joints) > 1 else None
+    if not (j0.type == "planar" and j1 is not None and j1.type == "prismatic" and np.allclose(j1.axis, [0, 0, 1])):
+        return X
+    names = {b.name: i for i, b in enumerate(bodies)}
+    ref = np.asarray(start, float).copy()
+    ref[j0.offset: j0.offset + 3] = 0.0
+    ref[j1.offset] = 0.0
+    mc = chain.manip_columns()
+    ref[mc] = 0.0
+    K = chain.fk(ref[None])
+    g = chain.index[chain.gripper]
+    off = K.p[0, g]  # gripper position with the base at the origin, heading +x, lift 0
+    Rg0 = K.R[0, g]
+    for i, op in enumerate(ops):
+        b = bodies[names[op.obj]]
+        a, c = b.p[:2], np.asarray(op.p, float)[:2]
+        h = float(np.arctan2(*(c - a)[::-1])) if np.linalg.norm(c - a) > 1e-9 else 0.0
+        Rz = rot_z(h)
+        for r, (R_o, p_o) in enumerate(((b.R, b.p), (op.R, op.p))):
+            tgt = np.asarray(p_o, float) + np.array([0.0, 0.0, grasp_offset])
+            x = X[2 * i + r]
+            x[j0.offset: j0.offset + 2] = tgt[:2] - (Rz @ off)[:2]
+            x[j0.offset + 2] = h
+            x[j1.offset] = tgt[2] - off[2]
+            Rg = Rz @ Rg0
+            pg = np.array([*(tgt[:2]), tgt[2]])
+            x[mc[:3]] = Rg.T @ (np.asarray(p_o, float) - pg)
+            x[mc[3:]] = matrix_to_rotvec(Rg.T @ np.asarray(R_o, float))
+    return X
