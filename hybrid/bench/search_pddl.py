@@ -1,7 +1,7 @@
 """Plain PDDL through our search layer, beside Fast Downward.
 
 For every blocksworld and hanoi problem of ``../shared/corpus/pddl``: each
-strategy's plan length and time (symbolic only: no backend, goals terminal),
+strategy's plan length and time (on the symbolic-only backend: goals terminal),
 whether unified-planning's ``sequential_plan_validator`` accepts the plan, and
 Fast Downward's plan length and time (``up-fast-downward``'s default
 ``fast-downward`` engine, a satisficing LAMA-style configuration, through
@@ -70,6 +70,7 @@ def run(args: argparse.Namespace) -> list[dict]:
     from pathlib import Path
 
     from hybrid.errors import InputError
+    from hybrid.lgp import SymbolicBackend
     from hybrid.search import Limits, SearchProblem, make_strategy
     from hybrid.search.corpus import default_corpus, find_problems, load_corpus_task
     from hybrid.search.pddl import validate_plan
@@ -88,7 +89,8 @@ def run(args: argparse.Namespace) -> list[dict]:
         load_s = task.parse_time_s + task.ground_time_s
         fd_len, fd_t = (None, None) if args.no_fd else _fast_downward(task, args.time_limit)
         for n, strat in strategies.items():
-            problem = SearchProblem(task, None, Limits(time_limit=args.time_limit, seed=args.seed))
+            problem = SearchProblem(task, SymbolicBackend(task),
+                                    Limits(time_limit=args.time_limit, seed=args.seed))
             res = strat.search(problem)
             valid = validate_plan(task, res.best_skeleton).valid if res.found else False
             rows.append({

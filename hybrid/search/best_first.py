@@ -46,6 +46,9 @@ class BestFirstOptions:
         "help": "goal heuristics: order by h alone (greedy) or by g + weight*h (A*)"})
     weight: float = field(default=1.0, metadata={"help": "weight of h in weighted A*"})
     max_expansions: int = field(default=1_000_000, metadata={"help": "expansion budget"})
+    lazy: bool = field(default=False, metadata={
+        "help": "goal heuristics: compute h when a node is popped, not when generated "
+                "(children queue with their parent's h: far fewer h calls on wide tasks)"})
     goals: int = field(default=1, metadata={
         "help": "plain PDDL: goal plans to collect before stopping"})
     prune_infeasible: bool = field(default=True, metadata={
@@ -84,6 +87,8 @@ class BestFirst(Strategy):
             if observe:
                 ctx.emit(Pruned((), "dead-end"))
             return STOP_EXHAUSTED
+        root.priority = h0
+        lazy = o.lazy
         counter = 0
         heap: list[tuple[float, float, int, SearchNode]] = [
             (h0 if greedy else w * h0, 0.0 if greedy else h0, counter, root)]
@@ -106,6 +111,14 @@ class BestFirst(Strategy):
                     if goals >= o.goals:
                         return STOP_GOAL
                     continue
+            if lazy and node.parent is not None:
+                node.priority = hfun(node.state)
+                if math.isinf(node.priority):
+                    if observe:
+                        ctx.emit(Pruned(node.skeleton, "dead-end"))
+                    best_g[node.state] = -math.inf
+                    continue
+            hp = node.priority
             actions = node.actions
             for i in range(len(actions)):
                 child = node.transition(i, keep=False)
@@ -114,12 +127,16 @@ class BestFirst(Strategy):
                     if observe:
                         ctx.emit(Pruned(child.skeleton, "duplicate"))
                     continue
-                hc = hfun(child.state)
-                if math.isinf(hc):
-                    if observe:
-                        ctx.emit(Pruned(child.skeleton, "dead-end"))
-                    best_g[child.state] = -math.inf  # never again
-                    continue
+                if lazy:
+                    hc = hp  # its own h is computed when it is popped
+                else:
+                    hc = hfun(child.state)
+                    if math.isinf(hc):
+                        if observe:
+                            ctx.emit(Pruned(child.skeleton, "dead-end"))
+                        best_g[child.state] = -math.inf  # never again
+                        continue
+                    child.priority = hc
                 best_g[child.state] = child.g
                 counter += 1
                 if greedy:

@@ -88,8 +88,10 @@ class SearchProblem:
     """Task + backend + limits + observers: everything a strategy needs, as data.
 
     ``backend=None`` means symbolic only (plain PDDL): a goal plan scores minus
-    its cost. ``stop_at_goal`` (default: ``backend is None``) makes goal states
-    terminal; set it True as well when a symbolic-only backend serves plain PDDL.
+    its cost. ``stop_at_goal`` makes goal states terminal; by default it is on
+    when there is no geometric objective: no backend, or a symbolic-only one
+    (``backend.symbolic_only``, else ``backend.name == "symbolic"`` as
+    :class:`hybrid.lgp.SymbolicBackend` is named).
     """
 
     task: SymbolicTask
@@ -104,7 +106,10 @@ class SearchProblem:
         empty one, that is the initial state: the empty plan)."""
         if self.stop_at_goal is not None:
             return bool(self.stop_at_goal)
-        return self.backend is None
+        b = self.backend
+        if b is None:
+            return True
+        return bool(getattr(b, "symbolic_only", getattr(b, "name", "") == "symbolic"))
 
 
 @dataclass
