@@ -474,24 +474,27 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
 # ----------------------------------------------------------------------------- checks
 
 
-def _inside_support(o: ObjectSpec, s: ObjectSpec, tol: float) -> bool:
-    """Is o's centre (xy) within s's support area, in s's frame?"""
+def _inside_support(o: ObjectSpec, s: ObjectSpec, tol: float, reach: float = 0.0) -> bool:
+    """Is o's centre (xy) within s's support area grown by ``reach``, in s's frame?"""
     d = s.rotation.T @ (o.position - s.position)
     hx, hy = s.half_xy
     if s.shape == "box":
-        return abs(d[0]) <= hx + tol and abs(d[1]) <= hy + tol
-    return math.hypot(d[0], d[1]) <= hx + tol
+        return abs(d[0]) <= hx + reach + tol and abs(d[1]) <= hy + reach + tol
+    return math.hypot(d[0], d[1]) <= hx + reach + tol
+
+
+def rests_on(o: ObjectSpec, s: ObjectSpec, tol: float = CONTACT_TOL) -> bool:
+    """o's bottom touches s's top and their footprints can overlap (o's footprint
+    taken as its bounding circle: a board on two posts rests on both)."""
+    return abs(o.bottom_z - s.top_z) <= tol and _inside_support(o, s, tol, reach=o.radius)
 
 
 def _supporter(o: ObjectSpec, objects: Mapping[str, ObjectSpec], tol: float) -> str | None:
-    best = None
-    for n, s in objects.items():
-        if n == o.name:
-            continue
-        if abs(o.bottom_z - s.top_z) <= tol and _inside_support(o, s, tol):
-            if best is None or s.top_z > objects[best].top_z:
-                best = n
-    return best
+    """What o rests on: prefer a supporter under its centre, then the highest."""
+    cands = [n for n, s in objects.items() if n != o.name and rests_on(o, s, tol)]
+    if not cands:
+        return None
+    return max(cands, key=lambda n: (_inside_support(o, objects[n], tol), objects[n].top_z, n))
 
 
 def _check_physics(scene: Scene, lines: dict[tuple, int]) -> None:
@@ -500,7 +503,8 @@ def _check_physics(scene: Scene, lines: dict[tuple, int]) -> None:
         if o.fixed:
             continue
         if _supporter(o, objs, CONTACT_TOL) is None:
-            below = [s for n, s in objs.items() if n != name and _inside_support(o, s, CONTACT_TOL) and s.top_z <= o.bottom_z + CONTACT_TOL]
+            below = [s for n, s in objs.items() if n != name and _inside_support(o, s, CONTACT_TOL, o.radius)
+                     and s.top_z <= o.bottom_z + CONTACT_TOL]
             hint = f"; nearest top below is {max(below, key=lambda s: s.top_z).name} at z={max(s.top_z for s in below):.4g}" if below else ""
             field_ = ("objects", name, "position")
             raise SceneError(
@@ -518,7 +522,8 @@ def _check_physics(scene: Scene, lines: dict[tuple, int]) -> None:
 
 
 def check_against_task(scene: Scene, task: Any) -> None:
-    """Every geometric PDDL object has geometry; every scene object is a PDDL object."""
+    """Every geometric PDDL object has geometry; every scene object is a PDDL object;
+    with a symbolic Task, every initial support fact holds in the geometry."""
     objects = getattr(task, "objects", task)
     if not isinstance(objects, Mapping):
         objects = {str(o): None for o in objects}
@@ -536,3 +541,16 @@ def check_against_task(scene: Scene, task: Any) -> None:
             f"scene object(s) not in the PDDL problem: {', '.join(extra)}",
             file=scene.path, field=f"objects.{extra[0]}",
         )
+    kinematics, init = getattr(task, "kinematics", None), getattr(task, "init", None)
+    if callable(kinematics) and init is not None:
+        ks = kinematics(init)
+        for x, ys in sorted(ks.supports.items()):
+            for y in ys:
+                if x in scene.objects and y in scene.objects and not rests_on(scene.objects[x], scene.objects[y]):
+                    o, s = scene.objects[x], scene.objects[y]
+                    raise SceneError(
+                        f"the problem says '{x}' is on '{y}', but in the scene its bottom is at "
+                        f"z={o.bottom_z:.4g} and the top of '{y}' at z={s.top_z:.4g}"
+                        + (" (not above it in x, y)" if abs(o.bottom_z - s.top_z) <= CONTACT_TOL else ""),
+                        file=scene.path, field=f"objects.{x}.position",
+                    )
