@@ -67,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
                    objective_options=dict(args.objective_opt))
     observers = []
     logger = None
+    backend = None
     if args.rerun or args.rerun_spawn:
         from hybrid.viz.rerun_log import RerunLogger
 
@@ -74,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
         if problem.scene is not None:
             logger.log_scene(problem.scene)
         observers.append(_named(logger, problem.task))
+        from hybrid.viz.rerun_log import ObservedBackend
+
+        backend = ObservedBackend(problem.backend(), logger, problem.task)
     progress = None
     if not args.quiet and sys.stderr.isatty():
         from hybrid.cli.progress import SearchProgress
@@ -84,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         solution = plan(problem, search=args.search, search_options=args.search_opt, seed=args.seed,
                         time_limit=args.time_limit, levels=args.levels, top_k=args.top_k,
-                        observers=observers)
+                        observers=observers, backend=backend)
     except KeyboardInterrupt:
         interrupted = True
         solution = None

@@ -32,6 +32,31 @@ def _xyzw(q_wxyz: np.ndarray) -> list[float]:
     return [x, y, z, w]
 
 
+class ObservedBackend:
+    """Wraps a backend so every level-1 result reaches ``observer`` as an
+    ``end-state`` event (with poses), without extra backend calls: the inner
+    backend's counters stay exactly what they would be without logging."""
+
+    def __init__(self, inner: Any, observer: Any, task: Any) -> None:
+        self.inner, self.observer, self.task = inner, observer, task
+        self.name = getattr(inner, "name", "backend")
+
+    def end_state(self, skeleton):
+        res = self.inner.end_state(skeleton)
+        self.observer({"kind": "end-state", "result": res,
+                       "actions": [self.task.action_name(a) for a in skeleton]})
+        return res
+
+    def keyframes(self, skeleton, end):
+        return self.inner.keyframes(skeleton, end)
+
+    def path(self, skeleton, keyframes):
+        return self.inner.path(skeleton, keyframes)
+
+    def stats(self):
+        return self.inner.stats()
+
+
 class RerunLogger:
     """Write a .rrd file (``path``) or stream to a spawned viewer (``spawn=True``)."""
 
@@ -108,13 +133,13 @@ class RerunLogger:
         rr = self._rr
         kind = getattr(event, "kind", None) or (event.get("kind") if isinstance(event, dict) else None)
         get = (lambda k, d=None: event.get(k, d)) if isinstance(event, dict) else (lambda k, d=None: getattr(event, k, d))
-        if kind in ("scored", "evaluated", "candidate"):
+        if kind == "end-state":
             self._candidates += 1
             i = self._candidates
             self._time("search", i)
             result = get("result")
             score = float(getattr(result, "score", get("score", np.nan)) if result is not None else get("score", np.nan))
-            names = get("actions") or get("plan") or []
+            names = get("actions") or []
             feasible = bool(getattr(result, "feasible", True)) if result is not None else True
             tag = "" if feasible else " [infeasible]"
             self.rec.log("search/candidates", rr.TextLog(f"#{i} score={score:.4g}{tag}: " + " ".join(names),
@@ -131,6 +156,9 @@ class RerunLogger:
         elif kind in ("pruned", "failed"):
             self._time("search", self._candidates)
             reason = get("reason", "")
+            names = get("actions")
+            if names:
+                reason = f"{reason}: {' '.join(names)}"
             self.rec.log("search/candidates", rr.TextLog(f"{kind}: {reason}", level="WARN"))
         elif kind in ("solver",):  # per outer iteration of an optimizer
             level = str(get("level", "nlp"))

@@ -1,0 +1,313 @@
+"""An independent check of a plan report: `hybrid validate` / :func:`validate`.
+
+Shares no code path with the solver where it can avoid it: the symbolic plan
+goes through unified-planning's own ``sequential_plan_validator`` (not our
+grounder); geometry is checked with python-fcl directly (not
+:mod:`hybrid.world.collision`) and with a support/stability test that knows
+nothing of psi — it finds supporters from the poses alone, then asks whether
+the centre of mass of each object together with everything resting on it lies
+inside the convex hull of its contact region.
+
+Only the scene's shapes and sizes are shared with the planner (they are the
+user's input).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from hybrid.errors import InputError
+
+CONTACT_TOL = 2e-3  # m: touching, not penetrating / floating
+STABILITY_MARGIN = 1e-3  # m: the COM must be this far inside the support hull
+
+
+@dataclass
+class ValidationReport:
+    valid: bool
+    reasons: list[str] = field(default_factory=list)
+    checks: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"valid": self.valid, "reasons": list(self.reasons), "checks": dict(self.checks)}
+
+
+# ----------------------------------------------------------------------------- symbolic
+
+
+def _up_plan(up_problem: Any, plan: list[str]):
+    from unified_planning.plans import ActionInstance, SequentialPlan
+
+    actions = {a.name.lower(): a for a in up_problem.actions}
+    objects = {o.name.lower(): o for o in up_problem.all_objects}
+    steps = []
+    for i, text in enumerate(plan):
+        toks = text.strip().strip("()").split()
+        if not toks or toks[0].lower() not in actions:
+            raise InputError(f"plan step {i + 1} '{text}': unknown action", field=f"plan[{i}]")
+        act = actions[toks[0].lower()]
+        try:
+            params = [objects[t.lower()] for t in toks[1:]]
+        except KeyError as exc:
+            raise InputError(f"plan step {i + 1} '{text}': unknown object {exc}", field=f"plan[{i}]")
+        if len(params) != len(act.parameters):
+            raise InputError(f"plan step {i + 1} '{text}': {act.name} takes {len(act.parameters)} "
+                             f"arguments, got {len(params)}", field=f"plan[{i}]")
+        steps.append(ActionInstance(act, params))
+    return SequentialPlan(steps)
+
+
+def check_plan(up_problem: Any, plan: list[str]) -> tuple[bool, str]:
+    from unified_planning.shortcuts import PlanValidator, get_environment
+
+    get_environment().credits_stream = None
+    with PlanValidator(name="sequential_plan_validator") as v:
+        res = v.validate(up_problem, _up_plan(up_problem, plan))
+    ok = res.status.name == "VALID"
+    return ok, "" if ok else f"unified-planning rejects the plan: {res.reason or res.status.name}"
+
+
+# ----------------------------------------------------------------------------- geometry
+
+
+def _rot(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _fcl_geom(obj: Any):
+    import fcl
+
+    if obj.shape == "box":
+        return fcl.Box(*obj.size)
+    r, h = obj.size
+    return fcl.Cylinder(r, h)
+
+
+def _footprint(obj: Any, p: np.ndarray, R: np.ndarray, n: int = 24) -> np.ndarray:
+    """World xy polygon (vertices) of an upright object's footprint."""
+    if obj.shape == "box":
+        hx, hy = obj.size[0] / 2, obj.size[1] / 2
+        local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    else:
+        a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        local = obj.size[0] * np.c_[np.cos(a), np.sin(a)]
+    return p[:2] + local @ R[:2, :2].T
+
+
+def _inside(poly: np.ndarray, pts: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Points inside a convex polygon (counter-clockwise or not), with a margin."""
+    c = poly.mean(0)
+    e = np.roll(poly, -1, 0) - poly
+    nrm = np.c_[e[:, 1], -e[:, 0]]
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    sign = np.sign(((c - poly) * nrm).sum(1))  # make normals point inward
+    nrm *= sign[:, None]
+    d = (pts[:, None, :] - poly[None]) * nrm[None]
+    return (d.sum(2) >= margin - 1e-12).all(1)
+
+
+def _height(obj: Any) -> float:
+    return float(obj.size[2] if obj.shape == "box" else obj.size[1])
+
+
+def _volume(obj: Any) -> float:
+    if obj.shape == "box":
+        return float(np.prod(obj.size))
+    r, h = obj.size
+    return math.pi * r * r * h
+
+
+def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTACT_TOL) -> tuple[list[str], dict]:
+    """Collision, support and static stability of one configuration."""
+    import fcl
+    from scipy.spatial import ConvexHull, QhullError
+
+    reasons: list[str] = []
+    names = sorted(scene.objects)
+    P, R = {}, {}
+    for n in names:
+        o = scene.objects[n]
+        v = np.asarray(poses.get(n, np.r_[o.position, o.quaternion]), dtype=float)
+        if v.shape != (7,) or not np.all(np.isfinite(v)):
+            reasons.append(f"{n}: pose must be 7 finite numbers (x y z qw qx qy qz)")
+            return reasons, {}
+        P[n], R[n] = v[:3], _rot(v[3:])
+    # penetration between every pair (fcl signed distance is exact for primitives)
+    objs = {n: fcl.CollisionObject(_fcl_geom(scene.objects[n]), fcl.Transform(R[n], P[n])) for n in names}
+    req = fcl.DistanceRequest(enable_signed_distance=True)
+    worst = 0.0
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            res = fcl.DistanceResult()
+            d = fcl.distance(objs[a], objs[b], req, res)
+            worst = min(worst, d)
+            if d < -tol:
+                reasons.append(f"{a} and {b} interpenetrate by {-d * 1000:.1f} mm")
+    # upright pieces: supporters from the poses alone
+    supporters: dict[str, list[str]] = {}
+    for n in names:
+        o = scene.objects[n]
+        if o.fixed:
+            continue
+        if abs(R[n][2, 2]) < 1 - 1e-4:
+            reasons.append(f"{n} is not upright (tilt {math.degrees(math.acos(min(1, abs(R[n][2, 2])))):.2f} deg)")
+            continue
+        bottom = P[n][2] - _height(o) / 2
+        fp = _footprint(o, P[n], R[n])
+        sup = []
+        for m in names:
+            if m == n:
+                continue
+            top = P[m][2] + _height(scene.objects[m]) / 2
+            if abs(top - bottom) <= tol:
+                fm = _footprint(scene.objects[m], P[m], R[m])
+                if _inside(fm, fp).any() or _inside(fp, fm).any():
+                    sup.append(m)
+        if not sup:
+            reasons.append(f"{n} floats: nothing supports it at z = {bottom:.4f}")
+        supporters[n] = sup
+    # static stability: COM of each object + everything above it inside its support hull
+    above: dict[str, set[str]] = {n: set() for n in names}
+    for n, sups in supporters.items():
+        stack, seen = list(sups), set()
+        while stack:
+            s = stack.pop()
+            if s in seen:
+                continue
+            seen.add(s)
+            above[s].add(n)
+            stack.extend(supporters.get(s, []))
+    unstable = 0
+    for n, sups in supporters.items():
+        if not sups:
+            continue
+        group = [n, *sorted(above[n])]
+        w = np.array([_volume(scene.objects[g]) for g in group])
+        com = (w[:, None] * np.array([P[g][:2] for g in group])).sum(0) / w.sum()
+        fp = _footprint(scene.objects[n], P[n], R[n])
+        pts = [fp[_inside(_footprint(scene.objects[s], P[s], R[s]), fp)] for s in sups]
+        pts += [f[_inside(fp, f)] for f in (_footprint(scene.objects[s], P[s], R[s]) for s in sups)]
+        pts_a = np.concatenate(pts) if pts else np.zeros((0, 2))
+        stable = False
+        if len(pts_a) >= 3:
+            try:
+                hull = pts_a[ConvexHull(pts_a).vertices]
+                stable = bool(_inside(hull, com[None], STABILITY_MARGIN)[0])
+            except QhullError:
+                stable = False
+        if not stable:
+            unstable += 1
+            reasons.append(f"{n} is not statically stable: the centre of mass of it and the "
+                           f"{len(group) - 1} object(s) above lies outside its support on {', '.join(sups)}")
+    return reasons, {"max_penetration_m": -worst, "unstable": unstable,
+                     "supports": {k: v for k, v in sorted(supporters.items())}}
+
+
+def _interp_poses(a: Mapping[str, Any], b: Mapping[str, Any], s: float) -> dict[str, np.ndarray]:
+    out = {}
+    for k in a:
+        pa, pb = np.asarray(a[k], float), np.asarray(b.get(k, a[k]), float)
+        q = (1 - s) * pa[3:] + s * (pb[3:] if pa[3:] @ pb[3:] >= 0 else -pb[3:])
+        out[k] = np.r_[(1 - s) * pa[:3] + s * pb[:3], q / np.linalg.norm(q)]
+    return out
+
+
+def check_path(scene: Any, path_poses: list[Mapping[str, Any]], resolution: int = 5,
+               tol: float = CONTACT_TOL) -> tuple[list[str], dict]:
+    """Object-object penetration along the path at ``resolution`` x its time steps."""
+    import fcl
+
+    names = sorted(n for n in scene.objects if path_poses and n in path_poses[0])
+    geoms = {n: _fcl_geom(scene.objects[n]) for n in names}
+    req = fcl.DistanceRequest(enable_signed_distance=True)
+    reasons, worst, checked = [], 0.0, 0
+    for t in range(len(path_poses) - 1):
+        for s in np.linspace(0, 1, resolution, endpoint=False):
+            poses = _interp_poses(path_poses[t], path_poses[t + 1], float(s))
+            objs = {n: fcl.CollisionObject(geoms[n], fcl.Transform(_rot(poses[n][3:]), poses[n][:3])) for n in names}
+            checked += 1
+            for i, a in enumerate(names):
+                for b in names[i + 1:]:
+                    d = fcl.distance(objs[a], objs[b], req, fcl.DistanceResult())
+                    worst = min(worst, d)
+                    if d < -tol:
+                        reasons.append(f"path step {t + s:.2f}: {a} and {b} interpenetrate by {-d * 1000:.1f} mm")
+                        if len(reasons) > 20:
+                            return reasons, {"configurations": checked, "max_penetration_m": -worst}
+    return reasons, {"configurations": checked, "max_penetration_m": -worst}
+
+
+# ----------------------------------------------------------------------------- entry point
+
+
+def load_report(path: str | Path) -> dict[str, Any]:
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise InputError("report file not found", file=p)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read report: {exc}", file=p)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not JSON: {exc.msg}", file=p, line=exc.lineno, column=exc.colno)
+    if not isinstance(doc, dict) or not isinstance(doc.get("plan"), list):
+        raise InputError("not a hybrid report: expected an object with a 'plan' list", file=p, field="plan")
+    return doc
+
+
+def validate(domain: str | Path, problem: str | Path, report: str | Path | Mapping[str, Any],
+             scene: str | Path | None = None, *, resolution: int = 5,
+             tol: float = 1e-3) -> ValidationReport:
+    """Check a report against its inputs. ``valid`` is False with reasons when anything fails."""
+    from hybrid.symbolic.reader import read_problem
+
+    doc = load_report(report) if not isinstance(report, Mapping) else dict(report)
+    up_problem = read_problem(domain, problem)[0]
+    out = ValidationReport(valid=True)
+    ok, why = check_plan(up_problem, [str(a) for a in doc["plan"]])
+    out.checks["plan"] = {"valid": ok, "length": len(doc["plan"])}
+    if not ok:
+        out.reasons.append(why)
+    for lv, r in (doc.get("levels") or {}).items():
+        if r is None:
+            continue
+        if r.get("feasible") and (r.get("max_eq", 0) > tol or r.get("max_ineq", 0) > tol):
+            out.reasons.append(f"level {lv} claims feasible with max|eq| {r['max_eq']:.3g}, "
+                               f"max ineq {r['max_ineq']:.3g} above tolerance {tol}")
+    if doc.get("feasible") is False:
+        out.reasons.append("the report itself says no feasible plan was found")
+    if scene is not None:
+        from hybrid.world import load_scene
+
+        sc = load_scene(scene)
+        final = doc.get("final_poses") or {}
+        if not final:
+            out.reasons.append("the report has no final poses to check")
+        else:
+            r, info = check_configuration(sc, final)
+            out.checks["final"] = info
+            out.reasons += [f"final configuration: {m}" for m in r]
+        path = doc.get("path") or {}
+        if path.get("poses"):
+            r, info = check_path(sc, path["poses"], resolution=resolution)
+            out.checks["path"] = info
+            out.reasons += r
+            last = path["poses"][-1]
+            dev = max((float(np.abs(np.asarray(last[k])[:3] - np.asarray(v)[:3]).max())
+                       for k, v in final.items() if k in last), default=0.0)
+            out.checks["path_end_vs_final_m"] = dev
+            if dev > 1e-3 + tol:
+                out.reasons.append(f"the path ends {dev * 1000:.1f} mm away from the final configuration")
+    out.valid = not out.reasons
+    return out
