@@ -1,22 +1,34 @@
-"""Collision avoidance across kinematic switches: one accumulated row per time slice.
+"""Collision avoidance across kinematic switches: a fixed number of INEQ slots per slice.
 
-Feature value at slice t: sum over relevant pairs of max(0, margin - d) with d
-the fcl signed distance (rai's "accumulated collisions"), used as an INEQ term
-(<= 0). One row per slice keeps the Jacobian pattern fixed (the slice's n
-columns) no matter which pairs are close, so the banded pattern analysis is
-done once. The gradient of a pair is n^T J_p1 from the witness point p1 on the
-moving shape, n = (p2 - p1)/d (measured to match finite differences).
+Feature value at slice t: the ``dim`` largest values of (margin - d) over all
+relevant pairs, sorted (d the signed distance), used as INEQ rows (<= 0).
+Why slots and not rai's accumulated sum of max(0, margin - d): the hinge inside
+the sum makes the augmented Lagrangian non-smooth exactly at the constraint
+boundary and Gauss-Newton then crawls (measured: ~4 evaluations per step),
+while an order statistic of smooth distances is continuous and each slot is a
+smooth INEQ row almost everywhere (the AL squares the max(0, .) itself). A fixed
+slot count keeps the Jacobian pattern fixed (the slice's n columns), so the
+banded pattern analysis is done once; more close pairs than slots in one slice
+are counted in ``stats['overflow']``. The gradient of a pair is n^T J_p1 from
+the witness point p1 on the moving shape, n = (p2 - p1)/|p2 - p1|.
 
 Which shapes are where at slice t follows the manipulation schedule (paper
 section 4.2): the held object rides on the manipulation frame; every other
 object sits at its last placement (a constant). Pairs: robot links x objects
 (except the held one, which is in the hand) and held object x other objects.
-Between the held object and its pick and place supporters the margin is 0:
-touching there is the intended contact, penetration is not.
+Between the held object and its pick and place supporters the margin is
+``contact_margin`` (-0.5 mm): touching there is the intended contact, deeper
+penetration is not; the slack keeps the penalty's kink away from the exact
+contact that the place equality enforces.
 
 Cost: pairs are culled by a bounding-sphere test and then by a separating-axis
 lower bound on oriented boxes (exact lower bounds of the distance, so a culled
-pair truly contributes 0); only survivors go to fcl (~18 us per query from Python).
+pair truly contributes 0); only separated survivors go to fcl (~18 us per query
+from Python). Touching or overlapping pairs (face-axis gap <= ``contact_tol``)
+never reach fcl: its EPA aborts the whole process on exactly touching boxes
+and is erratic near contact; there the largest face-axis gap (an upper bound of
+the penetration depth for boxes; cylinders use their bounding box) and its
+analytic gradient are used instead.
 """
 
 from __future__ import annotations
@@ -74,15 +86,64 @@ def _sat_lower_bound(R1, c1, h1, R2, c2, h2) -> np.ndarray:
     return np.maximum(g1.max(axis=1), g2.max(axis=1))
 
 
+def _sat_gap_grad(R1, c1, h1, R2, c2, h2):
+    """Largest face-axis gap (the signed-distance estimate used for touching or
+    overlapping pairs, an upper bound of the penetration depth) and its gradient
+    with respect to box 1's angular velocity and centre velocity (box 2 is static).
+
+    Why not fcl here: its EPA aborts the process on exactly touching faces
+    (``validateNearestFeatureOfPolytopeBeingEdge``) and returns erratic depths
+    near contact, while this estimate is exact for separation along a face axis
+    and smooth between axis switches.
+    """
+    M = R1.shape[0]
+    D = c2 - c1
+    C = np.swapaxes(R1, -1, -2) @ R2
+    aC = np.abs(C)
+    pd1 = np.einsum("mji,mj->mi", R1, D)
+    pd2 = np.einsum("mji,mj->mi", R2, D)
+    g1 = np.abs(pd1) - h1 - np.einsum("mji,mi->mj", aC, h2)
+    g2 = np.abs(pd2) - h2 - np.einsum("mij,mi->mj", aC, h1)
+    G = np.concatenate([g1, g2], axis=1)  # (M, 6)
+    a = G.argmax(axis=1)
+    m = np.arange(M)
+    gap = G[m, a]
+    gw = np.zeros((M, 3))
+    gc = np.zeros((M, 3))
+    one = a < 3
+    if one.any():  # axis u = column j of R1 (rotates with box 1)
+        mm, j = m[one], a[one]
+        u = R1[mm, :, j]
+        sgn = np.sign(pd1[mm, j])[:, None]
+        sig = np.sign(C[mm, j, :])  # (M1, 3): sign(u . a2_i)
+        A2 = R2[mm]  # columns a2_i
+        cr = np.cross(u[:, None, :], np.swapaxes(A2, 1, 2))  # u x a2_i, (M1, 3, 3)
+        gw[mm] = sgn * np.cross(u, D[mm]) - np.einsum("mi,mi,mic->mc", h2[mm], sig, cr)
+        gc[mm] = -sgn * u
+    two = ~one
+    if two.any():  # axis u = column j of R2 (static)
+        mm, j = m[two], a[two] - 3
+        u = R2[mm, :, j]
+        sgn = np.sign(pd2[mm, j])[:, None]
+        sig = np.sign(C[mm, :, j])  # sign(a1_i . u)
+        A1 = np.swapaxes(R1[mm], 1, 2)  # rows a1_i
+        cr = np.cross(A1, u[:, None, :])  # a1_i x u
+        gw[mm] = -np.einsum("mi,mi,mic->mc", h1[mm], sig, cr)
+        gc[mm] = -sgn * u
+    return gap, gw, gc
+
+
 @dataclass
 class Collisions:
-    """Accumulated penetration of the margin per slice (dim 1): use as INEQ, order 0."""
+    """Per slice, the ``dim`` largest values of (margin - d) over all relevant pairs: use as INEQ."""
 
     chain: Chain
     bodies: list[Body]
     schedule: Schedule
     margin: float = 0.02
-    dim: int = 1
+    dim: int = 4  # slots per slice
+    contact_tol: float = 1e-4  # SAT gap below this: treated as touching/overlapping (no fcl)
+    contact_margin: float = -5e-4  # for supporter pairs: up to 0.5 mm of overlap is contact, not collision
     stats: dict = field(default_factory=lambda: {"candidates": 0, "fcl": 0})
 
     def __post_init__(self) -> None:
@@ -137,7 +198,7 @@ class Collisions:
         if hb.size:
             hh = h[hb]
             d = np.linalg.norm(cO[hb, hh][:, None] - cO[hb], axis=-1) - rO[hh][:, None] - rO[None, :]
-            mar = np.where(S.contact[rows[hb]], 0.0, self.margin)
+            mar = np.where(S.contact[rows[hb]], self.contact_margin, self.margin)
             ok = (d < mar + margin_extra) & (np.arange(O)[None, :] != hh[:, None])
             j, o = np.nonzero(ok)
             if j.size:
@@ -167,40 +228,78 @@ class Collisions:
 
     def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         K, RL, cL, RO, cO, h, rows = self.poses(X, t, K)
-        B, n = X.shape[0], self.chain.n
-        y = np.zeros((B, 1))
-        J = np.zeros((B, 1, n))
+        B, n, S = X.shape[0], self.chain.n, self.dim
+        y = np.full((B, S), -self.margin)  # an empty slot reads as a pair 2 margins away
+        J = np.zeros((B, S, n))
         b, kind, i, o, mar = self.pairs(RL, cL, RO, cO, h, rows)
         self.stats["candidates"] += int(b.size)
-        act_b, act_f, act_p, act_n = [], [], [], []
-        for m in range(b.size):
-            bm, km, im, om = int(b[m]), int(kind[m]), int(i[m]), int(o[m])
-            d, p1, p2 = self.distance(km, im, om, RL, cL, RO, cO, bm)
-            self.stats["fcl"] += 1
-            if d >= mar[m]:
-                continue
-            y[bm, 0] += mar[m] - d
-            diff = p2 - p1
-            if abs(d) > 1e-9:
-                nrm = diff / d
-            else:
-                c1 = cL[bm, im] if km == 0 else cO[bm, im]
-                nrm = cO[bm, om] - c1
-                nrm = nrm / max(np.linalg.norm(nrm), 1e-12)
-            act_b.append(bm)
-            act_f.append(int(self.link_frame[im]) if km == 0 else self.fm)
-            act_p.append(p1)
-            act_n.append(nrm)
-        if act_b:
-            ab = np.array(act_b)
-            af = np.array(act_f)
-            P = np.array(act_p)
-            N = np.array(act_n)
-            lin = np.cross(K.axes[ab], P[:, None, :] - K.anchors[ab])  # (M, n, 3)
-            Jp = np.where(K.rot[None, :, None], lin, K.axes[ab]) * K.anc[af][..., None]
-            contrib = np.einsum("mc,mnc->mn", N, Jp)  # d(margin - d)/dx = n^T J_p1
-            np.add.at(J[:, 0, :], ab, contrib)
+        if b.size == 0:
+            return y, J
+        M = b.size
+        R1, c1, h1 = self._shape1(kind, i, b, RL, cL, RO, cO)
+        gap, gw, gc = _sat_gap_grad(R1, c1, h1, RO[b, o], cO[b, o], self.obj_half[o])
+        frame1 = np.where(kind == 0, self.link_frame[np.where(kind == 0, i, 0)], self.fm)
+        val = np.empty(M)
+        G = np.empty((M, n))
+        near = np.flatnonzero(gap <= self.contact_tol)  # touching or overlapping: SAT estimate
+        if near.size:  # d(margin - gap)/dx = -(gw^T J_ang + gc^T J_pos(c1))
+            Jp = self._point_jac(K, b[near], frame1[near], c1[near])
+            Jw = self._ang_jac(K, b[near], frame1[near])
+            val[near] = mar[near] - gap[near]
+            G[near] = -np.einsum("mc,mcn->mn", gw[near], Jw) - np.einsum("mc,mcn->mn", gc[near], Jp)
+        far = np.flatnonzero(gap > self.contact_tol)  # separated: fcl distance (GJK, no EPA)
+        if far.size:
+            P1 = np.empty((far.size, 3))
+            N = np.empty((far.size, 3))
+            for q, m in enumerate(far):
+                d, p1, p2 = self.distance(int(kind[m]), int(i[m]), int(o[m]), RL, cL, RO, cO, int(b[m]))
+                val[m] = mar[m] - d
+                P1[q] = p1
+                dv = p2 - p1
+                nd = np.linalg.norm(dv)
+                N[q] = dv / nd if nd > 1e-12 else (cO[b[m], o[m]] - c1[m]) / max(np.linalg.norm(cO[b[m], o[m]] - c1[m]), 1e-12)
+            self.stats["fcl"] += int(far.size)
+            Jp = self._point_jac(K, b[far], frame1[far], P1)
+            G[far] = np.einsum("mc,mcn->mn", N, Jp)  # d(margin - d)/dx = n^T J_p1
+        # slots: per slice the S largest values (order statistics stay continuous in x)
+        order = np.lexsort((-val, b))
+        bs = b[order]
+        first = np.searchsorted(bs, bs, side="left")
+        rank = np.arange(M) - first
+        keep = rank < S
+        sel = order[keep]
+        y[bs[keep], rank[keep]] = val[sel]
+        J[bs[keep], rank[keep]] = G[sel]
+        self.stats["overflow"] = self.stats.get("overflow", 0) + int((~keep & (val[order] > 0)).sum())
         return y, J
+
+    def _shape1(self, kind, i, b, RL, cL, RO, cO):
+        """Pose and half extents of the moving shape of each pair (a link or the held object)."""
+        link = kind == 0
+        R1 = np.where(link[:, None, None], RL[b, np.where(link, i, 0)], RO[b, i])
+        c1 = np.where(link[:, None], cL[b, np.where(link, i, 0)], cO[b, i])
+        h1 = np.where(link[:, None], self.link_half[np.where(link, i, 0)], self.obj_half[i])
+        return R1, c1, h1
+
+    @staticmethod
+    def _point_jac(K: KinState, b, f, P) -> np.ndarray:
+        lin = np.cross(K.axes[b], P[:, None, :] - K.anchors[b])  # (M, n, 3)
+        Jp = np.where(K.rot[None, :, None], lin, K.axes[b]) * K.anc[f][..., None]
+        return np.swapaxes(Jp, 1, 2)  # (M, 3, n)
+
+    @staticmethod
+    def _ang_jac(K: KinState, b, f) -> np.ndarray:
+        m = K.anc[f] & K.rot[None, :]
+        return np.swapaxes(K.axes[b] * m[..., None], 1, 2)
+
+    def signed_distance(self, kind: int, i: int, o: int, b: int, RL, cL, RO, cO) -> float:
+        """One pair's signed distance as the feature sees it (fcl when separated, SAT when touching)."""
+        kk, ii, bb = np.array([kind]), np.array([i]), np.array([b])
+        R1, c1, h1 = self._shape1(kk, ii, bb, RL, cL, RO, cO)
+        gap = _sat_lower_bound(R1, c1, h1, RO[bb, o], cO[bb, o], self.obj_half[[o]])[0]
+        if gap <= self.contact_tol:
+            return float(gap)
+        return self.distance(kind, i, o, RL, cL, RO, cO, b)[0]
 
     def min_distances(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Brute force (no culling): per slice the minimum signed distance over all
@@ -214,9 +313,9 @@ class Collisions:
                 if o == h[bb]:
                     continue
                 for i in range(L):
-                    dmin[bb] = min(dmin[bb], self.distance(0, i, o, RL, cL, RO, cO, bb)[0])
+                    dmin[bb] = min(dmin[bb], self.signed_distance(0, i, o, bb, RL, cL, RO, cO))
                 if h[bb] >= 0:
-                    d = self.distance(1, int(h[bb]), o, RL, cL, RO, cO, bb)[0]
+                    d = self.signed_distance(1, int(h[bb]), o, bb, RL, cL, RO, cO)
                     if self.schedule.contact[rows[bb], o]:
                         cmin[bb] = min(cmin[bb], d)
                     else:

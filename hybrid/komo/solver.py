@@ -29,6 +29,10 @@ from hybrid.komo.linsolve import SolveFailed, StructureCache, solve_spd
 from hybrid.komo.nlp import EQ, INEQ, NLP, SOS, SolveResult, Tolerances, violations
 
 
+import os
+_TRACE = bool(os.environ.get("HYBRID_KOMO_TRACE"))
+
+
 @dataclass
 class SolverOptions:
     """Knobs of :func:`solve`; defaults suit both tiny level-1 NLPs and 1000-step paths."""
@@ -43,11 +47,11 @@ class SolverOptions:
     step_tol: float = 1e-7  # inner loop stops when max|dx| falls below this (final outer loops)
     step_tol_first: float = 1e-3  # ...and below this in the first outer loop, tightening x0.1 per loop
     rel_decrease_tol: float = 1e-12
-    damping: float = 1e-6  # Levenberg damping, adapted per step
+    damping: float = 1e-3  # Levenberg damping, adapted per step
     damping_min: float = 1e-10
     damping_max: float = 1e10
     armijo: float = 1e-4
-    max_backtracks: int = 12
+    max_backtracks: int = 4  # then damp x10 and re-solve
     dense_max_dim: int = 300
     linear_solver: str | None = None  # force 'dense' | 'banded' | 'sparse' (default: by structure)
 
@@ -197,25 +201,35 @@ def solve(
                     if An <= A + opt.armijo * alpha * slope:
                         accepted = True
                         break
-                alpha *= 0.5
+                    # minimizer of the quadratic through A(0), A'(0) and A(alpha), kept in [0.1, 0.5] alpha
+                    curv = An - A - alpha * slope
+                    frac = -slope * alpha / (2.0 * curv) if curv > 0 else 0.5
+                    alpha *= min(0.5, max(0.1, frac))
+                else:
+                    alpha *= 0.1
             if not accepted:
-                if not np.all(np.isfinite(phin)):
+                # a step that needs this much shortening means the GN model is poor here:
+                # damp harder and re-solve (cheap) instead of evaluating ever shorter steps
+                if not np.all(np.isfinite(phin)) and damping >= opt.damping_max:
                     return fault("NaN/Inf in phi along every step", phi, total_inner, outer)
                 damping = min(damping * 10.0, opt.damping_max)
                 inner_status = "line-search"
-                if np.max(np.abs(dx)) * alpha < step_tol:
+                if np.max(np.abs(dx)) * alpha < step_tol or damping >= opt.damping_max:
                     break
                 continue
             if not _finite_jac(Jn):
                 x = xn
                 return fault("NaN/Inf in the Jacobian", phin, total_inner, outer)
-            damping = max(damping / 3.0, opt.damping_min) if alpha == 1.0 else min(
-                damping * 3.0, opt.damping_max
-            )
+            if __debug__ and _TRACE:
+                print(f"  it alpha={alpha:.3g} damping={damping:.2e} A={A:.6g} An={An:.6g}")
+            if alpha == 1.0:
+                damping = max(damping / 3.0, opt.damping_min)
+            elif alpha < 0.25:
+                damping = min(damping * 3.0, opt.damping_max)
             step = float(np.max(np.abs(alpha * dx))) if n else 0.0
             dec = A - An
             x, phi, J, r, w, A = xn, phin, Jn, rn, wn, An
-            if step < step_tol or dec <= opt.rel_decrease_tol * max(A, 1e-300):
+            if step < step_tol or dec <= max(opt.rel_decrease_tol, step_tol**2) * max(A, 1e-300):
                 inner_status = "converged"
                 break
         s, me, mi = violations(phi, types)
