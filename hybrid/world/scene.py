@@ -49,14 +49,23 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+class _FieldError(ValueError):
+    """A whole-model check that knows which sub-field is wrong (pydantic would
+    report the model's location only)."""
+
+    def __init__(self, field: str | int, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+
+
 def _check_size(shape: str, size: list[float]) -> None:
     want = 3 if shape == "box" else 2
     if len(size) != want:
         what = "(sx, sy, sz) full sizes" if shape == "box" else "(radius, height)"
-        raise ValueError(f"a {shape} needs {want} numbers {what}, got {len(size)}")
+        raise _FieldError("size", f"a {shape} needs {want} numbers {what}, got {len(size)}")
     for v in size:
         if not v > 0:
-            raise ValueError(f"sizes must be positive and finite, got {v}")
+            raise _FieldError("size", f"sizes must be positive and finite, got {v}")
 
 
 class OriginModel(_Model):
@@ -69,7 +78,7 @@ class OriginModel(_Model):
         if self.rpy is not None and self.quaternion is not None:
             raise ValueError("give rpy or quaternion, not both")
         if self.quaternion is not None and math.hypot(*self.quaternion) < 1e-9:
-            raise ValueError("quaternion must be non-zero")
+            raise _FieldError("quaternion", "quaternion must be non-zero")
         return self
 
 
@@ -99,20 +108,20 @@ class JointModel(_Model):
     def _consistent(self) -> "JointModel":
         n = JOINT_DOFS[self.type]
         if math.sqrt(sum(a * a for a in self.axis)) < 1e-9:
-            raise ValueError("axis must be non-zero")
+            raise _FieldError("axis", "axis must be non-zero")
         if self.limits is not None:
             if len(self.limits) != n:
-                raise ValueError(f"a {self.type} joint has {n} DOFs, limits has {len(self.limits)} pairs")
+                raise _FieldError("limits", f"a {self.type} joint has {n} DOFs, limits has {len(self.limits)} pairs")
             for i, (lo, hi) in enumerate(self.limits):
                 if lo > hi:
-                    raise ValueError(f"inverted limits for DOF {i}: lower {lo} > upper {hi}")
+                    raise _FieldError("limits", f"inverted limits for DOF {i}: lower {lo} > upper {hi}")
         if self.home is not None:
             if len(self.home) != n:
-                raise ValueError(f"a {self.type} joint has {n} DOFs, home has {len(self.home)} values")
+                raise _FieldError("home", f"a {self.type} joint has {n} DOFs, home has {len(self.home)} values")
             if self.limits is not None:
                 for i, (h, (lo, hi)) in enumerate(zip(self.home, self.limits)):
                     if not lo <= h <= hi:
-                        raise ValueError(f"home {h} of DOF {i} is outside the limits [{lo}, {hi}]")
+                        raise _FieldError("home", f"home {h} of DOF {i} is outside the limits [{lo}, {hi}]")
         return self
 
 
@@ -152,14 +161,14 @@ class ObjectModel(_Model):
         if self.yaw is not None and self.quaternion is not None:
             raise ValueError("give yaw or quaternion, not both")
         if self.quaternion is not None and math.hypot(*self.quaternion) < 1e-9:
-            raise ValueError("quaternion must be non-zero")
+            raise _FieldError("quaternion", "quaternion must be non-zero")
         if self.color is not None and (len(self.color) not in (3, 4) or not all(0 <= c <= 1 for c in self.color)):
-            raise ValueError("color is 3 or 4 numbers in [0, 1]")
+            raise _FieldError("color", "color is 3 or 4 numbers in [0, 1]")
         return self
 
 
 class SceneModel(_Model):
-    robot: str | RobotModel = "default"
+    robot: str | dict[str, Any] = "default"  # a name/path, or an inline robot (validated apart)
     objects: dict[str, ObjectModel]
 
 
@@ -392,26 +401,35 @@ def _read_yaml(path: Path) -> tuple[Any, dict[tuple, int]]:
 
 def _validation_error(exc: ValidationError, path: Path, lines: dict[tuple, int], prefix: tuple = ()) -> SceneError:
     err = exc.errors()[0]
-    loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and ("[" in p or p in ("str", "RobotModel"))))
+    loc = tuple(err["loc"])
+    cause = (err.get("ctx") or {}).get("error")
+    if isinstance(cause, _FieldError):
+        loc = loc + (cause.field,)
     msg = err["msg"]
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, "):]
-    if err["type"] == "missing":
+    if err["type"] == "missing" and loc and isinstance(loc[-1], int):
+        msg = f"too few values: item {loc[-1]} is missing"
+        loc = loc[:-1]
+    elif err["type"] == "missing":
         msg = "required field is missing"
     elif err["type"] == "extra_forbidden":
         msg = "unknown field"
     elif err["type"] == "literal_error":
         msg = f"{msg}, got {err.get('input')!r}"
     line = None
-    for k in range(len(loc), -1, -1):
-        if loc[:k] in lines:
-            line = lines[loc[:k]]
+    full = prefix + loc
+    for k in range(len(full), -1, -1):
+        if full[:k] in lines:
+            line = lines[full[:k]]
             break
     return SceneError(msg, file=path, line=line, field=_field_name(prefix + loc) or None)
 
 
-def load_robot(name_or_path: str | Path, base_dir: Path | None = None) -> RobotSpec:
-    """A robot by name (``geometry/robots/<name>.yaml``) or by path (relative to base_dir)."""
+def load_robot(name_or_path: str | Path, base_dir: Path | None = None,
+               referrer: tuple[Path, int | None] | None = None) -> RobotSpec:
+    """A robot by name (``geometry/robots/<name>.yaml``) or by path (relative to
+    base_dir). ``referrer`` (scene file, line) is where an unknown name is reported."""
     p = Path(name_or_path)
     if p.suffix not in (".yaml", ".yml"):
         p = ROBOTS_DIR / f"{name_or_path}.yaml"
@@ -419,7 +437,9 @@ def load_robot(name_or_path: str | Path, base_dir: Path | None = None) -> RobotS
         p = base_dir / p
     if not p.exists():
         known = sorted(x.stem for x in ROBOTS_DIR.glob("*.yaml"))
-        raise SceneError(f"unknown robot '{name_or_path}'; known: {', '.join(known)} (or a .yaml path)", file=p, field="robot")
+        where = referrer or (p, None)
+        raise SceneError(f"unknown robot '{name_or_path}' ({p} does not exist); known: {', '.join(known)} "
+                         "(or a .yaml path)", file=where[0], line=where[1], field="robot")
     data, lines = _read_yaml(p)
     if not isinstance(data, dict):
         raise SceneError("a robot file is a YAML mapping with 'joints' and 'gripper'", file=p)
@@ -448,9 +468,13 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
         raise _validation_error(exc, path, lines) from None
 
     if isinstance(model.robot, str):
-        robot = load_robot(model.robot, base_dir=path.parent)
+        robot = load_robot(model.robot, base_dir=path.parent, referrer=(path, lines.get(("robot",))))
     else:
-        robot = _robot_from_model(model.robot, path)
+        try:
+            robot_model = RobotModel.model_validate(model.robot)
+        except ValidationError as exc:
+            raise _validation_error(exc, path, lines, prefix=("robot",)) from None
+        robot = _robot_from_model(robot_model, path)
 
     objects: dict[str, ObjectSpec] = {}
     for name, o in model.objects.items():
