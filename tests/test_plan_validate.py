@@ -151,3 +151,12 @@ def test_unknown_search_lists_available():
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     assert "mcts" in r.stderr and "beam" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_png_of_final_configuration(tmp_path, report):
+    from hybrid.viz.render import render_report
+    from hybrid.world import load_scene
+
+    out = render_report(report, load_scene(SCENE), tmp_path / "tower.png")
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
