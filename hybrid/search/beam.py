@@ -78,10 +78,14 @@ class Beam(Strategy):
             ctx.iterations += 1
             children: list[SearchNode] = []
             goals: list[SearchNode] = []
+            stop: str | None = None
             for node in layer:
+                if stop:
+                    break
                 actions = node.actions
                 for i in range(len(actions)):
-                    if ctx.evaluated >= ctx.max_evaluations:
+                    stop = ctx.budget_reason()  # level 1 can be slow: check per child
+                    if stop:
                         break
                     child = node.transition(i, keep=False)
                     if child.state in seen:
@@ -119,6 +123,8 @@ class Beam(Strategy):
                     ctx.evaluate_node(g)
                 if ctx.goal_terminal and any(g.end is not None for g in goals):
                     return STOP_GOAL
+            if stop:
+                return stop
             # stable sort: equal priorities keep generation order
             children.sort(key=lambda n: -n.priority)
             if observe:

@@ -167,8 +167,8 @@ class BestFirst(Strategy):
             ctx.iterations += 1
             actions = node.actions
             for i in range(len(actions)):
-                if ctx.evaluated >= ctx.max_evaluations:
-                    break  # the budget check at the loop's top reports it
+                if ctx.budget_reason():
+                    break  # level 1 can be slow: check the clock per child; the loop's top reports why
                 child = node.transition(i, keep=False)
                 if child.state in seen:
                     if observe:

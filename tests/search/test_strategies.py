@@ -130,6 +130,9 @@ def test_time_limit_stops_the_search(name, opts):
         SearchProblem(task, SlowBackend(weight_score(6, 12)), Limits(time_limit=0.05)))
     assert res.stop_reason == "time-limit"
     assert res.found and res.evaluated >= 1
+    # each call sleeps >= 2 ms, so at most 25 end before the 50 ms deadline and one
+    # may be running at it: the clock is checked before every level-1 call
+    assert res.evaluated <= 26
 
 
 @pytest.mark.parametrize("name", ["mcts", "best-first", "beam"])
