@@ -188,16 +188,26 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
             seen.add(s)
             above[s].add(n)
             stack.extend(supporters.get(s, []))
+    # The subassembly G = n + everything above it is held by its contacts with
+    # objects outside G (n's supporters, and the other supporters of a board
+    # that n shares): its centre of mass must lie inside their convex hull.
+    fps = {n: _footprint(scene.objects[n], P[n], R[n]) for n in names}
     unstable = 0
     for n, sups in supporters.items():
         if not sups:
             continue
         group = [n, *sorted(above[n])]
+        gset = set(group)
         w = np.array([_volume(scene.objects[g]) for g in group])
         com = (w[:, None] * np.array([P[g][:2] for g in group])).sum(0) / w.sum()
-        fp = _footprint(scene.objects[n], P[n], R[n])
-        pts = [fp[_inside(_footprint(scene.objects[s], P[s], R[s]), fp)] for s in sups]
-        pts += [f[_inside(fp, f)] for f in (_footprint(scene.objects[s], P[s], R[s]) for s in sups)]
+        pts, held_by = [], set()
+        for g in group:
+            for s in supporters.get(g, []):
+                if s in gset:
+                    continue
+                held_by.add(s)
+                pts.append(fps[g][_inside(fps[s], fps[g])])
+                pts.append(fps[s][_inside(fps[g], fps[s])])
         pts_a = np.concatenate(pts) if pts else np.zeros((0, 2))
         stable = False
         if len(pts_a) >= 3:
@@ -209,7 +219,8 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
         if not stable:
             unstable += 1
             reasons.append(f"{n} is not statically stable: the centre of mass of it and the "
-                           f"{len(group) - 1} object(s) above lies outside its support on {', '.join(sups)}")
+                           f"{len(group) - 1} object(s) above lies outside their support on "
+                           f"{', '.join(sorted(held_by))}")
     return reasons, {"max_penetration_m": -worst, "unstable": unstable,
                      "supports": {k: v for k, v in sorted(supporters.items())}}
 
