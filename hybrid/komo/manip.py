@@ -34,11 +34,14 @@ from hybrid.komo.world_features import FramePose, pose_target
 
 @dataclass(frozen=True)
 class PickPlace:
-    """Move ``obj`` from ``pick_support`` onto ``place_support`` at pose (R, p)."""
+    """Move ``obj`` from ``pick_support`` onto ``place_support`` at pose (R, p).
+
+    ``place_support`` may name several supporters (a board on two posts) as a
+    tuple: the held object may touch each of them while it is placed."""
 
     obj: str
     pick_support: str
-    place_support: str
+    place_support: str | tuple[str, ...]
     R: np.ndarray
     p: np.ndarray
 
@@ -71,7 +74,8 @@ def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, ste
         R[tp + 1:, o] = op.R
         p[tp + 1:, o] = op.p
         contact[tg: tp + 1, names[op.pick_support]] = True
-        contact[tg: tp + 1, names[op.place_support]] = True
+        sups = op.place_support if isinstance(op.place_support, tuple) else (op.place_support,)
+        contact[tg: tp + 1, [names[s] for s in sups]] = True
     return Schedule(holder, R, p, contact, k)
 
 
