@@ -276,9 +276,10 @@ class Collisions:
     def _shape1(self, kind, i, b, RL, cL, RO, cO):
         """Pose and half extents of the moving shape of each pair (a link or the held object)."""
         link = kind == 0
-        R1 = np.where(link[:, None, None], RL[b, np.where(link, i, 0)], RO[b, i])
-        c1 = np.where(link[:, None], cL[b, np.where(link, i, 0)], cO[b, i])
-        h1 = np.where(link[:, None], self.link_half[np.where(link, i, 0)], self.obj_half[i])
+        il, io = np.where(link, i, 0), np.where(link, 0, i)
+        R1 = np.where(link[:, None, None], RL[b, il], RO[b, io])
+        c1 = np.where(link[:, None], cL[b, il], cO[b, io])
+        h1 = np.where(link[:, None], self.link_half[il], self.obj_half[io])
         return R1, c1, h1
 
     @staticmethod

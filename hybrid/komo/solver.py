@@ -245,7 +245,9 @@ def solve(
         if not has_con:
             status = "converged" if inner_status == "converged" else inner_status
             break
-        if viol <= opt.constraint_tol and inner_status == "converged" and step_tol <= opt.step_tol:
+        if viol <= opt.constraint_tol and (
+            (inner_status == "converged" and step_tol <= opt.step_tol) or inner_status == "line-search"
+        ):  # a failed line search at a feasible point: no further decrease is attainable
             status = "converged"
             break
         if total_inner >= opt.max_inner:
@@ -254,7 +256,7 @@ def solve(
         # multiplier updates (rai / PHR): lam_h += 2 rho h, lam_g = max(0, lam_g + 2 rho g)
         lam[is_eq] += 2.0 * rho * phi[is_eq]
         lam[is_in] = np.maximum(0.0, lam[is_in] + 2.0 * rho * phi[is_in])
-        if viol > 0.25 * prev_viol:
+        if viol > 0.25 * prev_viol and viol > opt.constraint_tol:
             if rho >= opt.rho_max:
                 stall += 1
                 if stall >= 3:

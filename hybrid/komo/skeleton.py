@@ -1,0 +1,156 @@
+"""Levels 2 and 3 for a symbolic skeleton: keyframes and the full path (paper 4.2).
+
+The bridge between the symbolic side and :mod:`hybrid.komo.manip`: it reads
+the skeleton's pick-and-place structure from the *kinematic structures* of
+successive states (the movable/support extension), not from action names, so
+any domain that declares a grasp and a support relation works — a pick is the
+step where an object becomes held, a place the step where it stops being held
+and gains supporters. Each object's placement is the level-1 end pose when it
+is manipulated for the last time (the paper's place equality), else its pose
+before it was picked.
+
+``keyframes`` solves one slice per phase (order 1); ``path`` solves
+``steps`` slices per phase (order 2), initialized by interpolating the keyframes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from hybrid.komo.collisions import Body
+from hybrid.komo.kin import MANIP, Chain
+from hybrid.komo.manip import PickPlace, build, interpolate_keyframes, keyframe_guess
+from hybrid.komo.solver import SolverOptions, solve
+from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
+from hybrid.world.rotations import matrix_to_quat, quat_to_matrix
+
+PATH_STEPS = 20
+OPTIONS = SolverOptions(rho=100.0, constraint_tol=1e-4)
+
+
+@dataclass
+class SkeletonMotion:
+    """What levels 2 and 3 share for one skeleton."""
+
+    chain: Chain
+    bodies: list[Body]
+    ops: list[PickPlace]
+    start: np.ndarray
+
+
+def _chain(scene: Any) -> Chain:
+    return Chain.from_robot(scene.robot)
+
+
+def bodies_from_scene(scene: Any) -> list[Body]:
+    out = []
+    for name in sorted(scene.objects, key=lambda n: (not scene.objects[n].fixed, n)):
+        o = scene.objects[name]
+        out.append(Body(name, "box" if o.shape == "box" else "cylinder", tuple(o.size),
+                        np.asarray(o.rotation, float), np.asarray(o.position, float), fixed=o.fixed))
+    return out
+
+
+def manipulations(task: Any, skeleton: Sequence[int], final_poses: dict[str, np.ndarray],
+                  scene: Any) -> list[PickPlace]:
+    """Pick-and-place operations of a skeleton, read from kinematic switches."""
+    s = task.init
+    ks = task.kinematics(s)
+    picked: dict[str, str] = {}
+    ops: list[PickPlace] = []
+    last_place: dict[str, int] = {}
+    events = []
+    for k, a in enumerate(skeleton):
+        s2 = task.successor(s, a)
+        k2 = task.kinematics(s2)
+        if k2.held is not None and ks.held != k2.held:
+            sup = ks.supporters(k2.held)
+            picked[k2.held] = sup[0] if sup else ""
+        if ks.held is not None and k2.held != ks.held:
+            obj = ks.held
+            events.append((obj, picked.pop(obj, ""), k2.supporters(obj)))
+            last_place[obj] = len(events) - 1
+        s, ks = s2, k2
+    if ks.held is not None:
+        raise ValueError(f"the skeleton ends with '{ks.held}' in the gripper")
+    current = {n: (np.asarray(o.rotation, float), np.asarray(o.position, float)) for n, o in scene.objects.items()}
+    for i, (obj, frm, sups) in enumerate(events):
+        if last_place[obj] == i and obj in final_poses:
+            v = np.asarray(final_poses[obj], float)
+            R, p = quat_to_matrix(v[3:7]), v[:3]
+        else:  # an intermediate placement: put it back where it was (a conservative choice)
+            R, p = current[obj]
+        current[obj] = (R, p)
+        place = sups if len(sups) != 1 else sups[0]
+        ops.append(PickPlace(obj, frm or "", tuple(place) if isinstance(place, tuple) else place, R, p))
+    return ops
+
+
+def _motion(task: Any, scene: Any, skeleton: Sequence[int], final_poses: dict[str, np.ndarray]) -> SkeletonMotion:
+    chain = _chain(scene)
+    return SkeletonMotion(chain, bodies_from_scene(scene), manipulations(task, skeleton, final_poses, scene),
+                          chain.home.copy())
+
+
+def _poses(mp: Any, chain: Chain, X: np.ndarray, bodies: list[Body]) -> list[dict[str, np.ndarray]]:
+    """World poses (x, y, z, qw, qx, qy, qz) of every object and robot link per slice."""
+    K = chain.fk(X)
+    sched = mp.collisions.schedule if hasattr(mp.collisions, "schedule") else None
+    T = X.shape[0]
+    f = chain.index[MANIP]
+    out = []
+    k = sched.k if sched is not None else 0
+    for t in range(T):
+        d: dict[str, np.ndarray] = {}
+        for j, name in enumerate(chain.names):
+            if name != MANIP:
+                d[f"robot/{name}"] = np.r_[K.p[t, j], matrix_to_quat(K.R[t, j])]
+        if sched is not None:
+            held = sched.holder[t + k]
+            for o, b in enumerate(bodies):
+                if o == held:
+                    d[b.name] = np.r_[K.p[t, f], matrix_to_quat(K.R[t, f])]
+                else:
+                    d[b.name] = np.r_[sched.p[t + k, o], matrix_to_quat(sched.R[t + k, o])]
+        out.append(d)
+    return out
+
+
+def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
+    t0 = time.perf_counter()
+    m = _motion(task, scene, skeleton, end.poses)
+    if not m.ops:
+        return KeyframesResult(feasible=True, cost=0.0, q=m.start[None], status="no manipulation",
+                               time_s=time.perf_counter() - t0)
+    mp = build(m.chain, m.bodies, m.ops, m.start, steps=1, order=1,
+               x_init=keyframe_guess(m.chain, m.bodies, m.ops, m.start))
+    res = solve(mp.problem.nlp(), options=OPTIONS)
+    X = res.x.reshape(mp.problem.T, m.chain.n)
+    out = KeyframesResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
+                          time_s=time.perf_counter() - t0, iterations=res.iterations,
+                          evaluations=res.evaluations, status=res.status, q=X,
+                          poses=_poses(mp, m.chain, X, m.bodies))
+    out.final_poses = dict(end.poses)  # type: ignore[attr-defined]  # the path's place targets
+    return out
+
+
+def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
+         steps: int = PATH_STEPS) -> PathResult:
+    t0 = time.perf_counter()
+    final = getattr(kf, "final_poses", None) or (kf.poses[-1] if kf.poses else {})
+    m = _motion(task, scene, skeleton, final)
+    if not m.ops:
+        return PathResult(feasible=True, cost=0.0, q=m.start[None], steps_per_phase=steps,
+                          status="no manipulation", time_s=time.perf_counter() - t0)
+    mp = build(m.chain, m.bodies, m.ops, m.start, steps=steps, order=2,
+               x_init=interpolate_keyframes(np.asarray(kf.q), m.start, steps))
+    res = solve(mp.problem.nlp(), options=OPTIONS)
+    X = res.x.reshape(mp.problem.T, m.chain.n)
+    return PathResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
+                      time_s=time.perf_counter() - t0, iterations=res.iterations,
+                      evaluations=res.evaluations, status=res.status, q=X, steps_per_phase=steps,
+                      poses=_poses(mp, m.chain, X, m.bodies))
