@@ -326,11 +326,17 @@ class ObjectSpec:
         return ShapeSpec(self.shape, self.size, Origin(), self.color)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Scene:
     objects: dict[str, ObjectSpec]
     robot: RobotSpec
     path: Path | None = None
+
+    def __repr__(self) -> str:
+        name = self.path.name if self.path is not None else "scene"
+        fixed = sum(o.fixed for o in self.objects.values())
+        return (f"Scene({name}: {len(self.objects)} objects ({fixed} fixed), "
+                f"robot {self.robot.name} with {self.robot.n} DOFs)")
 
     def supporter_of(self, name: str, tol: float = CONTACT_TOL) -> str | None:
         """The object `name` rests on at the start (highest top under its centre), if any."""

@@ -112,3 +112,21 @@ def test_out_is_a_file_exit_2(tmp_path):
     f.write_text("x")
     assert main(["generate", "tower", "--objects", "3", "--out", str(f)]) == 2
     assert f.read_text() == "x"
+
+
+def test_existing_files_replaced_atomically(tmp_path):
+    stale = tmp_path / "tower-4-s1.pddl"
+    stale.write_text("old")
+    assert main(["generate", "tower", "--objects", "4", "--seed", "1", "--out", str(tmp_path)]) == 0
+    assert stale.read_text() == generate_tower(4, 1).pddl
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tower-4-s1.pddl", "tower-4-s1.yaml"]  # no temp files
+
+
+def test_scene_out_directory(tmp_path):
+    assert main(["generate", "tower", "--seed", "3", "--out", str(tmp_path / "p"),
+                 "--scene-out", str(tmp_path / "g")]) == 0
+    (pddl,) = (tmp_path / "p").iterdir()
+    (scene,) = (tmp_path / "g").iterdir()
+    assert pddl.stem == scene.stem and pddl.suffix == ".pddl" and scene.suffix == ".yaml"
+    n = int(pddl.stem.split("-")[1])
+    assert 10 <= n <= 29 and pddl.stem == f"tower-{n}-s3"

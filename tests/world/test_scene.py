@@ -210,12 +210,12 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "hybrid", *args], capture_output=True, text=True, timeout=120, cwd=REPO)
 
 
-def test_hybrid_check_accepts_generated_instance_and_rejects_bad_scene(tmp_path):
+def test_hybrid_check_accepts_generated_instance_and_rejects_bad_scene(tmp_path, capsys):
     assert main(["generate", "tower", "--objects", "5", "--seed", "2", "--out", str(tmp_path)]) == 0
     pddl, scene = tmp_path / "tower-5-s2.pddl", tmp_path / "tower-5-s2.yaml"
-    r = _cli("check", str(DOMAIN), str(pddl), "--scene", str(scene))
-    assert r.returncode == 0, r.stderr
-    assert "OK" in r.stdout
+    capsys.readouterr()
+    assert main(["check", str(DOMAIN), str(pddl), "--scene", str(scene)]) == 0
+    assert "OK" in capsys.readouterr().out
     # a PDDL object without geometry, an object not resting where the problem says, a bad size
     text = scene.read_text()
     lines = [ln for ln in text.splitlines() if not ln.startswith("  c1:")]
@@ -226,7 +226,10 @@ def test_hybrid_check_accepts_generated_instance_and_rejects_bad_scene(tmp_path)
     write(tmp_path, moved, "moved.yaml")
     write(tmp_path, text.replace("size: [0.05, 0.2]", "size: [0.05, -0.2]", 1), "neg.yaml")
     for bad, words in (("missing.yaml", "without geometry"), ("moved.yaml", "is on 'side'"), ("neg.yaml", "positive")):
-        r = _cli("check", str(DOMAIN), str(pddl), "--scene", str(tmp_path / bad))
-        assert r.returncode == 2, (bad, r.stdout, r.stderr)
-        assert "Traceback" not in r.stderr and str(tmp_path / bad) in r.stderr and words in r.stderr
-        assert len(r.stderr.strip().splitlines()) == 1
+        assert main(["check", str(DOMAIN), str(pddl), "--scene", str(tmp_path / bad)]) == 2
+        err = capsys.readouterr().err
+        assert str(tmp_path / bad) in err and words in err and len(err.strip().splitlines()) == 1
+    # and through a real process: exit code 2, one line, no traceback
+    r = _cli("check", str(DOMAIN), str(pddl), "--scene", str(tmp_path / "neg.yaml"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "objects.c" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
