@@ -1,0 +1,74 @@
+"""`hybrid bench komo`: stack N cubes into a tower with the default robot.
+
+Per N two rows: (a) keyframes only (one slice per phase, velocity costs, order 1),
+(b) the full path (``--steps`` slices per phase, acceleration costs, order 2)
+initialized by interpolating the keyframe solution (paper section 4.2). Times
+are the median of ``--repeats`` solves of the same problem (problem building
+and the initialization are not timed); feasibility is the strict
+per-constraint rule (max |eq| <= 1e-3 and max ineq <= 1e-3).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+
+
+DESCRIPTION = "KOMO keyframes and full paths for an N-cube tower (default robot)"
+COLUMNS = ["objects", "level", "steps", "dim", "terms", "rows", "time_s", "iterations",
+           "evaluations", "max_eq", "max_ineq", "feasible", "status"]
+DEFAULT_OBJECTS = [1, 2, 4, 8, 16, 25, 32]
+QUICK_OBJECTS = [1, 2, 4]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--objects", type=int, nargs="+", metavar="N", help=f"tower sizes (default {DEFAULT_OBJECTS})")
+    p.add_argument("--quick", action="store_true", help=f"only {QUICK_OBJECTS}, one repeat")
+    p.add_argument("--repeats", type=int, default=3, help="solves per row; the median time is reported")
+    p.add_argument("--steps", type=int, default=20, help="path slices per phase (default 20)")
+    p.add_argument("--levels", nargs="+", choices=["keyframes", "path"], default=["keyframes", "path"])
+
+
+def _row(n_obj, level, mp, nlp, results) -> dict:
+    r = results[-1]
+    return {
+        "objects": n_obj, "level": level, "steps": mp.problem.T, "dim": nlp.dim,
+        "terms": len(mp.problem.terms), "rows": int(nlp.types.size),
+        "time_s": statistics.median(x.time_s for x in results),
+        "iterations": r.iterations, "evaluations": r.evaluations,
+        "max_eq": r.max_eq, "max_ineq": r.max_ineq, "feasible": r.feasible, "status": r.status,
+    }
+
+
+def run(args: argparse.Namespace) -> list[dict]:
+    from hybrid.errors import InputError
+    from hybrid.komo.kin import default_chain
+    from hybrid.komo.manip import build, interpolate_keyframes, keyframe_guess
+    from hybrid.komo.solver import SolverOptions, solve
+    from hybrid.komo.tower_scene import tower_task
+
+    objects = args.objects or (QUICK_OBJECTS if args.quick else DEFAULT_OBJECTS)
+    repeats = 1 if args.quick else args.repeats
+    if any(n < 1 for n in objects) or repeats < 1 or args.steps < 2:
+        raise InputError("--objects must be >= 1, --repeats >= 1 and --steps >= 2", field="--objects")
+    chain = default_chain()
+    opts = SolverOptions(rho=100.0, constraint_tol=1e-4)
+    rows = []
+    for n_obj in objects:
+        bodies, ops = tower_task(n_obj)
+        start = chain.home.copy()
+        kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
+        nlp = kf.problem.nlp()
+        res = [solve(nlp, options=opts) for _ in range(repeats)]
+        if "keyframes" in args.levels:
+            rows.append(_row(n_obj, "keyframes", kf, nlp, res))
+        if "path" in args.levels:
+            S = args.steps
+            x0 = interpolate_keyframes(res[-1].x.reshape(2 * n_obj, -1), start, S)
+            mp = build(chain, bodies, ops, start, steps=S, order=2, x_init=x0)
+            pn = mp.problem.nlp()
+            pres = [solve(pn, options=opts) for _ in range(repeats)]
+            rows.append(_row(n_obj, "path", mp, pn, pres))
+    return rows
+
+
