@@ -170,3 +170,25 @@ def test_scene_penetrations(tower):
     from hybrid.world.collision import scene_penetrations
     scene, _ = tower
     assert scene_penetrations(scene) == []  # resting on the table is contact
+
+
+@pytest.mark.parametrize("name", ["tower-3", "tower-6-s0", "tower-12-s0", "tower-25-s0"])
+def test_home_is_collision_free_in_committed_scenes(name):
+    scene = load_scene(REPO / "geometry" / f"{name}.yaml")
+    w = World.from_scene(scene)
+    model = CollisionModel(w)
+    res = model.signed_distances(w.fk(w.home()), margin=10.0)
+    assert len(res) > 0 and res.d.min() > 0.05
+
+
+def test_bench_world_runs_small(tmp_path, capsys):
+    import json
+
+    from hybrid.cli import main
+
+    out = tmp_path / "w.json"
+    assert main(["bench", "world", "--T", "20", "--repeat", "1", "--objects", "12", "--json", str(out)]) == 0
+    rows = json.loads(out.read_text())
+    names = [r["name"] for r in rows]
+    assert "distances broadphase" in names and "fk+jac moving frames" in names
+    assert all(r["time_s"] > 0 for r in rows)
