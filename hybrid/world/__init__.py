@@ -35,7 +35,9 @@ _LAZY = {
 
 __all__ = [
     "JointSpec", "ObjectSpec", "Origin", "RobotSpec", "Scene", "ShapeSpec",
-    "check_against_task", "load_robot", "load_scene", *_LAZY,
+    "check_against_task", "load_robot", "load_scene",
+    "World", "Frame", "FK", "CollisionModel", "DistanceResult", "signed_distances",
+    "distance_jacobian", "to_trimesh", "export_configuration", "generate_tower",
 ]
 
 

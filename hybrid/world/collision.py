@@ -373,3 +373,8 @@ def signed_distances(
     if jacobian:
         return res.pairs, res.d, res.p1, res.p2, model.distance_jacobian(fk, res)
     return res.pairs, res.d, res.p1, res.p2
+
+
+def distance_jacobian(model: CollisionModel, fk: "FK", res: DistanceResult, t: int = 0) -> np.ndarray:
+    """Module-level form of :meth:`CollisionModel.distance_jacobian`."""
+    return model.distance_jacobian(fk, res, t)

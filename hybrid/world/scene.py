@@ -32,7 +32,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, FiniteFloat, ValidationError, model_validator
 
 from hybrid.errors import SceneError
-from hybrid.world.rotations import quat_to_matrix, rot_z, rpy_to_matrix
+from hybrid.world.rotations import quat_to_matrix, rpy_to_matrix
 
 SHAPES = ("box", "cylinder", "cup")
 JOINT_TYPES = ("fixed", "revolute", "prismatic", "planar", "free")
@@ -412,8 +412,7 @@ def _validation_error(exc: ValidationError, path: Path, lines: dict[tuple, int],
     if isinstance(cause, _FieldError):
         loc = loc + (cause.field,)
     msg = err["msg"]
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
+    msg = msg.removeprefix("Value error, ")
     if err["type"] == "missing" and loc and isinstance(loc[-1], int):
         msg = f"too few values: item {loc[-1]} is missing"
         loc = loc[:-1]

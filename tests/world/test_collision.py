@@ -10,7 +10,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hybrid.world import load_scene
-from hybrid.world.collision import CollisionModel, fcl_convex, fcl_geometry, pair_distance, signed_distances
+from hybrid.world.collision import (
+    CollisionModel,
+    fcl_convex,
+    fcl_geometry,
+    pair_distance,
+    signed_distances,
+)
 from hybrid.world.kinematics import MANIP, Frame, World
 from hybrid.world.rotations import rot_z
 from hybrid.world.scene import Origin, ShapeSpec
@@ -130,7 +136,6 @@ def test_filters_supporter_held_adjacent_static(tower):
     q = w.home()
     # grasp b1: it hangs from the manipulation frame, overlapping the hand on purpose
     w2, q2 = w.reparent("b1", MANIP, q, "fixed")
-    fk = w2.fk(q2)
     model = CollisionModel(w2, held="b1")
     allowed = {tuple(sorted((model.names[i], model.names[j]))) for i, j in model.allowed_pairs()}
     assert ("elbow", "shoulder") not in allowed and ("lift", "shoulder") not in allowed  # adjacent links

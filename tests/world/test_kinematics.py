@@ -95,9 +95,9 @@ def test_relative_pose_jacobians_match_fd(case):
     w, Q, fk = case
     for a, b in [("j1", "obj"), ("slider", "obj"), ("obj", "free2"), ("table", "hand")]:
         p, J = fk.relative_position(a, b)
-        np.testing.assert_allclose(J, _fd(w, Q, lambda f: f.relative_position(a, b)[0]), atol=1e-6)
+        np.testing.assert_allclose(J, _fd(w, Q, lambda f, a=a, b=b: f.relative_position(a, b)[0]), atol=1e-6)
         Rrel, Jw = fk.relative_rotation(a, b)
-        dR = _fd(w, Q, lambda f: f.relative_rotation(a, b)[0])  # (T, 3, 3, n)
+        dR = _fd(w, Q, lambda f, a=a, b=b: f.relative_rotation(a, b)[0])  # (T, 3, 3, n)
         pred = np.einsum("tijn,tjk->tikn", np.moveaxis(skew(np.moveaxis(Jw, -1, 1)), 1, -1), Rrel)
         np.testing.assert_allclose(pred, dR, atol=1e-6)
 
