@@ -85,13 +85,34 @@ def _rot(q: np.ndarray) -> np.ndarray:
     ])
 
 
-def _fcl_geom(obj: Any):
+def _fcl_geom(obj: Any, shrink: float = 0.0):
+    """fcl primitive of an object, every face moved inward by ``shrink``.
+
+    Why shrink: fcl's signed distance (EPA) is erratic for shapes in exact
+    contact (a cylinder standing on a table can come back as -0.8 m after a
+    1e-16 change of its position), while GJK's boolean intersection test is
+    robust. Two objects penetrate by more than ``2 * shrink`` iff their shrunk
+    shapes still intersect.
+    """
     import fcl
 
     if obj.shape == "box":
-        return fcl.Box(*obj.size)
+        return fcl.Box(*(max(1e-6, v - 2 * shrink) for v in obj.size))
     r, h = obj.size
-    return fcl.Cylinder(r, h)
+    return fcl.Cylinder(max(1e-6, r - shrink), max(1e-6, h - 2 * shrink))
+
+
+def _colliding_pairs(names: list[str], geoms: dict, R: Mapping, P: Mapping) -> list[tuple[str, str]]:
+    import fcl
+
+    objs = {n: fcl.CollisionObject(geoms[n], fcl.Transform(R[n], P[n])) for n in names}
+    req = fcl.CollisionRequest()
+    out = []
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            if fcl.collide(objs[a], objs[b], req, fcl.CollisionResult()):
+                out.append((a, b))
+    return out
 
 
 def _footprint(obj: Any, p: np.ndarray, R: np.ndarray, n: int = 24) -> np.ndarray:
@@ -143,17 +164,11 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
             reasons.append(f"{n}: pose must be 7 finite numbers (x y z qw qx qy qz)")
             return reasons, {}
         P[n], R[n] = v[:3], _rot(v[3:])
-    # penetration between every pair (fcl signed distance is exact for primitives)
-    objs = {n: fcl.CollisionObject(_fcl_geom(scene.objects[n]), fcl.Transform(R[n], P[n])) for n in names}
-    req = fcl.DistanceRequest(enable_signed_distance=True)
-    worst = 0.0
-    for i, a in enumerate(names):
-        for b in names[i + 1:]:
-            res = fcl.DistanceResult()
-            d = fcl.distance(objs[a], objs[b], req, res)
-            worst = min(worst, d)
-            if d < -tol:
-                reasons.append(f"{a} and {b} interpenetrate by {-d * 1000:.1f} mm")
+    # penetration deeper than tol between any pair (shrunk shapes still intersect)
+    shrunk = {n: _fcl_geom(scene.objects[n], tol / 2) for n in names}
+    pen = _colliding_pairs(names, shrunk, R, P)
+    for a, b in pen:
+        reasons.append(f"{a} and {b} interpenetrate (by more than {tol * 1000:.0f} mm)")
     # upright pieces: supporters from the poses alone
     supporters: dict[str, list[str]] = {}
     for n in names:
@@ -221,7 +236,7 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
             reasons.append(f"{n} is not statically stable: the centre of mass of it and the "
                            f"{len(group) - 1} object(s) above lies outside their support on "
                            f"{', '.join(sorted(held_by))}")
-    return reasons, {"max_penetration_m": -worst, "unstable": unstable,
+    return reasons, {"penetrating_pairs": len(pen), "unstable": unstable,
                      "supports": {k: v for k, v in sorted(supporters.items())}}
 
 
@@ -240,23 +255,21 @@ def check_path(scene: Any, path_poses: list[Mapping[str, Any]], resolution: int 
     import fcl
 
     names = sorted(n for n in scene.objects if path_poses and n in path_poses[0])
-    geoms = {n: _fcl_geom(scene.objects[n]) for n in names}
-    req = fcl.DistanceRequest(enable_signed_distance=True)
-    reasons, worst, checked = [], 0.0, 0
+    shrunk = {n: _fcl_geom(scene.objects[n], tol / 2) for n in names}
+    reasons: list[str] = []
+    checked = 0
     for t in range(len(path_poses) - 1):
         for s in np.linspace(0, 1, resolution, endpoint=False):
             poses = _interp_poses(path_poses[t], path_poses[t + 1], float(s))
-            objs = {n: fcl.CollisionObject(geoms[n], fcl.Transform(_rot(poses[n][3:]), poses[n][:3])) for n in names}
+            R = {n: _rot(poses[n][3:]) for n in names}
+            P = {n: poses[n][:3] for n in names}
             checked += 1
-            for i, a in enumerate(names):
-                for b in names[i + 1:]:
-                    d = fcl.distance(objs[a], objs[b], req, fcl.DistanceResult())
-                    worst = min(worst, d)
-                    if d < -tol:
-                        reasons.append(f"path step {t + s:.2f}: {a} and {b} interpenetrate by {-d * 1000:.1f} mm")
-                        if len(reasons) > 20:
-                            return reasons, {"configurations": checked, "max_penetration_m": -worst}
-    return reasons, {"configurations": checked, "max_penetration_m": -worst}
+            for a, b in _colliding_pairs(names, shrunk, R, P):
+                reasons.append(f"path step {t + s:.2f}: {a} and {b} interpenetrate "
+                               f"(by more than {tol * 1000:.0f} mm)")
+                if len(reasons) > 20:
+                    return reasons, {"configurations": checked}
+    return reasons, {"configurations": checked}
 
 
 # ----------------------------------------------------------------------------- entry point
