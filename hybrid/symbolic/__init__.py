@@ -34,13 +34,13 @@ def load_task(domain: str | Path, problem: str | Path) -> Task:
     from hybrid.symbolic.reader import read_problem
 
     t0 = time.perf_counter()
-    up_problem, dom, _prob = read_problem(domain, problem)
+    up_problem, dom, prob = read_problem(domain, problem)
     ext = parse_extension(dom)
     arity = {f.name.lower(): f.arity for f in up_problem.fluents if f.type.is_bool_type()}
     types = {t.name.lower() for t in up_problem.user_types} | {"object"}
     validate_extension(ext, dom, arity, types)
     t1 = time.perf_counter()
-    g = ground(up_problem, dom)
+    g = ground(up_problem, dom, prob)
     task = Task(g, ext, up_problem, Path(domain), Path(problem))
     task.parse_time_s = t1 - t0
     task.ground_time_s = time.perf_counter() - t1  # grounding + the applicability index

@@ -108,7 +108,7 @@ class _Unsupported(Exception):
     pass
 
 
-def ground(up_problem, dom: SourceText) -> Grounding:
+def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Grounding:
     """Ground every action of a unified-planning Problem once."""
     pr = up_problem
     objs = list(pr.all_objects)
@@ -342,7 +342,9 @@ def ground(up_problem, dom: SourceText) -> Grounding:
                 else:
                     (goal_pos_k if lit.positive else goal_neg_k).append(k)
     except _Unsupported as exc:
-        raise PDDLError(f"goal: unsupported {exc.args[0]}", file=None) from None
+        loc = prob.find(r"\(\s*:goal\b") if prob is not None else None
+        raise PDDLError(f"goal: unsupported {exc.args[0]}", file=prob.path if prob else None,
+                        line=loc[0] if loc else None, column=loc[1] if loc else None) from None
 
     init_fl = [k for i in range(len(preds)) if not static[i] for k in true_keys[i]]
     allk = [np.array(init_fl, dtype=np.int64), np.array(goal_pos_k + goal_neg_k, dtype=np.int64)]

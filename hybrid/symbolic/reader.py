@@ -108,8 +108,9 @@ def _check_parens(src: SourceText, sections: set[str]) -> None:
             if kw and kw.group(1).lower() in sections and len(stack) > 1:
                 opened = stack[1]
                 head = re.match(r"\(\s*:?[^\s()]*(?:\s+[^\s()]+)?", code[opened:]).group(0)
+                nxt = re.match(r"\(\s*:?[^\s()]*(?:\s+[^\s()]+)?", code[i:]).group(0)
                 line, _ = src.position(i)
-                raise _error(src, f"missing ')': '{head}' is not closed before '(:{kw.group(1)}' "
+                raise _error(src, f"missing ')': '{head}' is not closed before '{nxt}' "
                              f"on line {line}", src.position(opened))
             stack.append(i)
         else:
@@ -182,6 +183,12 @@ def _translate(exc: Exception, dom: SourceText, prob: SourceText, in_domain: boo
     ar = re.match(r"In FluentExp, fluent: (\S+) has arity (\d+) but (\d+) parameters were passed", msg)
     if ar:
         msg = f"wrong arity: '{ar.group(1)}' takes {ar.group(2)} argument(s), {ar.group(3)} given"
+    inv = re.match(r"Found invalid expression: (\S+?)\.? From line.*$", msg)
+    if inv:
+        msg = f"undefined name '{inv.group(1)}' (not a declared object or constant)"
+    un = re.match(r"Undefined name found: (\S+?)\.?$", msg)
+    if un:
+        msg = f"undefined name '{un.group(1)}' (not a parameter of the action, an object or a constant)"
     ut = re.match(r"Undefined parameter's type: (\S+?)\.?$", msg)
     if ut:
         msg = f"unknown type '{ut.group(1)}' in action parameters"

@@ -3,8 +3,12 @@
 Random walks of 200 steps on every corpus problem (plus our own domains): at
 each step the applicable action names and, after the chosen action, the truth
 of every fluent atom must match the oracle. The oracle costs ~7 ms per
-applicable-actions call on 10 blocks, so on problems with many ground actions
-the applicable *set* is compared every few steps (the successor every step).
+applicable-actions call on 10 blocks, and ~1 s on 20 blocks (it grounds lazily per
+call), so the whole applicable set is compared every step up to 150 ground
+actions, every 20th step up to 1000 (above, it would ground ~1 ms per action
+up front: 20-block blocks-3op has 8800); every 10th step between, our applicable actions and a random sample of the others are
+checked one by one with the simulator's ``is_applicable``. The successor's
+atoms are compared at every step.
 """
 
 from __future__ import annotations
@@ -35,7 +39,9 @@ def _oracle_walk(domain, problem, steps=200, seed=0):
     for i in range(task.num_atoms):
         name, *args = task.atom_name(i).strip("()").split()
         exprs.append(FluentExp(fluents[name], [objects[a] for a in args]))
-    every = 1 if task.num_actions <= 150 else 10
+    A = task.num_actions
+    # the oracle's applicable-set call grounds every action (~1 ms each, the first time)
+    full_every = 1 if A <= 150 else 20 if A <= 1000 else 0
     rng = np.random.default_rng(seed)
     checked = 0
     with SequentialSimulator(problem=pr) as sim:
@@ -46,11 +52,19 @@ def _oracle_walk(domain, problem, steps=200, seed=0):
                 assert us.get_value(e).bool_constant_value() == bool((s >> i) & 1), (
                     f"{problem.name} step {step}: atom {task.atom_name(i)} differs")
             ours = task.applicable(s)
-            if step % every == 0 or not ours:
+            if (full_every and step % full_every == 0) or (not ours and A <= 2000):
                 theirs = {f"({a.name}" + "".join(f" {p}" for p in params) + ")"
                           for a, params in sim.get_applicable_actions(us)}
                 assert {task.action_name(a) for a in ours} == theirs, f"{problem.name} step {step}"
                 checked += 1
+            elif step % 10 == 0 or not ours:
+                # between full comparisons: ours are applicable there, and a random
+                # sample of the others is not (each check grounds an action: ~3 ms)
+                others = rng.choice(A, size=4, replace=False)
+                for a in [*ours, *(int(x) for x in others if int(x) not in ours)]:
+                    name, *args = task.action_name(a).strip("()").split()
+                    assert sim.is_applicable(us, pr.action(name), [objects[x] for x in args]) \
+                        == (a in ours), f"{problem.name} step {step}: {task.action_name(a)}"
             assert task.is_goal(s) == sim.is_goal(us)
             if not ours:
                 break
@@ -58,7 +72,7 @@ def _oracle_walk(domain, problem, steps=200, seed=0):
             name, *args = task.action_name(a).strip("()").split()
             us = sim.apply(us, pr.action(name), [objects[x] for x in args])
             s = task.successor(s, a)
-    assert checked > 0
+    assert checked > 0 or A > 1000
 
 
 @needs_corpus
