@@ -493,6 +493,12 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
         objects[name] = ObjectSpec(
             name, o.shape, tuple(float(s) for s in o.size), np.array(o.position, dtype=float), q, o.fixed, _rgba(o.color, default)
         )
+    reserved = {j.name for j in robot.joints} | {"world", "manip"}
+    for name in objects:
+        if name in reserved:
+            field_ = ("objects", name)
+            raise SceneError(f"object name '{name}' is taken by a robot frame (reserved: {', '.join(sorted(reserved))})",
+                             file=path, line=lines.get(field_), field=_field_name(field_))
     scene = Scene(objects, robot, path)
     _check_physics(scene, lines)
     if task is not None:

@@ -94,6 +94,11 @@ def test_bad_fields(tmp_path, old, new, field, words):
         assert words in str(e)
 
 
+def test_object_name_clashes_with_robot_frame(tmp_path):
+    e = err_of(write(tmp_path, GOOD.replace("  c2:", "  elbow:")))
+    assert e.field == "objects.elbow" and "robot frame" in e.message and e.line == 6
+
+
 def test_missing_objects_section(tmp_path):
     e = err_of(write(tmp_path, "robot: default\n"))
     assert e.field == "objects" and "missing" in str(e)
