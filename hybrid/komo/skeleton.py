@@ -24,11 +24,14 @@ import numpy as np
 from hybrid.komo.collisions import Body
 from hybrid.komo.kin import MANIP, Chain
 from hybrid.komo.manip import PickPlace, build, interpolate_keyframes, keyframe_guess
+from hybrid.komo.nlp import EQ
+from hybrid.komo.world_features import FrameOrientation, FramePosition
 from hybrid.komo.solver import SolverOptions, solve
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
 from hybrid.world.rotations import matrix_to_quat, quat_to_matrix
 
 PATH_STEPS = 20
+CLEARANCE = 0.05  # m: vertical lift after a grasp and descent before a place
 OPTIONS = SolverOptions(rho=100.0, constraint_tol=1e-4)
 
 
@@ -120,6 +123,38 @@ def _poses(mp: Any, chain: Chain, X: np.ndarray, bodies: list[Body]) -> list[dic
     return out
 
 
+def add_vertical_approach(mp: Any, m: SkeletonMotion, steps: int,
+                          clearance: float = CLEARANCE) -> None:
+    """Lift straight up after each grasp and descend straight down before each place.
+
+    Why: collision terms hold at the time slices only; a held board that slides
+    sideways onto its post with millimetres of clearance passes the slices but
+    cuts through the post between them (our validator checks at 5x the time
+    resolution). Pinning the held object's xy and orientation over the last / first
+    ``steps // 4`` slices of a carry, with its height ramping by ``clearance``,
+    makes the motion between those slices vertical. Equalities, so the Jacobian
+    stays banded.
+    """
+    J = max(2, steps // 4)
+    if J >= steps:
+        return
+    j = np.arange(1, J + 1)
+    names = {b.name: i for i, b in enumerate(m.bodies)}
+    sched = mp.collisions.schedule
+    times, pos, axes = [], [], []
+    for op, tg, tp in zip(m.ops, mp.grasp_times, mp.place_times):
+        o = names[op.obj]
+        Rg, pg = sched.R[tg - 1 + sched.k, o], sched.p[tg - 1 + sched.k, o]  # where it was grasped
+        for R, p, t, sign in ((Rg, pg, tg + j, 1), (op.R, np.asarray(op.p, float), tp - j, 1)):
+            times.append(t)
+            pos.append(p[None] + sign * np.outer(clearance * j / J, [0.0, 0.0, 1.0]))
+            axes.append(np.repeat(np.r_[R[:, 0], R[:, 2]][None], J, axis=0))
+    t = np.concatenate(times)
+    P = mp.problem
+    P.add(FramePosition(m.chain, MANIP), t, EQ, target=np.concatenate(pos), name="vertical-approach")
+    P.add(FrameOrientation(m.chain, MANIP), t, EQ, target=np.concatenate(axes), name="upright-approach")
+
+
 def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
     t0 = time.perf_counter()
     m = _motion(task, scene, skeleton, end.poses)
@@ -148,6 +183,7 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
                           status="no manipulation", time_s=time.perf_counter() - t0)
     mp = build(m.chain, m.bodies, m.ops, m.start, steps=steps, order=2,
                x_init=interpolate_keyframes(np.asarray(kf.q), m.start, steps))
+    add_vertical_approach(mp, m, steps)
     res = solve(mp.problem.nlp(), options=OPTIONS)
     X = res.x.reshape(mp.problem.T, m.chain.n)
     return PathResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
