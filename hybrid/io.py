@@ -29,13 +29,23 @@ def _default(obj: Any) -> Any:
 
 
 def check_writable(path: str | Path, what: str = "output") -> Path:
-    """Fail early (before hours of planning) when an output path cannot be written."""
+    """Fail early (before hours of planning) when an output path cannot be written.
+
+    A missing directory is created (like ``mkdir -p``): asking for ``out/r.json``
+    should not fail because ``out/`` is new. Anything else that blocks writing is
+    an input error.
+    """
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
         raise InputError(f"{what} path is a directory, expected a file", file=p)
     if not parent.exists():
-        raise InputError(f"directory of {what} does not exist: {parent}", file=p)
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot create the directory of {what}: {exc.strerror or exc}", file=p)
+    if not parent.is_dir():
+        raise InputError(f"{what}: {parent} is not a directory", file=p)
     if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise InputError(f"{what} is not writable", file=p)
     return p

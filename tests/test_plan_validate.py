@@ -138,11 +138,21 @@ def test_plain_pddl_through_api():
 
 
 def test_bad_output_path_is_exit_2(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("user data")
     cmd = [sys.executable, "-m", "hybrid", "plan", str(DOMAIN), str(PROBLEM), "--scene", str(SCENE),
-           "--json", str(tmp_path / "no-such-dir" / "r.json")]
+           "--json", str(blocker / "r.json")]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
-    assert "Traceback" not in r.stderr and "no-such-dir" in r.stderr
+    assert "Traceback" not in r.stderr and "a-file" in r.stderr
+    assert blocker.read_text() == "user data"
+
+
+def test_missing_output_directory_is_created(tmp_path):
+    from hybrid.io import check_writable
+
+    p = check_writable(tmp_path / "new" / "dir" / "r.json")
+    assert p.parent.is_dir()
 
 
 def test_unknown_search_lists_available():
