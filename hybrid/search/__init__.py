@@ -16,18 +16,47 @@ Example::
     print(result.plan(task), result.best_score, result.stop_reason)
 """
 
-from hybrid.search.core import (Candidate, Limits, SearchContext, SearchNode, SearchProblem,
-                                SearchResult, SymbolicTask)
-from hybrid.search.events import (Expanded, Finished, NewBest, Observer, Pruned, Scored,
-                                  SearchEvent)
+from hybrid.search.core import (
+                                Candidate,
+                                Limits,
+                                SearchContext,
+                                SearchNode,
+                                SearchProblem,
+                                SearchResult,
+                                SymbolicTask,
+)
+from hybrid.search.events import Expanded, Finished, NewBest, Observer, Pruned, Scored, SearchEvent
 from hybrid.search.options import describe_options, parse_options
-from hybrid.search.registry import (StrategyRegistry, available_strategies, default_registry,
-                                    get_strategy, make_strategy)
+from hybrid.search.registry import (
+                                StrategyRegistry,
+                                available_strategies,
+                                default_registry,
+                                get_strategy,
+                                make_strategy,
+)
 from hybrid.search.strategy import Strategy
 
 __all__ = [
-    "Candidate", "Limits", "SearchContext", "SearchNode", "SearchProblem", "SearchResult",
-    "SymbolicTask", "Expanded", "Finished", "NewBest", "Observer", "Pruned", "Scored",
-    "SearchEvent", "describe_options", "parse_options", "StrategyRegistry",
-    "available_strategies", "default_registry", "get_strategy", "make_strategy", "Strategy",
+                                "Candidate",
+                                "Expanded",
+                                "Finished",
+                                "Limits",
+                                "NewBest",
+                                "Observer",
+                                "Pruned",
+                                "Scored",
+                                "SearchContext",
+                                "SearchEvent",
+                                "SearchNode",
+                                "SearchProblem",
+                                "SearchResult",
+                                "Strategy",
+                                "StrategyRegistry",
+                                "SymbolicTask",
+                                "available_strategies",
+                                "default_registry",
+                                "describe_options",
+                                "get_strategy",
+                                "make_strategy",
+                                "parse_options",
 ]

@@ -2,7 +2,8 @@
 
 Layer by layer, every node of the beam is expanded; children whose state was
 seen before are dropped; the rest are ranked by level-1 score (``score``, the
-LGP default; a child that may not stop inherits its parent's score) or, for
+LGP default; a child that may not stop, like the tower's pick, is expanded in
+place so a layer is one pick-and-place) or, for
 plain PDDL, by a goal heuristic (ties: generation order), and the best
 ``width`` form the next layer. For plain PDDL the search stops at the first
 layer holding a goal; otherwise it runs to the depth limit or until the beam
@@ -17,8 +18,17 @@ from dataclasses import dataclass, field
 
 from hybrid.errors import InputError
 from hybrid.search.best_first import Heuristic, resolve_heuristic
-from hybrid.search.core import (STOP_DEPTH, STOP_EXHAUSTED, STOP_GOAL, SearchContext, SearchNode,
-                                SearchProblem, SearchResult, feasible_score)
+from hybrid.search.core import (
+    STOP_DEPTH,
+    STOP_EXHAUSTED,
+    STOP_GOAL,
+    SearchContext,
+    SearchNode,
+    SearchProblem,
+    SearchResult,
+    feasible_score,
+    new_children,
+)
 from hybrid.search.events import Expanded, Pruned
 from hybrid.search.heuristics import make_heuristic
 from hybrid.search.strategy import Strategy
@@ -26,7 +36,7 @@ from hybrid.search.strategy import Strategy
 
 @dataclass
 class BeamOptions:
-    width: int = field(default=16, metadata={"help": "nodes kept per depth"})
+    width: int = field(default=8, metadata={"help": "nodes kept per depth"})
     heuristic: Heuristic = field(default="auto", metadata={
         "help": "score (level 1), ff / add / blind; auto: ff for plain PDDL"})
     max_depth: int | None = field(default=None, metadata={
@@ -74,7 +84,8 @@ class Beam(Strategy):
             if reason:
                 return reason
             if all(n.is_terminal for n in layer):
-                return STOP_DEPTH if any(n.depth >= ctx.max_depth for n in layer) else STOP_EXHAUSTED
+                at_limit = any(n.depth >= ctx.max_depth for n in layer)
+                return STOP_DEPTH if at_limit else STOP_EXHAUSTED
             ctx.iterations += 1
             children: list[SearchNode] = []
             goals: list[SearchNode] = []
@@ -82,40 +93,31 @@ class Beam(Strategy):
             for node in layer:
                 if stop:
                     break
-                actions = node.actions
-                for i in range(len(actions)):
-                    stop = ctx.budget_reason()  # level 1 can be slow: check per child
-                    if stop:
-                        break
-                    child = node.transition(i, keep=False)
-                    if child.state in seen:
-                        if observe:
-                            ctx.emit(Pruned(child.skeleton, "duplicate"))
-                        continue
-                    seen.add(child.state)
+                ctx.expanded += 1
+                if observe:
+                    ctx.emit(Expanded(node.skeleton, len(node.actions), ctx.expanded))
+                for child in new_children(ctx, node, seen, macro=by_score):
                     if by_score:
-                        if child.is_candidate:
-                            s = feasible_score(ctx.evaluate_node(child))
-                            if s is None and o.prune_infeasible:
-                                if observe:
-                                    ctx.emit(Pruned(child.skeleton, "infeasible"))
-                                continue
-                            child.priority = -math.inf if s is None else s
+                        s = feasible_score(ctx.evaluate_node(child))
+                        if s is None and o.prune_infeasible:
+                            if observe:
+                                ctx.emit(Pruned(child.skeleton, "infeasible"))
                         else:
-                            child.priority = node.priority
+                            child.priority = -math.inf if s is None else s
+                            children.append(child)
                     else:
                         hc = hfun(child.state)  # type: ignore[misc]
                         if math.isinf(hc):
                             if observe:
                                 ctx.emit(Pruned(child.skeleton, "dead-end"))
-                            continue
-                        child.priority = -hc
-                        if child.is_candidate:
-                            goals.append(child)
-                    children.append(child)
-                ctx.expanded += 1
-                if observe:
-                    ctx.emit(Expanded(node.skeleton, len(actions), ctx.expanded))
+                        else:
+                            child.priority = -hc
+                            children.append(child)
+                            if child.is_candidate:
+                                goals.append(child)
+                    stop = ctx.budget_reason()  # level 1 can be slow: check per child
+                    if stop:
+                        break
             if goals:
                 for g in goals:  # every goal of this depth is a candidate plan
                     if ctx.evaluated >= ctx.max_evaluations:

@@ -4,9 +4,10 @@ Two priorities, one open list:
 
 - ``heuristic=score`` (the LGP default): a node's priority is the level-1
   score of its end state, computed when the node is generated, highest first.
-  A node that may not stop there (the tower, holding a piece) is not scored
-  and inherits its parent's priority, so pick-place pairs are explored as one
-  step. States are expanded once: level 1 depends only on the end state.
+  A node that may not stop there (the tower, holding a piece) is expanded in
+  place (:func:`hybrid.search.core.new_children`), so a pick and the place
+  after it are one step and every stopping point is ranked by its own score.
+  States are expanded once: level 1 depends only on the end state.
 - ``heuristic=ff|add|blind`` (the default when goals are terminal, i.e. plain
   PDDL): greedy best-first on h (ties: lower g) or, with ``greedy=false``,
   weighted A* on g + weight * h with re-opening. Dead ends (h = inf) are pruned.
@@ -23,8 +24,17 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from hybrid.errors import InputError
-from hybrid.search.core import (STOP_EXHAUSTED, STOP_EXPANSIONS, STOP_GOAL, SearchContext,
-                                SearchNode, SearchProblem, SearchResult, feasible_score)
+from hybrid.search.core import (
+    STOP_EXHAUSTED,
+    STOP_EXPANSIONS,
+    STOP_GOAL,
+    SearchContext,
+    SearchNode,
+    SearchProblem,
+    SearchResult,
+    feasible_score,
+    new_children,
+)
 from hybrid.search.events import Expanded, Pruned
 from hybrid.search.heuristics import make_heuristic
 from hybrid.search.strategy import Strategy
@@ -165,25 +175,17 @@ class BestFirst(Strategy):
                 return STOP_EXPANSIONS
             _, _, _, node = heapq.heappop(heap)
             ctx.iterations += 1
-            actions = node.actions
-            for i in range(len(actions)):
-                if ctx.budget_reason():
-                    break  # level 1 can be slow: check the clock per child; the loop's top reports why
-                child = node.transition(i, keep=False)
-                if child.state in seen:
-                    if observe:
-                        ctx.emit(Pruned(child.skeleton, "duplicate"))
-                    continue
-                seen.add(child.state)
-                p = self._score(ctx, child, node.priority)
-                if p is None:
-                    continue
-                child.priority = p
-                counter += 1
-                heapq.heappush(heap, (-p, -child.depth, counter, child))
             ctx.expanded += 1
             if observe:
-                ctx.emit(Expanded(node.skeleton, len(actions), ctx.expanded))
+                ctx.emit(Expanded(node.skeleton, len(node.actions), ctx.expanded))
+            for child in new_children(ctx, node, seen, macro=True):
+                p = self._score(ctx, child, node.priority)
+                if p is not None:
+                    child.priority = p
+                    counter += 1
+                    heapq.heappush(heap, (-p, -child.depth, counter, child))
+                if ctx.budget_reason():
+                    break  # level 1 can be slow: check per child; the loop's top says why
         return STOP_EXHAUSTED
 
     def _score(self, ctx: SearchContext, node: SearchNode, inherited: float) -> float | None:

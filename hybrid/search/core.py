@@ -20,14 +20,24 @@ from __future__ import annotations
 import bisect
 import math
 import time
+from collections.abc import Hashable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Hashable, Protocol, Sequence
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from hybrid.errors import InputError
 from hybrid.lgp.backend import EndStateResult
-from hybrid.search.events import Finished, NewBest, Observer, Scored, SearchEvent, Skeleton
+from hybrid.search.events import (
+    Expanded,
+    Finished,
+    NewBest,
+    Observer,
+    Pruned,
+    Scored,
+    SearchEvent,
+    Skeleton,
+)
 
 if TYPE_CHECKING:
     from hybrid.lgp.backend import Backend
@@ -181,8 +191,19 @@ class SearchNode:
     ``task.successor`` builds each once.
     """
 
-    __slots__ = ("ctx", "state", "parent", "action", "depth", "g", "children", "end",
-                 "priority", "_actions", "_goal")
+    __slots__ = (
+        "_actions",
+        "_goal",
+        "action",
+        "children",
+        "ctx",
+        "depth",
+        "end",
+        "g",
+        "parent",
+        "priority",
+        "state",
+    )
 
     def __init__(self, ctx: SearchContext, state: Any, parent: SearchNode | None = None,
                  action: int = -1, g: float = 0.0) -> None:
@@ -388,6 +409,42 @@ class SearchContext:
             self.emit(Finished(self.strategy, stop_reason, res.expanded, res.evaluated,
                                res.best_score, res.time_s))
         return res
+
+
+def new_children(ctx: SearchContext, node: SearchNode, seen: set, macro: bool
+                 ) -> Iterator[SearchNode]:
+    """The not-yet-seen children of ``node``, lazily, in action order.
+
+    With ``macro`` a child that may not stop (the tower: holding a piece) is not
+    returned but expanded in place, so its children come instead: search then
+    compares stopping points (pick *and* place) by level 1, rather than ranking
+    every pick the same. Dead ends among those (holding a board with nowhere to
+    put it) are pruned. Stopping the iteration stops the generation.
+    """
+    observe = bool(ctx.observers)
+    stack: list[tuple[SearchNode, int]] = [(node, 0)]
+    while stack:
+        n, i = stack.pop()
+        acts = n.actions
+        if i >= len(acts):
+            continue
+        stack.append((n, i + 1))
+        child = n.transition(i, keep=False)
+        if child.state in seen:
+            if observe:
+                ctx.emit(Pruned(child.skeleton, "duplicate"))
+            continue
+        seen.add(child.state)
+        if not macro or child.is_candidate:
+            yield child
+        elif child.is_terminal:
+            if observe:
+                ctx.emit(Pruned(child.skeleton, "dead-end"))
+        else:
+            ctx.expanded += 1
+            if observe:
+                ctx.emit(Expanded(child.skeleton, len(child.actions), ctx.expanded))
+            stack.append((child, 0))
 
 
 def feasible_score(res: EndStateResult | None) -> float | None:

@@ -12,9 +12,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-_DOMAIN_RE = re.compile(r"\(\s*define\s*\(\s*domain\s+([^\s()]+)", re.I)
-_PROBLEM_RE = re.compile(r"\(\s*define\s*\(\s*problem\s+([^\s()]+)", re.I)
-_USES_RE = re.compile(r"\(\s*:domain\s+([^\s()]+)", re.I)
+_DOMAIN_RE = re.compile(r"\(\s*define\s*\(\s*domain\s+([^\s()]+)", re.IGNORECASE)
+_PROBLEM_RE = re.compile(r"\(\s*define\s*\(\s*problem\s+([^\s()]+)", re.IGNORECASE)
+_USES_RE = re.compile(r"\(\s*:domain\s+([^\s()]+)", re.IGNORECASE)
 
 FAMILIES = ("block", "hanoi")
 

@@ -9,8 +9,9 @@ JSON-ready form. Skeletons are tuples of ground action indices
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Any, Callable, ClassVar
+from typing import Any, ClassVar
 
 Skeleton = tuple[int, ...]
 

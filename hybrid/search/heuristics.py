@@ -7,7 +7,8 @@ importing lazily so strategies load without the symbolic layer's cost.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from hybrid.errors import InputError
 

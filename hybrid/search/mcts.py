@@ -31,8 +31,15 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from hybrid.errors import InputError
-from hybrid.search.core import (STOP_EXHAUSTED, STOP_ITERATIONS, SearchContext, SearchNode,
-                                SearchProblem, SearchResult, feasible_score)
+from hybrid.search.core import (
+    STOP_EXHAUSTED,
+    STOP_ITERATIONS,
+    SearchContext,
+    SearchNode,
+    SearchProblem,
+    SearchResult,
+    feasible_score,
+)
 from hybrid.search.events import Expanded
 from hybrid.search.strategy import Strategy
 
@@ -67,7 +74,7 @@ class MCTSOptions:
 
 
 class MCTSNode(SearchNode):
-    __slots__ = ("visits", "n_ok", "sum_ok", "best_raw", "untried", "exhausted", "n_exhausted")
+    __slots__ = ("best_raw", "exhausted", "n_exhausted", "n_ok", "sum_ok", "untried", "visits")
 
     def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
         super().__init__(*args, **kwargs)
@@ -241,13 +248,13 @@ class _Run:
             if value is not None:
                 node.n_ok += 1
                 node.sum_ok += value
-                if value > node.best_raw:
-                    node.best_raw = value
+                node.best_raw = max(node.best_raw, value)
             parent: MCTSNode | None = node.parent  # type: ignore[assignment]
             if newly and parent is not None:
                 parent.n_exhausted += 1
                 untried = parent.untried
-                if not untried and untried is not None and parent.n_exhausted == len(parent.children):
+                full = untried is not None and not untried
+                if full and parent.n_exhausted == len(parent.children):
                     parent.exhausted = True
                 else:
                     newly = False

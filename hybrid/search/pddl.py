@@ -8,8 +8,9 @@ implementation: unified-planning's ``sequential_plan_validator``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 from hybrid.errors import InputError
 

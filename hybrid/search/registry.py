@@ -11,9 +11,10 @@ only when asked for (like unified-planning's engine factory), so ``hybrid
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from functools import lru_cache
 from importlib.metadata import EntryPoint, entry_points
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 from hybrid.errors import PluginError
 
@@ -27,8 +28,8 @@ def _installed_entry_points() -> Iterable[EntryPoint]:
 class StrategyRegistry:
     """Name -> strategy class, from entry points plus explicit registrations."""
 
-    def __init__(self, entry_points: Callable[[], Iterable[EntryPoint]] | None = _installed_entry_points
-                 ) -> None:
+    def __init__(self, entry_points: Callable[[], Iterable[EntryPoint]] | None
+                 = _installed_entry_points) -> None:
         self._ep_source = entry_points
         self._eps: dict[str, EntryPoint] | None = None
         self._explicit: dict[str, type] = {}
@@ -79,7 +80,8 @@ class StrategyRegistry:
 
 def _check_strategy(name: str, cls: Any) -> None:
     if not isinstance(cls, type) or not callable(getattr(cls, "search", None)):
-        raise PluginError(f"search strategy '{name}' is not a class with a search() method: {cls!r}",
+        raise PluginError(f"search strategy '{name}' is not a class with a search() method: "
+                          f"{cls!r}",
                           field="--search")
 
 

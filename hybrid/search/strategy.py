@@ -8,8 +8,9 @@ easy way; the registry only checks for ``search`` and ``Options``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, Mapping, Sequence
+from typing import Any, ClassVar
 
 from hybrid.search.core import SearchProblem, SearchResult
 from hybrid.search.options import options_dict, parse_options
@@ -28,7 +29,8 @@ class Strategy:
         if isinstance(options, self.Options):
             self.options = options
         else:
-            self.options = parse_options(self.Options, options, owner=f"search strategy '{self.name}'")
+            self.options = parse_options(self.Options, options,
+                                         owner=f"search strategy '{self.name}'")
 
     def options_dict(self) -> dict[str, Any]:
         return options_dict(self.options)

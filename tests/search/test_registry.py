@@ -6,14 +6,19 @@ import textwrap
 from importlib.metadata import EntryPoint
 
 import pytest
+from search_fakes import ScoreBackend, TreeTask, weight_score
 
 from hybrid.errors import InputError, PluginError
-from hybrid.search import (Limits, SearchProblem, StrategyRegistry, available_strategies,
-                           get_strategy, make_strategy)
+from hybrid.search import (
+    Limits,
+    SearchProblem,
+    StrategyRegistry,
+    available_strategies,
+    get_strategy,
+    make_strategy,
+)
 from hybrid.search.mcts import MCTS, MCTSOptions
 from hybrid.search.options import describe_options, parse_options
-
-from search_fakes import ScoreBackend, TreeTask, weight_score
 
 
 def test_builtin_strategies_come_from_entry_points():
@@ -60,7 +65,8 @@ class FirstChild(Strategy):
 def test_third_party_strategy_through_a_fake_entry_point(tmp_path, monkeypatch):
     (tmp_path / "third_party_search.py").write_text(textwrap.dedent(THIRD_PARTY))
     monkeypatch.syspath_prepend(str(tmp_path))
-    ep = EntryPoint(name="first-child", value="third_party_search:FirstChild", group="hybrid.search")
+    ep = EntryPoint(name="first-child", value="third_party_search:FirstChild",
+                    group="hybrid.search")
     reg = StrategyRegistry(entry_points=lambda: [ep])
     assert reg.names() == ["first-child"]
     strat = reg.create("first-child", ["depth=3"])
@@ -97,7 +103,8 @@ def test_broken_plugin_is_a_plugin_error_not_a_traceback():
 def test_options_from_strings_are_typed():
     s = make_strategy("mcts", ["rollouts=7", "c=0.5", "backup=max", "max-depth=none"])
     assert isinstance(s.options, MCTSOptions)
-    assert (s.options.rollouts, s.options.c, s.options.backup, s.options.max_depth) == (7, 0.5, "max", None)
+    o = s.options
+    assert (o.rollouts, o.c, o.backup, o.max_depth) == (7, 0.5, "max", None)
     b = make_strategy("best-first", ["greedy=false", "weight=2"])
     assert b.options.greedy is False and b.options.weight == 2.0
     assert make_strategy("beam", {"width": 3}).options.width == 3

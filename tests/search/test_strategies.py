@@ -6,11 +6,10 @@ import math
 import time
 
 import pytest
+from search_fakes import ScoreBackend, TreeTask, brute_force_best, weight_score
 
 from hybrid.search import Limits, SearchProblem, make_strategy
 from hybrid.search.events import Expanded, Finished, NewBest, Pruned, Scored
-
-from search_fakes import ScoreBackend, TreeTask, brute_force_best, weight_score
 
 # options under which each strategy enumerates a small tree completely
 EXHAUSTIVE = {
@@ -90,7 +89,8 @@ def test_mcts_finds_a_good_sequence_in_a_big_tree_with_few_rollouts():
 def test_same_seed_same_result(name):
     task = TreeTask(4, 7)
     score = weight_score(4, 7, seed=3)
-    opts = {"mcts": ["rollouts=150"], "best-first": ["max_expansions=60"], "beam": ["width=5"]}[name]
+    opts = {"mcts": ["rollouts=150"], "best-first": ["max_expansions=60"],
+            "beam": ["width=5"]}[name]
 
     def run(seed):
         trace = []
@@ -197,3 +197,26 @@ def test_mcts_prefix_modes_and_backup_variants_run():
             assert res.best_score == pytest.approx(max(score(s) for s in task.all_states()
                                                        if len(s) == 4))
     assert math.isfinite(best)
+
+
+@pytest.mark.parametrize("name, opts", [("best-first", ["max_expansions=1"]),
+                                        ("beam", ["width=1", "max_depth=2"])])
+def test_score_search_ranks_stopping_points_not_picks(name, opts):
+    """With a non-terminal goal (stop only at even depth, like after a place), one
+    expansion of the root scores all 9 two-step stopping points, never a one-step
+    node (a pick), and takes the best of them."""
+    task = TreeTask(3, 4, goal=_even)
+    score = weight_score(3, 4, seed=6)
+    events = []
+    res = make_strategy(name, opts).search(SearchProblem(
+        task, ScoreBackend(score), Limits(), observers=[events.append]))
+    scored = [e.skeleton for e in events if isinstance(e, Scored)]
+    assert all(len(s) % 2 == 0 for s in scored)
+    assert sorted(s for s in scored if len(s) == 2) == [(a, b) for a in range(3) for b in range(3)]
+    best2 = max(((a, b) for a in range(3) for b in range(3)), key=score)
+    if name == "beam":  # the one kept node is the best 2-step point, and the run ends there
+        assert res.best_skeleton in ((), best2)
+        assert res.stop_reason == "depth-limit"
+    else:
+        assert res.stop_reason == "max-expansions"
+        assert max(res.candidates, key=lambda c: len(c.skeleton)).skeleton == best2
