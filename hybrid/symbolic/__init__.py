@@ -24,7 +24,7 @@ from hybrid.symbolic.extension import Extension
 from hybrid.symbolic.kinematics import KinematicStructure
 from hybrid.symbolic.task import Rollout, State, Task
 
-__all__ = ["load_task", "Task", "State", "Rollout", "Extension", "KinematicStructure", "PDDLError"]
+__all__ = ["Extension", "KinematicStructure", "PDDLError", "Rollout", "State", "Task", "load_task"]
 
 
 def load_task(domain: str | Path, problem: str | Path) -> Task:

@@ -9,9 +9,9 @@ computes it from a state (``Task.kinematics(state)``).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Mapping
 
 
 @dataclass(frozen=True)

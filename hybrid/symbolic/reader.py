@@ -37,7 +37,7 @@ class SourceText:
     code: str  # comments replaced by spaces, so offsets and lines are preserved
 
     @classmethod
-    def read(cls, path: str | Path, role: str) -> "SourceText":
+    def read(cls, path: str | Path, role: str) -> SourceText:
         p = Path(path)
         try:
             raw = p.read_bytes()
@@ -203,6 +203,17 @@ def _translate(exc: Exception, dom: SourceText, prob: SourceText, in_domain: boo
     return _error(src, msg.rstrip("."), loc)
 
 
+def _domain_fails(domain_text: str) -> bool:
+    """Which file is wrong? The domain alone parses iff the error is in the problem."""
+    from unified_planning.io import PDDLReader
+
+    try:
+        PDDLReader().parse_problem_string(domain_text, None)
+    except Exception:  # noqa: BLE001 - any failure means the domain is at fault
+        return True
+    return False
+
+
 def read_problem(domain: str | Path, problem: str | Path):
     """Parse with unified-planning's PDDLReader; return (up Problem, domain text, problem text)."""
     dom = SourceText.read(domain, "domain")
@@ -216,11 +227,5 @@ def read_problem(domain: str | Path, problem: str | Path):
     try:
         up_problem = PDDLReader().parse_problem_string(dom.text, prob.text)
     except Exception as exc:  # noqa: BLE001 - the boundary: anything the reader raises
-        in_domain = True
-        try:  # which file is wrong? the domain alone parses iff it is the problem
-            PDDLReader().parse_problem_string(dom.text, None)
-            in_domain = False
-        except Exception:  # noqa: BLE001
-            pass
-        raise _translate(exc, dom, prob, in_domain) from None
+        raise _translate(exc, dom, prob, _domain_fails(dom.text)) from None
     return up_problem, dom, prob

@@ -27,30 +27,30 @@ def corpus_pairs() -> list[tuple[Path, Path]]:
         doms, probs = [], []
         for f in files:
             head = f.read_text(errors="replace")
-            m = re.search(r"\(\s*define\s*\(\s*(domain|problem)\s+([^\s()]+)", head, re.I)
+            m = re.search(r"\(\s*define\s*\(\s*(domain|problem)\s+([^\s()]+)", head, re.IGNORECASE)
             if not m:
                 continue
             if m.group(1).lower() == "domain":
                 doms.append((f, m.group(2).lower()))
             else:
-                dn = re.search(r"\(\s*:domain\s+([^\s()]+)", head, re.I)
+                dn = re.search(r"\(\s*:domain\s+([^\s()]+)", head, re.IGNORECASE)
                 probs.append((f, dn.group(1).lower() if dn else ""))
         for p, dname in probs:
             cands = [f for f, n in doms if n == dname] or [f for f, _ in doms]
             if not cands:
                 continue
 
-            def shared_prefix(f: Path) -> int:
-                a, b = f.stem, p.stem
-                return next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
-
-            pairs.append((max(cands, key=shared_prefix), p))
+            pairs.append((max(cands, key=lambda f, p=p: _shared_prefix(f.stem, p.stem)), p))
     return pairs
+
+
+def _shared_prefix(a: str, b: str) -> int:
+    return next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), min(len(a), len(b)))
 
 
 def run_check(*args: str | Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "hybrid", "check", *map(str, args)],
-                          capture_output=True, text=True, cwd=REPO, timeout=120)
+                          check=False, capture_output=True, text=True, cwd=REPO, timeout=120)
 
 
 needs_corpus = pytest.mark.skipif(not CORPUS.is_dir(), reason="../shared/corpus/pddl absent")

@@ -27,8 +27,7 @@ OWN = [
 
 
 def _oracle_walk(domain, problem, steps=200, seed=0):
-    from unified_planning.shortcuts import SequentialSimulator
-    from unified_planning.shortcuts import FluentExp
+    from unified_planning.shortcuts import FluentExp, SequentialSimulator
 
     task = load_task(domain, problem)
     pr = task.up_problem
