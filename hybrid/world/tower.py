@@ -119,7 +119,26 @@ def _separated(a: np.ndarray, b: np.ndarray, gap: float) -> bool:
 
 
 def layout(rng: np.random.Generator, pieces: list[Piece]) -> list[tuple[float, float, float]]:
-    """Non-overlapping (x, y, yaw) on the side table; large footprints placed first."""
+    """Non-overlapping (x, y, yaw) on the side table.
+
+    Random first (large footprints placed first, uniform position and yaw, as the
+    paper's scattered initial scenes); when some piece finds no free spot, the
+    whole set is packed on shelves instead (deterministic, axis-aligned), which
+    fits about twice as many pieces as random placement does.
+    """
+    poses = _random_layout(rng, pieces)
+    if poses is None:
+        poses = _shelf_layout(pieces)
+    if poses is None:
+        raise InputError(
+            f"cannot lay out {len(pieces)} pieces on the {SIDE_SIZE[0]} x {SIDE_SIZE[1]} m side table "
+            "without overlap; use fewer objects",
+            field="--objects",
+        )
+    return poses
+
+
+def _random_layout(rng: np.random.Generator, pieces: list[Piece]) -> list[tuple[float, float, float]] | None:
     cx, cy = SIDE_CENTER
     ex, ey = SIDE_SIZE[0] / 2 - GAP, SIDE_SIZE[1] / 2 - GAP
     order = sorted(range(len(pieces)), key=lambda i: -np.prod(pieces[i].half_xy()))
@@ -140,11 +159,52 @@ def layout(rng: np.random.Generator, pieces: list[Piece]) -> list[tuple[float, f
                 poses[i] = (x, y, yaw)
                 break
         else:
-            raise InputError(
-                f"cannot lay out {len(pieces)} pieces on the {SIDE_SIZE[0]} x {SIDE_SIZE[1]} m side table "
-                "without overlap; use fewer objects",
-                field="--objects",
-            )
+            return None
+    return [poses[i] for i in range(len(pieces))]
+
+
+def _shelf_layout(pieces: list[Piece]) -> list[tuple[float, float, float]] | None:
+    """Next-fit decreasing shelves: pieces sorted by their short side, shelves of
+    decreasing depth stacked across the table, pieces side by side along each
+    shelf, each turned to take the least shelf length that fits the shelf depth.
+    Shelves are tried along both table axes."""
+    for across in (0, 1):
+        poses = _shelves(pieces, across)
+        if poses is not None:
+            return poses
+    return None
+
+
+def _shelves(pieces: list[Piece], across: int) -> list[tuple[float, float, float]] | None:
+    c = SIDE_CENTER
+    lo = [c[k] - SIDE_SIZE[k] / 2 + GAP for k in (0, 1)]
+    hi = [c[k] + SIDE_SIZE[k] / 2 - GAP for k in (0, 1)]
+    along = 1 - across
+    sides = [sorted((2 * p.half_xy()[0], 2 * p.half_xy()[1])) for p in pieces]
+    order = sorted(range(len(pieces)), key=lambda i: (-sides[i][0], -sides[i][1], pieces[i].name))
+    poses: dict[int, tuple[float, float, float]] = {}
+    s0, depth, t = lo[across], 0.0, lo[along]
+    for i in order:
+        short, long_ = sides[i]
+        for attempt in (0, 1):
+            if depth == 0.0:
+                depth = short
+            # lie long side across the shelf when it fits the depth, else along it
+            use = (short, long_) if long_ > depth + 1e-12 else (long_, short)
+            d_across, d_along = use
+            if t + d_along <= hi[along] + 1e-12 and s0 + d_across <= hi[across] + 1e-12:
+                break
+            if attempt == 1:
+                return None
+            s0, depth, t = s0 + depth + GAP, 0.0, lo[along]
+        centre = [0.0, 0.0]
+        centre[across] = s0 + d_across / 2
+        centre[along] = t + d_along / 2
+        hx, hy = pieces[i].half_xy()
+        ext_x = d_across if across == 0 else d_along
+        yaw = 0.0 if abs(2 * hx - ext_x) < 1e-12 else math.pi / 2
+        poses[i] = (_r(centre[0]), _r(centre[1]), _r(yaw))
+        t += d_along + GAP
     return [poses[i] for i in range(len(pieces))]
 
 

@@ -130,3 +130,17 @@ def test_scene_out_directory(tmp_path):
     assert pddl.stem == scene.stem and pddl.suffix == ".pddl" and scene.suffix == ".yaml"
     n = int(pddl.stem.split("-")[1])
     assert 10 <= n <= 29 and pddl.stem == f"tower-{n}-s3"
+
+
+def test_shelf_packing_fallback_is_valid(tmp_path):
+    """When random placement finds no spot, shelves pack the pieces without overlap."""
+    from hybrid.world.tower import _shelf_layout, scene_text
+
+    pieces = draw_pieces(np.random.default_rng(5), 45)
+    poses = _shelf_layout(pieces)
+    assert poses is not None
+    p = tmp_path / "s.yaml"
+    p.write_text(scene_text(pieces, poses, "shelf test"))
+    scene = load_scene(p)  # no overlaps (fcl), everything rests on the side table
+    assert all(scene.supporter_of(x.name) == "side" for x in pieces)
+    assert _shelf_layout(draw_pieces(np.random.default_rng(5), 200)) is None  # cannot fit: honest failure
