@@ -39,6 +39,7 @@ BOARD_THICKNESS = 0.02
 BLOCK_SIDES = (0.08, 0.1, 0.12)
 GAP = 0.03  # free space kept between footprints and to the table edge
 MAX_TRIES = 4000
+MAX_OBJECTS = 1000
 
 COLORS = {
     "table": (0.55, 0.45, 0.35),
@@ -126,7 +127,8 @@ def layout(rng: np.random.Generator, pieces: list[Piece]) -> list[tuple[float, f
     whole set is packed on shelves instead (deterministic, axis-aligned), which
     fits about twice as many pieces as random placement does.
     """
-    poses = _random_layout(rng, pieces)
+    need = sum((2 * p.half_xy()[0] + GAP) * (2 * p.half_xy()[1] + GAP) for p in pieces)
+    poses = _random_layout(rng, pieces) if need <= SIDE_SIZE[0] * SIDE_SIZE[1] else None
     if poses is None:
         poses = _shelf_layout(pieces)
     if poses is None:
@@ -287,8 +289,8 @@ class TowerInstance:
 
 def generate_tower(n: int | None, seed: int, blocks: float = 0.0) -> TowerInstance:
     """A random instance; ``name`` is ``tower-<N>-s<seed>`` with the drawn N."""
-    if n is not None and n < 1:
-        raise InputError(f"--objects must be at least 1, got {n}", field="--objects")
+    if n is not None and not 1 <= n <= MAX_OBJECTS:
+        raise InputError(f"--objects must be between 1 and {MAX_OBJECTS}, got {n}", field="--objects")
     if not 0.0 <= blocks < 1.0 or math.isnan(blocks):
         raise InputError(f"--blocks is a probability in [0, 1), got {blocks}", field="--blocks")
     if seed < 0:

@@ -97,7 +97,7 @@ def test_committed_instances_load():
 
 @pytest.mark.parametrize("args", [
     ["--objects", "0"], ["--objects", "-3"], ["--blocks", "1.5"], ["--blocks", "nan"],
-    ["--seed", "-1"], ["--objects", "400"],
+    ["--seed", "-1"], ["--objects", "400"], ["--objects", "100000000"], ["--objects", "x"],
 ])
 def test_bad_generate_args_exit_2(tmp_path, args):
     r = subprocess.run([sys.executable, "-m", "hybrid", "generate", "tower", "--out", str(tmp_path), *args],
