@@ -1,14 +1,13 @@
 """Our grounded task agrees step by step with unified-planning's SequentialSimulator.
 
-Random walks of 200 steps on every corpus problem (plus our own domains): at
-each step the applicable action names and, after the chosen action, the truth
-of every fluent atom must match the oracle. The oracle costs ~7 ms per
-applicable-actions call on 10 blocks, and ~1 s on 20 blocks (it grounds lazily per
-call), so the whole applicable set is compared every step up to 150 ground
-actions, every 20th step up to 1000 (above, it would ground ~1 ms per action
-up front: 20-block blocks-3op has 8800); every 10th step between, our applicable actions and a random sample of the others are
-checked one by one with the simulator's ``is_applicable``. The successor's
-atoms are compared at every step.
+Random walks of 200 steps on every corpus problem (plus our own domains): after
+every step the truth of every fluent atom must match the oracle's successor,
+and the applicable action names must match its applicable set. That oracle
+call costs ~7 ms on 10 blocks and ~1 s on 20 (it grounds lazily), so the full
+set is compared every step up to 60 ground actions, every 5th step up to 300,
+every 20th up to 1000, and never above (20-block blocks-3op has 8800); every
+5th step in between, our applicable actions and a random sample of the others
+are checked one by one with the simulator's ``is_applicable``.
 """
 
 from __future__ import annotations
@@ -40,7 +39,7 @@ def _oracle_walk(domain, problem, steps=200, seed=0):
         exprs.append(FluentExp(fluents[name], [objects[a] for a in args]))
     A = task.num_actions
     # the oracle's applicable-set call grounds every action (~1 ms each, the first time)
-    full_every = 1 if A <= 150 else 20 if A <= 1000 else 0
+    full_every = 1 if A <= 60 else 5 if A <= 300 else 20 if A <= 1000 else 0
     rng = np.random.default_rng(seed)
     checked = 0
     with SequentialSimulator(problem=pr) as sim:
@@ -56,7 +55,7 @@ def _oracle_walk(domain, problem, steps=200, seed=0):
                           for a, params in sim.get_applicable_actions(us)}
                 assert {task.action_name(a) for a in ours} == theirs, f"{problem.name} step {step}"
                 checked += 1
-            elif step % 10 == 0 or not ours:
+            elif step % 5 == 0 or not ours:
                 # between full comparisons: ours are applicable there, and a random
                 # sample of the others is not (each check grounds an action: ~3 ms)
                 others = rng.choice(A, size=4, replace=False)
