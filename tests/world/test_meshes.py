@@ -80,5 +80,8 @@ def test_export_bad_path(scene, tmp_path):
     w = World.from_scene(scene)
     with pytest.raises(InputError):
         export_configuration(w, w.home(), tmp_path / "conf.xyz")
+    (tmp_path / "afile").write_text("x")
     with pytest.raises(InputError):
-        export_configuration(w, w.home(), tmp_path / "missing" / "conf.glb")
+        export_configuration(w, w.home(), tmp_path / "afile" / "conf.glb")  # parent is a file
+    with pytest.raises(InputError):
+        export_configuration(w, w.home(), tmp_path)  # a directory
