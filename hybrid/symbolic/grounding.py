@@ -21,6 +21,7 @@ function of the parameters). Anything else raises a PDDLError naming the action.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -49,10 +50,11 @@ class Schema:
     eqs: list[tuple[Arg, Arg, bool]] = field(default_factory=list)
     adds: list[Lit] = field(default_factory=list)
     dels: list[Lit] = field(default_factory=list)
-    cost: object | None = None  # an FNode (sum of increases) or None
+    cost: list[Any] | None = None  # the increase (total-cost) FNodes, or None
     never: bool = False  # a precondition is the constant false
-    args: np.ndarray | None = None  # (K, arity) object ids, rows sorted lexicographically
-    keys: np.ndarray | None = None  # (K,) row keys, sorted, for name -> index
+    args: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    # (K, arity) object ids, rows sorted lexicographically; keys: (K,) row keys for name -> index
+    keys: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
 
 @dataclass
@@ -270,7 +272,7 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
     # ---- the join, schema by schema
     for sc in schemas:
         ar = len(sc.params)
-        pending: list[tuple[int, str, object]] = []
+        pending: list[tuple[int, str, Any]] = []
         for lit in sc.pre:
             if static[lit.pred]:
                 pending.append((max_param(lit.args), "s", lit))
@@ -320,7 +322,9 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
         parts_del.append(lit_keys(sc, sc.dels))
 
     # goal
-    goal_pos_k, goal_neg_k, goal_false, n_goal = [], [], False, 0
+    goal_pos_k: list[int] = []
+    goal_neg_k: list[int] = []
+    goal_false, n_goal = False, 0
     try:
         for g in pr.goals:
             for lit in conjunction(g, {}):

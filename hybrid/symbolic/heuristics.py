@@ -37,7 +37,7 @@ class _Relaxed:
 
 def _relaxed(task: Task) -> _Relaxed:
     r = task.cache.get("relaxed")
-    if r is None:
+    if not isinstance(r, _Relaxed):
         g = task.grounding
         owner = np.repeat(np.arange(g.num_actions), np.diff(g.add_ptr))
         order = np.argsort(g.add_idx, kind="stable")

@@ -94,6 +94,12 @@ def _check_sections(src: SourceText, allowed: set[str], role: str) -> None:
                          + ", ".join(f":{w}" for w in sorted(allowed)), src.position(m.start()))
 
 
+def _head(code: str, at: int) -> str:
+    """The opening of an s-expression, e.g. "(:action pick", for messages."""
+    m = re.match(r"\(\s*:?[^\s()]*(?:\s+[^\s()]+)?", code[at:])
+    return m.group(0) if m else code[at:at + 20]
+
+
 def _check_parens(src: SourceText, sections: set[str]) -> None:
     """Unbalanced parentheses, located where a person would fix them.
 
@@ -107,8 +113,7 @@ def _check_parens(src: SourceText, sections: set[str]) -> None:
             kw = re.match(r"\(\s*:([\w\-]+)", code[i:i + 40])
             if kw and kw.group(1).lower() in sections and len(stack) > 1:
                 opened = stack[1]
-                head = re.match(r"\(\s*:?[^\s()]*(?:\s+[^\s()]+)?", code[opened:]).group(0)
-                nxt = re.match(r"\(\s*:?[^\s()]*(?:\s+[^\s()]+)?", code[i:]).group(0)
+                head, nxt = _head(code, opened), _head(code, i)
                 line, _ = src.position(i)
                 raise _error(src, f"missing ')': '{head}' is not closed before '{nxt}' "
                              f"on line {line}", src.position(opened))
@@ -119,7 +124,7 @@ def _check_parens(src: SourceText, sections: set[str]) -> None:
             stack.pop()
     if stack:
         opened = stack[1] if len(stack) > 1 else stack[0]
-        head = re.match(r"\(\s*:?[^\s()]*(?:\s+[^\s()]+)?", code[opened:]).group(0)
+        head = _head(code, opened)
         raise _error(src, f"missing ')': '{head}' is never closed", src.position(opened))
 
 

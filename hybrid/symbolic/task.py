@@ -310,7 +310,8 @@ class Task:
     def _fixed_objects(self) -> frozenset[str]:
         fixed_types = set(self.extension.fixed_types)
         out = set()
-        for name, t in self.objects.items():
+        for name, t0 in self.objects.items():
+            t: str | None = t0
             while t is not None:
                 if t in fixed_types:
                     out.add(name)
