@@ -114,8 +114,10 @@ class FK:
             T, F = self.pos.shape[:2]
             Jpos = np.zeros((T, F, 3, self.world.n))
             Jang = np.zeros((T, F, 3, self.world.n))
-            Jpos[:, self.world.moving] = self._Jp
-            Jang[:, self.world.moving] = self._Ja
+            mv = self.world.moving
+            rows = slice(mv[0], mv[-1] + 1) if len(mv) and mv[-1] - mv[0] + 1 == len(mv) else mv
+            Jpos[:, rows] = self._Jp
+            Jang[:, rows] = self._Ja
             self._full = (Jpos, Jang)
         return self._full
 
