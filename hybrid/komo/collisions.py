@@ -160,6 +160,8 @@ class Collisions:
         self.link_obj = [fcl.CollisionObject(fcl_geometry(s.shape, s.size), fcl.Transform()) for _, s in links]
         self.obj_half = np.array([b.half for b in self.bodies]).reshape(-1, 3)
         self.obj_obj = [fcl.CollisionObject(fcl_geometry(b.shape, b.size), fcl.Transform()) for b in self.bodies]
+        self._rL = np.linalg.norm(self.link_half, axis=1)
+        self._rO = np.linalg.norm(self.obj_half, axis=1)
 
     # -- geometry at a batch of slices ------------------------------------------------
     def poses(self, X: np.ndarray, t: np.ndarray, K: KinState | None = None):
@@ -169,7 +171,7 @@ class Collisions:
         Rf, pf = K.R[:, self.link_frame], K.p[:, self.link_frame]
         RL = Rf @ self.link_R
         cL = pf + np.einsum("blij,lj->bli", Rf, self.link_t)
-        RO, cO = S.R[rows].copy(), S.p[rows].copy()
+        RO, cO = S.R[rows], S.p[rows]  # fancy indexing copies already
         h = S.holder[rows]
         hb = np.flatnonzero(h >= 0)
         RO[hb, h[hb]] = K.R[hb, self.fm]
@@ -180,26 +182,34 @@ class Collisions:
         """Candidate pairs (b, kind, i, o, margin): kind 0 = link i vs object o, 1 = held vs o."""
         S = self.schedule
         B, L, O = RL.shape[0], RL.shape[1], RO.shape[1]
-        rL = np.linalg.norm(self.link_half, axis=1)
-        rO = np.linalg.norm(self.obj_half, axis=1)
+        rL, rO = self._rL, self._rO
+        reach = self.margin + margin_extra
         out = []
-        # links x objects (not the held one)
-        d = np.linalg.norm(cL[:, :, None] - cO[:, None, :], axis=-1) - rL[None, :, None] - rO[None, None, :]
-        ok = d < self.margin + margin_extra
-        ok &= np.arange(O)[None, None, :] != h[:, None, None]
-        b, i, o = np.nonzero(ok)
-        if b.size:
-            lb = _sat_lower_bound(RL[b, i], cL[b, i], self.link_half[i], RO[b, o], cO[b, o], self.obj_half[o])
-            keep = lb < self.margin + margin_extra
-            b, i, o = b[keep], i[keep], o[keep]
-            out.append((b, np.zeros_like(b), i, o, np.full(b.size, self.margin)))
+        # links x objects (not the held one): first one sphere around all links per slice
+        cR = cL.mean(axis=1)
+        rR = np.sqrt(np.einsum("blc,blc->bl", cL - cR[:, None], cL - cR[:, None]).max(axis=1)) + rL.max()
+        dv = cO - cR[:, None]
+        ok = np.einsum("boc,boc->bo", dv, dv) < (rR[:, None] + rO[None, :] + reach) ** 2
+        ok &= np.arange(O)[None, :] != h[:, None]
+        bb, oo = np.nonzero(ok)
+        if bb.size:
+            dv = cL[bb] - cO[bb, oo][:, None, :]  # (P, L, 3)
+            near = np.einsum("plc,plc->pl", dv, dv) < (rL[None, :] + rO[oo][:, None] + reach) ** 2
+            p, i = np.nonzero(near)
+            b, o = bb[p], oo[p]
+            if b.size:
+                lb = _sat_lower_bound(RL[b, i], cL[b, i], self.link_half[i], RO[b, o], cO[b, o], self.obj_half[o])
+                keep = lb < reach
+                b, i, o = b[keep], i[keep], o[keep]
+                out.append((b, np.zeros_like(b), i, o, np.full(b.size, self.margin)))
         # held object x other objects
         hb = np.flatnonzero(h >= 0)
         if hb.size:
             hh = h[hb]
-            d = np.linalg.norm(cO[hb, hh][:, None] - cO[hb], axis=-1) - rO[hh][:, None] - rO[None, :]
+            dv = cO[hb, hh][:, None] - cO[hb]
             mar = np.where(S.contact[rows[hb]], self.contact_margin, self.margin)
-            ok = (d < mar + margin_extra) & (np.arange(O)[None, :] != hh[:, None])
+            lim = np.maximum(rO[hh][:, None] + rO[None, :] + mar + margin_extra, 0.0)
+            ok = (np.einsum("boc,boc->bo", dv, dv) < lim**2) & (np.arange(O)[None, :] != hh[:, None])
             j, o = np.nonzero(ok)
             if j.size:
                 bb, hj = hb[j], hh[j]

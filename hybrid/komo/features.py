@@ -22,11 +22,10 @@ class JointState:
     def __post_init__(self) -> None:
         self.columns = np.asarray(self.columns, dtype=np.int64).ravel()
         self.dim = self.columns.size
+        self.row_columns = self.columns
 
     def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        B = X.shape[0]
-        J = np.broadcast_to(np.eye(self.dim), (B, self.dim, self.dim))
-        return X[:, self.columns], J
+        return X[:, self.columns], np.ones((X.shape[0], self.dim))
 
 
 @dataclass
@@ -46,12 +45,13 @@ class JointLimits:
         if np.any(self.lo > self.hi):
             raise ValueError("joint limits: lo > hi")
         self.dim = 2 * c
-        self._J = np.concatenate([-np.eye(c), np.eye(c)])
+        self.row_columns = np.concatenate([self.columns, self.columns])
+        self._J = np.concatenate([-np.ones(c), np.ones(c)])
 
     def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q = X[:, self.columns]
         y = np.concatenate([self.lo - q, q - self.hi], axis=1)
-        return y, np.broadcast_to(self._J, (X.shape[0], self.dim, self.columns.size))
+        return y, np.broadcast_to(self._J, (X.shape[0], self.dim))
 
 
 @dataclass
@@ -67,7 +67,7 @@ class Sines:
         self.dim = self.columns.size
 
     def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q = X[:, self.columns]
+        q = X[:, self.columns]  # dense (B, d, d) Jacobian on purpose: exercises the dense layout
         d = self.a * np.cos(self.a * q) + 2.0 * q
         J = d[:, :, None] * np.eye(self.dim)[None]
         return np.sin(self.a * q) + q**2, J

@@ -81,7 +81,10 @@ def normal_matrix_dense(Jw: sp.csr_matrix) -> np.ndarray:
 
 
 def normal_matrix_banded(Jw: sp.csr_matrix, u: int) -> np.ndarray:
-    """J^T J written straight into LAPACK upper banded storage ab[u + i - j, j]."""
+    """J^T J written straight into LAPACK upper banded storage ab[u + i - j, j].
+
+    scipy's sparse product then one scatter: measured 3.9 ms for a 25-object
+    path (37600 x 13000, u = 26), faster than a pattern-cached bincount (5.7 ms)."""
     n = Jw.shape[1]
     H = (Jw.T.tocsr() @ Jw).tocoo()
     keep = H.row <= H.col
@@ -95,9 +98,7 @@ class SolveFailed(Exception):
     """The damped normal matrix was not positive definite at this damping."""
 
 
-def solve_spd(
-    method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int
-) -> np.ndarray:
+def solve_spd(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int) -> np.ndarray:
     """Solve (Jw^T Jw + damping I) dx = g by the chosen method."""
     n = Jw.shape[1]
     with _blas_controller().limit(limits=1, user_api="blas"):

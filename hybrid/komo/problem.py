@@ -38,6 +38,9 @@ class Feature(Protocol):
     Bindings declare theirs). Kinematic features may also offer
     ``evaluate_fk(K, X, t)`` taking precomputed FK of their ``chain`` (see
     :meth:`hybrid.komo.kin.KinState.take`), which the adapter prefers.
+    A feature whose every row depends on one coordinate (joint state, limits) may
+    declare ``row_columns`` (dim,) and return J as (B, dim): a diagonal Jacobian
+    stored without its zeros (7x fewer entries for a 7-joint robot).
     """
 
     dim: int
@@ -121,6 +124,16 @@ class KOMOProblem:
         return KOMONLP(self)
 
 
+def _column_map(f: Feature) -> np.ndarray:
+    """(dim, nc) columns of each output row: all of ``columns`` for a dense feature,
+    or one column per row for features declaring ``row_columns`` (J is then (B, dim))."""
+    rc = getattr(f, "row_columns", None)
+    if rc is not None:
+        return np.asarray(rc, dtype=np.int64).reshape(-1, 1)
+    cols = np.asarray(f.columns, dtype=np.int64)
+    return np.broadcast_to(cols, (f.dim, cols.size))
+
+
 class KOMONLP:
     """The NLP view of a :class:`KOMOProblem` (x flattened row-major: x[t*n + i])."""
 
@@ -186,10 +199,11 @@ class KOMONLP:
             valid = need >= 0  # prefix slices are constants: no columns
             vals.append(Jv.reshape(kk * m, d, -1)[valid].ravel())
             if build:
-                nc = f.columns.size
+                colmap = _column_map(f)  # (d, nc)
+                nc = colmap.shape[1]
                 r = self._row0[i] + np.arange(m * d).reshape(1, m, d, 1)
                 r = np.broadcast_to(r, (kk, m, d, nc)).reshape(kk * m, d, nc)
-                cc = need.reshape(kk, m)[:, :, None, None] * n + np.asarray(f.columns)[None, None, None, :]
+                cc = need.reshape(kk, m)[:, :, None, None] * n + colmap[None, None, :, :]
                 cc = np.broadcast_to(cc, (kk, m, d, nc)).reshape(kk * m, d, nc)
                 rows_l.append(r[valid].ravel())
                 cols_l.append(cc[valid].ravel())

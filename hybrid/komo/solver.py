@@ -47,6 +47,7 @@ class SolverOptions:
     step_tol: float = 1e-7  # inner loop stops when max|dx| falls below this (final outer loops)
     step_tol_first: float = 1e-3  # ...and below this in the first outer loop, tightening x0.1 per loop
     rel_decrease_tol: float = 1e-12
+    sos_rel_tol: float = 1e-6  # feasible and the cost moved less than this (relative) in an outer loop: done
     damping: float = 1e-3  # Levenberg damping, adapted per step
     damping_min: float = 1e-10
     damping_max: float = 1e10
@@ -163,6 +164,7 @@ def solve(
     total_inner = 0
     status = "max-outer-iterations"
     prev_viol = np.inf
+    prev_sos = np.inf
     stall = 0
     outer = 0
     for outer in range(1, opt.max_outer + 1):
@@ -229,7 +231,7 @@ def solve(
             step = float(np.max(np.abs(alpha * dx))) if n else 0.0
             dec = A - An
             x, phi, J, r, w, A = xn, phin, Jn, rn, wn, An
-            if step < step_tol or dec <= max(opt.rel_decrease_tol, step_tol**2) * max(A, 1e-300):
+            if step < step_tol or dec <= max(opt.rel_decrease_tol, 0.1 * step_tol) * max(A, 1e-300):
                 inner_status = "converged"
                 break
         s, me, mi = violations(phi, types)
@@ -246,7 +248,8 @@ def solve(
             status = "converged" if inner_status == "converged" else inner_status
             break
         if viol <= opt.constraint_tol and (
-            (inner_status == "converged" and step_tol <= opt.step_tol) or inner_status == "line-search"
+            inner_status == "line-search"
+            or (inner_status == "converged" and (step_tol <= opt.step_tol or abs(s - prev_sos) <= opt.sos_rel_tol * max(s, 1e-12)))
         ):  # a failed line search at a feasible point: no further decrease is attainable
             status = "converged"
             break
@@ -264,6 +267,7 @@ def solve(
                     break
             rho = min(rho * opt.rho_factor, opt.rho_max)
         prev_viol = min(prev_viol, viol)
+        prev_sos = s
 
     s, me, mi = violations(phi, types)
     feasible = bool(me <= tol.eq and mi <= tol.ineq)
