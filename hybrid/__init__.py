@@ -17,7 +17,7 @@ def __getattr__(name: str):
 
         return getattr(api, name)
     if name == "validate":
-        from hybrid.validate import validate
+        from hybrid.validation import validate
 
         return validate
     if name == "Solution":

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import hybrid
-from hybrid.validate import validate
+from hybrid.validation import validate
 
 ROOT = Path(__file__).resolve().parents[1]
 DOMAIN = ROOT / "pddl/tower/domain.pddl"

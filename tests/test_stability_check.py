@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from hybrid.validate import check_configuration
+from hybrid.validation import check_configuration
 from hybrid.world import ObjectSpec
 
 I = np.array([1.0, 0, 0, 0])

@@ -24,7 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hybrid.io import atomic_write_json, check_writable
-    from hybrid.validate import load_report, validate
+    from hybrid.validation import load_report, validate
 
     if args.json:
         check_writable(args.json, "--json")

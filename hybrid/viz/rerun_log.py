@@ -200,6 +200,7 @@ class RerunLogger:
         if self._ok:
             try:
                 self.rec.flush()
+                self.rec.disconnect()  # finalizes the file (footer/manifest)
             except Exception:  # pragma: no cover
                 print("hybrid: warning: could not flush the rerun recording", file=sys.stderr)
 
