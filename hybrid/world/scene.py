@@ -350,25 +350,36 @@ class Scene:
 # ----------------------------------------------------------------------------- YAML
 
 
-def _line_map(text: str) -> dict[tuple, int]:
-    """Field path -> 1-based line of its value, from the composed YAML node tree."""
+def _line_map(text: str, path: Path | None = None) -> dict[tuple, int]:
+    """Field path -> 1-based line of its value, from the composed YAML node tree.
+
+    Also rejects duplicate keys, which ``yaml.safe_load`` would silently merge
+    (a second ``c1:`` would replace the first object without a word)."""
     out: dict[tuple, int] = {}
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError:
         return out
 
-    def walk(node: Any, path: tuple) -> None:
-        out[path] = node.start_mark.line + 1
+    def walk(node: Any, path_: tuple) -> None:
+        out[path_] = node.start_mark.line + 1
         if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for k, _ in node.value:
+                if k.value in seen:
+                    raise SceneError(
+                        f"duplicate key '{k.value}' (first on line {seen[k.value]})",
+                        file=path, line=k.start_mark.line + 1, field=_field_name(path_ + (k.value,)),
+                    )
+                seen[k.value] = k.start_mark.line + 1
             for k, v in node.value:
                 key = k.value
-                out[path + (key,)] = k.start_mark.line + 1
-                walk(v, path + (key,))
-                out[path + (key,)] = k.start_mark.line + 1
+                out[path_ + (key,)] = k.start_mark.line + 1
+                walk(v, path_ + (key,))
+                out[path_ + (key,)] = k.start_mark.line + 1
         elif isinstance(node, yaml.SequenceNode):
             for i, v in enumerate(node.value):
-                walk(v, path + (i,))
+                walk(v, path_ + (i,))
 
     if root is not None:
         walk(root, ())
@@ -402,7 +413,7 @@ def _read_yaml(path: Path) -> tuple[Any, dict[tuple, int]]:
         col = mark.column + 1 if mark is not None else None
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise SceneError(f"not valid YAML: {problem}", file=path, line=line, column=col) from None
-    return data, _line_map(text)
+    return data, _line_map(text, path)
 
 
 def _validation_error(exc: ValidationError, path: Path, lines: dict[tuple, int], prefix: tuple = ()) -> SceneError:

@@ -99,6 +99,11 @@ def test_object_name_clashes_with_robot_frame(tmp_path):
     assert e.field == "objects.elbow" and "robot frame" in e.message and e.line == 6
 
 
+def test_duplicate_object_is_an_error(tmp_path):
+    e = err_of(write(tmp_path, GOOD + "  c1: {shape: cylinder, size: [0.05, 0.2], position: [-1.2, 0.3, 0.7]}\n"))
+    assert "duplicate key 'c1'" in e.message and "line 5" in e.message and e.line == 8 and e.field == "objects.c1"
+
+
 def test_missing_objects_section(tmp_path):
     e = err_of(write(tmp_path, "robot: default\n"))
     assert e.field == "objects" and "missing" in str(e)
