@@ -131,6 +131,8 @@ class BestFirst(Strategy):
             hp = node.priority
             actions = node.actions
             for i in range(len(actions)):
+                if ctx.budget_reason():
+                    break  # h can cost milliseconds on big tasks; the loop's top says why
                 child = node.transition(i, keep=False)
                 old = best_g.get(child.state)
                 if old is not None and (greedy or old <= child.g):
