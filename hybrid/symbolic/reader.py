@@ -107,6 +107,7 @@ def _check_parens(src: SourceText, sections: set[str]) -> None:
     section that is still open when the next section keyword starts."""
     stack: list[int] = []
     code = src.code
+    last_section = -1
     for m in re.finditer(r"[()]", code):
         i = m.start()
         if code[i] == "(":
@@ -117,6 +118,8 @@ def _check_parens(src: SourceText, sections: set[str]) -> None:
                 line, _ = src.position(i)
                 raise _error(src, f"missing ')': '{head}' is not closed before '{nxt}' "
                              f"on line {line}", src.position(opened))
+            if len(stack) == 1:
+                last_section = i
             stack.append(i)
         else:
             if not stack:
@@ -125,7 +128,41 @@ def _check_parens(src: SourceText, sections: set[str]) -> None:
     if stack:
         opened = stack[1] if len(stack) > 1 else stack[0]
         head = _head(code, opened)
-        raise _error(src, f"missing ')': '{head}' is never closed", src.position(opened))
+        hint = ""
+        if len(stack) == 1 and last_section >= 0:
+            hint = (f" (a ')' is missing in the last section, '{_head(code, last_section)}' "
+                    f"at line {src.position(last_section)[0]}, or at the end)")
+        raise _error(src, f"missing ')': '{head}' is never closed{hint}", src.position(opened))
+
+
+_ACTION_KEYWORDS = {"parameters", "precondition", "effect", "duration", "condition", "vars"}
+_REQUIREMENTS = {
+    "strips", "typing", "negative-preconditions", "disjunctive-preconditions", "equality",
+    "existential-preconditions", "universal-preconditions", "quantified-preconditions",
+    "conditional-effects", "fluents", "numeric-fluents", "object-fluents", "adl",
+    "durative-actions", "duration-inequalities", "continuous-effects", "derived-predicates",
+    "timed-initial-literals", "preferences", "constraints", "action-costs",
+    "hierarchy", "method-preconditions",
+}
+
+
+def _check_keywords(src: SourceText) -> None:
+    """Misspelled bare keywords (':precondtion') and requirement flags: unified-planning
+    reports "Expected ')'" for the first and fails obscurely on the second."""
+    req = re.search(r"\(\s*:requirements([^)]*)\)", src.code, re.IGNORECASE)
+    span = req.span(1) if req else (-1, -1)
+    for m in re.finditer(r"(?<![\w\-(])\s*:([\w\-]+)", src.code):
+        i = m.start(1) - 1
+        word = m.group(1).lower()
+        if span[0] <= i < span[1]:
+            if word not in _REQUIREMENTS:
+                raise _error(src, f"unknown requirement ':{m.group(1)}' (hybrid's extension is "
+                             "declared in ';; hybrid:' comments, not in :requirements)",
+                             src.position(i))
+        elif src.code[i - 1:i] != "(" and word not in _ACTION_KEYWORDS:
+            raise _error(src, f"unknown keyword ':{m.group(1)}'; expected one of "
+                         + ", ".join(f":{w}" for w in sorted(_ACTION_KEYWORDS - {"vars"})),
+                         src.position(i))
 
 
 def _check_header(src: SourceText, kind: str) -> str:
@@ -145,6 +182,7 @@ def _check_consistency(dom: SourceText, prob: SourceText) -> None:
     dname = _check_header(dom, "domain")
     _check_header(prob, "problem")
     _check_sections(dom, _DOMAIN_SECTIONS, "domain")
+    _check_keywords(dom)
     _check_sections(prob, _PROBLEM_SECTIONS, "problem")
     m = re.search(r"\(\s*:domain\s+([^\s()]+)", prob.code, re.IGNORECASE)
     if m is None:
@@ -160,11 +198,18 @@ def _check_consistency(dom: SourceText, prob: SourceText) -> None:
                      ":requirements", types)
 
 
+def _is_parse_exception(exc: Exception) -> bool:
+    try:
+        from pyparsing import ParseBaseException
+    except ImportError:  # pragma: no cover - pyparsing comes with unified-planning
+        return type(exc).__name__.startswith("Parse")
+    return isinstance(exc, ParseBaseException)
+
+
 def _translate(exc: Exception, dom: SourceText, prob: SourceText, in_domain: bool) -> PDDLError:
     """One PDDLError from whatever unified-planning raised."""
     src = dom if in_domain else prob
-    name = type(exc).__name__
-    if name == "ParseException":
+    if _is_parse_exception(exc):
         line, col = getattr(exc, "lineno", None), getattr(exc, "col", None)
         msg = str(getattr(exc, "msg", exc))
         found = re.search(r"found (.*?)\s*\(at char", str(exc))
@@ -180,6 +225,14 @@ def _translate(exc: Exception, dom: SourceText, prob: SourceText, in_domain: boo
         return _error(src, f"unknown type '{token}' in {section}", loc)
     m = _LOC_RE.search(text)
     loc = (int(m.group(1)), int(m.group(2))) if m else None
+    dup = re.match(r"Name (\S+) already defined", text)
+    if dup:
+        name = dup.group(1)
+        pat = re.compile(r"(?<![\w\-?])" + re.escape(name) + r"(?![\w\-])", re.IGNORECASE)
+        hits = [h.start() for h in pat.finditer(src.code)]
+        where = src.position(hits[1]) if len(hits) > 1 else (src.position(hits[0]) if hits else None)
+        return _error(src, f"'{name}' is defined twice (objects, constants and types share "
+                      "one namespace in unified-planning)", where)
     msg = text.split("\n")[0]
     inner = re.match(r"\w+\('(.*)'\)$", msg)
     if inner:
