@@ -256,6 +256,17 @@ class SearchNode:
         """No applicable action, a goal (plain PDDL), or the depth limit."""
         return not self.actions
 
+    is_complete = is_terminal  # rai's name
+
+    def compute(self) -> EndStateResult:
+        """Level 1 for this node's end state (asked once, then stored in ``end``)."""
+        return self.ctx.evaluate_node(self)
+
+    @property
+    def is_feasible(self) -> bool:
+        """False once level 1 said the end state is infeasible (unknown counts as feasible)."""
+        return self.end is None or bool(self.end.feasible)
+
     def transition(self, i: int, keep: bool = True) -> SearchNode:
         """The child reached by ``self.actions[i]``. With ``keep`` (tree searches) it
         is stored in ``children`` and reused; open-list searches pass ``keep=False``

@@ -220,3 +220,24 @@ def test_score_search_ranks_stopping_points_not_picks(name, opts):
     else:
         assert res.stop_reason == "max-expansions"
         assert max(res.candidates, key=lambda c: len(c.skeleton)).skeleton == best2
+
+
+def test_search_node_interface():
+    from hybrid.search import SearchContext
+
+    task = TreeTask(2, 2)
+    backend = ScoreBackend(lambda s: float(sum(s)), feasible=lambda s: s != (1,))
+    ctx = SearchContext(SearchProblem(task, backend, Limits(max_depth=2)), "manual")
+    root = ctx.root()
+    assert root.actions == (0, 1) and not root.is_terminal and root.skeleton == ()
+    a = root.transition(1)
+    assert root.transition(1) is a and ctx.generated == 2  # created once, reused
+    assert a.skeleton == (1,) and a.depth == 1 and a.g == 1.0
+    assert a.is_feasible and a.end is None  # not computed yet: unknown counts as feasible
+    assert not a.compute().feasible and not a.is_feasible
+    a.compute()
+    assert backend.calls == 1  # computed once
+    leaf = a.transition(0)
+    assert leaf.is_terminal and leaf.is_complete and leaf.skeleton == (1, 0)
+    assert leaf.compute().score == 1.0
+    assert ctx.best.skeleton == (1, 0)  # the infeasible (1,) never became a candidate
