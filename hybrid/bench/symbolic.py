@@ -19,7 +19,8 @@ from pathlib import Path
 
 DESCRIPTION = "PDDL parse/ground time and random-rollout speed vs objects (tower domain)"
 COLUMNS = ["objects", "ground_actions", "atoms", "parse_time_s", "ground_time_s",
-           "rollout_time_s", "rollout_steps", "steps_per_s", "time_2n_actions_s"]
+           "rollout_time_s", "rollout_steps", "steps_per_s", "time_2n_actions_s",
+           "cpu_2n_actions_s"]
 
 DOMAIN = Path(__file__).resolve().parents[2] / "pddl" / "tower" / "domain.pddl"
 
@@ -62,10 +63,10 @@ def run(args: argparse.Namespace) -> list[dict]:
             task = load_task(DOMAIN, prob)
             rng = np.random.default_rng(args.seed)
             steps = 0
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for _ in range(args.rollouts):
                 steps += len(task.rollout(rng, 2 * n).actions)
-            dt = time.perf_counter() - t0
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
             rows.append({
                 "objects": n,
                 "ground_actions": task.num_actions,
@@ -78,5 +79,7 @@ def run(args: argparse.Namespace) -> list[dict]:
                 # random walks dead-end early (a board picked before any post is
                 # placed), so also report the cost of 2N steps at the measured rate
                 "time_2n_actions_s": 2 * n * dt / max(steps, 1),
+                # the same in CPU time: on a shared machine, wall time also counts waiting
+                "cpu_2n_actions_s": 2 * n * cpu / max(steps, 1),
             })
     return rows

@@ -26,6 +26,8 @@ from hybrid.symbolic.kinematics import KinematicStructure
 
 State = int  # bitset over Task.atom ids; see the module docstring
 
+_and_reduce = np.logical_and.reduce
+_or_reduce = np.logical_or.reduce
 _NAME_RE = re.compile(r"^\(\s*([^\s()]+)((?:\s+[^\s()]+)*)\s*\)$")
 
 
@@ -229,29 +231,34 @@ class Task:
         self._del_ptr = g.del_ptr.tolist()
 
     def _applicable_bits(self, b: np.ndarray) -> np.ndarray:
-        """Applicable ground actions for a bool state array (not sorted)."""
-        true = np.flatnonzero(b[: self._F] & self._has_trig)
-        ptr = self._trig_ptr
-        if len(true) == 1:
+        """Applicable ground actions for a bool state array (not sorted).
+
+        Called once per rollout step, so it is written for few numpy calls:
+        the per-call overhead, not the element work, dominates at these sizes."""
+        true = (b[: self._F] & self._has_trig).nonzero()[0]
+        ptr, acts = self._trig_ptr, self._trig_act
+        k = len(true)
+        if k == 1:
             t = int(true[0])
-            cand = self._trig_act[ptr[t]:ptr[t + 1]]
-        elif len(true) == 0:
-            cand = self._trig_act[:0]
+            cand = acts[ptr[t]:ptr[t + 1]]
+        elif k == 0:
+            cand = acts[:0]
+        elif k <= 4:
+            cand = np.concatenate([acts[ptr[t]:ptr[t + 1]] for t in true.tolist()])
         else:
             lo = ptr[true]
             n = ptr[true + 1] - lo
-            tot = int(n.sum())
             # concatenated ranges [lo_i, lo_i + n_i) without a Python loop
-            cand = self._trig_act[np.repeat(lo - np.cumsum(n) + n, n) + np.arange(tot)]
+            cand = acts[np.repeat(lo - n.cumsum() + n, n) + np.arange(int(n.sum()))]
         if len(self._free):
             cand = np.concatenate([cand, self._free])
         if self._pp1 is not None:
             cand = cand[b[self._pp1[cand]]]
-        ok = np.logical_and.reduce(b[self._pp[cand]], axis=1)
+        ok = _and_reduce(b[self._pp[cand]], axis=1)
         if self._pn0 is not None:
             ok &= ~b[self._pn0[cand]]
         else:
-            ok &= ~np.logical_or.reduce(b[self._pn[cand]], axis=1)
+            ok &= ~_or_reduce(b[self._pn[cand]], axis=1)
         return cand[ok]
 
     def applicable(self, state: State) -> Sequence[int]:
