@@ -51,6 +51,9 @@ class SolverOptions:
     damping: float = 1e-3  # Levenberg damping, adapted per step
     damping_min: float = 1e-10
     damping_max: float = 1e10
+    step_control: str = "linesearch"  # or 'lm' (gain-ratio damping, one evaluation per step)
+    lm_accept: float = 1e-4  # accept a step when actual/predicted decrease exceeds this
+    max_rejects: int = 12  # consecutive rejected LM steps before the inner loop gives up
     armijo: float = 1e-4
     max_backtracks: int = 4  # then damp x10 and re-solve
     dense_max_dim: int = 300
@@ -160,13 +163,15 @@ def solve(
     if J.shape != (types.size, n):
         raise ValueError(f"Jacobian shape {J.shape} does not match ({types.size}, {n})")
 
-    damping = opt.damping
+    # Levenberg damping relative to the problem's curvature scale (max column norm^2 of J)
+    damping = opt.damping * max(1.0, float(np.bincount(J.indices, J.data**2, minlength=n).max()) if J.nnz else 1.0)
     total_inner = 0
     status = "max-outer-iterations"
     prev_viol = np.inf
     prev_sos = np.inf
     stall = 0
     outer = 0
+    nu, rejects = 2.0, 0
     for outer in range(1, opt.max_outer + 1):
         r, w = weights(phi)
         A = float(r @ r)
@@ -194,40 +199,68 @@ def solve(
             slope = 2.0 * float(g @ dx)  # directional derivative of A (< 0)
             alpha = 1.0
             accepted = False
-            for _ in range(opt.max_backtracks):
-                xn = x + alpha * dx
+            if opt.step_control == "lm":
+                # Levenberg-Marquardt (Nielsen): one evaluation per step, damping from the gain
+                # ratio of actual to predicted decrease. Measured on the tower: about as many
+                # evaluations as the line search on keyframes, 1.6x more on full paths.
+                Jdx = Jw @ dx
+                pred = -(slope + float(Jdx @ Jdx))
+                xn = x + dx
                 phin, Jn = evaluate(xn)
                 if np.all(np.isfinite(phin)):
                     rn, wn = weights(phin)
                     An = float(rn @ rn)
-                    if An <= A + opt.armijo * alpha * slope:
-                        accepted = True
-                        break
-                    # minimizer of the quadratic through A(0), A'(0) and A(alpha), kept in [0.1, 0.5] alpha
-                    curv = An - A - alpha * slope
-                    frac = -slope * alpha / (2.0 * curv) if curv > 0 else 0.5
-                    alpha *= min(0.5, max(0.1, frac))
+                    gain = (A - An) / pred if pred > 0 else -1.0
+                    accepted = gain > opt.lm_accept
+                if accepted:
+                    damping = max(damping * max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3), opt.damping_min)
+                    nu = 2.0
                 else:
-                    alpha *= 0.1
-            if not accepted:
-                # a step that needs this much shortening means the GN model is poor here:
-                # damp harder and re-solve (cheap) instead of evaluating ever shorter steps
-                if not np.all(np.isfinite(phin)) and damping >= opt.damping_max:
-                    return fault("NaN/Inf in phi along every step", phi, total_inner, outer)
-                damping = min(damping * 10.0, opt.damping_max)
-                inner_status = "line-search"
-                if np.max(np.abs(dx)) * alpha < step_tol or damping >= opt.damping_max:
-                    break
-                continue
+                    damping = min(damping * nu, opt.damping_max)
+                    nu *= 2.0
+                    rejects += 1
+                    if damping >= opt.damping_max or np.max(np.abs(dx)) < step_tol or rejects > opt.max_rejects:
+                        if not np.all(np.isfinite(phin)):
+                            return fault("NaN/Inf in phi along every step", phi, total_inner, outer)
+                        inner_status = "line-search"
+                        break
+                    continue
+                rejects = 0
+            else:
+                for _ in range(opt.max_backtracks):
+                    xn = x + alpha * dx
+                    phin, Jn = evaluate(xn)
+                    if np.all(np.isfinite(phin)):
+                        rn, wn = weights(phin)
+                        An = float(rn @ rn)
+                        if An <= A + opt.armijo * alpha * slope:
+                            accepted = True
+                            break
+                        # minimizer of the quadratic through A(0), A'(0) and A(alpha), kept in [0.1, 0.5] alpha
+                        curv = An - A - alpha * slope
+                        frac = -slope * alpha / (2.0 * curv) if curv > 0 else 0.5
+                        alpha *= min(0.5, max(0.1, frac))
+                    else:
+                        alpha *= 0.1
+                if not accepted:
+                    # a step that needs this much shortening means the GN model is poor here:
+                    # damp harder and re-solve (cheap) instead of evaluating ever shorter steps
+                    if not np.all(np.isfinite(phin)) and damping >= opt.damping_max:
+                        return fault("NaN/Inf in phi along every step", phi, total_inner, outer)
+                    damping = min(damping * 10.0, opt.damping_max)
+                    inner_status = "line-search"
+                    if np.max(np.abs(dx)) * alpha < step_tol or damping >= opt.damping_max:
+                        break
+                    continue
+                if alpha == 1.0:
+                    damping = max(damping / 3.0, opt.damping_min)
+                elif alpha < 0.25:
+                    damping = min(damping * 3.0, opt.damping_max)
             if not _finite_jac(Jn):
                 x = xn
                 return fault("NaN/Inf in the Jacobian", phin, total_inner, outer)
             if __debug__ and _TRACE:
                 print(f"  it alpha={alpha:.3g} damping={damping:.2e} A={A:.6g} An={An:.6g}")
-            if alpha == 1.0:
-                damping = max(damping / 3.0, opt.damping_min)
-            elif alpha < 0.25:
-                damping = min(damping * 3.0, opt.damping_max)
             step = float(np.max(np.abs(alpha * dx))) if n else 0.0
             dec = A - An
             x, phi, J, r, w, A = xn, phin, Jn, rn, wn, An

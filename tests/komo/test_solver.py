@@ -43,14 +43,15 @@ def _slsqp(fun_sos, cons, x0, bounds=None):
     return out.x
 
 
-def test_equality_constrained_matches_slsqp():
+@pytest.mark.parametrize("step_control", ["linesearch", "lm"])
+def test_equality_constrained_matches_slsqp(step_control):
     # min (x0-1)^2 + (x1-2)^2 + (x2-0.5)^2  s.t. x0^2 + x1^2 + x2^2 = 1, x0 + x1 = 0.3
     c = np.array([1.0, 2.0, 0.5])
     sosf = lambda x: x - c
     fun = lambda x: np.concatenate([x - c, [x @ x - 1.0, x[0] + x[1] - 0.3]])
     jac = lambda x: np.vstack([np.eye(3), 2 * x, [1.0, 1.0, 0.0]])
     nlp = FunctionNLP(fun, [SOS, SOS, SOS, EQ, EQ], np.array([0.5, 0.1, 0.2]), jac=jac)
-    res = solve(nlp)
+    res = solve(nlp, options=SolverOptions(step_control=step_control))
     ref = _slsqp(sosf, [{"type": "eq", "fun": lambda x: x @ x - 1.0},
                         {"type": "eq", "fun": lambda x: x[0] + x[1] - 0.3}], nlp.initial())
     assert res.feasible and res.status == "converged"
@@ -72,7 +73,8 @@ def test_inequality_constrained_matches_slsqp():
     assert res.max_ineq < 1e-5
 
 
-def test_mixed_constraints_and_bounds_match_slsqp():
+@pytest.mark.parametrize("step_control", ["linesearch", "lm"])
+def test_mixed_constraints_and_bounds_match_slsqp(step_control):
     rng = np.random.default_rng(3)
     n = 6
     A = rng.normal(size=(9, n))
@@ -82,7 +84,7 @@ def test_mixed_constraints_and_bounds_match_slsqp():
     jac = lambda x: np.vstack([A, a_eq, 2 * x, np.r_[np.cos(x[0]), -1.0, np.zeros(n - 2)]])
     lo, hi = np.full(n, -0.4), np.full(n, 0.8)
     nlp = FunctionNLP(fun, [SOS] * 9 + [EQ, INEQ, INEQ], np.zeros(n), jac=jac, bounds=(lo, hi))
-    res = solve(nlp)
+    res = solve(nlp, options=SolverOptions(step_control=step_control))
     ref = _slsqp(lambda x: A @ x - b,
                  [{"type": "eq", "fun": lambda x: a_eq @ x - 0.5},
                   {"type": "ineq", "fun": lambda x: 2.0 - np.sum(x**2)},
