@@ -27,7 +27,14 @@ def _support_tree(ks) -> list[str]:
     placed = set(ks.supports)
 
     def walk(x: str, depth: int, seen: frozenset[str]) -> None:
-        for y in children.get(x, ()):
+        kids = children.get(x, ())
+        leaves = [y for y in kids if y not in children and len(ks.supports[y]) == 1]
+        if len(leaves) > 6:  # many pieces on one table: one line, not a screenful
+            tag = lambda y: y + ("*" if y in ks.movable else "")
+            lines.append("  " * depth + f"- {len(leaves)} objects: " + " ".join(map(tag, leaves))
+                         + ("  (* movable)" if any(y in ks.movable for y in leaves) else ""))
+            kids = tuple(y for y in kids if y not in leaves)
+        for y in kids:
             others = [s for s in ks.supports[y] if s != x]
             tags = []
             if others:

@@ -33,6 +33,8 @@ def load_task(domain: str | Path, problem: str | Path) -> Task:
     from hybrid.symbolic.grounding import ground
     from hybrid.symbolic.reader import read_problem
 
+    import unified_planning.io  # noqa: F401 - a one-time import, not part of parse time
+
     t0 = time.perf_counter()
     up_problem, dom, prob = read_problem(domain, problem)
     ext = parse_extension(dom)
