@@ -31,12 +31,11 @@ def load_task(domain: str | Path, problem: str | Path) -> Task:
     """Parse, validate the movable/support extension, and ground. PDDLError on bad input."""
     from hybrid.symbolic.extension import parse_extension, validate_extension
     from hybrid.symbolic.grounding import ground
-    from hybrid.symbolic.reader import read_problem
+    from hybrid.symbolic.reader import make_reader, read_problem
 
-    import unified_planning.io  # noqa: F401 - a one-time import, not part of parse time
-
+    reader = make_reader()  # one-time set-up of unified-planning (seconds), not parse time
     t0 = time.perf_counter()
-    up_problem, dom, prob = read_problem(domain, problem)
+    up_problem, dom, prob = read_problem(domain, problem, reader)
     ext = parse_extension(dom)
     arity = {f.name.lower(): f.arity for f in up_problem.fluents if f.type.is_bool_type()}
     types = {t.name.lower() for t in up_problem.user_types} | {"object"}

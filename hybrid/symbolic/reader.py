@@ -272,18 +272,24 @@ def _domain_fails(domain_text: str) -> bool:
     return False
 
 
-def read_problem(domain: str | Path, problem: str | Path):
-    """Parse with unified-planning's PDDLReader; return (up Problem, domain text, problem text)."""
-    dom = SourceText.read(domain, "domain")
-    prob = SourceText.read(problem, "problem")
-    _check_consistency(dom, prob)
-
+def make_reader():
+    """A unified-planning PDDLReader, banners silenced. The first one in a process
+    costs seconds (environment and engine discovery); later ones are cheap."""
     from unified_planning.io import PDDLReader
     from unified_planning.shortcuts import get_environment
 
     get_environment().credits_stream = None
+    return PDDLReader()
+
+
+def read_problem(domain: str | Path, problem: str | Path, reader=None):
+    """Parse with unified-planning's PDDLReader; return (up Problem, domain text, problem text)."""
+    dom = SourceText.read(domain, "domain")
+    prob = SourceText.read(problem, "problem")
+    _check_consistency(dom, prob)
+    reader = reader or make_reader()
     try:
-        up_problem = PDDLReader().parse_problem_string(dom.text, prob.text)
+        up_problem = reader.parse_problem_string(dom.text, prob.text)
     except Exception as exc:  # noqa: BLE001 - the boundary: anything the reader raises
         raise _translate(exc, dom, prob, _domain_fails(dom.text)) from None
     return up_problem, dom, prob
