@@ -29,10 +29,6 @@ from hybrid.komo.linsolve import SolveFailed, StructureCache, solve_spd
 from hybrid.komo.nlp import EQ, INEQ, NLP, SOS, SolveResult, Tolerances, violations
 
 
-import os
-_TRACE = bool(os.environ.get("HYBRID_KOMO_TRACE"))
-
-
 @dataclass
 class SolverOptions:
     """Knobs of :func:`solve`; defaults suit both tiny level-1 NLPs and 1000-step paths."""
@@ -105,6 +101,8 @@ def solve(
     iteration with the history entry (for loggers; it must not modify anything).
     """
     opt = options or SolverOptions()
+    if opt.step_control not in ("linesearch", "lm"):
+        raise ValueError(f"step_control must be 'linesearch' or 'lm', got {opt.step_control!r}")
     t0 = time.perf_counter()
     bounds = getattr(nlp, "bounds", None)
     prob: Any = _Bounded(nlp, *bounds) if bounds is not None else nlp
@@ -259,8 +257,6 @@ def solve(
             if not _finite_jac(Jn):
                 x = xn
                 return fault("NaN/Inf in the Jacobian", phin, total_inner, outer)
-            if __debug__ and _TRACE:
-                print(f"  it alpha={alpha:.3g} damping={damping:.2e} A={A:.6g} An={An:.6g}")
             step = float(np.max(np.abs(alpha * dx))) if n else 0.0
             dec = A - An
             x, phi, J, r, w, A = xn, phin, Jn, rn, wn, An

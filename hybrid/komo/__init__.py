@@ -1,0 +1,39 @@
+"""KOMO: k-order motion optimization on scipy.sparse (paper section 4.2).
+
+- :mod:`hybrid.komo.nlp`: the NLP contract (``evaluate(x) -> (phi, J)``, SOS/EQ/INEQ rows);
+- :mod:`hybrid.komo.solver`: ``solve(nlp)``, Augmented Lagrangian + Gauss-Newton,
+  banded Cholesky when the Jacobian is banded (:mod:`hybrid.komo.linsolve`);
+- :mod:`hybrid.komo.problem`: a KOMO problem as pure data (terms over time slices)
+  and its vectorized NLP adapter;
+- :mod:`hybrid.komo.features`, :mod:`hybrid.komo.world_features`,
+  :mod:`hybrid.komo.collisions`: joint, kinematic and collision features;
+- :mod:`hybrid.komo.kin`: batched FK with the virtual 6-DoF manipulation frame;
+- :mod:`hybrid.komo.manip`: pick-and-place sequences across kinematic switches.
+
+Nothing is imported eagerly: ``import hybrid.komo`` stays cheap (fcl loads on first use).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+_LAZY = {
+    "solve": "hybrid.komo.solver",
+    "SolverOptions": "hybrid.komo.solver",
+    "KOMOProblem": "hybrid.komo.problem",
+    "Term": "hybrid.komo.problem",
+    "NLP": "hybrid.komo.nlp",
+    "SolveResult": "hybrid.komo.nlp",
+    "Tolerances": "hybrid.komo.nlp",
+}
+
+__all__ = list(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'hybrid.komo' has no attribute '{name}'")
+    import importlib
+
+    return getattr(importlib.import_module(mod), name)
