@@ -28,6 +28,10 @@ import numpy as np
 from hybrid.errors import PDDLError
 from hybrid.symbolic.reader import SourceText
 
+# Rows of one schema's partial join before static filtering; beyond this the
+# problem is too large to ground (memory) and the user gets a PDDLError instead.
+MAX_JOIN_ROWS = 30_000_000
+
 # An argument of a literal: ("p", parameter index) or ("c", object id)
 Arg = tuple[str, int]
 
@@ -288,6 +292,13 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
                     raise PDDLError(f"action '{sc.name}': unknown type '{sc.param_types[j]}'",
                                     file=dom.path)
                 K = len(T)
+                if K * len(d) > MAX_JOIN_ROWS:
+                    loc = action_loc(sc.name)
+                    raise PDDLError(
+                        f"action '{sc.name}' has {K * len(d):,} candidate groundings after "
+                        f"{j + 1} of its {ar} parameters (limit {MAX_JOIN_ROWS:,}); add static "
+                        "preconditions or types that restrict its parameters",
+                        file=dom.path, line=loc[0] if loc else None)
                 T = np.hstack([np.repeat(T, len(d), axis=0), np.tile(d, K)[:, None]])
             for mp, kind, c in pending:
                 if mp != j or len(T) == 0:

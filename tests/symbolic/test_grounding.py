@@ -166,3 +166,13 @@ def test_action_costs(tmp_path):
 def test_unit_costs_without_metric():
     task = load_task(PDDL / "blocksworld" / "domain.pddl", PDDL / "blocksworld" / "blocks-3.pddl")
     assert np.all(task.grounding.cost == 1.0)
+
+
+def test_too_many_groundings_is_an_input_error(monkeypatch):
+    import hybrid.symbolic.grounding as grounding
+    from hybrid.errors import PDDLError
+
+    monkeypatch.setattr(grounding, "MAX_JOIN_ROWS", 20)
+    with pytest.raises(PDDLError) as ei:
+        load_task(PDDL / "cup" / "domain.pddl", PDDL / "cup" / "cup-6.pddl")
+    assert "candidate groundings" in ei.value.message and ei.value.line is not None
