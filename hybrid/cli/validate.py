@@ -19,6 +19,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resolution", type=int, default=5,
                    help="path checks per time step (default 5)")
     p.add_argument("--json", metavar="OUT", help="write the validation result as JSON")
+    p.add_argument("--physics", action="store_true",
+                   help="also simulate the final configuration with MuJoCo (pip install "
+                        "hybrid[physics]); an object drifting >= 1 cm fails")
+    p.add_argument("--physics-time", type=float, default=2.0, metavar="S",
+                   help="simulated seconds for --physics (default 2)")
     p.set_defaults(func=run)
 
 
@@ -31,6 +36,8 @@ def run(args: argparse.Namespace) -> int:
     doc = load_report(args.report)
     scene = args.scene or (doc.get("inputs") or {}).get("scene")
     res = validate(args.domain, args.problem, doc, scene=scene, resolution=args.resolution)
+    if args.physics:
+        _physics(args, doc, scene, res)
     if args.json:
         atomic_write_json(args.json, res.to_json())
     if res.valid:
@@ -41,3 +48,30 @@ def run(args: argparse.Namespace) -> int:
     for r in res.reasons:
         print(f"  - {r}")
     return 1
+
+
+def _physics(args: argparse.Namespace, doc: dict, scene: str | None, res) -> None:
+    """Simulate the report's final poses; add the drift table and any failure to ``res``."""
+    from hybrid.errors import InputError
+    from hybrid.physics import available, simulate
+    from hybrid.world import load_scene
+
+    if scene is None:
+        raise InputError("--physics needs the scene (--scene FILE, or a report that names it)",
+                         field="scene")
+    if not available():
+        raise InputError("--physics needs MuJoCo: pip install 'hybrid[physics]' (or mujoco)",
+                         field="physics")
+    if not doc.get("final_poses"):
+        res.reasons.append("physics: the report has no final poses to simulate")
+        res.valid = False
+        return
+    rep = simulate(load_scene(scene), doc["final_poses"], duration=args.physics_time)
+    res.checks["physics"] = rep.to_json()
+    res.reasons += rep.reasons()
+    res.valid = not res.reasons
+    print(f"physics: {len(rep.objects)} objects simulated for {rep.duration_s:g} s, "
+          f"max drift {rep.max_drift_m * 1000:.2f} mm -> "
+          + ("stands" if rep.stands else f"{len(rep.failed)} object(s) do not stand"))
+    for n, o in sorted(rep.objects.items()):
+        print(f"  {n:>12}  drift {o.drift_m * 1000:8.2f} mm  tilt {o.tilt_deg:6.2f} deg")
