@@ -169,10 +169,10 @@ def test_unit_costs_without_metric():
 
 
 def test_too_many_groundings_is_an_input_error(monkeypatch):
-    import hybrid.symbolic.grounding as grounding
+    from hybrid.symbolic import grounding
     from hybrid.errors import PDDLError
 
-    monkeypatch.setattr(grounding, "MAX_JOIN_ROWS", 20)
+    monkeypatch.setattr(grounding, "MAX_JOIN_ROWS", 5)
     with pytest.raises(PDDLError) as ei:
         load_task(PDDL / "cup" / "domain.pddl", PDDL / "cup" / "cup-6.pddl")
     assert "candidate groundings" in ei.value.message and ei.value.line is not None
