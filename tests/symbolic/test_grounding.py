@@ -169,8 +169,8 @@ def test_unit_costs_without_metric():
 
 
 def test_too_many_groundings_is_an_input_error(monkeypatch):
-    from hybrid.symbolic import grounding
     from hybrid.errors import PDDLError
+    from hybrid.symbolic import grounding
 
     monkeypatch.setattr(grounding, "MAX_JOIN_ROWS", 5)
     with pytest.raises(PDDLError) as ei:
