@@ -138,6 +138,16 @@ def _inside(poly: np.ndarray, pts: np.ndarray, margin: float = 0.0) -> np.ndarra
     return (d.sum(2) >= margin - 1e-12).all(1)
 
 
+def _depth_inside(poly: np.ndarray, pt: np.ndarray) -> float:
+    """Signed distance of ``pt`` inside a convex polygon (negative: outside, roughly)."""
+    c = poly.mean(0)
+    e = np.roll(poly, -1, 0) - poly
+    nrm = np.c_[e[:, 1], -e[:, 0]]
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    nrm *= np.sign(((c - poly) * nrm).sum(1))[:, None]
+    return float(((pt[None] - poly) * nrm).sum(1).min())
+
+
 def _height(obj: Any) -> float:
     return float(obj.size[2] if obj.shape == "box" else obj.size[1])
 
@@ -208,6 +218,7 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
     # that n shares): its centre of mass must lie inside their convex hull.
     fps = {n: _footprint(scene.objects[n], P[n], R[n]) for n in names}
     unstable = 0
+    margins: dict[str, float] = {}
     for n, sups in supporters.items():
         if not sups:
             continue
@@ -224,19 +235,22 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
                 pts.append(fps[g][_inside(fps[s], fps[g])])
                 pts.append(fps[s][_inside(fps[g], fps[s])])
         pts_a = np.concatenate(pts) if pts else np.zeros((0, 2))
-        stable = False
+        depth = -np.inf
         if len(pts_a) >= 3:
             try:
-                hull = pts_a[ConvexHull(pts_a).vertices]
-                stable = bool(_inside(hull, com[None], STABILITY_MARGIN)[0])
+                depth = _depth_inside(pts_a[ConvexHull(pts_a).vertices], com)
             except QhullError:
-                stable = False
-        if not stable:
+                pass
+        margins[n] = depth
+        if not depth >= STABILITY_MARGIN:
             unstable += 1
+            how = f"{-depth * 1000:.1f} mm outside" if np.isfinite(depth) else "outside"
             reasons.append(f"{n} is not statically stable: the centre of mass of it and the "
-                           f"{len(group) - 1} object(s) above lies outside their support on "
+                           f"{len(group) - 1} object(s) above lies {how} their support on "
                            f"{', '.join(sorted(held_by))}")
+    finite = [v for v in margins.values() if np.isfinite(v)]
     return reasons, {"penetrating_pairs": len(pen), "unstable": unstable,
+                     "min_stability_margin_m": min(finite) if finite else None,
                      "supports": {k: v for k, v in sorted(supporters.items())}}
 
 

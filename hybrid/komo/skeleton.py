@@ -125,7 +125,8 @@ def _poses(mp: Any, chain: Chain, X: np.ndarray, bodies: list[Body]) -> list[dic
 
 def add_vertical_approach(mp: Any, m: SkeletonMotion, steps: int,
                           clearance: float = CLEARANCE) -> None:
-    """Lift straight up after each grasp and descend straight down before each place.
+    """Lift straight up after each grasp and descend straight down before each place,
+    high enough to clear the neighbours (:func:`_clearance`).
 
     Why: collision terms hold at the time slices only; a held board that slides
     sideways onto its post with millimetres of clearance passes the slices but
@@ -141,18 +142,37 @@ def add_vertical_approach(mp: Any, m: SkeletonMotion, steps: int,
     j = np.arange(1, J + 1)
     names = {b.name: i for i, b in enumerate(m.bodies)}
     sched = mp.collisions.schedule
+    half = np.array([b.half for b in m.bodies])
+    rad = np.linalg.norm(half[:, :2], axis=1)
     times, pos, axes = [], [], []
     for op, tg, tp in zip(m.ops, mp.grasp_times, mp.place_times):
         o = names[op.obj]
         Rg, pg = sched.R[tg - 1 + sched.k, o], sched.p[tg - 1 + sched.k, o]  # where it was grasped
-        for R, p, t, sign in ((Rg, pg, tg + j, 1), (op.R, np.asarray(op.p, float), tp - j, 1)):
+        for R, p, t, row in ((Rg, pg, tg + j, tg - 1 + sched.k), (op.R, np.asarray(op.p, float), tp - j, tp + sched.k)):
+            lift = _clearance(sched.p[row], half, rad, o, p, clearance)
             times.append(t)
-            pos.append(p[None] + sign * np.outer(clearance * j / J, [0.0, 0.0, 1.0]))
+            pos.append(p[None] + np.outer(lift * j / J, [0.0, 0.0, 1.0]))
             axes.append(np.repeat(np.r_[R[:, 0], R[:, 2]][None], J, axis=0))
     t = np.concatenate(times)
     P = mp.problem
     P.add(FramePosition(m.chain, MANIP), t, EQ, target=np.concatenate(pos), name="vertical-approach")
     P.add(FrameOrientation(m.chain, MANIP), t, EQ, target=np.concatenate(axes), name="upright-approach")
+
+
+def _clearance(P: np.ndarray, half: np.ndarray, rad: np.ndarray, o: int, p: np.ndarray,
+               minimum: float, margin: float = 0.03) -> float:
+    """How high to lift object ``o`` at ``p`` so its underside clears every neighbour's top.
+
+    Neighbours are objects whose footprint circle comes within 0.1 m of ``o``'s
+    (they could be swept through by a sideways move right after the lift).
+    Fixed tables are below by construction and never count.
+    """
+    bottom = p[2] - half[o, 2]
+    d = np.linalg.norm(P[:, :2] - p[:2], axis=1) - rad - rad[o]
+    top = P[:, 2] + half[:, 2]
+    near = (d < 0.1) & (top > bottom + 1e-6) & (np.arange(len(P)) != o)
+    need = float((top[near] - bottom).max()) + margin if near.any() else 0.0
+    return max(minimum, need)
 
 
 def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
