@@ -26,6 +26,7 @@ from hybrid.symbolic.kinematics import KinematicStructure
 
 State = int  # bitset over Task.atom ids; see the module docstring
 
+_MASK_CACHE = 50_000
 _and_reduce = np.logical_and.reduce
 _or_reduce = np.logical_or.reduce
 _NAME_RE = re.compile(r"^\(\s*([^\s()]+)((?:\s+[^\s()]+)*)\s*\)$")
@@ -279,6 +280,8 @@ class Task:
             add = self._mask(g.add_idx[g.add_ptr[a]:g.add_ptr[a + 1]])
             dele = self._mask(g.del_idx[g.del_ptr[a]:g.del_ptr[a + 1]])
             m = (add, ~dele)
+            if len(self._masks) >= _MASK_CACHE:  # bounded: 2 big ints of F bits per entry
+                self._masks.clear()
             self._masks[a] = m
         return m
 
