@@ -127,3 +127,20 @@ def test_cli_validate_physics(tower6, tmp_path):
                        check=False, capture_output=True, text=True, timeout=120)
     assert r.returncode == 1
     assert f"physics: {top} does not stand" in r.stdout
+
+
+def test_bench_physics_rows():
+    import argparse
+
+    from hybrid.bench import physics as bench
+
+    p = argparse.ArgumentParser()
+    bench.add_arguments(p)
+    rows = bench.run(p.parse_args(["--instances", "1", "--objects", "4", "--rollouts", "10",
+                                   "--duration", "0.5"]))
+    assert len(rows) == 2
+    r, total = rows
+    assert set(bench.COLUMNS) >= set(r) - {"instance"}
+    assert r["objects"] == 4 and isinstance(r["physics_stands"], bool)
+    assert total["physics_stands"] == float(r["physics_stands"])
+    assert total["static_check"] == float(r["static_check"])
