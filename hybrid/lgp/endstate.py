@@ -11,8 +11,10 @@ warm start (:mod:`hybrid.lgp.warmstart`).
 
 Infeasible end states get ``score = -inf`` so no search ever prefers them: a
 structural height mismatch (posts of different heights under one board) is
-reported at once without optimizing, as is an end state the objective rejects
-(``objective.admissible``, e.g. the cup in the gripper). A held object is not
+reported at once without optimizing, as are an end state the objective rejects
+(``objective.admissible``, e.g. the cup in the gripper) and a structure the
+objective proves infeasible from its index arrays (``objective.precheck``, e.g.
+two posts that cannot both fit under a small board). A held object is not
 part of X* (see :func:`hybrid.objectives.space.build_space`) and gets no pose.
 """
 
@@ -38,19 +40,47 @@ class Level1Options:
     start: str = "naive"  # 'naive' | 'random': the point the warm start (or the solver) starts from
     seed: int = 0  # for start='random'
     warm_iterations: int = 1
+    warm_relax: float = 1e-3  # see hybrid.lgp.warmstart.warm_start
     tol: Tolerances = field(default_factory=Tolerances)
-    solver_options: Any = None  # hybrid.komo.solver.SolverOptions
+    solver_options: Any = None  # hybrid.komo.solver.SolverOptions; None: level1_solver_options()
+
+
+def level1_solver_options() -> Any:
+    """KOMO solver settings for level 1. Search compares scores r - f whose r
+    moves in steps of 0.2 or more, so f needs ~1e-3, not 1e-9: the inner loop
+    stops once an iteration gains less than 1e-5 relative (the default 1e-12
+    spends hundreds of Gauss-Newton steps creeping along flat valleys where a
+    whole sub-tower slides at almost no cost)."""
+    from hybrid.komo.solver import SolverOptions
+
+    return SolverOptions(rel_decrease_tol=1e-5)
+
+
+_ROT_JITTER = np.array([[math.cos(0.15), math.sin(0.15)], [-math.sin(0.15), math.cos(0.15)]])
+
+
+def _grid(k: int, ax: float, ay: float) -> np.ndarray:
+    """k cell centres of a near-square grid over the rectangle [-ax, ax] x [-ay, ay]."""
+    ax, ay = max(ax, 1e-3), max(ay, 1e-3)
+    nx = max(1, int(math.ceil(math.sqrt(k * ax / ay))))
+    ny = int(math.ceil(k / nx))
+    i = np.arange(k)
+    gx = -ax + 2 * ax * ((i % nx) + 0.5) / nx
+    gy = -ay + 2 * ay * ((i // nx) + 0.5) / ny
+    return np.stack([gx, gy], axis=1)
 
 
 def naive_start(space: EndSpace) -> np.ndarray:
     """Each placed object over its supporters' centroid; k > 1 objects on one
-    supporter on a circle of 0.3x the supporter's smaller half extent (so the
-    spread directions are defined); yaw 0."""
+    supporter on a grid over the supporter's area shrunk by their size (in the
+    supporter's frame), so they start apart and the warm start's linearized
+    separations point where there is room; yaw 0."""
     P = space.P0.copy()
     yaw = np.zeros(space.n)
     yaw[space.col[:, 2] < 0] = space.yaw0[space.col[:, 2] < 0]
     kids = space.children()
     var = set(space.variables)
+    slots: dict[str, np.ndarray] = {}
     for x in space.names:
         if x not in var:
             continue
@@ -59,13 +89,23 @@ def naive_start(space: EndSpace) -> np.ndarray:
         if not sup:
             continue
         P[i, :2] = P[sup, :2].mean(axis=0)
+        if len(sup) >= 2 and space.code[i] == BOX:  # diagonal along its first two posts
+            d = P[sup[1], :2] - P[sup[0], :2]
+            r = float(space.half[sup[0]].max())
+            ax, ay = np.maximum(space.half[i] - r, 1e-3)
+            yaw[i] = math.atan2(d[1], d[0]) - math.atan2(ay, ax)
         first = space.supports[x][0]
         sib = [k for k in kids.get(first, ()) if k in var and space.supports[k][0] == first]
         if len(sib) > 1:
-            j = sib.index(x)
-            rad = 0.3 * float(space.half[sup[0]].min())
-            ang = 2.0 * math.pi * j / len(sib) + 0.3
-            P[i, :2] += rad * np.array([math.cos(ang), math.sin(ang)])
+            f = space.index[first]
+            if first not in slots:
+                r = max(float(space.half[space.index[k]].max()) for k in sib)
+                ax, ay = space.half[f] - r
+                loc = _grid(len(sib), 0.8 * ax, 0.8 * ay) @ _ROT_JITTER  # break symmetry
+                c, s_ = math.cos(yaw[f]), math.sin(yaw[f])
+                slots[first] = P[f, :2] + loc @ np.array([[c, s_], [-s_, c]])
+            if len(sup) == 1:
+                P[i, :2] = slots[first][sib.index(x)]
     return space.to_x(P, yaw)
 
 
@@ -133,6 +173,13 @@ def solve_end_state(
             status="infeasible: height mismatch: " + "; ".join(space.mismatch),
             time_s=time.perf_counter() - t0, poses=_poses(space, geometry, None, structure.held),
         )
+    pre = getattr(objective, "precheck", None)
+    why = pre(space) if pre else None
+    if why:
+        return EndStateResult(
+            feasible=False, cost=float("inf"), reward=reward, status=f"infeasible: packing: {why}",
+            time_s=time.perf_counter() - t0, poses=_poses(space, geometry, None, structure.held),
+        )
     nlp = objective.build(structure, geometry, space)
     if opt.start == "random":
         x0 = random_start(space, np.random.default_rng(opt.seed))
@@ -144,14 +191,15 @@ def solve_end_state(
     if opt.warm_start and nlp.dim:
         from hybrid.lgp.warmstart import warm_start
 
-        ws = warm_start(nlp, x0, iterations=opt.warm_iterations)
+        ws = warm_start(nlp, x0, iterations=opt.warm_iterations, relax=opt.warm_relax)
         x0 = ws.x
         terms["warm_qp_iterations"] = float(ws.iterations)
         terms["warm_time_s"] = ws.time_s
     if solver is None:
         from hybrid.komo.solver import solve as solver
     if nlp.dim:
-        res = solver(nlp, x0, tol=opt.tol, options=opt.solver_options)
+        sopt = opt.solver_options if opt.solver_options is not None else level1_solver_options()
+        res = solver(nlp, x0, tol=opt.tol, options=sopt)
         x, feasible, status = res.x, bool(res.feasible), res.status
         f, max_eq, max_ineq = float(res.sos), float(res.max_eq), float(res.max_ineq)
         its, evals = int(res.iterations), int(res.evaluations)

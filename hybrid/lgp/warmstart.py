@@ -51,8 +51,10 @@ class QPData:
     const: float
 
 
-def linearized_qp(nlp, x0: np.ndarray, trust: float = 1.0, reg: float = 1e-6) -> QPData:
-    """The QP model of ``nlp`` at ``x0`` over the non-yaw columns (z = x - x0)."""
+def linearized_qp(nlp, x0: np.ndarray, trust: float = 1.0, reg: float = 1e-6,
+                  relax: float = 0.0, drop: tuple[str, ...] = ()) -> QPData:
+    """The QP model of ``nlp`` at ``x0`` over the non-yaw columns (z = x - x0);
+    ``relax`` loosens every linearized inequality (see :func:`warm_start`)."""
     phi, J = nlp.evaluate(x0)
     types = np.asarray(nlp.types)
     col = nlp.space.col
@@ -60,13 +62,16 @@ def linearized_qp(nlp, x0: np.ndarray, trust: float = 1.0, reg: float = 1e-6) ->
     free = np.setdiff1d(np.arange(nlp.dim), yaw_cols)
     Jf = J[:, free].tocsr()
     s, e, g = types == SOS, types == EQ, types == INEQ
+    for name in drop:  # rows left to the nonlinear solve
+        for lo, hi in getattr(nlp, "row_slices", {}).get(name, []):
+            g[lo:hi] = False
     Js, rs = Jf[s], phi[s]
     n = free.size
     P = (2.0 * (Js.T @ Js) + 2.0 * reg * sp.eye(n)).tocsc()
     q = 2.0 * (Js.T @ rs)
     eye = sp.eye(n, format="csr")
     A_in = sp.vstack([Jf[g], eye, -eye], format="csr")
-    b_in = np.concatenate([-phi[g], np.full(2 * n, trust)])
+    b_in = np.concatenate([relax - phi[g], np.full(2 * n, trust)])
     return QPData(free, P, np.asarray(q).ravel(), Jf[e], -phi[e], A_in, b_in, float(rs @ rs))
 
 
@@ -89,23 +94,38 @@ def solve_qp_clarabel(qp: QPData) -> tuple[np.ndarray, str, int]:
     return z, str(sol.status), int(sol.iterations)
 
 
-def warm_start(nlp, x0: np.ndarray, iterations: int = 1, trust: float = 1.0) -> WarmStartResult:
+def warm_start(nlp, x0: np.ndarray, iterations: int = 1, trust: float = 1.0,
+               relax: float = 0.0) -> WarmStartResult:
     """``iterations`` rounds of (linearize at x, solve the QP, x += z): a
-    sequential convex start for the nonlinear solve. A QP that fails leaves x."""
+    sequential convex start for the nonlinear solve. A QP that fails leaves x.
+
+    ``relax`` > 0 lets the final QP overshoot its active inequalities by that
+    much (in the NLP's scaled units): an augmented-Lagrangian Gauss-Newton
+    solver only sees constraint rows that are violated, so a start exactly on
+    the boundary makes its first steps blind to the active set (huge steps,
+    failed line searches); a start just outside keeps them in its model."""
     import time
 
     t0 = time.perf_counter()
     x = np.asarray(x0, float).copy()
     its, status, cost = 0, "skipped", float("nan")
-    for _ in range(max(0, iterations)):
+    for it in range(max(0, iterations)):
         if x.size == 0:
             break
-        qp = linearized_qp(nlp, x, trust)
+        rel = relax if it == iterations - 1 else 0.0
+        qp = linearized_qp(nlp, x, trust, relax=rel)
         if qp.free.size == 0:
             break
         z, status, k = solve_qp_clarabel(qp)
         its += k
-        if not status.startswith("Solved") and status != "AlmostSolved":
+        if "Infeasible" in status:
+            # separations linearized along the current centre lines can conflict
+            # with the support areas (room lies sideways); leave them to the NLP
+            qp = linearized_qp(nlp, x, trust, relax=rel, drop=("separation",))
+            z, status, k = solve_qp_clarabel(qp)
+            its += k
+            status = status + " (without separation)"
+        if not status.startswith("Solved") and not status.startswith("AlmostSolved"):
             break
         x[qp.free] += z
         cost = float(0.5 * z @ (qp.P @ z) + qp.q @ z + qp.const)

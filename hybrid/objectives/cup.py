@@ -68,6 +68,12 @@ class CupHeightObjective:
             tp.center_above = tp.align_single = 0.0
         return PsiNLP(sp_, tower_blocks(sp_, tp))
 
+    def precheck(self, space: EndSpace) -> str | None:
+        from hybrid.objectives.tower import packing_conflicts
+
+        bad = packing_conflicts(space)
+        return "; ".join(bad[:3]) if bad else None
+
     def reward(self, structure: KinematicStructure, space: EndSpace | None = None) -> float:
         if space is None or space.geometry is None:
             raise ValueError("cup-height needs the end space (with geometry) to compute its reward")

@@ -117,6 +117,37 @@ def tower_blocks(space: EndSpace, p: TowerParams) -> list:
     return blocks
 
 
+def packing_conflicts(space: EndSpace, separation: bool = True, tol: float = 1e-4) -> list[str]:
+    """Pairs of discs that the support inequalities confine to a common object's
+    shrunk area (two posts under one board, two cylinders on one board) and that
+    the separation inequalities need apart, but that cannot be far enough apart
+    even at opposite corners: a structural proof of infeasibility, found without
+    optimizing. (Necessary, not sufficient: three discs can fail pairwise-fine.)"""
+    if not separation:
+        return []
+    out: list[str] = []
+    a_idx, b_idx = sharing_pairs(space)
+    if not a_idx.size:
+        return out
+    inner, outer = support_pairs(space)
+    confined: dict[int, set[int]] = {}
+    for i, o in zip(inner.tolist(), outer.tolist()):
+        confined.setdefault(i, set()).add(o)
+    for a, b in zip(a_idx.tolist(), b_idx.tolist()):
+        if space.code[a] == BOX or space.code[b] == BOX:
+            continue
+        for z in confined.get(a, set()) & confined.get(b, set()):
+            H = space.half[z]
+            ra, rb = space.half[a, 0], space.half[b, 0]
+            reach = np.hypot(abs(H[0] - ra) + abs(H[0] - rb), abs(H[1] - ra) + abs(H[1] - rb))
+            if space.code[z] != BOX:  # round outer: the square approximation
+                reach = np.hypot(abs(H[0] - ra) + abs(H[0] - rb), abs(H[0] - ra) + abs(H[0] - rb))
+            if reach < ra + rb - tol:
+                out.append(f"'{space.names[a]}' and '{space.names[b]}' cannot be {ra + rb:.3f} m apart "
+                           f"within '{space.names[z]}' (at most {reach:.3f} m)")
+    return out
+
+
 def tower_reward(structure: KinematicStructure, space: EndSpace | None = None,
                  height_weight: float = 10.0, support_weight: float = 0.2) -> float:
     """r = 10 h + S over the build structure (see the module docstring); 0 when
@@ -150,6 +181,11 @@ class TowerObjective:
 
         sp_ = space if space is not None else build_space(structure, geometry)
         return PsiNLP(sp_, tower_blocks(sp_, self.params))
+
+    def precheck(self, space: EndSpace) -> str | None:
+        """A structural reason why psi's constraints cannot hold (None: maybe they can)."""
+        bad = packing_conflicts(space, self.params.separation)
+        return "; ".join(bad[:3]) if bad else None
 
     def reward(self, structure: KinematicStructure, space: EndSpace | None = None) -> float:
         return tower_reward(structure, space, self.params.height_weight, self.params.support_weight)

@@ -142,6 +142,12 @@ def test_too_many_posts_for_a_board_is_infeasible():
     ks = structure({"c1": ("target",), "c2": ("target",), "b1": ("c1", "c2")})
     res = solve_end_state(ks, geo, TowerObjective(), Level1Options())
     assert not res.feasible and res.score == float("-inf")
+    assert "packing" in res.status and res.iterations == 0  # found structurally
+    # the optimizer agrees when the precheck is bypassed
+    obj = TowerObjective()
+    obj.precheck = lambda space: None
+    res2 = solve_end_state(ks, geo, obj, Level1Options())
+    assert not res2.feasible and res2.max_ineq > 1e-3
 
 
 def test_height_mismatch_is_infeasible_without_optimizing():
