@@ -25,7 +25,7 @@ from typing import Any, Callable
 import numpy as np
 import scipy.sparse as sp
 
-from hybrid.komo.linsolve import SolveFailed, StructureCache, solve_spd
+from hybrid.komo.linsolve import SolveFailed, StructureCache, _blas_controller, solve_spd
 from hybrid.komo.nlp import EQ, INEQ, NLP, SOS, SolveResult, Tolerances, violations
 
 
@@ -103,6 +103,15 @@ def solve(
     opt = options or SolverOptions()
     if opt.step_control not in ("linesearch", "lm"):
         raise ValueError(f"step_control must be 'linesearch' or 'lm', got {opt.step_control!r}")
+    # the whole solve runs with one BLAS thread: besides the factorization, every dot
+    # product of a 40k-row residual otherwise wakes OpenBLAS threads that fight over two
+    # shared cores (measured: 60 ms of a path iteration's 70 went there under load)
+    with _blas_controller().limit(limits=1, user_api="blas"):
+        return _solve(nlp, x0, tol, opt, observer)
+
+
+def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
+           observer: Callable[[dict], None] | None) -> SolveResult:
     t0 = time.perf_counter()
     bounds = getattr(nlp, "bounds", None)
     prob: Any = _Bounded(nlp, *bounds) if bounds is not None else nlp
