@@ -1,0 +1,11 @@
+# scene of blocks-4.pddl (hand-written problem)
+# made by: hybrid generate scene pddl/blocksworld/domain.pddl pddl/blocksworld/blocks-4.pddl --seed 0
+# Conventions: position = shape centre, box size = full (sx, sy, sz),
+# cylinder and cup size = (radius, height), yaw about world z. Table top at z = 0.6.
+robot: default
+objects:
+  table: {shape: box, size: [1.2, 1.6, 0.04], position: [0.7, 0.0, 0.58], fixed: true, color: [0.55, 0.45, 0.35]}
+  b1: {shape: box, size: [0.1, 0.1, 0.1], position: [1.0571, 0.6356, 0.65], yaw: -3.0377, color: [0.3, 0.5, 0.8]}
+  b2: {shape: box, size: [0.1, 0.1, 0.1], position: [1.0571, 0.6356, 0.75], yaw: -3.0377, color: [0.3, 0.5, 0.8]}
+  b3: {shape: box, size: [0.1, 0.1, 0.1], position: [1.0571, 0.6356, 0.85], yaw: -3.0377, color: [0.3, 0.5, 0.8]}
+  b4: {shape: box, size: [0.1, 0.1, 0.1], position: [1.0571, 0.6356, 0.95], yaw: -3.0377, color: [0.3, 0.5, 0.8]}
