@@ -15,7 +15,7 @@ import sys
 from hybrid import __version__
 from hybrid.errors import EXIT_INPUT, EXIT_INTERRUPTED, HybridError
 
-COMMANDS = ("check", "plan", "validate", "generate", "bench")
+COMMANDS = ("check", "plan", "validate", "generate", "bench", "sweep")
 
 EPILOG = """examples:
   hybrid check pddl/tower/domain.pddl pddl/tower/tower-12.pddl --scene geometry/tower-12.yaml

@@ -1,0 +1,185 @@
+"""The executor interface and the local process pool (the default).
+
+An executor runs work units (:mod:`hybrid.scale.units`) somewhere and hands
+back rows. Two calls: ``submit(unit) -> Future`` (of the unit's row) for
+callers that schedule themselves, and ``map_unordered(units)`` -- rows as they
+finish, in completion order -- which is what a sweep uses. ``map_unordered``
+never raises for a unit: a unit that raises is a failed row (written by the
+worker), and a worker that *dies* (killed, ``os._exit``, out of memory) is a
+failed row written here.
+
+Why the pool is rebuilt on a death: ``concurrent.futures.ProcessPoolExecutor``
+marks itself broken when a worker dies and fails every pending future with
+``BrokenProcessPool``, without saying whose work killed it. We keep at most
+``workers`` units in flight, so the suspects are those in flight; with one
+suspect it is the culprit, with several each is re-run *alone* on a fresh pool
+(a death then names its unit exactly, and the innocent ones finish). Processes
+use the ``spawn`` start method: no fork of a parent holding threads or locks,
+and the same behaviour on Linux and macOS.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections import deque
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Protocol
+
+from hybrid.errors import InputError
+from hybrid.scale.units import execute, failed_row
+
+DIED = "worker process died"
+
+
+class Executor(Protocol):
+    """Where units run. ``workers`` is the parallelism the executor aims at."""
+
+    name: str
+    workers: int
+
+    def submit(self, unit: Any) -> Future: ...
+
+    def map_unordered(self, units: Iterable[Any]) -> Iterator[dict[str, Any]]: ...
+
+    def close(self) -> None: ...
+
+    def __enter__(self) -> Executor: ...
+
+    def __exit__(self, *exc: Any) -> None: ...
+
+
+class LocalExecutor:
+    """A process pool on this machine (standard library, spawn context)."""
+
+    name = "local"
+
+    def __init__(self, workers: int = 2) -> None:
+        if workers < 1:
+            raise InputError(f"--workers must be >= 1, got {workers}", field="--workers")
+        self.workers = workers
+        self._ctx = multiprocessing.get_context("spawn")
+        self._pool: ProcessPoolExecutor | None = None
+        self.restarts = 0
+
+    # --- pool lifetime -------------------------------------------------------------
+    def _get_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx)
+        return self._pool
+
+    def _restart(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+            self.restarts += 1
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def terminate(self) -> None:
+        """Stop now (Ctrl-C): kill the workers instead of waiting for their units."""
+        pool = self._pool
+        self._pool = None
+        if pool is None:
+            return
+        procs = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.kill()
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if exc and exc[0] is not None and issubclass(exc[0], KeyboardInterrupt):
+            self.terminate()
+        else:
+            self.close()
+
+    # --- the interface -------------------------------------------------------------
+    def submit(self, unit: Any) -> Future:
+        """A future of the unit's row (it may raise ``BrokenProcessPool`` if a worker
+        dies: ``map_unordered`` handles that, direct callers must)."""
+        return self._get_pool().submit(execute, unit)
+
+    def map_unordered(self, units: Iterable[Any]) -> Iterator[dict[str, Any]]:
+        todo: Iterator[Any] = iter(units)
+        suspects: deque[Any] = deque()
+        inflight: dict[Future, tuple[Any, bool]] = {}  # future -> (unit, run alone?)
+        exhausted = False
+        while True:
+            # fill: suspects run one at a time, alone; others up to `workers` at once
+            if suspects:
+                if not inflight:
+                    u = suspects.popleft()
+                    inflight[self.submit(u)] = (u, True)
+            else:
+                while not exhausted and len(inflight) < self.workers:
+                    try:
+                        u = next(todo)
+                    except StopIteration:
+                        exhausted = True
+                        break
+                    try:
+                        inflight[self.submit(u)] = (u, False)
+                    except BrokenProcessPool:
+                        # broken between our checks: retry this one on a fresh pool
+                        self._restart()
+                        inflight[self.submit(u)] = (u, False)
+            if not inflight:
+                if exhausted and not suspects:
+                    return
+                continue
+            done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+            broken = False
+            for f in done:
+                unit, alone = inflight.pop(f)
+                try:
+                    row = f.result()
+                except BrokenProcessPool as exc:
+                    broken = True
+                    if alone:
+                        yield failed_row(unit, f"{DIED}: {exc}", executor=self.name)
+                    else:
+                        suspects.append(unit)
+                    continue
+                except Exception as exc:  # e.g. the unit could not be pickled
+                    row = failed_row(unit, f"{type(exc).__name__}: {exc}")
+                row.setdefault("executor", self.name)
+                yield row
+            if broken:
+                # every other future of the broken pool fails too: collect them
+                for f in list(inflight):
+                    unit, _alone = inflight.pop(f)
+                    try:
+                        row = f.result()
+                    except BrokenProcessPool:
+                        suspects.append(unit)
+                        continue
+                    except Exception as exc:
+                        row = failed_row(unit, f"{type(exc).__name__}: {exc}")
+                    row.setdefault("executor", self.name)
+                    yield row
+                if len(suspects) == 1:
+                    # the only unit in flight killed its worker: no need to re-run it
+                    yield failed_row(suspects.popleft(), f"{DIED} (pool restarted)",
+                                     executor=self.name)
+                self._restart()
+
+
+def make_executor(kind: str = "local", workers: int = 2, address: str | None = None) -> Any:
+    """``local`` (process pool) or ``ray`` (needs ``pip install hybrid[ray]``)."""
+    if kind == "local":
+        if address:
+            raise InputError("--address is for --executor ray", field="--address")
+        return LocalExecutor(workers)
+    if kind == "ray":
+        from hybrid.scale.ray_executor import RayExecutor
+
+        return RayExecutor(workers, address=address)
+    raise InputError(f"unknown executor '{kind}'; expected local or ray", field="--executor")

@@ -1,0 +1,114 @@
+"""The executor protocol on Ray (optional: ``pip install hybrid[ray]``).
+
+Without ``address`` Ray starts a local instance with ``num_cpus = workers``;
+with one (``ray://host:10001`` or ``auto``) it connects to a running cluster,
+whose nodes need ``hybrid`` installed (and the problem files, for file
+instances; generated towers need nothing). Each unit is one Ray task of one
+CPU. Tasks are not retried (``max_retries=0``): a unit whose worker dies is
+reported as failed -- Ray names the task exactly, so no isolation re-runs are
+needed here -- and re-running it is the user's call (``--resume
+--retry-failed``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable, Iterator
+from concurrent.futures import Future
+from typing import Any
+
+from hybrid.errors import InputError
+from hybrid.scale.units import execute, failed_row
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise InputError("--executor ray needs Ray: pip install 'hybrid[ray]'",
+                         field="--executor") from None
+    return ray
+
+
+class RayExecutor:
+    name = "ray"
+
+    def __init__(self, workers: int = 2, address: str | None = None,
+                 inflight_per_worker: int = 2) -> None:
+        if workers < 1:
+            raise InputError(f"--workers must be >= 1, got {workers}", field="--workers")
+        self.workers = workers
+        self.address = address
+        self.inflight = max(1, inflight_per_worker) * workers
+        self._ray = _import_ray()
+        self._own = False
+        self._remote: Any = None
+        self.startup_s = 0.0
+
+    def start(self) -> RayExecutor:
+        """Start (or join) Ray once; ``startup_s`` is what that cost."""
+        if self._remote is not None:
+            return self
+        ray = self._ray
+        t0 = time.perf_counter()
+        if not ray.is_initialized():
+            kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+            try:
+                if self.address:
+                    ray.init(address=self.address, **kw)
+                else:
+                    ray.init(num_cpus=self.workers, **kw)
+            except (ConnectionError, ValueError, RuntimeError) as exc:
+                raise InputError(f"cannot start Ray ({self.address or 'local'}): {exc}",
+                                 field="--address") from None
+            self._own = True
+        self._remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+        self.startup_s = time.perf_counter() - t0
+        return self
+
+    def close(self) -> None:
+        if self._own and self._ray.is_initialized():
+            self._ray.shutdown()
+        self._own = False
+        self._remote = None
+
+    def __enter__(self) -> RayExecutor:
+        return self.start()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def submit(self, unit: Any) -> Future:
+        self.start()
+        return self._remote.remote(unit).future()
+
+    def _row(self, ref: Any, unit: Any) -> dict[str, Any]:
+        ray = self._ray
+        try:
+            row = ray.get(ref)
+        except ray.exceptions.WorkerCrashedError as exc:
+            row = failed_row(unit, f"worker process died: {exc}")
+        except ray.exceptions.RayError as exc:
+            row = failed_row(unit, f"{type(exc).__name__}: {exc}")
+        row.setdefault("executor", self.name)
+        return row
+
+    def map_unordered(self, units: Iterable[Any]) -> Iterator[dict[str, Any]]:
+        self.start()
+        ray = self._ray
+        todo = iter(units)
+        inflight: dict[Any, Any] = {}
+        exhausted = False
+        while True:
+            while not exhausted and len(inflight) < self.inflight:
+                try:
+                    u = next(todo)
+                except StopIteration:
+                    exhausted = True
+                    break
+                inflight[self._remote.remote(u)] = u
+            if not inflight:
+                return
+            ready, _ = ray.wait(list(inflight), num_returns=1)
+            for ref in ready:
+                yield self._row(ref, inflight.pop(ref))
