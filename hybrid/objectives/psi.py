@@ -39,13 +39,14 @@ class PsiNLP:
             cols = np.concatenate([space.col[b.ent_obj, b.ent_coord] for b in self.blocks])
         else:
             rows = cols = np.zeros(0, np.int64)
-        self._keep = np.flatnonzero(cols >= 0)
-        rows, cols = rows[self._keep], cols[self._keep]
-        # unique (row, col) pairs in CSR order; target[e] = slot of entry e
-        key = rows.astype(np.int64) * max(self._dim, 1) + cols
+        keep = np.flatnonzero(cols >= 0)
+        # unique (row, col) pairs in CSR order; target[e] = slot of entry e, and
+        # entries on constants go to one extra slot that is cut off
+        key = rows[keep].astype(np.int64) * max(self._dim, 1) + cols[keep]
         uniq, target = np.unique(key, return_inverse=True)
-        self._target = target.ravel()
         self._nnz = uniq.size
+        self._target = np.full(rows.size, self._nnz, np.int64)
+        self._target[keep] = target.ravel()
         urow = uniq // max(self._dim, 1)
         self._indices = (uniq % max(self._dim, 1)).astype(np.int32)
         self._indptr = np.searchsorted(urow, np.arange(self.m + 1)).astype(np.int32)
@@ -74,8 +75,8 @@ class PsiNLP:
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         phi, jacs = self.residuals(x)
-        data = np.concatenate(jacs)[self._keep] if jacs else np.zeros(0)
-        vals = np.bincount(self._target, weights=data, minlength=self._nnz)
+        data = np.concatenate(jacs) if jacs else np.zeros(0)
+        vals = np.bincount(self._target, weights=data, minlength=self._nnz + 1)[: self._nnz]
         J = sp.csr_matrix((vals, self._indices, self._indptr), shape=(self.m, self._dim))
         return phi, J
 

@@ -16,6 +16,7 @@ objectives can build their terms as numpy index arrays.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -52,20 +53,17 @@ class EndSpace:
         """(P (N,3), yaw (N,)) at decision vector ``x``."""
         P = self.P0.copy()
         yaw = self.yaw0.copy()
-        m = self._mask
-        P[m[0], 0] = x[self.col[m[0], 0]]
-        P[m[1], 1] = x[self.col[m[1], 1]]
-        yaw[m[2]] = x[self.col[m[2], 2]]
+        rxy, cxy, ryaw, cyaw = self._scatter
+        P[rxy, :2] = x[cxy]
+        yaw[ryaw] = x[cyaw]
         return P, yaw
 
-    @property
-    def _mask(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        try:
-            return self.__dict__["_m"]
-        except KeyError:
-            m = tuple(np.flatnonzero(self.col[:, k] >= 0) for k in range(3))
-            self.__dict__["_m"] = m
-            return m  # type: ignore[return-value]
+    @cached_property
+    def _scatter(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Rows with planar variables and their (x, y) columns; rows with a yaw column."""
+        rxy = np.flatnonzero(self.col[:, 0] >= 0)
+        ryaw = np.flatnonzero(self.col[:, 2] >= 0)
+        return rxy, self.col[rxy, :2], ryaw, self.col[ryaw, 2]
 
     def to_x(self, P: np.ndarray, yaw: np.ndarray) -> np.ndarray:
         """The decision vector holding the variable parts of (P, yaw)."""

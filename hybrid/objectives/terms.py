@@ -73,6 +73,7 @@ class SupportBlock(Block):
         self.ti, self.to = ib, -ib * ob  # t = ti*yaw_i + to*yaw_o (relative yaw of a box inner)
         self.hxb, self.hyb = hi[:, 0] * ib, hi[:, 1] * ib
         self.Hc = H - hi * (1.0 - ib)[:, None]  # H - E for round inners (constant part)
+        self.Rc = np.abs(self.Hc)  # R when no inner is a box
         self.yaw_objs = np.stack([inner, outer], axis=1)
         objs = np.stack([inner, inner, outer, outer, inner, outer], axis=1)  # (m, 6)
         coords = np.array([0, 1, 0, 1, 2, 2])
@@ -83,42 +84,54 @@ class SupportBlock(Block):
             np.broadcast_to(coords, (m, 4, 6)).ravel(),
         )
 
+    # per row (4) x entry (6) patterns: J = k (c CC4 + s CS4 + ob*ry CRY + ob*rx CRX) + yaw part
+    CC4 = SGN[:, None] * np.concatenate([CC[SEL], np.zeros((4, 2))], axis=1)
+    CS4 = SGN[:, None] * np.concatenate([CS[SEL], np.zeros((4, 2))], axis=1)
+    CRY = np.zeros((4, 6))
+    CRY[0, 5], CRY[1, 5] = 1.0, -1.0
+    CRX = np.zeros((4, 6))
+    CRX[2, 5], CRX[3, 5] = -1.0, 1.0
+
     def evaluate(self, P, yaw):
         i, o = self.inner, self.outer
         yo = yaw[o] * self.ob
         c, s = np.cos(yo), np.sin(yo)
         d = P[i, :2] - P[o, :2]
-        r = np.empty((self.m, 2))
-        r[:, 0] = c * d[:, 0] + s * d[:, 1]
-        r[:, 1] = c * d[:, 1] - s * d[:, 0]
+        rx = c * d[:, 0] + s * d[:, 1]
+        ry = c * d[:, 1] - s * d[:, 0]
+        k = self.scale
+        J = (c[:, None, None] * self.CC4 + s[:, None, None] * self.CS4
+             + (self.ob * ry)[:, None, None] * self.CRY + (self.ob * rx)[:, None, None] * self.CRX)
+        phi = np.empty((self.m, 4))
+        if not self.any_box:
+            R = self.Rc
+            phi[:, 0] = rx - R[:, 0]
+            phi[:, 1] = -rx - R[:, 0]
+            phi[:, 2] = ry - R[:, 1]
+            phi[:, 3] = -ry - R[:, 1]
+            return (k * phi).ravel(), (k * J).ravel()
         D = self.Hc.copy()  # H - E
         dE = np.zeros((self.m, 2))  # dE/dt
-        if self.any_box:
-            t = self.ti * yaw[i] + self.to * yaw[o]
-            ct, st = np.cos(t), np.sin(t)
-            ac = np.sqrt(ct * ct + EPS_ABS * EPS_ABS)
-            as_ = np.sqrt(st * st + EPS_ABS * EPS_ABS)
-            D[:, 0] -= self.hxb * ac + self.hyb * as_
-            D[:, 1] -= self.hxb * as_ + self.hyb * ac
-            u = -ct * st / ac  # d|cos t|/dt
-            v = st * ct / as_  # d|sin t|/dt
-            dE[:, 0] = self.hxb * u + self.hyb * v
-            dE[:, 1] = self.hxb * v + self.hyb * u
+        t = self.ti * yaw[i] + self.to * yaw[o]
+        ct, st = np.cos(t), np.sin(t)
+        ac = np.sqrt(ct * ct + EPS_ABS * EPS_ABS)
+        as_ = np.sqrt(st * st + EPS_ABS * EPS_ABS)
+        D[:, 0] -= self.hxb * ac + self.hyb * as_
+        D[:, 1] -= self.hxb * as_ + self.hyb * ac
+        u = -ct * st / ac  # d|cos t|/dt
+        v = st * ct / as_  # d|sin t|/dt
+        dE[:, 0] = self.hxb * u + self.hyb * v
+        dE[:, 1] = self.hxb * v + self.hyb * u
         sg = np.where(D >= 0.0, 1.0, -1.0)
         R = sg * D
-        dR = sg * dE  # dR/dt = -sg dE/dt, so d(-R)/dt = +sg dE/dt
-        k = self.scale
-        phi = k * (self.SGN * r[:, self.SEL] - R[:, self.SEL])
-        J = np.empty((self.m, 2, 6))
-        J[:, :, :4] = c[:, None, None] * self.CC + s[:, None, None] * self.CS
-        J[:, 0, 4] = 0.0
-        J[:, 1, 4] = 0.0
-        J[:, 0, 5] = self.ob * r[:, 1]
-        J[:, 1, 5] = -self.ob * r[:, 0]
-        Jr = self.SGN[None, :, None] * J[:, self.SEL, :]
-        Jr[:, :, 4] += (dR * self.ti[:, None])[:, self.SEL]
-        Jr[:, :, 5] += (dR * self.to[:, None])[:, self.SEL]
-        return phi.ravel(), (k * Jr).ravel()
+        dR = (sg * dE)[:, self.SEL]  # d(-R)/dt per row
+        phi[:, 0] = rx - R[:, 0]
+        phi[:, 1] = -rx - R[:, 0]
+        phi[:, 2] = ry - R[:, 1]
+        phi[:, 3] = -ry - R[:, 1]
+        J[:, :, 4] += dR * self.ti[:, None]
+        J[:, :, 5] += dR * self.to[:, None]
+        return (k * phi).ravel(), (k * J).ravel()
 
 
 class SpreadBlock(Block):
@@ -133,6 +146,8 @@ class SpreadBlock(Block):
         self.w = np.repeat(np.asarray(weights, float), sizes)
         self.inv_n = np.repeat(1.0 / sizes, sizes)
         self.n_groups = len(groups)
+        self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        self.inv_size = (1.0 / sizes)[:, None]
         # entries: for row (g, j), every member k of g, coords x, y
         er, ek, ec = [], [], []
         start = np.concatenate([[0], np.cumsum(sizes)])
@@ -150,8 +165,7 @@ class SpreadBlock(Block):
 
     def evaluate(self, P, yaw):
         Pm = P[self.members]
-        cen = np.stack([np.bincount(self.gid, Pm[:, a], self.n_groups) for a in range(3)], axis=1)
-        cen *= (1.0 / np.bincount(self.gid, minlength=self.n_groups))[:, None]
+        cen = np.add.reduceat(Pm, self.starts, axis=0) * self.inv_size  # members are grouped
         v = Pm - cen[self.gid]
         d = np.sqrt((v * v).sum(axis=1) + EPS_LEN)
         phi = self.w * (1.0 - d)
@@ -212,6 +226,8 @@ class SeparationBlock(Block):
         box = (space.code[self.ab] == 0).astype(float)
         self.hxb, self.hyb = half[:, 0] * box, half[:, 1] * box
         self.r = half[:, 0] * (1.0 - box)
+        self.any_box = bool(box.any())
+        self.rsum = self.r[:m] + self.r[m:]
         objs = np.stack([a, a, b, b, a, b], axis=1)
         coords = np.broadcast_to(np.array([0, 1, 0, 1, 2, 2]), (m, 6))
         super().__init__("separation", m, INEQ, np.repeat(np.arange(m), 6), objs.ravel(), coords.ravel())
@@ -221,6 +237,11 @@ class SeparationBlock(Block):
         d = P[self.b, :2] - P[self.a, :2]
         L = np.sqrt(np.einsum("ij,ij->i", d, d) + EPS_LEN)
         n = d / L[:, None]
+        if not self.any_box:  # discs only: h = r, no yaw
+            J = np.zeros((m, 6))
+            J[:, 0:2] = n
+            J[:, 2:4] = -n
+            return self.scale * (self.rsum - L), (self.scale * J).ravel()
         n0 = np.concatenate([n[:, 0], n[:, 0]])
         n1 = np.concatenate([n[:, 1], n[:, 1]])
         y = yaw[self.ab]
