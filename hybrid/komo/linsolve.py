@@ -65,19 +65,23 @@ class StructureCache:
             n = J.shape[1]
             if self.force is not None:
                 self.method, self.bandwidth = self.force, half_bandwidth(J)
-            elif n <= self.dense_max_dim:
+            elif n <= 64:
                 self.method, self.bandwidth = "dense", n - 1
             else:
                 u = half_bandwidth(J)
                 self.bandwidth = u
-                # banded storage is (u+1) x n; worthwhile while the band is a small part of n
-                self.method = "banded" if (u + 1) * 4 <= n else "sparse"
+                # banded storage is (u+1) x n: worthwhile while the band is a small part of n
+                if (u + 1) * 4 <= n:
+                    self.method = "banded"
+                else:
+                    self.method = "dense" if n <= self.dense_max_dim else "sparse"
         return self.method
 
 
 def normal_matrix_dense(Jw: sp.csr_matrix) -> np.ndarray:
-    A = Jw.toarray()
-    return A.T @ A
+    """J^T J as a dense array, from the sparse product (J is sparse even when small:
+    a dense A^T A was 2 ms for a 784 x 208 keyframe Jacobian)."""
+    return (Jw.T.tocsr() @ Jw).toarray()
 
 
 def normal_matrix_banded(Jw: sp.csr_matrix, u: int) -> np.ndarray:
