@@ -46,7 +46,8 @@ from hybrid.search.strategy import Strategy
 
 @dataclass
 class MCTSOptions:
-    rollouts: int = field(default=100, metadata={"help": "iterations (one rollout each)"})
+    rollouts: int | None = field(default=100, metadata={
+        "help": "iterations (one rollout each); none: until the time/evaluation limit"})
     c: float = field(default=1.4, metadata={"help": "UCT exploration constant"})
     max_depth: int | None = field(default=None, metadata={
         "help": "rollout depth limit (default: the problem's max depth)"})
@@ -63,7 +64,7 @@ class MCTSOptions:
                 "last stop (last, the paper's), or every stop (all); value: the best"})
 
     def __post_init__(self) -> None:
-        if self.rollouts < 1:
+        if self.rollouts is not None and self.rollouts < 1:
             raise InputError(f"rollouts must be >= 1, got {self.rollouts}", field="rollouts")
         if self.c < 0:
             raise InputError(f"c must be >= 0, got {self.c}", field="c")
@@ -93,6 +94,10 @@ class MCTS(Strategy):
 
     def search(self, problem: SearchProblem) -> SearchResult:
         o: MCTSOptions = self.options
+        lim = problem.limits
+        if o.rollouts is None and lim.time_limit is None and lim.max_evaluations is None:
+            raise InputError("mcts with rollouts=none needs a time limit or max_evaluations",
+                             field="rollouts")
         ctx = SearchContext(problem, self.name, o.max_depth)
         run = _Run(ctx, o)
         return ctx.result(run.loop(), self.options_dict())
@@ -127,8 +132,9 @@ class _Run:
     # --- the loop --------------------------------------------------------------
     def loop(self) -> str:
         ctx, o = self.ctx, self.o
+        rollouts = math.inf if o.rollouts is None else o.rollouts
         while True:
-            if ctx.iterations >= o.rollouts:
+            if ctx.iterations >= rollouts:
                 return STOP_ITERATIONS
             if self.root.exhausted:
                 return STOP_EXHAUSTED

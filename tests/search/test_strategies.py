@@ -241,3 +241,35 @@ def test_search_node_interface():
     assert leaf.is_terminal and leaf.is_complete and leaf.skeleton == (1, 0)
     assert leaf.compute().score == 1.0
     assert ctx.best.skeleton == (1, 0)  # the infeasible (1,) never became a candidate
+
+
+def test_beam_widens_while_budget_is_left_until_nothing_is_dropped():
+    task = TreeTask(3, 4)
+
+    def score(sk):  # a greedy trap: action 0 pays first, action 1 pays later
+        if not sk:
+            return 0.0
+        return (1.0 if sk[0] == 0 else 0.0) + (len(sk) - 1) * (1.0 if sk[0] == 1 else -0.5)
+
+    best = brute_force_best(task, score)
+    narrow = make_strategy("beam", ["width=1"])
+    one = narrow.search(SearchProblem(task, ScoreBackend(score), Limits()))  # no budget
+    assert one.options["passes"] == 1 and one.best_score < best  # a width-1 beam misses it
+    backend = ScoreBackend(score)
+    res = narrow.search(SearchProblem(task, backend, Limits(time_limit=600)))
+    assert res.best_score == pytest.approx(best)
+    assert res.stop_reason in ("depth-limit", "exhausted") and res.options["passes"] > 1
+    assert res.options["last_width"] >= 27  # the widest layer had 27 nodes
+    assert backend.calls == len(backend.seen)  # no end state asked twice across passes
+
+
+def test_mcts_unlimited_rollouts_need_a_budget():
+    from hybrid.errors import InputError
+
+    task = TreeTask(4, 8)
+    strat = make_strategy("mcts", ["rollouts=none"])
+    with pytest.raises(InputError, match="time limit"):
+        strat.search(SearchProblem(task, ScoreBackend(weight_score(4, 8))))
+    res = strat.search(SearchProblem(task, ScoreBackend(weight_score(4, 8)),
+                                     Limits(max_evaluations=500)))
+    assert res.stop_reason == "max-evaluations" and res.iterations > 100
