@@ -5,7 +5,8 @@ Per N two rows: (a) keyframes only (one slice per phase, velocity costs, order 1
 initialized by interpolating the keyframe solution (paper section 4.2). Times
 are the median of ``--repeats`` solves of the same problem (problem building
 and the initialization are not timed); feasibility is the strict
-per-constraint rule (max |eq| <= 1e-3 and max ineq <= 1e-3).
+per-constraint rule (max |eq| <= 1e-3 and max ineq <= 1e-3). ``min_dist`` and
+``contact_pen`` re-check collisions on the result without the feature's slot limit.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import statistics
 
 DESCRIPTION = "KOMO keyframes and full paths for an N-cube tower (default robot)"
 COLUMNS = ["objects", "level", "steps", "dim", "terms", "rows", "time_s", "iterations",
-           "evaluations", "max_eq", "max_ineq", "feasible", "status"]
+           "evaluations", "max_eq", "max_ineq", "feasible", "min_dist", "contact_pen", "status"]
 DEFAULT_OBJECTS = [1, 2, 4, 8, 16, 25, 32]
 QUICK_OBJECTS = [1, 2, 4]
 
@@ -30,13 +31,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _row(n_obj, level, mp, nlp, results) -> dict:
+    import numpy as np
+
     r = results[-1]
+    X = r.x.reshape(mp.problem.T, -1)
+    dmin, cmin = mp.collisions.clearance(X, np.arange(mp.problem.T))
     return {
         "objects": n_obj, "level": level, "steps": mp.problem.T, "dim": nlp.dim,
         "terms": len(mp.problem.terms), "rows": int(nlp.types.size),
         "time_s": statistics.median(x.time_s for x in results),
         "iterations": r.iterations, "evaluations": r.evaluations,
-        "max_eq": r.max_eq, "max_ineq": r.max_ineq, "feasible": r.feasible, "status": r.status,
+        "max_eq": r.max_eq, "max_ineq": r.max_ineq, "feasible": r.feasible,
+        # independent check of the result at the slices: min signed distance (m, capped at the
+        # margin) over robot/held-object pairs, and the deepest overlap with a supporter (<= 0)
+        "min_dist": dmin, "contact_pen": min(0.0, cmin) if np.isfinite(cmin) else 0.0,
+        "status": r.status,
     }
 
 

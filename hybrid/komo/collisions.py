@@ -332,3 +332,19 @@ class Collisions:
                     else:
                         dmin[bb] = min(dmin[bb], d)
         return dmin, cmin
+
+    def clearance(self, X: np.ndarray, t: np.ndarray) -> tuple[float, float]:
+        """(min signed distance over non-contact pairs, min over contact pairs) for a
+        whole trajectory, with the exact culling of the feature (a culled pair is at
+        least ``margin`` away, so the first value is capped at ``margin``) and no slot
+        limit: verifies a solution even where more pairs were close than slots."""
+        K, RL, cL, RO, cO, h, rows = self.poses(X, t)
+        b, kind, i, o, mar = self.pairs(RL, cL, RO, cO, h, rows)
+        dmin, cmin = float(self.margin), float("inf")
+        for m in range(b.size):
+            d = self.signed_distance(int(kind[m]), int(i[m]), int(o[m]), int(b[m]), RL, cL, RO, cO)
+            if kind[m] == 1 and self.schedule.contact[rows[b[m]], o[m]]:
+                cmin = min(cmin, d)
+            else:
+                dmin = min(dmin, d)
+        return dmin, cmin

@@ -197,5 +197,13 @@ def test_one_object_pick_and_place_full_path(chain):
     dmin, cmin = mp.collisions.min_distances(X, np.arange(mp.problem.T))
     assert dmin.min() >= 0.0, dmin.min()
     assert cmin[np.isfinite(cmin)].min() >= -1e-3
+    # the culled check used by the benchmark agrees with brute force
+    cd, cc = mp.collisions.clearance(X, np.arange(mp.problem.T))
+    assert cd == pytest.approx(min(dmin.min(), mp.collisions.margin), abs=1e-9)
+    cm = cmin[np.isfinite(cmin)].min()
+    if cm < mp.collisions.contact_margin:  # deeper than the contact slack: the culled check sees it
+        assert cc == pytest.approx(cm, abs=1e-9)
+    else:
+        assert cc >= mp.collisions.contact_margin - 1e-9
     # and the motion really goes somewhere: the cube travels from the side table to the target
     assert np.linalg.norm(K.p[mp.grasp_times[0], f] - K.p[tp, f]) > 0.5
