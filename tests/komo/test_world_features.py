@@ -207,3 +207,22 @@ def test_one_object_pick_and_place_full_path(chain):
         assert cc >= mp.collisions.contact_margin - 1e-9
     # and the motion really goes somewhere: the cube travels from the side table to the target
     assert np.linalg.norm(K.p[mp.grasp_times[0], f] - K.p[tp, f]) > 0.5
+
+
+def test_komo_fk_matches_the_shared_world_kinematics(chain):
+    """hybrid.komo.kin (KOMO's own FK) and hybrid.world.kinematics read the same robot
+    file; positions, rotations and both Jacobians must agree for every frame."""
+    from hybrid.world import load_robot
+    from hybrid.world.kinematics import World
+
+    world = World.from_robot(load_robot("default"))
+    assert world.names[: len(chain.names)] == chain.names or set(chain.names) <= set(world.names)
+    rng = np.random.default_rng(4)
+    Q = rng.normal(size=(5, chain.n))
+    K, F = chain.fk(Q), world.fk(Q)
+    for name in chain.names:
+        f = chain.index[name]
+        np.testing.assert_allclose(K.p[:, f], F.position(name), atol=1e-12)
+        np.testing.assert_allclose(K.R[:, f], F.rotation(name), atol=1e-12)
+        np.testing.assert_allclose(K.pos_jac(f, K.p[:, f]), F.jpos(name), atol=1e-10)
+        np.testing.assert_allclose(K.ang_jac(f), F.jang(name), atol=1e-10)
