@@ -3,7 +3,7 @@
 Per N two rows: (a) keyframes only (one slice per phase, velocity costs, order 1),
 (b) the full path (``--steps`` slices per phase, acceleration costs, order 2)
 initialized by interpolating the keyframe solution (paper section 4.2). Times
-are the median of ``--repeats`` solves of the same problem (problem building
+(wall ``time_s`` and process CPU ``cpu_s``) are the median of ``--repeats`` solves of the same problem (problem building
 and the initialization are not timed); feasibility is the strict
 per-constraint rule (max |eq| <= 1e-3 and max ineq <= 1e-3). ``min_dist`` and
 ``contact_pen`` re-check collisions on the result without the feature's slot limit.
@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import time
 
 
 DESCRIPTION = "KOMO keyframes and full paths for an N-cube tower (default robot)"
-COLUMNS = ["objects", "level", "steps", "dim", "terms", "rows", "time_s", "iterations",
+COLUMNS = ["objects", "level", "steps", "dim", "terms", "rows", "time_s", "cpu_s", "iterations",
            "evaluations", "max_eq", "max_ineq", "feasible", "min_dist", "contact_pen", "status"]
 DEFAULT_OBJECTS = [1, 2, 4, 8, 16, 25, 32]
 QUICK_OBJECTS = [1, 2, 4]
@@ -30,7 +31,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--levels", nargs="+", choices=["keyframes", "path"], default=["keyframes", "path"])
 
 
-def _row(n_obj, level, mp, nlp, results) -> dict:
+def _timed(solve, nlp, opts, repeats: int) -> tuple[list, list[float]]:
+    """Solve ``repeats`` times; also record process CPU time, which a loaded shared
+    machine distorts far less than wall time."""
+    out, cpu = [], []
+    for _ in range(repeats):
+        c0 = time.process_time()
+        out.append(solve(nlp, options=opts))
+        cpu.append(time.process_time() - c0)
+    return out, cpu
+
+
+def _row(n_obj, level, mp, nlp, results, cpu) -> dict:
     import numpy as np
 
     r = results[-1]
@@ -40,6 +52,7 @@ def _row(n_obj, level, mp, nlp, results) -> dict:
         "objects": n_obj, "level": level, "steps": mp.problem.T, "dim": nlp.dim,
         "terms": len(mp.problem.terms), "rows": int(nlp.types.size),
         "time_s": statistics.median(x.time_s for x in results),
+        "cpu_s": statistics.median(cpu),
         "iterations": r.iterations, "evaluations": r.evaluations,
         "max_eq": r.max_eq, "max_ineq": r.max_ineq, "feasible": r.feasible,
         # independent check of the result at the slices: min signed distance (m, capped at the
@@ -68,16 +81,16 @@ def run(args: argparse.Namespace) -> list[dict]:
         start = chain.home.copy()
         kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
         nlp = kf.problem.nlp()
-        res = [solve(nlp, options=opts) for _ in range(repeats)]
+        res, cpu = _timed(solve, nlp, opts, repeats)
         if "keyframes" in args.levels:
-            rows.append(_row(n_obj, "keyframes", kf, nlp, res))
+            rows.append(_row(n_obj, "keyframes", kf, nlp, res, cpu))
         if "path" in args.levels:
             S = args.steps
             x0 = interpolate_keyframes(res[-1].x.reshape(2 * n_obj, -1), start, S)
             mp = build(chain, bodies, ops, start, steps=S, order=2, x_init=x0)
             pn = mp.problem.nlp()
-            pres = [solve(pn, options=opts) for _ in range(repeats)]
-            rows.append(_row(n_obj, "path", mp, pn, pres))
+            pres, pcpu = _timed(solve, pn, opts, repeats)
+            rows.append(_row(n_obj, "path", mp, pn, pres, pcpu))
     return rows
 
 
