@@ -104,3 +104,26 @@ def test_symbolic_backend_scores_by_plan_cost():
     k = be.keyframes(ro.actions, r)
     p = be.path(ro.actions, k)
     assert k.feasible and p.feasible and k.q.size == 0 and p.q.size == 0
+
+
+def test_default_backend_runs_level2_through_komo_and_forwards_level3():
+    task, scene = _tower("tower-3")
+    calls = []
+
+    def fake_path(task_, scene_, skeleton, kf):
+        from hybrid.lgp.backend import PathResult
+
+        calls.append((list(skeleton), kf))
+        return PathResult(feasible=True, cost=1.0, status="stub")
+
+    be = DefaultBackend(task, scene, get_objective("tower"), path_fn=fake_path)
+    a = _act(task, "(pick c1 side)", "(place-post-on-table c1 target)")
+    end = be.end_state(a)
+    kf = be.keyframes(a, end)  # the real level 2 (hybrid.komo.skeleton.keyframes)
+    assert kf.feasible, kf.status
+    # one configuration per action (the contract's docstring says K+1 incl. x_0; KOMO gives K)
+    assert kf.q.shape[0] in (len(a), len(a) + 1)
+    p = be.path(a, kf)
+    assert p.status == "stub" and calls[0][0] == a and calls[0][1] is kf
+    st = be.stats()
+    assert st["keyframes_calls"] == 1 and st["path_calls"] == 1

@@ -1,0 +1,43 @@
+"""`hybrid bench lgp-end` on a tiny configuration: rows, columns, sanity."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from hybrid.bench import lgp_end
+
+
+def test_bench_rows_and_rollouts():
+    p = argparse.ArgumentParser()
+    lgp_end.add_arguments(p)
+    args = p.parse_args(["--objects", "6", "--end-states", "2", "--instances", "1"])
+    rows = lgp_end.run(args)
+    assert [r["warm_start"] for r in rows] == ["qp", "naive", "random"]
+    for r in rows:
+        assert set(lgp_end.COLUMNS) <= set(r)
+        assert r["objects"] == 6 and r["end_states"] == 2
+        assert 0.0 <= r["feasible_frac"] <= 1.0
+        assert r["median_time_s"] > 0 or np.isnan(r["median_time_s"])
+
+
+def test_full_rollout_places_every_piece_it_can():
+    from pathlib import Path
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        task, geo = lgp_end.instance(8, 1, Path(tmp), Path(lgp_end.__file__).resolve().parents[2]
+                                     / "pddl" / "tower" / "domain.pddl")
+        rng = np.random.default_rng(0)
+        plan = lgp_end.full_rollout(task, rng, 20, geo)
+        s = task.init
+        for a in plan:
+            assert task.is_applicable(s, a)
+            s = task.successor(s, a)
+        ks = task.kinematics(s)
+        assert ks.held is None and len(task.applicable(s)) == 0 or len(plan) == 20
+        # no board on posts of unequal height
+        from hybrid.objectives import build_space
+
+        assert build_space(ks, geo).mismatch == []
