@@ -180,7 +180,12 @@ def test_one_object_pick_and_place_full_path(chain):
     res = solve(nlp, options=opts)
     assert res.feasible, res.status
     assert res.max_eq <= 1e-3 and res.max_ineq <= 1e-3
-    phi, _ = nlp.evaluate(res.x)
+    phi, J = nlp.evaluate(res.x)
+    # kinematic switches through the manipulation frame keep the Jacobian banded
+    from hybrid.komo.linsolve import StructureCache, half_bandwidth
+
+    assert half_bandwidth(J) <= 3 * chain.n - 1
+    assert StructureCache().choose(J) == "banded"
     eq = phi[nlp.types == EQ]
     assert eq.size > 0 and np.abs(eq).max() <= 1e-3  # every equality, not only the reported max
     X = res.x.reshape(mp.problem.T, chain.n)
