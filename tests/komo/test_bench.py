@@ -1,0 +1,37 @@
+"""`hybrid bench komo` rows and input checks (a one-object keyframes run: fast)."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from hybrid.bench import komo
+from hybrid.errors import InputError
+
+
+def _args(**kw) -> argparse.Namespace:
+    p = argparse.ArgumentParser()
+    komo.add_arguments(p)
+    ns = p.parse_args([])
+    for k, v in kw.items():
+        setattr(ns, k, v)
+    return ns
+
+
+def test_keyframes_row_has_the_contract_fields():
+    rows = komo.run(_args(objects=[1], repeats=1, levels=["keyframes"]))
+    assert len(rows) == 1
+    r = rows[0]
+    for key in ("objects", "level", "steps", "time_s", "max_eq", "max_ineq", "feasible"):
+        assert key in r
+    assert r["objects"] == 1 and r["level"] == "keyframes" and r["steps"] == 2
+    assert r["feasible"] is True and r["max_eq"] <= 1e-3 and r["max_ineq"] <= 1e-3
+    assert r["min_dist"] >= 0.0
+
+
+def test_bad_arguments_are_input_errors():
+    with pytest.raises(InputError):
+        komo.run(_args(objects=[0], repeats=1))
+    with pytest.raises(InputError):
+        komo.run(_args(objects=[1], repeats=0))
