@@ -77,8 +77,21 @@ class PsiNLP:
         phi, jacs = self.residuals(x)
         data = np.concatenate(jacs) if jacs else np.zeros(0)
         vals = np.bincount(self._target, weights=data, minlength=self._nnz + 1)[: self._nnz]
-        J = sp.csr_matrix((vals, self._indices, self._indptr), shape=(self.m, self._dim))
-        return phi, J
+        return phi, self._csr(vals)
+
+    def _csr(self, vals: np.ndarray) -> sp.csr_matrix:
+        """CSR with our fixed, canonical pattern. scipy's constructor re-validates
+        the pattern every call (~10-40 us, as much as a term block); when the
+        one-time check in :func:`_fast_csr_works` passes we set the arrays directly."""
+        if _FAST_CSR:
+            J = sp.csr_matrix.__new__(sp.csr_matrix)
+            J.data, J.indices, J.indptr = vals, self._indices, self._indptr
+            J._shape = (self.m, self._dim)
+            J.maxprint = 50
+            J.has_sorted_indices = True
+            J._has_canonical_format = True
+            return J
+        return sp.csr_matrix((vals, self._indices, self._indptr), shape=(self.m, self._dim))
 
     def terms(self, x: np.ndarray) -> dict[str, float]:
         """Per block name: its sos cost, or its max constraint violation."""
@@ -96,3 +109,30 @@ class PsiNLP:
         s, me, mi = violations(phi, self._types)
         out["f"] = s
         return out
+
+
+def _fast_csr_works() -> bool:
+    """Whether building a csr_matrix by setting its arrays gives the same object
+    behaviour as the constructor in the installed scipy (checked once)."""
+    try:
+        data = np.array([1.0, 2.0, 3.0])
+        ind = np.array([0, 2, 1], np.int32)
+        ptr = np.array([0, 2, 3], np.int32)
+        J = sp.csr_matrix.__new__(sp.csr_matrix)
+        J.data, J.indices, J.indptr = data, ind, ptr
+        J._shape = (2, 3)
+        J.maxprint = 50
+        J.has_sorted_indices = True
+        J._has_canonical_format = True
+        ref = sp.csr_matrix((data, ind, ptr), shape=(2, 3))
+        v = np.array([1.0, -1.0, 0.5])
+        ok = (J.shape == ref.shape and np.array_equal(J.toarray(), ref.toarray())
+              and np.allclose(J @ v, ref @ v) and np.allclose(J.T @ np.ones(2), ref.T @ np.ones(2))
+              and np.array_equal((J.T @ J).toarray(), (ref.T @ ref).toarray())
+              and np.array_equal(J.copy().toarray(), ref.toarray()) and J.nnz == 3)
+        return bool(ok)
+    except Exception:  # any scipy internals change: use the constructor
+        return False
+
+
+_FAST_CSR = _fast_csr_works()

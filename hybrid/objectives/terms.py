@@ -74,6 +74,7 @@ class SupportBlock(Block):
         self.hxb, self.hyb = hi[:, 0] * ib, hi[:, 1] * ib
         self.Hc = H - hi * (1.0 - ib)[:, None]  # H - E for round inners (constant part)
         self.Rc = np.abs(self.Hc)  # R when no inner is a box
+        self.Rrow = self.Rc[:, self.SEL]
         self.yaw_objs = np.stack([inner, outer], axis=1)
         objs = np.stack([inner, inner, outer, outer, inner, outer], axis=1)  # (m, 6)
         coords = np.array([0, 1, 0, 1, 2, 2])
@@ -91,6 +92,7 @@ class SupportBlock(Block):
     CRY[0, 5], CRY[1, 5] = 1.0, -1.0
     CRX = np.zeros((4, 6))
     CRX[2, 5], CRX[3, 5] = -1.0, 1.0
+    PAT = np.stack([CC4.ravel(), CS4.ravel(), CRY.ravel(), CRX.ravel()])  # (4, 24)
 
     def evaluate(self, P, yaw):
         i, o = self.inner, self.outer
@@ -100,16 +102,12 @@ class SupportBlock(Block):
         rx = c * d[:, 0] + s * d[:, 1]
         ry = c * d[:, 1] - s * d[:, 0]
         k = self.scale
-        J = (c[:, None, None] * self.CC4 + s[:, None, None] * self.CS4
-             + (self.ob * ry)[:, None, None] * self.CRY + (self.ob * rx)[:, None, None] * self.CRX)
-        phi = np.empty((self.m, 4))
+        coef = np.column_stack([c, s, self.ob * ry, self.ob * rx])
+        J = (coef @ self.PAT).reshape(self.m, 4, 6)  # one matmul instead of 4 outer products
         if not self.any_box:
-            R = self.Rc
-            phi[:, 0] = rx - R[:, 0]
-            phi[:, 1] = -rx - R[:, 0]
-            phi[:, 2] = ry - R[:, 1]
-            phi[:, 3] = -ry - R[:, 1]
+            phi = np.column_stack([rx, -rx, ry, -ry]) - self.Rrow
             return (k * phi).ravel(), (k * J).ravel()
+        phi = np.empty((self.m, 4))
         D = self.Hc.copy()  # H - E
         dE = np.zeros((self.m, 2))  # dE/dt
         t = self.ti * yaw[i] + self.to * yaw[o]
