@@ -13,11 +13,24 @@
 skeletons scored by level 1, then keyframes for the best candidates (pruning
 those without feasible keyframes), then the full path for the best one whose
 keyframes are feasible.
+
+Budgets and interruption. ``time_limit`` bounds the whole of ``plan``: search
+stops itself at its share, and (in the main thread, where POSIX interval timers
+work) a timer cuts a level-2/3 solve still running at the limit. Ctrl-C
+(KeyboardInterrupt) during search stops it with its best candidate so far;
+during levels 2/3 it stops the level running. Either way the remaining levels
+are *skipped*, the levels that finished are kept, and the returned Solution has
+``stop_reason`` ``"interrupted"`` (or ``"time-limit"`` when the timer cut it)
+with ``search["interrupted_in"]`` naming the stage; ``hybrid plan`` then writes
+the report and exits 130. A cut candidate is never called feasible.
 """
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -117,53 +130,39 @@ def plan(problem: Problem, search: str | None = None,
         search_time = time_limit * (SEARCH_SHARE if len(run_levels) > 1 else 0.95)
     limits = Limits(seed=seed, time_limit=search_time, top_k=top_k,
                     **({"max_depth": max_depth} if max_depth is not None else {}))
+    # the best candidate so far, for an interrupted search (plain PDDL has no partial result)
+    tracker = _BestSoFar() if problem.geometric else None
     sp = SearchProblem(task=problem.task, backend=be, limits=limits,
-                       stop_at_goal=not problem.geometric, observers=tuple(observers))
-    result = strategy.search(sp)
-
+                       stop_at_goal=not problem.geometric,
+                       observers=tuple(observers) + ((tracker,) if tracker else ()))
+    deadline = None if time_limit is None else t0 + time_limit
+    cut: str | None = None  # why a stage was cut short ("interrupted" / "time-limit")
+    try:
+        with _hard_deadline(deadline):
+            result = strategy.search(sp)
+    except (KeyboardInterrupt, _TimeUp) as exc:
+        cut = _cut_reason(exc)
+        result = _partial_result(name, tracker, be, cut, t0)
     sol = Solution(plan=[], skeleton=[], levels_run=run_levels, seed=seed,
                    search=result.summary(), stop_reason=result.stop_reason)
     sol.search["backend"] = be.stats() if hasattr(be, "stats") else {}
-    deadline = None if time_limit is None else t0 + time_limit
-    chosen = None
-    for cand in result.candidates:
-        if not cand.end.feasible:
-            continue
-        if deadline is not None and time.perf_counter() > deadline and chosen is not None:
-            break
-        entry: dict[str, Any] = {"plan_length": len(cand.skeleton), "score": cand.score}
-        kf = pth = None
-        if "keyframes" in run_levels:
-            kf = be.keyframes(cand.skeleton, cand.end)
-            entry["keyframes"] = {"feasible": kf.feasible, "max_eq": kf.max_eq,
-                                  "max_ineq": kf.max_ineq, "status": kf.status}
-            _emit(observers, {"kind": "solver", "level": "keyframes", "sos": kf.cost,
-                              "max_eq": kf.max_eq, "max_ineq": kf.max_ineq})
-            if not kf.feasible:
-                entry["pruned"] = "keyframes infeasible"
-                _emit(observers, {"kind": "pruned", "reason": f"keyframes infeasible ({kf.status})"})
-                sol.tried.append(entry)
-                if chosen is None:
-                    chosen = (cand, kf, None)
-                continue
-        if "path" in run_levels:
-            pth = be.path(cand.skeleton, kf)
-            entry["path"] = {"feasible": pth.feasible, "max_eq": pth.max_eq,
-                             "max_ineq": pth.max_ineq, "status": pth.status}
-            if not pth.feasible:
-                entry["pruned"] = "path infeasible"
-                sol.tried.append(entry)
-                if chosen is None or chosen[1] is None or not chosen[1].feasible:
-                    chosen = (cand, kf, pth)
-                continue
-        sol.tried.append(entry)
-        chosen = (cand, kf, pth)
-        break
-    else:
-        if chosen is None and result.candidates:
-            c = result.candidates[0]
-            chosen = (c, None, None)
-
+    if cut is not None:
+        sol.search["interrupted_in"] = "search"
+    st = _Progress()
+    if cut is None:
+        try:
+            with _hard_deadline(deadline):
+                _refine(result, run_levels, be, deadline, observers, sol, st)
+        except (KeyboardInterrupt, _TimeUp) as exc:
+            cut = _cut_reason(exc)
+            if st.entry is not None:
+                st.entry["pruned"] = f"{cut} during {st.stage}"
+                sol.tried.append(st.entry)
+            sol.stop_reason = cut
+            sol.search["interrupted_in"] = st.stage
+    chosen = st.chosen
+    if chosen is None and result.candidates:
+        chosen = (result.candidates[0], None, None)
     if chosen is not None:
         cand, kf, pth = chosen
         sol.skeleton = list(cand.skeleton)
@@ -178,6 +177,142 @@ def plan(problem: Problem, search: str | None = None,
     }
     sol.time_s = time.perf_counter() - t0
     return sol
+
+
+@dataclass
+class _Progress:
+    """Where levels 2/3 are: what an interrupt keeps."""
+
+    chosen: Any = None  # (candidate, keyframes, path)
+    stage: str = "keyframes"
+    entry: dict[str, Any] | None = None  # the candidate being refined
+
+
+def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float | None,
+            observers: Sequence[Callable[[Any], None]], sol: Solution, st: _Progress) -> None:
+    """Levels 2/3 for the ranked candidates: ``st.chosen`` becomes the first that
+    passes every level run, else the best partial one."""
+    for cand in result.candidates:
+        if not cand.end.feasible:
+            continue
+        if deadline is not None and time.perf_counter() > deadline and st.chosen is not None:
+            break
+        entry: dict[str, Any] = {"plan_length": len(cand.skeleton), "score": cand.score}
+        st.entry = entry
+        kf = pth = None
+        if "keyframes" in run_levels:
+            st.stage = "keyframes"
+            kf = be.keyframes(cand.skeleton, cand.end)
+            entry["keyframes"] = {"feasible": kf.feasible, "max_eq": kf.max_eq,
+                                  "max_ineq": kf.max_ineq, "status": kf.status}
+            _emit(observers, {"kind": "solver", "level": "keyframes", "sos": kf.cost,
+                              "max_eq": kf.max_eq, "max_ineq": kf.max_ineq})
+            if not kf.feasible:
+                entry["pruned"] = "keyframes infeasible"
+                _emit(observers, {"kind": "pruned", "reason": f"keyframes infeasible ({kf.status})"})
+                sol.tried.append(entry)
+                st.entry = None
+                if st.chosen is None:
+                    st.chosen = (cand, kf, None)
+                continue
+            ch = st.chosen  # feasible keyframes beat infeasible ones; kept if a cut stops the path
+            if ch is None or ch[1] is None or not ch[1].feasible:
+                st.chosen = (cand, kf, None)
+        if "path" in run_levels:
+            st.stage = "path"
+            pth = be.path(cand.skeleton, kf)
+            entry["path"] = {"feasible": pth.feasible, "max_eq": pth.max_eq,
+                             "max_ineq": pth.max_ineq, "status": pth.status}
+            if not pth.feasible:
+                entry["pruned"] = "path infeasible"
+                sol.tried.append(entry)
+                st.entry = None
+                ch = st.chosen
+                if ch is None or ch[1] is None or not ch[1].feasible or ch[0] is cand:
+                    st.chosen = (cand, kf, pth)
+                continue
+        sol.tried.append(entry)
+        st.entry = None
+        st.chosen = (cand, kf, pth)
+        return
+
+
+# ----------------------------------------------------------------------------- interruption
+
+
+class _TimeUp(BaseException):
+    """Raised by the interval timer at the time limit (a BaseException, like
+    KeyboardInterrupt, so no ``except Exception`` inside a solver swallows it)."""
+
+
+def _cut_reason(exc: BaseException) -> str:
+    return "time-limit" if isinstance(exc, _TimeUp) else "interrupted"
+
+
+@contextmanager
+def _hard_deadline(deadline: float | None):
+    """Raise :class:`_TimeUp` in this thread at ``deadline`` (perf_counter time).
+
+    Only in the main thread of a POSIX process (signals); elsewhere the time
+    limit stays the soft one the search and the candidate loop check."""
+    usable = (deadline is not None and hasattr(signal, "setitimer")
+              and threading.current_thread() is threading.main_thread())
+    if not usable:
+        yield
+        return
+
+    def _alarm(signum: int, frame: Any) -> None:
+        raise _TimeUp()
+
+    old = signal.signal(signal.SIGALRM, _alarm)
+    try:
+        signal.setitimer(signal.ITIMER_REAL, max(1e-3, deadline - time.perf_counter()))
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+class _BestSoFar:
+    """Observer keeping the best feasible skeleton a search has scored (its
+    ``new-best`` events) and the counts, so an interrupted search keeps its best."""
+
+    def __init__(self) -> None:
+        self.best: tuple[int, ...] | None = None
+        self.evaluated = 0
+        self.expanded = 0
+
+    def __call__(self, event: Any) -> None:
+        kind = getattr(event, "kind", None)
+        if kind == "new-best":
+            self.best = tuple(event.skeleton)
+        elif kind == "scored":
+            self.evaluated = event.evaluation
+        elif kind == "expanded":
+            self.expanded = event.expansion
+
+
+def _partial_result(name: str, tracker: _BestSoFar | None, be: Any, reason: str,
+                    t0: float) -> Any:
+    """A SearchResult for a search cut short: its best so far (level 1 is asked
+    again for it; the default backend answers from its cache)."""
+    from hybrid.search.core import Candidate, SearchResult
+
+    cands = []
+    if tracker is not None and tracker.best is not None:
+        try:
+            end = be.end_state(tracker.best)
+            if end.feasible:
+                cands.append(Candidate(tracker.best, end))
+        except (KeyboardInterrupt, _TimeUp):  # a second Ctrl-C: give up the best
+            pass
+    best = cands[0] if cands else None
+    return SearchResult(
+        strategy=name, best_skeleton=None if best is None else best.skeleton,
+        best=None if best is None else best.end, candidates=cands,
+        expanded=0 if tracker is None else tracker.expanded,
+        evaluated=0 if tracker is None else tracker.evaluated, cache_hits=0, generated=0,
+        iterations=0, time_s=time.perf_counter() - t0, stop_reason=reason)
 
 
 def _emit(observers: Sequence[Callable[[Any], None]], event: dict) -> None:

@@ -1,7 +1,9 @@
 """`hybrid plan DOMAIN PROBLEM [--scene FILE] ...`: search + levels 1-3, report.
 
 Exit codes: 0 a feasible plan; 1 no feasible plan within the budget (the report
-is still written, with what was tried); 2 bad input; 130 interrupted.
+is still written, with what was tried); 2 bad input; 130 interrupted (Ctrl-C /
+SIGINT: the search stops with its best so far, the remaining levels are skipped,
+the report is written with ``stop_reason: interrupted``).
 """
 
 from __future__ import annotations
@@ -95,9 +97,14 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if progress is not None:
             progress.close()
-    if solution is None:
-        print("hybrid plan: interrupted before a result was found", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    if solution is None:  # interrupted outside search and levels (plan() keeps the best there)
+        from hybrid.report import Solution
+
+        solution = Solution(plan=[], skeleton=[], levels_run=(), seed=args.seed,
+                            stop_reason="interrupted")
+    if solution.stop_reason == "interrupted":
+        interrupted = True
+        print("hybrid plan: interrupted; reporting the best found so far", file=sys.stderr)
     solution.command = ["hybrid", *sys.argv[1:]] if sys.argv and "hybrid" in sys.argv[0] else []
     if logger is not None:
         logger.log_solution(solution)
