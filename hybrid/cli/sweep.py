@@ -72,8 +72,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--top-k", type=int, default=5, metavar="K")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
                    help="parallel workers (default: the number of CPUs)")
-    p.add_argument("--executor", choices=("local", "ray"), default="local",
-                   help="local process pool (default) or Ray (pip install 'hybrid[ray]')")
+    p.add_argument("--executor", choices=("local", "ray", "inline"), default="local",
+                   help="local process pool (default), Ray (pip install 'hybrid[ray]') or "
+                        "inline (this process, one at a time: for debugging)")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start Ray locally)")
     p.add_argument("--out", required=True, metavar="ROWS.jsonl", help="result rows, one JSON per line")
     p.add_argument("--resume", action="store_true", help="skip units already in --out")

@@ -137,6 +137,7 @@ class LocalExecutor:
                 continue
             done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
             broken = False
+            before = len(suspects)
             for f in done:
                 unit, alone = inflight.pop(f)
                 try:
@@ -165,11 +166,39 @@ class LocalExecutor:
                         row = failed_row(unit, f"{type(exc).__name__}: {exc}")
                     row.setdefault("executor", self.name)
                     yield row
-                if len(suspects) == 1:
+                if len(suspects) - before == 1:
                     # the only unit in flight killed its worker: no need to re-run it
-                    yield failed_row(suspects.popleft(), f"{DIED} (pool restarted)",
+                    yield failed_row(suspects.pop(), f"{DIED} (pool restarted)",
                                      executor=self.name)
                 self._restart()
+
+
+class InlineExecutor:
+    """Runs units in this process, one after the other: for debugging and tests
+    (a unit that kills its process kills the caller too)."""
+
+    name = "inline"
+    workers = 1
+
+    def submit(self, unit: Any) -> Future:
+        f: Future = Future()
+        f.set_result(execute(unit))
+        return f
+
+    def map_unordered(self, units: Iterable[Any]) -> Iterator[dict[str, Any]]:
+        for u in units:
+            row = execute(u)
+            row.setdefault("executor", self.name)
+            yield row
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> InlineExecutor:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        pass
 
 
 def make_executor(kind: str = "local", workers: int = 2, address: str | None = None) -> Any:
@@ -178,6 +207,8 @@ def make_executor(kind: str = "local", workers: int = 2, address: str | None = N
         if address:
             raise InputError("--address is for --executor ray", field="--address")
         return LocalExecutor(workers)
+    if kind == "inline":
+        return InlineExecutor()
     if kind == "ray":
         from hybrid.scale.ray_executor import RayExecutor
 

@@ -1,0 +1,46 @@
+"""Ray executor (local, num_cpus=2): the same rows as the process pool, failures as rows.
+
+Skipped when Ray is not installed (it is an optional extra: pip install 'hybrid[ray]').
+"""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("ray")
+
+from hybrid.scale.ray_executor import RayExecutor  # noqa: E402
+from hybrid.scale.sweep import read_rows, run_sweep  # noqa: E402
+from hybrid.scale.testing import FaultUnit  # noqa: E402
+from hybrid.scale.units import DETERMINISTIC  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def ray_ex():
+    ex = RayExecutor(2).start()
+    yield ex
+    ex.close()
+
+
+def test_ray_rows_equal_process_pool_rows(ray_ex, small_units, pooled_rows, tmp_path):
+    out = tmp_path / "ray.jsonl"
+    res = run_sweep(small_units, ray_ex, out)
+    assert res.computed == len(small_units) and res.failed == 0
+    rows, _ = read_rows(out)
+    assert {r["key"] for r in rows} == set(pooled_rows)
+    for r in rows:
+        assert r["executor"] == "ray" and r["status"] == "ok"
+        ref = pooled_rows[r["key"]]
+        assert {f: r[f] for f in DETERMINISTIC} == {f: ref[f] for f in DETERMINISTIC}
+
+
+def test_ray_worker_that_raises_or_dies_is_a_failed_row(ray_ex):
+    units = [FaultUnit("a", "ok", 1), FaultUnit("x", "exit", 2), FaultUnit("r", "raise", 3),
+             FaultUnit("b", "ok", 4)]
+    rows = {r["key"]: r for r in ray_ex.map_unordered(units)}
+    assert set(rows) == {u.key for u in units}
+    assert rows[units[0].key]["value"] == 2 and rows[units[3].key]["value"] == 8
+    assert rows[units[1].key]["status"] == "failed"
+    assert "died" in rows[units[1].key]["error"]
+    assert rows[units[2].key]["status"] == "failed"
+    assert "raised on purpose" in rows[units[2].key]["error"]
