@@ -66,8 +66,8 @@ def capacity(board, post) -> int:
     import math
 
     r = max(post.hx, post.hy)
-    nx = int(math.floor(max(board.hx - r, 0.0) / r + 1e-9)) + 1
-    ny = int(math.floor(max(board.hy - r, 0.0) / r + 1e-9)) + 1
+    nx = math.floor(max(board.hx - r, 0.0) / r + 1e-9) + 1
+    ny = math.floor(max(board.hy - r, 0.0) / r + 1e-9) + 1
     return nx * ny
 
 

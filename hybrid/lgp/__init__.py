@@ -9,8 +9,17 @@ from __future__ import annotations
 
 from hybrid.lgp.backend import Backend, EndStateResult, KeyframesResult, LevelResult, PathResult
 
-__all__ = ["Backend", "EndStateResult", "KeyframesResult", "LevelResult", "PathResult",
-           "DefaultBackend", "SymbolicBackend", "Level1Options", "solve_end_state"]
+__all__ = [
+    "Backend",
+    "DefaultBackend",
+    "EndStateResult",
+    "KeyframesResult",
+    "Level1Options",
+    "LevelResult",
+    "PathResult",
+    "SymbolicBackend",
+    "solve_end_state",
+]
 
 
 def __getattr__(name: str):

@@ -13,13 +13,14 @@ when not given).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import replace
-from typing import Any, Callable, Sequence
+from typing import Any
+
+import numpy as np
 
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
 from hybrid.lgp.endstate import Level1Options, solve_end_state
-
-import numpy as np
 
 
 def rollout_state(task: Any, skeleton: Sequence[int]):

@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -65,8 +66,8 @@ _ROT_JITTER = np.array([[math.cos(0.15), math.sin(0.15)], [-math.sin(0.15), math
 def _grid(k: int, ax: float, ay: float) -> np.ndarray:
     """k cell centres of a near-square grid over the rectangle [-ax, ax] x [-ay, ay]."""
     ax, ay = max(ax, 1e-3), max(ay, 1e-3)
-    nx = max(1, int(math.ceil(math.sqrt(k * ax / ay))))
-    ny = int(math.ceil(k / nx))
+    nx = max(1, math.ceil(math.sqrt(k * ax / ay)))
+    ny = math.ceil(k / nx)
     i = np.arange(k)
     gx = -ax + 2 * ax * ((i % nx) + 0.5) / nx
     gy = -ay + 2 * ay * ((i // nx) + 0.5) / ny

@@ -24,7 +24,15 @@ from hybrid.symbolic.kinematics import KinematicStructure
 
 @runtime_checkable
 class Objective(Protocol):
-    """What level 1 needs of an objective."""
+    """What level 1 needs of an objective.
+
+    Optional hooks, used when present: ``admissible(structure, geometry) -> str | None``
+    (a reason to reject an end state before anything is built, e.g. the cup is
+    held) and ``precheck(space) -> str | None`` (a structural proof that psi's
+    constraints cannot hold, e.g. two posts that cannot fit under one board).
+    Options arrive as keyword arguments of the constructor (strings from the
+    CLI's ``--objective-opt key=value``; :func:`parse_params` converts them).
+    """
 
     name: str
 

@@ -9,8 +9,9 @@ scene details and lets tests build geometry by hand.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -44,13 +45,13 @@ class Body:
 
     @staticmethod
     def box(name: str, sx: float, sy: float, sz: float, position=(0.0, 0.0, 0.0),
-            yaw: float = 0.0, fixed: bool = False) -> "Body":
+            yaw: float = 0.0, fixed: bool = False) -> Body:
         """A box from its FULL sizes (the scene convention)."""
         return Body(name, "box", 0.5 * sx, 0.5 * sy, sz, tuple(map(float, position)), yaw, fixed)
 
     @staticmethod
     def cylinder(name: str, radius: float, height: float, position=(0.0, 0.0, 0.0),
-                 fixed: bool = False, shape: str = "cylinder") -> "Body":
+                 fixed: bool = False, shape: str = "cylinder") -> Body:
         return Body(name, shape, radius, radius, height, tuple(map(float, position)), 0.0, fixed)
 
 

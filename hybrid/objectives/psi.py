@@ -9,7 +9,7 @@ of numpy calls per block plus one ``bincount``.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -106,8 +106,7 @@ class PsiNLP:
                 out[name + "_max_eq"] = float(np.abs(seg).max())
             elif t == INEQ:
                 out[name + "_max_ineq"] = float(max(0.0, seg.max()))
-        s, me, mi = violations(phi, self._types)
-        out["f"] = s
+        out["f"] = violations(phi, self._types)[0]
         return out
 
 
@@ -131,7 +130,7 @@ def _fast_csr_works() -> bool:
               and np.array_equal((J.T @ J).toarray(), (ref.T @ ref).toarray())
               and np.array_equal(J.copy().toarray(), ref.toarray()) and J.nnz == 3)
         return bool(ok)
-    except Exception:  # any scipy internals change: use the constructor
+    except Exception:  # noqa: BLE001 - any change in scipy's internals: use the constructor
         return False
 
 

@@ -10,7 +10,6 @@ import pytest
 from hybrid.lgp import Backend, DefaultBackend, SymbolicBackend
 from hybrid.lgp.endstate import Level1Options
 from hybrid.objectives import get_objective
-
 from tests.objectives.helpers import check_poses
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -23,8 +23,8 @@ def test_bench_rows_and_rollouts():
 
 
 def test_full_rollout_places_every_piece_it_can():
-    from pathlib import Path
     import tempfile
+    from pathlib import Path
 
     with tempfile.TemporaryDirectory() as tmp:
         task, geo = lgp_end.instance(8, 1, Path(tmp), Path(lgp_end.__file__).resolve().parents[2]

@@ -9,9 +9,8 @@ from hybrid.komo.nlp import INEQ
 from hybrid.lgp.endstate import Level1Options, naive_start, random_start, solve_end_state
 from hybrid.lgp.warmstart import linearized_qp, solve_qp_clarabel, warm_start, warm_start_qp_cvxpy
 from hybrid.objectives.tower import TowerObjective
-
-from tests.objectives.test_tower import STRUCTS
 from tests.objectives.helpers import structure
+from tests.objectives.test_tower import STRUCTS
 
 
 @pytest.mark.parametrize("name", sorted(STRUCTS))
@@ -42,7 +41,7 @@ def test_clarabel_qp_equals_cvxpy_qp():
     z1, status, _ = solve_qp_clarabel(qp)
     z2 = warm_start_qp_cvxpy(qp)
     assert status == "Solved"
-    obj = lambda z: 0.5 * z @ (qp.P @ z) + qp.q @ z  # noqa: E731
+    obj = lambda z: 0.5 * z @ (qp.P @ z) + qp.q @ z
     assert obj(z1) == pytest.approx(obj(z2), abs=1e-6)
     np.testing.assert_allclose(z1, z2, atol=1e-3)
 
