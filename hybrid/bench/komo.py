@@ -65,8 +65,8 @@ def _row(n_obj, level, mp, nlp, results, cpu) -> dict:
 def run(args: argparse.Namespace) -> list[dict]:
     from hybrid.errors import InputError
     from hybrid.komo.kin import default_chain
-    from hybrid.komo.manip import build, interpolate_keyframes, keyframe_guess
-    from hybrid.komo.solver import SolverOptions, solve
+    from hybrid.komo.manip import KOMO_OPTIONS, build, interpolate_keyframes, keyframe_guess
+    from hybrid.komo.solver import solve
     from hybrid.komo.tower_scene import tower_task
 
     objects = args.objects or (QUICK_OBJECTS if args.quick else DEFAULT_OBJECTS)
@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> list[dict]:
     if any(n < 1 for n in objects) or repeats < 1 or args.steps < 2:
         raise InputError("--objects must be >= 1, --repeats >= 1 and --steps >= 2", field="--objects")
     chain = default_chain()
-    opts = SolverOptions(rho=100.0, constraint_tol=1e-4)
+    opts = KOMO_OPTIONS
     rows = []
     for n_obj in objects:
         bodies, ops = tower_task(n_obj)

@@ -29,7 +29,14 @@ from hybrid.komo.features import JointLimits, JointState
 from hybrid.komo.kin import Chain
 from hybrid.komo.nlp import EQ, INEQ, SOS
 from hybrid.komo.problem import KOMOProblem
+from hybrid.komo.solver import SolverOptions
 from hybrid.komo.world_features import FramePose, pose_target
+
+#: Solver settings for manipulation problems (levels 2 and 3), tuned on ``hybrid bench
+#: komo``: starting at rho = 100 keeps a feasible keyframe guess nearly feasible, and
+#: the looser first inner tolerance / relative cost stop cut evaluations by ~40% for
+#: <0.1% (keyframes) to ~6% (paths) higher cost; feasibility is still judged strictly.
+KOMO_OPTIONS = SolverOptions(rho=100.0, constraint_tol=1e-4, sos_rel_tol=1e-3, step_tol_first=3e-2)
 
 
 @dataclass(frozen=True)

@@ -169,7 +169,9 @@ def test_interpolate_keyframes_hits_every_keyframe():
 def test_one_object_pick_and_place_full_path(chain):
     bodies, ops = tower_task(1)
     start = chain.home.copy()
-    opts = SolverOptions(rho=100.0, constraint_tol=1e-4)
+    from hybrid.komo.manip import KOMO_OPTIONS
+
+    opts = KOMO_OPTIONS
     kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
     rk = solve(kf.problem.nlp(), options=opts)
     assert rk.feasible, rk.status
