@@ -129,3 +129,28 @@ def test_unknown_action_name_is_an_input_error():
 
     with pytest.raises(InputError, match="teleport"):
         up_plan(Renamed(), [0])
+
+
+def test_bench_search_pddl_rows(tmp_path):
+    import argparse
+    import json
+
+    from hybrid.bench import load
+    from hybrid.cli import main
+
+    mod = load("search-pddl")
+    p = argparse.ArgumentParser()
+    mod.add_arguments(p)
+    args = p.parse_args(["--corpus", str(CORPUS), "--filter", "tmkit/sussman", "--time-limit", "30"])
+    rows = mod.run(args)
+    assert [r["strategy"] for r in rows] == ["best-first", "beam"]
+    for r in rows:
+        assert set(mod.COLUMNS) <= set(r)
+        assert r["valid"] and r["plan_length"] == 6  # the Sussman anomaly needs 6 moves
+        if r["fd_plan_length"] is not None:  # Fast Downward installed
+            assert r["fd_plan_length"] >= 6 and r["fd_time_s"] > 0
+    out = tmp_path / "rows.json"
+    assert main(["bench", "search-pddl", "--corpus", str(CORPUS), "--filter", "hanoi/pfile1",
+                 "--no-fd", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())[0]["plan_length"] == 1
+    assert main(["bench", "search-pddl", "--strategies", "nope"]) == 2
