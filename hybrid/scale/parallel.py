@@ -193,7 +193,7 @@ class _RemoteTree:
     def _reply(self) -> Any:
         try:
             status, value = self.conn.recv()
-        except EOFError:
+        except (EOFError, OSError):
             raise RuntimeError(f"mcts-parallel: tree worker {self.proc.pid} died "
                                f"(exit code {self.proc.exitcode})") from None
         if status != "ok":
