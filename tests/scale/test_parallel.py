@@ -84,7 +84,7 @@ def test_cache_view_shares_results_across_trees():
 
 def test_merge_keeps_best_per_state_in_a_fixed_order():
     def c(skel, score, state, found):
-        return Candidate(skel, EndStateResult(True, 0.0, score), state, found)
+        return Candidate(skel, EndStateResult(feasible=True, cost=0.0, score=score), state, found)
 
     t0 = [c((1,), 5.0, "s1", 3), c((1, 2), 4.0, "s2", 1)]
     t1 = [c((3,), 5.0, "s1", 1), c((4, 5, 6), 9.0, "s3", 2), c((7,), 4.0, "s4", 9)]
