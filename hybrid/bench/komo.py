@@ -15,7 +15,6 @@ import argparse
 import statistics
 import time
 
-
 DESCRIPTION = "KOMO keyframes and full paths for an N-cube tower (default robot)"
 COLUMNS = ["objects", "level", "steps", "dim", "terms", "rows", "time_s", "cpu_s", "iterations",
            "evaluations", "max_eq", "max_ineq", "feasible", "min_dist", "contact_pen", "status"]

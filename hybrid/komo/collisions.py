@@ -181,7 +181,7 @@ class Collisions:
     def pairs(self, RL, cL, RO, cO, h, rows, margin_extra: float = 0.0):
         """Candidate pairs (b, kind, i, o, margin): kind 0 = link i vs object o, 1 = held vs o."""
         S = self.schedule
-        B, L, O = RL.shape[0], RL.shape[1], RO.shape[1]
+        O = RO.shape[1]
         rL, rO = self._rL, self._rO
         reach = self.margin + margin_extra
         out = []
@@ -315,7 +315,7 @@ class Collisions:
     def min_distances(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Brute force (no culling): per slice the minimum signed distance over all
         relevant pairs, and over the contact pairs separately (checking, not optimizing)."""
-        K, RL, cL, RO, cO, h, rows = self.poses(X, t)
+        _, RL, cL, RO, cO, h, rows = self.poses(X, t)
         B, L, O = RL.shape[0], RL.shape[1], RO.shape[1]
         dmin = np.full(B, np.inf)
         cmin = np.full(B, np.inf)
@@ -338,8 +338,8 @@ class Collisions:
         whole trajectory, with the exact culling of the feature (a culled pair is at
         least ``margin`` away, so the first value is capped at ``margin``) and no slot
         limit: verifies a solution even where more pairs were close than slots."""
-        K, RL, cL, RO, cO, h, rows = self.poses(X, t)
-        b, kind, i, o, mar = self.pairs(RL, cL, RO, cO, h, rows)
+        _, RL, cL, RO, cO, h, rows = self.poses(X, t)
+        b, kind, i, o, _ = self.pairs(RL, cL, RO, cO, h, rows)
         dmin, cmin = float(self.margin), float("inf")
         for m in range(b.size):
             d = self.signed_distance(int(kind[m]), int(i[m]), int(o[m]), int(b[m]), RL, cL, RO, cO)

@@ -48,7 +48,7 @@ class KinState:
     rot: np.ndarray  # (n,) bool
     anc: np.ndarray  # (F, n) bool: DOF c moves frame f
 
-    def take(self, rows: np.ndarray) -> "KinState":
+    def take(self, rows: np.ndarray) -> KinState:
         """The FK of a subset of the batch (slices of a trajectory)."""
         return KinState(self.R[rows], self.p[rows], self.axes[rows], self.anchors[rows], self.rot, self.anc)
 
@@ -95,7 +95,7 @@ class Chain:
         self.anc, self.rot = anc, rot
 
     @staticmethod
-    def from_robot(spec, manipulation_frame: bool = True) -> "Chain":
+    def from_robot(spec, manipulation_frame: bool = True) -> Chain:
         """From a :class:`hybrid.world.RobotSpec`; appends the free manipulation frame under the gripper."""
         joints, names, shapes, lims, home = [], [], {}, [], []
         off = 0

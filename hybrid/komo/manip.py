@@ -170,7 +170,6 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
     """
     from hybrid.world.rotations import matrix_to_rotvec, rot_z
 
-    n = chain.n
     M = len(ops)
     X = np.repeat(np.asarray(start, float)[None], 2 * M, axis=0)
     j0, j1 = chain.joints[0], chain.joints[1] if len(chain.joints) > 1 else None

@@ -16,8 +16,9 @@ banded with half-bandwidth below (k+1) n, the property the solver exploits.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, Sequence, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import scipy.sparse as sp
@@ -120,7 +121,7 @@ class KOMOProblem:
             return np.asarray(self.x_init, dtype=float).reshape(self.T, self.n).copy()
         return np.repeat(self.prefix[-1:], self.T, axis=0)
 
-    def nlp(self) -> "KOMONLP":
+    def nlp(self) -> KOMONLP:
         return KOMONLP(self)
 
 

@@ -19,8 +19,9 @@ status ``'numerical-fault: ...'`` and ``feasible=False``.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -90,7 +91,7 @@ def solve(
     nlp: NLP,
     x0: np.ndarray | None = None,
     *,
-    tol: Tolerances = Tolerances(),
+    tol: Tolerances = Tolerances(),  # noqa: B008 - the contract's signature; never mutated
     options: SolverOptions | None = None,
     observer: Callable[[dict], None] | None = None,
 ) -> SolveResult:

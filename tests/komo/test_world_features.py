@@ -12,9 +12,15 @@ from hybrid.komo.manip import build, build_schedule, interpolate_keyframes, keyf
 from hybrid.komo.nlp import EQ, INEQ, SOS
 from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.simple import central_differences
-from hybrid.komo.solver import SolverOptions, solve
+from hybrid.komo.solver import solve
 from hybrid.komo.tower_scene import tower_task
-from hybrid.komo.world_features import FrameOrientation, FramePose, FramePosition, RelativePose, pose_target
+from hybrid.komo.world_features import (
+    FrameOrientation,
+    FramePose,
+    FramePosition,
+    RelativePose,
+    pose_target,
+)
 from hybrid.world.rotations import rotvec_to_matrix
 
 
@@ -51,7 +57,7 @@ def _feature_nlp(chain, feature, order, rng, type_=SOS):
 
 
 def _check(nlp, x, atol=1e-6):
-    phi, J = nlp.evaluate(x)
+    _, J = nlp.evaluate(x)
     num = central_differences(lambda z: nlp.evaluate(z)[0], x, 1e-6)
     np.testing.assert_allclose(J.toarray(), num, atol=atol, rtol=1e-5)
     assert np.abs(num).max() > 1e-3  # not vacuous
@@ -146,8 +152,9 @@ def test_sat_gap_gradient_matches_finite_differences():
         c2 = np.array([0.0, 0.0, 0.09]) + rng.normal(size=3) * 0.02
         h1, h2 = np.array([0.04, 0.05, 0.03]), np.array([0.05, 0.04, 0.04])
         gap, gw, gc = _sat_gap_grad(R1[None], c1[None], h1[None], R2[None], c2[None], h2[None])
-        f = lambda w, v: _sat_lower_bound((rotvec_to_matrix(w) @ R1)[None], (c1 + v)[None], h1[None],
-                                          R2[None], c2[None], h2[None])[0]
+        def f(w, v, R1=R1, c1=c1, h1=h1, R2=R2, c2=c2, h2=h2):
+            return _sat_lower_bound((rotvec_to_matrix(w) @ R1)[None], (c1 + v)[None], h1[None],
+                                    R2[None], c2[None], h2[None])[0]
         eps = 1e-7
         nw = [(f(e, 0 * e) - f(-e, 0 * e)) / (2 * eps) for e in np.eye(3) * eps]
         nc = [(f(0 * e, e) - f(0 * e, -e)) / (2 * eps) for e in np.eye(3) * eps]
