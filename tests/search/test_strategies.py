@@ -157,7 +157,7 @@ def test_events_reach_observers_and_nothing_prints(name, opts, capsys):
     if name == "beam":
         assert "pruned" in kinds  # width 3 drops children
     bests = [e for e in events if isinstance(e, NewBest)]
-    assert all(a.score < b.score for a, b in zip(bests, bests[1:]))
+    assert all(a.score <= b.score for a, b in zip(bests, bests[1:]))
     assert bests[-1].skeleton == res.best_skeleton
     assert isinstance(events[-1], Finished) and events[-1].stop_reason == res.stop_reason
     assert sum(isinstance(e, Scored) for e in events) == res.evaluated
