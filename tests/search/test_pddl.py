@@ -141,7 +141,8 @@ def test_bench_search_pddl_rows(tmp_path):
     mod = load("search-pddl")
     p = argparse.ArgumentParser()
     mod.add_arguments(p)
-    args = p.parse_args(["--corpus", str(CORPUS), "--filter", "tmkit/sussman", "--time-limit", "30"])
+    args = p.parse_args(["--corpus", str(CORPUS), "--filter", "tmkit/sussman",
+                         "--time-limit", "30"])
     rows = mod.run(args)
     assert [r["strategy"] for r in rows] == ["best-first", "beam"]
     for r in rows:
