@@ -27,6 +27,8 @@ import scipy.sparse as sp
 
 from hybrid.komo.nlp import EQ, INEQ, SOS
 
+DENSE_MAX_DIM = 100  # above this the dense normal matrix makes clarabel slower (measured)
+
 
 @dataclass
 class WarmStartResult:
@@ -60,19 +62,31 @@ def linearized_qp(nlp, x0: np.ndarray, trust: float = 1.0, reg: float = 1e-6,
     col = nlp.space.col
     yaw_cols = col[:, 2][col[:, 2] >= 0]
     free = np.setdiff1d(np.arange(nlp.dim), yaw_cols)
-    Jf = J[:, free].tocsr()
     s, e, g = types == SOS, types == EQ, types == INEQ
     for name in drop:  # rows left to the nonlinear solve
         for lo, hi in getattr(nlp, "row_slices", {}).get(name, []):
             g[lo:hi] = False
-    Js, rs = Jf[s], phi[s]
     n = free.size
-    P = (2.0 * (Js.T @ Js) + 2.0 * reg * sp.eye(n)).tocsc()
-    q = 2.0 * (Js.T @ rs)
-    eye = sp.eye(n, format="csr")
-    A_in = sp.vstack([Jf[g], eye, -eye], format="csr")
+    rs = phi[s]
+    if nlp.dim <= DENSE_MAX_DIM:  # small: dense BLAS beats scipy.sparse's per-call overhead
+        Jd = J.toarray()[:, free]
+        Js = Jd[s]
+        Pd = 2.0 * (Js.T @ Js)
+        Pd[np.diag_indices(n)] += 2.0 * reg
+        P = sp.csc_matrix(Pd)
+        q = 2.0 * (Js.T @ rs)
+        A_in = sp.csr_matrix(np.vstack([Jd[g], np.eye(n), -np.eye(n)]))
+        A_eq = sp.csr_matrix(Jd[e])
+    else:
+        Jf = J[:, free].tocsr()
+        Js = Jf[s]
+        P = (2.0 * (Js.T @ Js) + 2.0 * reg * sp.eye(n)).tocsc()
+        q = 2.0 * (Js.T @ rs)
+        eye = sp.eye(n, format="csr")
+        A_in = sp.vstack([Jf[g], eye, -eye], format="csr")
+        A_eq = Jf[e]
     b_in = np.concatenate([relax - phi[g], np.full(2 * n, trust)])
-    return QPData(free, P, np.asarray(q).ravel(), Jf[e], -phi[e], A_in, b_in, float(rs @ rs))
+    return QPData(free, P, np.asarray(q).ravel(), A_eq, -phi[e], A_in, b_in, float(rs @ rs))
 
 
 def solve_qp_clarabel(qp: QPData) -> tuple[np.ndarray, str, int]:
