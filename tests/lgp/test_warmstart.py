@@ -69,3 +69,18 @@ def test_warm_start_switch_gives_the_same_optimum_here():
     assert on.feasible and off.feasible
     assert "warm_qp_iterations" in on.terms and "warm_qp_iterations" not in off.terms
     assert on.cost == pytest.approx(off.cost, abs=1e-3)
+
+
+def test_dense_and_sparse_linearizations_agree(monkeypatch):
+    import hybrid.lgp.warmstart as W
+
+    sup, geo = STRUCTS["mixed"]
+    nlp = TowerObjective().build(structure(sup), geo)
+    x0 = naive_start(nlp.space)
+    dense = W.linearized_qp(nlp, x0, relax=1e-3)
+    monkeypatch.setattr(W, "DENSE_MAX_DIM", 0)
+    sparse = W.linearized_qp(nlp, x0, relax=1e-3)
+    for a, b in [(dense.P, sparse.P), (dense.A_in, sparse.A_in), (dense.A_eq, sparse.A_eq)]:
+        np.testing.assert_allclose(a.toarray(), b.toarray(), atol=1e-12)
+    np.testing.assert_allclose(dense.q, sparse.q, atol=1e-12)
+    np.testing.assert_allclose(dense.b_in, sparse.b_in)
