@@ -16,7 +16,8 @@ Terms, following the author's 2015 code (15-LGP-endStateOptim.cpp) in order:
 
 Where the code and the paper's prose differ, the code wins: "above" means
 directly on top (not transitively), and single-support centring only applies
-when the aligned object (the upper in 2, the lower in 3) is a box. The rows
+when the aligned object (the upper in 2, the lower in 3) is a box
+(``align_single_all=true`` applies 2 to every shape, as the prose reads). The rows
 are grouped by kind (all supports, then spreads, centrings, separations):
 ordering does not change the NLP.
 
@@ -48,6 +49,8 @@ class TowerParams:
     align_single: float = 1.0
     spread_above: float = 0.1
     center_above: float = 1.0
+    align_single_all: bool = False  # True: the prose's "an object on one supporter" for every
+    # shape; False: the 2015 code, which aligns only boxes (a cylinder is centred from above)
     separation: bool = True
     separation_scale: float = 10.0
     height_weight: float = 10.0
@@ -95,7 +98,7 @@ def tower_blocks(space: EndSpace, p: TowerParams) -> list:
         if sup.size >= 2:
             s_groups.append(sup), s_w.append(p.spread_below)
             anchors.append(iy), o_groups.append(sup), o_w.append(p.center_below)
-        elif sup.size == 1 and space.code[iy] == BOX:
+        elif sup.size == 1 and (space.code[iy] == BOX or p.align_single_all):
             anchors.append(iy), o_groups.append(sup), o_w.append(p.align_single)
     children = space.children()
     for x in space.names:  # above: objects directly on x

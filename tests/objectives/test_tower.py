@@ -208,3 +208,13 @@ def test_level1_optimum_matches_scipy_slsqp(name):
     assert res.feasible
     assert res.cost <= best.fun + 1e-5  # level 1 finds the best SLSQP optimum (or better)
     assert res.cost == pytest.approx(best.fun, abs=5e-4)
+
+
+def test_align_single_all_adds_the_cylinder_offsets():
+    geo = _geo(board("b1", 0.3, 0.5, 0), cyl("c1", 1))
+    ks = structure({"b1": ("target",), "c1": ("b1",)})
+    code = solve_end_state(ks, geo, TowerObjective(), Level1Options())
+    prose = solve_end_state(ks, geo, TowerObjective(align_single_all=True), Level1Options())
+    # same placement; f grows by the cylinder's constant z offset to the board: (0.1 + 0.01)^2
+    np.testing.assert_allclose(prose.poses["c1"][:3], code.poses["c1"][:3], atol=1e-4)
+    assert prose.cost - code.cost == pytest.approx(0.11 ** 2, abs=1e-5)
