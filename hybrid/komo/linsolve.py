@@ -102,11 +102,26 @@ class SolveFailed(Exception):
     """The damped normal matrix was not positive definite at this damping."""
 
 
-def solve_spd(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int) -> np.ndarray:
-    """Solve (Jw^T Jw + damping I) dx = g by the chosen method."""
+def solve_spd(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int,
+              limit_threads: bool = True) -> np.ndarray:
+    """Solve (Jw^T Jw + damping I) dx = g by the chosen method (``limit_threads=False``
+    when the caller already holds the one-thread BLAS limit)."""
     n = Jw.shape[1]
+    if not limit_threads:
+        return _solve(method, Jw, g, damping, u, n)
     with _blas_controller().limit(limits=1, user_api="blas"):
         return _solve(method, Jw, g, damping, u, n)
+
+
+def solve_dense(Jw: np.ndarray, g: np.ndarray, damping: float) -> np.ndarray:
+    """The same system for a dense (small) Jacobian."""
+    H = Jw.T @ Jw
+    H[np.diag_indices(H.shape[0])] += damping
+    try:
+        c = sla.cho_factor(H, lower=False, check_finite=False)
+    except np.linalg.LinAlgError as e:
+        raise SolveFailed(str(e)) from e
+    return sla.cho_solve(c, g, check_finite=False)
 
 
 def _solve(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int, n: int) -> np.ndarray:

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from hybrid.komo.linsolve import SolveFailed, StructureCache, _blas_controller, solve_spd
+from hybrid.komo.linsolve import SolveFailed, StructureCache, _blas_controller, solve_dense, solve_spd
 from hybrid.komo.nlp import EQ, INEQ, NLP, SOS, SolveResult, Tolerances, violations
 
 
@@ -147,18 +147,17 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
             J = sp.csr_matrix(J)
         return phi, J
 
+    ones = np.ones(types.size)
+    con = (is_eq | is_in).astype(float)  # 1 on constraint rows
+
     def weights(phi: np.ndarray):
         """Shifted residuals r and row weights w so that A = r @ r, Jw = diag(w) J."""
-        w = np.ones(phi.size)
-        shift = np.zeros(phi.size)
-        if has_con:
-            sr = np.sqrt(rho)
-            shift[~(types == SOS)] = lam[~(types == SOS)] / (2.0 * rho)
-            z = phi + shift
-            w[is_eq] = sr
-            w[is_in] = sr * (z[is_in] > 0.0)
-            return w * z, w
-        return phi, w
+        if not has_con:
+            return phi, ones
+        z = phi + lam * (0.5 / rho)  # lam is 0 on SOS rows
+        w = 1.0 + (np.sqrt(rho) - 1.0) * con
+        w[is_in & (z <= 0.0)] = 0.0
+        return w * z, w
 
     try:
         phi, J = evaluate(x)
@@ -189,17 +188,23 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
         while inner < opt.max_inner_per_outer and total_inner < opt.max_inner:
             inner += 1
             total_inner += 1
-            if has_con:  # scale rows in place of a sparse product: the pattern stays fixed
+            method = cache.choose(J)
+            if method == "dense":  # small NLPs (level 1): plain numpy, no sparse-matrix overhead
+                Jd = J.toarray()
+                Jw = Jd * w[:, None] if has_con else Jd
+            elif has_con:  # scale rows in place of a sparse product: the pattern stays fixed
                 Jw = J.copy()
                 Jw.data *= np.repeat(w, np.diff(J.indptr))
             else:
                 Jw = J
             g = Jw.T @ r  # half the gradient of A
-            method = cache.choose(Jw)
             dx = None
             while dx is None:
                 try:
-                    dx = solve_spd(method, Jw, -g, damping, cache.bandwidth)
+                    if method == "dense":
+                        dx = solve_dense(Jw, -g, damping)
+                    else:
+                        dx = solve_spd(method, Jw, -g, damping, cache.bandwidth, limit_threads=False)
                 except SolveFailed:
                     damping *= 10.0
                     if damping > opt.damping_max:
