@@ -26,8 +26,14 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from hybrid.komo.linsolve import SolveFailed, StructureCache, _blas_controller, solve_dense, solve_spd
-from hybrid.komo.nlp import EQ, INEQ, NLP, SOS, SolveResult, Tolerances, violations
+from hybrid.komo.linsolve import (
+    SolveFailed,
+    StructureCache,
+    _blas_controller,
+    solve_dense,
+    solve_spd,
+)
+from hybrid.komo.nlp import EQ, INEQ, NLP, SolveResult, Tolerances, violations
 
 
 @dataclass
