@@ -147,6 +147,8 @@ class KOMONLP:
         self._perm: np.ndarray | None = None
         self._indices: np.ndarray | None = None
         self._indptr: np.ndarray | None = None
+        # per-term constants, computed once (the adapter snapshots the problem's terms)
+        self._plan = [self._term_plan(tm) for tm in problem.terms]
         if problem.bounds is not None:
             lo, hi = (np.broadcast_to(np.asarray(b, float), (problem.n,)) for b in problem.bounds)
             self.bounds = (np.tile(lo, problem.T), np.tile(hi, problem.T))
@@ -167,6 +169,19 @@ class KOMONLP:
         return {tm.name or f"term{i}": slice(self._row0[i], self._row0[i + 1])
                 for i, tm in enumerate(self.problem.terms)}
 
+    def _term_plan(self, tm: Term) -> tuple:
+        f = tm.feature
+        d, m = f.dim, tm.times.size
+        coef = _FD[tm.order]
+        kk = len(coef)
+        # every slice this term reads, evaluated once: t - j for j = 0..order
+        need = (tm.times[None, :] - np.arange(kk)[:, None]).ravel()  # (kk*m,)
+        c = np.asarray(coef)[:, None, None] / self.problem.tau ** tm.order
+        scale = np.ascontiguousarray(np.broadcast_to(np.asarray(tm.scale, float), (m, d)))
+        target = np.ascontiguousarray(np.broadcast_to(np.asarray(tm.target, float), (m, d)))
+        valid = need >= 0  # prefix slices are constants: no columns
+        return need, need + self.problem.k, c, scale, target, valid, bool(valid.all())
+
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         P = self.problem
         n, k = P.n, P.k
@@ -175,30 +190,25 @@ class KOMONLP:
         build = self._perm is None
         fk: dict[int, object] = {}  # forward kinematics once per chain and evaluation
         rows_l, cols_l = [], []
-        for i, tm in enumerate(P.terms):
+        for i, (tm, plan) in enumerate(zip(P.terms, self._plan)):
             f = tm.feature
-            d, m = f.dim, tm.times.size
-            coef = _FD[tm.order]
-            kk = len(coef)
-            # every slice this term reads, evaluated once: t - j for j = 0..order
-            need = (tm.times[None, :] - np.arange(kk)[:, None]).ravel()  # (kk*m,)
+            need, rows, c, scale, target, valid, all_valid = plan
+            d, m, kk = f.dim, tm.times.size, c.shape[0]
             if hasattr(f, "evaluate_fk"):
                 key = id(f.chain)
                 if key not in fk:
                     fk[key] = f.chain.fk(X)
-                y, Jf = f.evaluate_fk(fk[key].take(need + k), X[need + k], need)
+                y, Jf = f.evaluate_fk(fk[key].take(rows), X[rows], need)
             else:
-                y, Jf = f.evaluate(X[need + k], need)
-            y = y.reshape(kk, m, d)
-            Jf = Jf.reshape(kk, m, d, -1)
-            c = np.asarray(coef)[:, None, None] / P.tau ** tm.order
-            scale = np.broadcast_to(np.asarray(tm.scale, float), (m, d))
-            target = np.broadcast_to(np.asarray(tm.target, float), (m, d))
-            val = (c * y).sum(axis=0)
-            phis.append((scale * (val - target)).ravel())
-            Jv = (c[..., None] * Jf) * scale[None, :, :, None]  # (kk, m, d, nc)
-            valid = need >= 0  # prefix slices are constants: no columns
-            vals.append(Jv.reshape(kk * m, d, -1)[valid].ravel())
+                y, Jf = f.evaluate(X[rows], need)
+            if kk == 1:  # order 0: no finite difference
+                phis.append((scale * (y.reshape(m, d) * c[0] - target)).ravel())
+                Jv = Jf.reshape(m, d, -1) * (scale * c[0])[:, :, None]
+            else:
+                val = (c * y.reshape(kk, m, d)).sum(axis=0)
+                phis.append((scale * (val - target)).ravel())
+                Jv = (c[..., None] * Jf.reshape(kk, m, d, -1)) * scale[None, :, :, None]  # (kk, m, d, nc)
+            vals.append(Jv.ravel() if all_valid else Jv.reshape(kk * m, d, -1)[valid].ravel())
             if build:
                 colmap = _column_map(f)  # (d, nc)
                 nc = colmap.shape[1]
