@@ -42,6 +42,9 @@ DEFAULT_OBJECTIVE = "tower"
 # Share of the time limit given to search when later levels also run: the rest is
 # kept for keyframes and path so a time limit bounds the whole run.
 SEARCH_SHARE = 0.6
+# Level-1 evaluations a geometric search may spend when no time limit is given:
+# best-first and beam would otherwise sweep the whole (huge) tower state space.
+DEFAULT_MAX_EVALUATIONS = 2000
 
 
 @dataclass
@@ -108,12 +111,14 @@ def plan(problem: Problem, search: str | None = None,
          search_options: Sequence[str] | Mapping[str, Any] | None = None, *,
          seed: int = 0, time_limit: float | None = None, levels: str = "path",
          top_k: int = 5, observers: Sequence[Callable[[Any], None]] = (),
-         backend: Any = None, max_depth: int | None = None) -> Solution:
+         backend: Any = None, max_depth: int | None = None,
+         max_evaluations: int | None = None) -> Solution:
     """Search, then refine the best candidates level by level.
 
     ``search`` defaults to ``mcts`` with a scene and ``best-first`` for plain PDDL.
     ``time_limit`` bounds the whole run (search gets :data:`SEARCH_SHARE` of it when
-    later levels run). The result is never *called* feasible unless every level run
+    later levels run); without one, a geometric search stops after
+    ``max_evaluations`` level-1 calls (default :data:`DEFAULT_MAX_EVALUATIONS`). The result is never *called* feasible unless every level run
     is feasible by its own strict tolerances.
     """
     from hybrid.search import Limits, SearchProblem, make_strategy
@@ -128,7 +133,9 @@ def plan(problem: Problem, search: str | None = None,
         if not time_limit > 0:
             raise InputError(f"time limit must be > 0 seconds, got {time_limit}", field="time-limit")
         search_time = time_limit * (SEARCH_SHARE if len(run_levels) > 1 else 0.95)
-    limits = Limits(seed=seed, time_limit=search_time, top_k=top_k,
+    if max_evaluations is None and time_limit is None and problem.geometric:
+        max_evaluations = DEFAULT_MAX_EVALUATIONS
+    limits = Limits(seed=seed, time_limit=search_time, top_k=top_k, max_evaluations=max_evaluations,
                     **({"max_depth": max_depth} if max_depth is not None else {}))
     # the best candidate so far, for an interrupted search (plain PDDL has no partial result)
     tracker = _BestSoFar() if problem.geometric else None
@@ -174,6 +181,7 @@ def plan(problem: Problem, search: str | None = None,
         "objective": problem.objective_name, "objective_options": problem.objective_options,
         "search": name, "search_options": strategy.options_dict(),
         "levels": levels, "time_limit": time_limit, "top_k": top_k,
+        "max_evaluations": max_evaluations,
     }
     sol.time_s = time.perf_counter() - t0
     return sol

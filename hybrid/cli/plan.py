@@ -47,6 +47,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--top-k", type=int, default=5, metavar="K",
                    help="candidates refined by levels 2/3 before giving up (default 5)")
     p.add_argument("--time-limit", type=float, metavar="S", help="wall-clock budget in seconds")
+    p.add_argument("--max-evaluations", type=int, metavar="N",
+                   help="level-1 evaluations search may spend (default with a scene and no "
+                        "time limit: 2000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", metavar="OUT", help="write the JSON report here")
     g = p.add_mutually_exclusive_group()
@@ -90,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         solution = plan(problem, search=args.search, search_options=args.search_opt, seed=args.seed,
                         time_limit=args.time_limit, levels=args.levels, top_k=args.top_k,
+                        max_evaluations=args.max_evaluations,
                         observers=observers, backend=backend)
     except KeyboardInterrupt:
         interrupted = True
