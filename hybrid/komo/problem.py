@@ -184,7 +184,7 @@ class KOMONLP:
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         P = self.problem
-        n, k = P.n, P.k
+        n = P.n
         X = np.concatenate([P.prefix, np.asarray(x, dtype=float).reshape(P.T, n)])  # row t+k is x_t
         phis, vals = [], []
         build = self._perm is None
