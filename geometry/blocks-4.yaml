@@ -4,8 +4,8 @@
 # cylinder and cup size = (radius, height), yaw about world z. Table top at z = 0.6.
 robot: default
 objects:
-  table: {shape: box, size: [1.2, 1.6, 0.04], position: [0.7, 0.0, 0.58], fixed: true, color: [0.55, 0.45, 0.35]}
-  b1: {shape: box, size: [0.1, 0.1, 0.1], position: [1.0571, 0.6356, 0.65], yaw: -3.0377, color: [0.3, 0.5, 0.8]}
-  b2: {shape: box, size: [0.1, 0.1, 0.1], position: [1.0571, 0.6356, 0.75], yaw: -3.0377, color: [0.3, 0.5, 0.8]}
-  b3: {shape: box, size: [0.1, 0.1, 0.1], position: [1.0571, 0.6356, 0.85], yaw: -3.0377, color: [0.3, 0.5, 0.8]}
-  b4: {shape: box, size: [0.1, 0.1, 0.1], position: [1.0571, 0.6356, 0.95], yaw: -3.0377, color: [0.3, 0.5, 0.8]}
+  table: {shape: box, size: [1.6, 2.4, 0.04], position: [0.9, 0.0, 0.58], fixed: true, color: [0.55, 0.45, 0.35]}
+  b1: {shape: box, size: [0.1, 0.1, 0.1], position: [0.5455, -1.0741, 0.65], yaw: 0.8606, color: [0.3, 0.5, 0.8]}
+  b2: {shape: box, size: [0.1, 0.1, 0.1], position: [0.5455, -1.0741, 0.75], yaw: 0.8606, color: [0.3, 0.5, 0.8]}
+  b3: {shape: box, size: [0.1, 0.1, 0.1], position: [0.5455, -1.0741, 0.85], yaw: 0.8606, color: [0.3, 0.5, 0.8]}
+  b4: {shape: box, size: [0.1, 0.1, 0.1], position: [0.5455, -1.0741, 0.95], yaw: 0.8606, color: [0.3, 0.5, 0.8]}

@@ -6,8 +6,10 @@ fixed object, ``table`` (type ``surface``): pieces start on it and the plan
 builds on it. Its layout follows the tower scenes' conventions so the default
 robot (base home at (-0.1, 0)) reaches it as it reaches the tower's target table:
 
-- the table is a 0.04 m slab of 1.2 x 1.6 m centred at (0.7, 0), top at z = 0.6
-  (the tower tables' working height), i.e. x in [0.1, 1.3] in front of the robot;
+- the table is a 0.04 m slab of 1.6 x 2.4 m centred at (0.9, 0), top at z = 0.6
+  (the tower tables' working height): x in [0.1, 1.7] in front of the robot, about
+  the tower's side table in size (it holds the pieces AND the structure), its
+  centre 1 m from the base home (the arm reaches 1.1 m; the base drives);
 - a 0.5 x 0.5 m *build area* at the table centre is kept free at the start. The
   end-state optimization pulls placed objects towards their supporter's centre
   (the tower objective's centring term), so starting pieces there would only put
@@ -16,7 +18,8 @@ robot (base home at (-0.1, 0)) reaches it as it reaches the tower's target table
 Pieces are *stacks*: a list of items bottom first, centred on one (x, y, yaw).
 A blocksworld state is a set of stacks of cubes; a cup instance starts with
 every piece alone on the table (stacks of one). The stacks' footprints are laid
-out without overlap by rejection sampling, as in the tower generator.
+out without overlap by rejection sampling, as in the tower generator, with a
+shelf-packing fallback (about 40 cup-domain pieces fit).
 
 Determinism: one ``numpy.random.default_rng(seed)`` stream consumed in a fixed
 order, numbers written with a fixed format: same arguments, byte-identical files.
@@ -28,9 +31,11 @@ stacks); it made the committed ``geometry/blocks-*.yaml`` and ``cup-*.yaml``.
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -54,13 +59,13 @@ from hybrid.world.tower import (
 )
 
 TABLE_NAME = "table"
-TABLE_SIZE = (1.2, 1.6)
-TABLE_CENTER = (0.7, 0.0)
+TABLE_SIZE = (1.6, 2.4)
+TABLE_CENTER = (0.9, 0.0)
 BUILD_AREA = (0.5, 0.5)  # kept free at the table centre at the start
 BLOCK_SIDE = 0.1  # blocksworld cubes (and blocks of hand-written cup problems)
 CUP_RADIUS, CUP_HEIGHT = 0.04, 0.1
 MAX_BLOCKS = 30  # a 30-block stack tops out at 3.6 m, within the lift's reach
-MAX_CUP_OBJECTS = 40
+MAX_CUP_OBJECTS = 60
 DEFAULT_CUP_BLOCKS = 0.25  # share of blocks among the cup domain's support pieces
 
 ITEM_COLORS = {**COLORS, "cup": (0.9, 0.9, 1.0)}
@@ -118,10 +123,26 @@ def layout_stacks(rng: np.random.Generator, stacks: Sequence[Sequence[Item]],
                   field: str = "--objects") -> list[tuple[float, float, float]]:
     """Non-overlapping (x, y, yaw) per stack on the table, outside the build area.
 
-    Largest footprints first, uniform position and yaw (round stacks keep yaw 0);
-    the build area enters as an already placed footprint. Raises InputError when
-    some stack finds no free spot in MAX_TRIES draws (too many or too large pieces).
+    Random first (largest footprints first, uniform position and yaw, round
+    stacks keep yaw 0; the build area enters as an already placed footprint);
+    when some stack finds no free spot in MAX_TRIES draws, all stacks are packed
+    on shelves instead (deterministic, axis-aligned, around the build area).
+    Raises InputError when neither fits.
     """
+    poses = _random_layout(rng, stacks)
+    if poses is None:
+        poses = _shelf_layout(stacks)
+    if poses is None:
+        n = sum(len(s) for s in stacks)
+        raise InputError(
+            f"cannot lay out {len(stacks)} stacks ({n} pieces) on the {TABLE_SIZE[0]} x "
+            f"{TABLE_SIZE[1]} m table outside its {BUILD_AREA[0]} x {BUILD_AREA[1]} m build "
+            "area without overlap; use fewer objects", field=field)
+    return poses
+
+
+def _random_layout(rng: np.random.Generator,
+                   stacks: Sequence[Sequence[Item]]) -> list[tuple[float, float, float]] | None:
     cx, cy = TABLE_CENTER
     ex, ey = TABLE_SIZE[0] / 2 - GAP, TABLE_SIZE[1] / 2 - GAP
     placed = [_corners(cx, cy, 0.0, BUILD_AREA[0] / 2, BUILD_AREA[1] / 2)]
@@ -143,11 +164,43 @@ def layout_stacks(rng: np.random.Generator, stacks: Sequence[Sequence[Item]],
                 poses[i] = (x, y, yaw)
                 break
         else:
-            n = sum(len(s) for s in stacks)
-            raise InputError(
-                f"cannot lay out {len(stacks)} stacks ({n} pieces) on the {TABLE_SIZE[0]} x "
-                f"{TABLE_SIZE[1]} m table outside its {BUILD_AREA[0]} x {BUILD_AREA[1]} m build "
-                "area without overlap; use fewer objects", field=field)
+            return None
+    return [poses[i] for i in range(len(stacks))]
+
+
+def _shelf_layout(stacks: Sequence[Sequence[Item]]) -> list[tuple[float, float, float]] | None:
+    """Next-fit decreasing shelves along x, stacked in y; a shelf whose band
+    crosses the build area skips its x interval. Each footprint is turned (yaw 0
+    or pi/2) to take the least shelf length that fits the shelf's depth."""
+    lo = [TABLE_CENTER[k] - TABLE_SIZE[k] / 2 + GAP for k in (0, 1)]
+    hi = [TABLE_CENTER[k] + TABLE_SIZE[k] / 2 - GAP for k in (0, 1)]
+    bx = (TABLE_CENTER[0] - BUILD_AREA[0] / 2 - GAP, TABLE_CENTER[0] + BUILD_AREA[0] / 2 + GAP)
+    by = (TABLE_CENTER[1] - BUILD_AREA[1] / 2 - GAP, TABLE_CENTER[1] + BUILD_AREA[1] / 2 + GAP)
+    halves = [_stack_footprint(s) for s in stacks]
+    sides = [sorted((2 * h[0], 2 * h[1])) for h in halves]
+    order = sorted(range(len(stacks)), key=lambda i: (-sides[i][0], -sides[i][1], i))
+    eps = 1e-12
+    poses: dict[int, tuple[float, float, float]] = {}
+    y0, depth, t = lo[1], 0.0, lo[0]
+    for i in order:
+        short, long_ = sides[i]
+        while True:
+            if depth == 0.0:
+                depth = short
+            d_y, d_x = (long_, short) if long_ <= depth + eps else (short, long_)
+            if y0 + d_y > hi[1] + eps:
+                return None
+            if y0 < by[1] and y0 + depth > by[0] and t < bx[1] and t + d_x > bx[0]:
+                t = bx[1]  # this shelf crosses the build area: jump over it
+            if t + d_x <= hi[0] + eps:
+                break
+            if t == lo[0]:
+                return None  # does not fit even on an empty shelf
+            y0, depth, t = y0 + depth + GAP, 0.0, lo[0]
+        hx = halves[i][0]
+        yaw = 0.0 if abs(2 * hx - d_x) < 1e-12 or all(it.round for it in stacks[i]) else math.pi / 2
+        poses[i] = (_r(t + d_x / 2), _r(y0 + d_y / 2), _r(yaw))
+        t += d_x + GAP
     return [poses[i] for i in range(len(stacks))]
 
 
@@ -166,18 +219,18 @@ def scene_text(stacks: Sequence[Sequence[Item]], poses: Sequence[tuple[float, fl
         "# cylinder and cup size = (radius, height), yaw about world z. Table top at z = 0.6.",
         "robot: default",
         "objects:",
-        f"  {TABLE_NAME}: {{shape: box, size: {_vec((*TABLE_SIZE, TABLE_THICKNESS))}, "
+        (f"  {TABLE_NAME}: {{shape: box, size: {_vec((*TABLE_SIZE, TABLE_THICKNESS))}, "
         f"position: {_vec((*TABLE_CENTER, TABLE_TOP - TABLE_THICKNESS / 2))}, fixed: true, "
-        f"color: {_vec(COLORS['table'])}}}",
+        f"color: {_vec(COLORS['table'])}}}"),
     ]
     rows: list[tuple[str, str]] = []
     for stack, (x, y, yaw) in zip(stacks, poses):
         z = TABLE_TOP
         for it in stack:
             color = ITEM_COLORS[it.kind]
-            rows.append((it.name, f"  {it.name}: {{shape: {it.shape}, size: {_vec(it.size)}, "
+            rows.append((it.name, (f"  {it.name}: {{shape: {it.shape}, size: {_vec(it.size)}, "
                          f"position: {_vec((x, y, z + it.height / 2))}, yaw: {_fmt(yaw)}, "
-                         f"color: {_vec(color)}}}"))
+                         f"color: {_vec(color)}}}")))
             z += it.height
     rows.sort(key=lambda r: _name_key(r[0]))
     lines += [r[1] for r in rows]
@@ -201,7 +254,7 @@ def _facts_block(head: str, facts: list[str]) -> list[str]:
 def _on_facts(stacks: Sequence[Sequence[str]]) -> list[str]:
     out = []
     for s in stacks:
-        out += [f"(on {s[0]} {TABLE_NAME})"] + [f"(on {a} {b})" for b, a in zip(s, s[1:])]
+        out += [f"(on {s[0]} {TABLE_NAME})"] + [f"(on {a} {b})" for b, a in itertools.pairwise(s)]
     return out
 
 
