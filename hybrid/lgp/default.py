@@ -111,8 +111,10 @@ class SymbolicBackend:
     """Plain PDDL with no scene: every skeleton is geometrically feasible.
 
     ``end_state`` scores a skeleton by plan cost: ``-cost`` when it reaches the
-    symbolic goal, else ``-cost - goal_penalty * (unmet goal atoms)`` when the
-    task can count them (``task.goal_distance``), else ``-inf``; the result is
+    symbolic goal, else ``-cost - goal_penalty * (unmet goal literals)`` (counted
+    from the grounding's goal atoms, or ``task.goal_distance`` when the task has
+    one; ``-inf`` when neither is available) so a search still prefers
+    prefixes that get closer to the goal; the result is
     "feasible" either way (geometry never objects), and ``terms['goal']`` says
     whether the goal holds. Keyframes and path are trivially feasible and empty.
     """
@@ -134,11 +136,24 @@ class SymbolicBackend:
         if goal:
             score = -cost
         else:
-            dist = getattr(self.task, "goal_distance", None)
-            score = -cost - self.goal_penalty * float(dist(s)) if dist else float("-inf")
+            unmet = self.unmet_goals(s)
+            score = -cost - self.goal_penalty * unmet if unmet is not None else float("-inf")
         return EndStateResult(feasible=True, cost=cost, score=score, reward=0.0,
                               time_s=time.perf_counter() - t0, status="goal" if goal else "no-goal",
                               terms={"goal": float(goal), "plan_cost": cost})
+
+    def unmet_goals(self, state: Any) -> float | None:
+        """Goal literals that do not hold in ``state`` (None if not countable)."""
+        dist = getattr(self.task, "goal_distance", None)
+        if dist is not None:
+            return float(dist(state))
+        g = getattr(self.task, "grounding", None)
+        pos, neg = getattr(g, "goal_pos", None), getattr(g, "goal_neg", None)
+        if pos is None or neg is None or not hasattr(self.task, "bits"):
+            return None
+        b = self.task.bits(state)
+        pos, neg = np.asarray(pos, int), np.asarray(neg, int)
+        return float((~b[pos]).sum() + b[neg].sum())
 
     def keyframes(self, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
         return KeyframesResult(feasible=True, cost=0.0, q=np.zeros((0, 0)), status="symbolic")

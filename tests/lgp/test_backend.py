@@ -89,6 +89,15 @@ def test_symbolic_backend_scores_by_plan_cost():
     assert isinstance(be, Backend)
     r0 = be.end_state([])
     assert r0.feasible and (r0.score == 0.0) == task.is_goal(task.init)
+    # not at the goal: penalized by the unmet goal literals, counted independently
+    lits = []
+    for g in task.up_problem.goals:
+        lits.extend(g.args if g.is_and() else [g])
+    atoms = [f"({f.fluent().name} {' '.join(str(a) for a in f.args)})".lower() for f in lits]
+    expect = sum(not task.holds(task.init, a) for a in atoms)  # positive goals only here
+    unmet = be.unmet_goals(task.init)
+    assert unmet == expect > 0
+    assert r0.score == pytest.approx(-be.goal_penalty * unmet)
     # a random walk that reaches the goal scores -(its length)
     rng = np.random.default_rng(0)
     for _ in range(200):
