@@ -121,7 +121,7 @@ class SymbolicBackend:
 
     name = "symbolic"
 
-    def __init__(self, task: Any, goal_penalty: float = 100.0):
+    def __init__(self, task: Any, goal_penalty: float = 1e4):  # > any plan cost: goals first
         self.task = task
         self.goal_penalty = goal_penalty
         self._stats = {"end_state_calls": 0}
