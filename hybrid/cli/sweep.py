@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import Any
 
 EXAMPLES = """examples:
   hybrid sweep --instances tower:10-29 --count 50 --strategies mcts --search-opt rollouts=100 \\
@@ -180,15 +181,21 @@ class _Progress:
 
     def __init__(self) -> None:
         from rich.console import Console
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                                   TimeElapsedColumn, TimeRemainingColumn)
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         self.failed = 0
         self.p = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(),
                           TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
                           TimeRemainingColumn(), TextColumn("{task.fields[last]}"),
                           console=Console(stderr=True), transient=False)
-        self.task = None
+        self.task: Any = None
 
     def start(self, total: int, skipped: int) -> None:
         self.p.start()

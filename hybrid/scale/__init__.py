@@ -40,7 +40,11 @@ _LAZY = {
     "ParallelMCTS": "hybrid.scale.parallel",
 }
 
-__all__ = sorted(_LAZY)
+__all__ = [
+    "Executor", "InstanceSpec", "LocalExecutor", "ParallelMCTS", "PlanUnit", "RayExecutor",
+    "SweepConfig", "WorkUnit", "build_units", "execute", "make_executor", "parse_instances",
+    "run_sweep", "summarize",
+]
 
 
 def __getattr__(name: str) -> Any:

@@ -25,7 +25,7 @@ from collections import deque
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any, Protocol
+from typing import Any, Protocol, Self
 
 from hybrid.errors import InputError
 from hybrid.scale.units import execute, failed_row
@@ -45,9 +45,9 @@ class Executor(Protocol):
 
     def close(self) -> None: ...
 
-    def __enter__(self) -> Executor: ...
+    def __enter__(self) -> Self: ...
 
-    def __exit__(self, *exc: Any) -> None: ...
+    def __exit__(self, *exc: object) -> None: ...
 
 
 class LocalExecutor:
@@ -92,11 +92,11 @@ class LocalExecutor:
             if p.is_alive():
                 p.kill()
 
-    def __enter__(self) -> LocalExecutor:
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
-        if exc and exc[0] is not None and issubclass(exc[0], KeyboardInterrupt):
+    def __exit__(self, *exc: object) -> None:
+        if len(exc) > 1 and isinstance(exc[1], KeyboardInterrupt):
             self.terminate()
         else:
             self.close()
@@ -149,7 +149,7 @@ class LocalExecutor:
                     else:
                         suspects.append(unit)
                     continue
-                except Exception as exc:  # e.g. the unit could not be pickled
+                except Exception as exc:  # noqa: BLE001 -- e.g. the unit could not be pickled
                     row = failed_row(unit, f"{type(exc).__name__}: {exc}")
                 row.setdefault("executor", self.name)
                 yield row
@@ -162,7 +162,7 @@ class LocalExecutor:
                     except BrokenProcessPool:
                         suspects.append(unit)
                         continue
-                    except Exception as exc:
+                    except Exception as exc:  # noqa: BLE001
                         row = failed_row(unit, f"{type(exc).__name__}: {exc}")
                     row.setdefault("executor", self.name)
                     yield row
@@ -194,10 +194,10 @@ class InlineExecutor:
     def close(self) -> None:
         pass
 
-    def __enter__(self) -> InlineExecutor:
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         pass
 
 

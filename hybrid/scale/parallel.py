@@ -36,7 +36,7 @@ import time
 import traceback
 from copy import copy
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -130,26 +130,41 @@ class CacheView:
 
 
 class Tree:
-    """One MCTS tree, advanced round by round (lives in a worker or in-process)."""
+    """One MCTS tree, advanced round by round (lives in a worker or in-process).
+
+    A round ends at a share ``frac`` of each budget the tree has: rollouts,
+    evaluations (``SearchContext.max_evaluations``) and a time slice
+    (``SearchContext.deadline``); the tree is done after the last round or
+    when its space is exhausted.
+    """
 
     def __init__(self, task: Any, backend: Any, stop_at_goal: bool, limits: Limits,
                  opts: MCTSOptions) -> None:
         self.view = CacheView(backend)
-        sp = SearchProblem(task=task, backend=self.view, limits=limits, stop_at_goal=stop_at_goal)
+        sp = SearchProblem(task=task, backend=cast(Any, self.view), limits=limits,
+                           stop_at_goal=stop_at_goal)
         self.opts = copy(opts)
-        self.final = self.opts.rollouts
+        self.final: int | None = self.opts.rollouts
         self.ctx = SearchContext(sp, "mcts", self.opts.max_depth)
+        self.max_ev = None if math.isinf(self.ctx.max_evaluations) else int(self.ctx.max_evaluations)
         self.run = _Run(self.ctx, self.opts)
         self.reason: str | None = None
 
-    def step(self, target: int, incoming: dict[Any, EndStateResult]) -> dict[str, Any]:
+    def step(self, frac: float, slice_s: float | None,
+             incoming: dict[Any, EndStateResult]) -> dict[str, Any]:
         self.view.absorb(incoming)
-        if self.reason is None:
-            self.opts.rollouts = min(target, self.final)
-            reason = self.run.loop()
-            if reason != STOP_ITERATIONS or self.opts.rollouts >= self.final:
-                self.reason = reason
         c = self.ctx
+        if self.reason is None:
+            last = frac >= 1.0
+            if self.final is not None:
+                self.opts.rollouts = self.final if last else math.ceil(self.final * frac)
+            if self.max_ev is not None:
+                c.max_evaluations = self.max_ev if last else math.ceil(self.max_ev * frac)
+            if slice_s is not None:
+                c.deadline = time.perf_counter() + slice_s
+            reason = self.run.loop()
+            if last or reason == STOP_EXHAUSTED:
+                self.reason = reason
         return {"new": self.view.take_new(), "candidates": c.topk.ranked(), "reason": self.reason,
                 "counts": (c.expanded, c.evaluated, c.cache_hits, c.generated, c.iterations)}
 
@@ -163,7 +178,7 @@ def _tree_main(conn: Any) -> None:
         task, backend, stop_at_goal, limits, opts = pickle.loads(conn.recv())
         tree = Tree(task, backend, stop_at_goal, limits, opts)
         conn.send(("ok", None))
-    except Exception:
+    except Exception:  # noqa: BLE001
         conn.send(("error", traceback.format_exc()))
         return
     while True:
@@ -174,8 +189,8 @@ def _tree_main(conn: Any) -> None:
         if msg[0] != "step":
             return
         try:
-            conn.send(("ok", tree.step(msg[1], msg[2])))
-        except Exception:
+            conn.send(("ok", tree.step(msg[1], msg[2], msg[3])))
+        except Exception:  # noqa: BLE001
             conn.send(("error", traceback.format_exc()))
             return
 
@@ -203,8 +218,8 @@ class _RemoteTree:
     def ready(self) -> None:
         self._reply()
 
-    def send_step(self, target: int, incoming: dict) -> None:
-        self.conn.send(("step", target, incoming))
+    def send_step(self, frac: float, slice_s: float | None, incoming: dict) -> None:
+        self.conn.send(("step", frac, slice_s, incoming))
 
     def close(self) -> None:
         try:
@@ -250,13 +265,17 @@ class ParallelMCTS(Strategy):
         self.mode = ""
 
     def search(self, problem: SearchProblem) -> SearchResult:
-        o: ParallelMCTSOptions = self.options
+        o = cast(ParallelMCTSOptions, self.options)
         t0 = time.perf_counter()
         k = o.workers
         lim = problem.limits
+        if o.rollouts is None and lim.time_limit is None and lim.max_evaluations is None:
+            raise InputError("mcts-parallel with rollouts=none needs a time limit or "
+                             "max_evaluations", field="rollouts")
         deadline = math.inf if lim.time_limit is None else t0 + lim.time_limit
-        budgets = split_budget(o.rollouts, k)
         base = MCTSOptions(**{f: getattr(o, f) for f in MCTSOptions.__dataclass_fields__})
+        budgets: list[int | None] = (
+            [None] * k if o.rollouts is None else list(split_budget(o.rollouts, k)))
         per_tree_opts = [replace(base, rollouts=b) for b in budgets]
         max_ev = None if lim.max_evaluations is None else max(1, -(-lim.max_evaluations // k))
         limits = [replace(lim, seed=s, max_evaluations=max_ev) for s in tree_seeds(lim.seed, k)]
@@ -268,7 +287,7 @@ class ParallelMCTS(Strategy):
                 blobs = [pickle.dumps((problem.task, problem.backend, stop_at_goal, limits[i],
                                        per_tree_opts[i])) for i in range(k)]
                 remote = True
-            except Exception:  # an unpicklable backend (e.g. a logger proxy): run here
+            except Exception:  # noqa: BLE001 -- an unpicklable backend (e.g. a logger proxy): run here
                 remote = False
         self.mode = "processes" if remote else "in-process"
         try:
@@ -282,15 +301,15 @@ class ParallelMCTS(Strategy):
                     limits = [replace(li, time_limit=lim.time_limit / k) for li in limits]
                 trees = [Tree(problem.task, problem.backend, stop_at_goal, limits[i],
                               per_tree_opts[i]) for i in range(k)]
-            return self._rounds(problem, trees, remote, budgets, deadline, t0)
+            return self._rounds(problem, trees, remote, deadline, t0)
         finally:
             if remote:
                 for t in trees:
                     t.close()
 
     def _rounds(self, problem: SearchProblem, trees: list[Any], remote: bool,
-                budgets: list[int], deadline: float, t0: float) -> SearchResult:
-        o: ParallelMCTSOptions = self.options
+                deadline: float, t0: float) -> SearchResult:
+        o = cast(ParallelMCTSOptions, self.options)
         k = len(trees)
         merged: dict[Any, EndStateResult] = {}
         outgoing: dict[Any, EndStateResult] = {}
@@ -298,13 +317,18 @@ class ParallelMCTS(Strategy):
         best_score: float | None = None
         observers = tuple(problem.observers)
         for j in range(o.rounds):
-            targets = [math.ceil(b * (j + 1) / o.rounds) for b in budgets]
+            frac = (j + 1) / o.rounds
+            slice_s = None
+            if math.isfinite(deadline):  # the time left, shared by the rounds left
+                slice_s = max(0.0, deadline - time.perf_counter()) / (o.rounds - j)
+                if not remote:
+                    slice_s /= k  # in-process trees take turns
             if remote:
-                for i, t in enumerate(trees):
-                    t.send_step(targets[i], outgoing)
+                for t in trees:
+                    t.send_step(frac, slice_s, outgoing)
                 reports = [t._reply() for t in trees]
             else:
-                reports = [t.step(targets[i], outgoing) for i, t in enumerate(trees)]
+                reports = [t.step(frac, slice_s, outgoing) for t in trees]
             outgoing = {}
             for rep in reports:  # tree order: deterministic
                 for key, res in rep["new"].items():

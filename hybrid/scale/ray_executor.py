@@ -12,10 +12,11 @@ needed here -- and re-running it is the user's call (``--resume
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Iterable, Iterator
 from concurrent.futures import Future
-from typing import Any
+from typing import Any, Self
 
 from hybrid.errors import InputError
 from hybrid.scale.units import execute, failed_row
@@ -52,7 +53,8 @@ class RayExecutor:
         ray = self._ray
         t0 = time.perf_counter()
         if not ray.is_initialized():
-            kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+            kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                                  "logging_level": logging.WARNING}
             try:
                 if self.address:
                     ray.init(address=self.address, **kw)
@@ -72,10 +74,11 @@ class RayExecutor:
         self._own = False
         self._remote = None
 
-    def __enter__(self) -> RayExecutor:
-        return self.start()
+    def __enter__(self) -> Self:
+        self.start()
+        return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     def submit(self, unit: Any) -> Future:

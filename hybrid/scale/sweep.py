@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 from hybrid.errors import InputError
 from hybrid.io import _default, check_writable
@@ -101,10 +101,10 @@ class RowSink:
             os.close(self.fd)
             self.fd = -1
 
-    def __enter__(self) -> RowSink:
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 

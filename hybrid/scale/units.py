@@ -110,7 +110,7 @@ def failed_row(unit: Any, error: str, **extra: Any) -> dict[str, Any]:
 def _describe(unit: Any) -> dict[str, Any]:
     try:
         return dict(unit.describe())
-    except Exception as exc:  # a broken unit still gets a row
+    except Exception as exc:  # noqa: BLE001 -- a broken unit still gets a row
         return {"key": repr(unit), "describe_error": repr(exc)}
 
 
@@ -127,7 +127,7 @@ def execute(unit: Any) -> dict[str, Any]:
 
         with threadpool_limits(1):
             out = unit.run()
-    except Exception as exc:  # the unit's error becomes a failed row, not a dead sweep
+    except Exception as exc:  # noqa: BLE001 -- the unit's error becomes a failed row, not a dead sweep
         tb = traceback.format_exc(limit=-3)
         return failed_row(unit, f"{type(exc).__name__}: {exc}", traceback=tb,
                           wall_s=time.perf_counter() - t0, worker=_worker_name())

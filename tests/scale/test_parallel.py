@@ -10,7 +10,13 @@ import pytest
 import hybrid
 from hybrid.errors import InputError
 from hybrid.lgp.backend import EndStateResult
-from hybrid.scale.parallel import CacheView, ParallelMCTS, merge_candidates, split_budget, tree_seeds
+from hybrid.scale.parallel import (
+    CacheView,
+    ParallelMCTS,
+    merge_candidates,
+    split_budget,
+    tree_seeds,
+)
 from hybrid.search.core import Candidate
 
 REPO = Path(__file__).resolve().parents[2]
@@ -91,3 +97,18 @@ def test_merge_keeps_best_per_state_in_a_fixed_order():
     m = merge_candidates([t0, t1], 3)
     # s1: tree 0 wins the tie; at score 4 the shorter skeleton (s4) beats s2
     assert [x.skeleton for x in m] == [(4, 5, 6), (1,), (7,)]
+
+
+def test_rollouts_none_runs_to_the_evaluation_budget_in_rounds(tower6):
+    from hybrid.search import Limits, SearchProblem
+
+    def run():
+        sp = SearchProblem(tower6.task, tower6.backend(), Limits(seed=3, max_evaluations=10))
+        return ParallelMCTS(["rollouts=none", "workers=2", "rounds=3", "processes=false"]).search(sp)
+
+    a, b = run(), run()
+    assert 10 <= a.evaluated <= 10 + 2 * 2  # each tree: 5, a rollout may score two stops
+    assert (a.best_skeleton, a.best_score, a.evaluated) == (b.best_skeleton, b.best_score, b.evaluated)
+    sp = SearchProblem(tower6.task, tower6.backend(), Limits(seed=0))
+    with pytest.raises(InputError, match="rollouts=none"):
+        ParallelMCTS(["rollouts=none"]).search(sp)

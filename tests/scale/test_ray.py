@@ -9,10 +9,10 @@ import pytest
 
 pytest.importorskip("ray")
 
-from hybrid.scale.ray_executor import RayExecutor  # noqa: E402
-from hybrid.scale.sweep import read_rows, run_sweep  # noqa: E402
-from hybrid.scale.testing import FaultUnit  # noqa: E402
-from hybrid.scale.units import DETERMINISTIC  # noqa: E402
+from hybrid.scale.ray_executor import RayExecutor
+from hybrid.scale.sweep import read_rows, run_sweep
+from hybrid.scale.testing import FaultUnit
+from hybrid.scale.units import DETERMINISTIC
 
 
 @pytest.fixture(scope="module")

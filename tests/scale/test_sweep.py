@@ -48,9 +48,8 @@ def _stop_after(k):
 def test_interrupted_sweep_keeps_rows_and_resume_runs_only_the_rest(tmp_path):
     out = tmp_path / "rows.jsonl"
     units = [FaultUnit(f"u{i}", "ok", i, delay=0.05) for i in range(6)]
-    with pytest.raises(KeyboardInterrupt):
-        with LocalExecutor(2) as ex:
-            run_sweep(units, ex, out, on_row=_stop_after(2))
+    with pytest.raises(KeyboardInterrupt), LocalExecutor(2) as ex:
+        run_sweep(units, ex, out, on_row=_stop_after(2))
     first = out.read_bytes()
     kept, _ = read_rows(out)
     assert len(kept) == 2 and all(r["status"] == "ok" for r in kept)
