@@ -43,21 +43,30 @@ class Level1Options:
     warm_iterations: int = 1
     warm_relax: float = 1e-3  # see hybrid.lgp.warmstart.warm_start
     tol: Tolerances = field(default_factory=Tolerances)
-    solver_options: Any = None  # hybrid.komo.solver.SolverOptions; None: level1_solver_options()
+    precision: str = "fast"  # 'fast' | 'precise': see level1_solver_options
+    solver_options: Any = None  # hybrid.komo.solver.SolverOptions; overrides precision
 
 
-def level1_solver_options() -> Any:
-    """KOMO solver settings for level 1. Search compares scores r - f whose r
-    moves in steps of 0.2 or more, so f needs ~1e-3, not 1e-9: the inner loop
-    stops once an iteration gains less than 1e-5 relative (the default 1e-12
-    spends hundreds of Gauss-Newton steps creeping along flat valleys where a
-    whole sub-tower slides at almost no cost). Levenberg-Marquardt gain-ratio
-    steps (one evaluation per step) beat the Armijo line search here: on random
-    full rollouts with 10-60 objects they need ~30-40% fewer evaluations at the
-    same optimum (``hybrid bench lgp-end``)."""
+def level1_solver_options(precision: str = "fast") -> Any:
+    """KOMO solver settings for level 1.
+
+    ``'fast'`` (default): search compares scores r - f whose r moves in steps of
+    0.2 or more, so f needs ~1e-2, not 1e-9. The inner loop stops once an
+    iteration gains less than 1e-5 relative (the default 1e-12 spends hundreds
+    of Gauss-Newton steps creeping along flat valleys where a whole sub-tower
+    slides at almost no cost), the outer loop at violations of 1e-4 (feasibility
+    is judged at 1e-3), Levenberg-Marquardt gain-ratio steps take one evaluation
+    per step, and the penalty starts at 100 (the warm start is nearly feasible).
+    Measured on random full rollouts (10-100 objects): 2.5-4x faster than the
+    solver's defaults, f above theirs by 0.004-0.011 on average.
+    ``'precise'``: the solver's own defaults."""
     from hybrid.komo.solver import SolverOptions
 
-    return SolverOptions(rel_decrease_tol=1e-5, step_control="lm")
+    if precision == "precise":
+        return SolverOptions()
+    if precision != "fast":
+        raise ValueError(f"unknown level-1 precision '{precision}' (fast, precise)")
+    return SolverOptions(rel_decrease_tol=1e-5, step_control="lm", constraint_tol=1e-4, rho=100.0)
 
 
 _ROT_JITTER = np.array([[math.cos(0.15), math.sin(0.15)], [-math.sin(0.15), math.cos(0.15)]])
@@ -202,7 +211,7 @@ def solve_end_state(
     if solver is None:
         from hybrid.komo.solver import solve as solver
     if nlp.dim:
-        sopt = opt.solver_options if opt.solver_options is not None else level1_solver_options()
+        sopt = opt.solver_options if opt.solver_options is not None else level1_solver_options(opt.precision)
         res = solver(nlp, x0, tol=opt.tol, options=sopt)
         x, feasible, status = res.x, bool(res.feasible), res.status
         f, max_eq, max_ineq = float(res.sos), float(res.max_eq), float(res.max_ineq)

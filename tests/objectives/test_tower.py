@@ -199,7 +199,8 @@ def test_level1_optimum_matches_scipy_slsqp(name):
     sup, geo = STRUCTS[name]
     ks = structure(sup)
     obj = TowerObjective()
-    res = solve_end_state(ks, geo, obj, Level1Options())
+    res = solve_end_state(ks, geo, obj, Level1Options(precision="precise"))
+    fast = solve_end_state(ks, geo, obj, Level1Options())
     nlp = obj.build(ks, geo)
     rng = np.random.default_rng(0)
     starts = [naive_start(nlp.space)] + [random_start(nlp.space, rng) for _ in range(5)]
@@ -208,6 +209,7 @@ def test_level1_optimum_matches_scipy_slsqp(name):
     assert res.feasible
     assert res.cost <= best.fun + 1e-5  # level 1 finds the best SLSQP optimum (or better)
     assert res.cost == pytest.approx(best.fun, abs=5e-4)
+    assert fast.feasible and fast.cost <= best.fun + 2e-3  # the search-grade default
 
 
 def test_align_single_all_adds_the_cylinder_offsets():
