@@ -170,6 +170,13 @@ def plan(problem: Problem, search: str | None = None,
     chosen = st.chosen
     if chosen is None and result.candidates:
         chosen = (result.candidates[0], None, None)
+    if (chosen is not None and problem.geometric and not chosen[0].skeleton
+            and float(chosen[0].end.reward) <= 0.0):
+        # The empty plan builds nothing (reward 0): with an objective on the final
+        # geometry that is no solution, e.g. a tower problem where nothing can be stacked.
+        sol.search["no_plan_reason"] = ("the only plan found is the empty one, which achieves "
+                                        "nothing (reward 0)")
+        chosen = None
     if chosen is not None:
         cand, kf, pth = chosen
         sol.skeleton = list(cand.skeleton)

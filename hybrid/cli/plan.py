@@ -162,5 +162,9 @@ def summary(doc: dict) -> str:
     lines.append(f"search: {s.get('strategy')}  evaluated {s.get('evaluated')}  "
                  f"expanded {s.get('expanded')}  stop: {s.get('stop_reason')}  "
                  f"total {doc['time_s']:.2f} s")
-    lines.append("FEASIBLE" if doc["feasible"] else "no feasible plan within budget")
+    why = s.get("no_plan_reason") or (
+        "the search space is exhausted: no plan reaches the goal"
+        if not plan and s.get("stop_reason") == "exhausted" else None)
+    lines.append("FEASIBLE" if doc["feasible"] else
+                 "no feasible plan within budget" + (f" ({why})" if why else ""))
     return "\n".join(lines)
