@@ -40,6 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--any-rollouts", dest="level_rollouts", action="store_false",
                         help="let rollouts put boards on posts of unequal height (then nearly every "
                              "end state above ~20 objects is rejected structurally)")
+    parser.add_argument("--precision", choices=["fast", "precise"], default="fast",
+                        help="level-1 solver preset (hybrid.lgp.endstate.level1_solver_options)")
     parser.add_argument("--starts", nargs="+", default=[s[0] for s in STARTS],
                         choices=[s[0] for s in STARTS], help="which starts to compare")
 
@@ -180,6 +182,7 @@ def run(args: argparse.Namespace) -> list[dict]:
                         t0 = time.perf_counter()
                         res = solve_end_state(ks, geo, objective,
                                               Level1Options(warm_start=ws, start=start,
+                                                            precision=args.precision,
                                                             seed=int(rng.integers(1 << 30))))
                         wall = time.perf_counter() - t0
                         rec[name].append((res, wall))
