@@ -50,6 +50,7 @@ class SolverOptions:
     step_tol: float = 1e-7  # inner loop stops when max|dx| falls below this (final outer loops)
     step_tol_first: float = 1e-3  # ...and below this in the first outer loop, tightening x0.1 per loop
     rel_decrease_tol: float = 1e-12
+    rel_decrease_factor: float = 0.1  # inner loop also stops when A drops by less than this * step_tol (relative)
     sos_rel_tol: float = 1e-6  # feasible and the cost moved less than this (relative) in an outer loop: done
     damping: float = 1e-3  # Levenberg damping, adapted per step
     damping_min: float = 1e-10
@@ -281,7 +282,7 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
             step = float(np.max(np.abs(alpha * dx))) if n else 0.0
             dec = A - An
             x, phi, J, r, w, A = xn, phin, Jn, rn, wn, An
-            if step < step_tol or dec <= max(opt.rel_decrease_tol, 0.1 * step_tol) * max(A, 1e-300):
+            if step < step_tol or dec <= max(opt.rel_decrease_tol, opt.rel_decrease_factor * step_tol) * max(A, 1e-300):
                 inner_status = "converged"
                 break
         s, me, mi = violations(phi, types)
