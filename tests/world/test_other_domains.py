@@ -318,3 +318,26 @@ def test_blocks_4_plan_reaches_the_goal(tmp_path):
         d = np.array([[c, s], [-s, c]]) @ (px[:2] - py[:2])
         half = np.array(scene.objects[y].half_xy)
         assert (np.abs(d) <= half + 1e-6).all(), (x, y)
+
+
+def test_blocks_4_shortest_plan_has_feasible_keyframes():
+    """The scene is within the default robot's reach: the optimal symbolic plan
+    (plain-PDDL best-first, 8 actions) has feasible keyframes (every pick and place
+    configuration reached, collision-free) on geometry/blocks-4.yaml, and
+    hybrid.validate accepts the report. (Its path level is feasible too, but takes
+    ~8 s: too slow for this suite.)"""
+    from hybrid.report import Solution
+
+    domain, problem, scene_path = BW / "domain.pddl", BW / "blocks-4.pddl", GEOM / "blocks-4.yaml"
+    plain = hybrid.plan(hybrid.load(domain, problem), seed=0)
+    assert len(plain.plan) == 8
+    prob = hybrid.load(domain, problem, scene=scene_path)
+    be = prob.backend()
+    sk = [prob.task.action_index(a) for a in plain.plan]
+    end = be.end_state(sk)
+    kf = be.keyframes(sk, end)
+    assert end.feasible and kf.feasible, kf.status
+    sol = Solution(plan=list(plain.plan), skeleton=sk, levels_run=("end", "keyframes"),
+                   end=end, keyframes=kf)
+    v = hybrid.validate(domain, problem, sol.to_json(), scene=scene_path)
+    assert v.valid, v.reasons
