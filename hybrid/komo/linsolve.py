@@ -93,6 +93,8 @@ def normal_matrix_banded(Jw: sp.csr_matrix, u: int) -> np.ndarray:
     H = (Jw.T.tocsr() @ Jw).tocoo()
     keep = H.row <= H.col
     r, c, v = H.row[keep], H.col[keep], H.data[keep]
+    if c.size:  # a pattern that changed under the cache: widen rather than wrap indices
+        u = max(u, int((c - r).max()))
     ab = np.zeros((u + 1, n))
     ab[u + r - c, c] = v  # a sparse product's COO has no duplicate entries
     return ab
@@ -135,7 +137,7 @@ def _solve(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int
         return sla.cho_solve(c, g, check_finite=False)
     if method == "banded":
         ab = normal_matrix_banded(Jw, u)
-        ab[u] += damping
+        ab[-1] += damping  # the diagonal (upper storage)
         try:
             cb = sla.cholesky_banded(ab, lower=False, check_finite=False)
         except np.linalg.LinAlgError as e:

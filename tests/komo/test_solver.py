@@ -179,3 +179,20 @@ def test_structure_cache_picks_banded_for_long_chains():
     assert StructureCache().choose(small) == "dense"
     wide = sp.csr_matrix(np.ones((3, 1000)))
     assert StructureCache().choose(wide) == "sparse"
+
+
+def test_banded_assembly_widens_for_a_changed_pattern():
+    # the cache is keyed on (shape, nnz); a pattern with the same nnz but a wider band
+    # must not wrap indices silently
+    from hybrid.komo.linsolve import normal_matrix_banded
+
+    n = 50
+    J = sp.csr_matrix((np.ones(3), ([0, 1, 2], [0, 10, 20])), shape=(3, n))
+    J2 = sp.csr_matrix((np.ones(4), ([0, 0, 1, 2], [0, 30, 10, 20])), shape=(3, n))
+    ab = normal_matrix_banded(J2, 0)
+    assert ab.shape == (31, n)
+    g = np.arange(n, dtype=float)
+    x = solve_spd("banded", J2, g, 1e-2, 0)
+    ref = np.linalg.solve(J2.toarray().T @ J2.toarray() + 1e-2 * np.eye(n), g)
+    np.testing.assert_allclose(x, ref, rtol=1e-9)
+    assert J.nnz == 3
