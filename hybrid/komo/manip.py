@@ -10,7 +10,7 @@ places at t_p = (2i+2)S - 1. Terms:
 - in hand: zero velocity of m on (t_g, t_p] (EQ, order 1), and the grasp point
   inside the object (|m translation| <= bound, INEQ);
 - place: pose of m == the given placement at t_p (from level 1);
-- collisions (one accumulated INEQ row per slice, :class:`Collisions`).
+- collisions (a fixed number of INEQ slots per slice, :class:`Collisions`).
 
 The held object's pose is always m's pose, every other object is at its last
 placement: long-range dependencies never appear, so the Jacobian stays banded.
