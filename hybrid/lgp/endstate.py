@@ -5,7 +5,7 @@ objective builds psi as an NLP over the end-space variables (planar poses of
 placed objects, heights from contact; see :mod:`hybrid.objectives.space`),
 which the KOMO solver (augmented Lagrangian + Gauss-Newton) solves from a
 start point: a deterministic *naive* layout (every object over its supporters'
-centroid, siblings on a small circle), the 2015 code's *random* one (uniform
+centroid, siblings on a grid over their supporter), the 2015 code's *random* one (uniform
 offsets of +-0.1 m and random yaw), either optionally refined by the convex
 warm start (:mod:`hybrid.lgp.warmstart`).
 
@@ -37,6 +37,8 @@ from hybrid.symbolic.kinematics import KinematicStructure
 
 @dataclass
 class Level1Options:
+    """Switches of level 1 (``warm_start`` on/off is the one the issue asks for)."""
+
     warm_start: bool = True
     start: str = "naive"  # 'naive' | 'random': the point the warm start (or the solver) starts from
     seed: int = 0  # for start='random'
