@@ -155,6 +155,7 @@ def _run_cup(args: argparse.Namespace) -> int:
 
 
 def _run_scene(args: argparse.Namespace) -> int:
+    import tempfile
     from pathlib import Path
 
     from hybrid.errors import InputError
@@ -175,7 +176,10 @@ def _run_scene(args: argparse.Namespace) -> int:
     if out.parent != Path(""):
         _out_dir(str(out.parent), "--out")
     path = check_writable(out, "scene output")
+    with tempfile.TemporaryDirectory() as tmp:  # check before replacing anything
+        probe = Path(tmp) / path.name
+        probe.write_text(text, encoding="utf-8")
+        load_scene(probe, task=task)  # the builder's own check: it loads and matches :init
     atomic_write_text(path, text)
-    load_scene(path, task=task)  # the builder's own check: it loads and matches :init
     print(path)
     return 0

@@ -341,3 +341,20 @@ def test_blocks_4_shortest_plan_has_feasible_keyframes():
                    end=end, keyframes=kf)
     v = hybrid.validate(domain, problem, sol.to_json(), scene=scene_path)
     assert v.valid, v.reasons
+
+
+@pytest.mark.parametrize("init,needle", [
+    ("(holding b1) (on b2 table) (clear b2)", "held initially"),
+    ("(handempty) (on b1 table) (on b2 b1) (on b3 b1) (clear b2) (clear b3)", "carries both"),
+    ("(handempty) (on b1 table) (on b2 table) (on b3 b1) (on b3 b2) (clear b3)", "rests on 2 objects"),
+])
+def test_scene_command_rejects_what_it_cannot_build(tmp_path, capsys, init, needle):
+    objs = "b1 b2 b3" if "b3" in init else "b1 b2"
+    prob = tmp_path / "p.pddl"
+    prob.write_text(f"(define (problem p) (:domain blocksworld) (:objects table - surface {objs} - block)"
+                    f" (:init {init}) (:goal (handempty)))")
+    out = tmp_path / "s.yaml"
+    assert main(["generate", "scene", str(BW / "domain.pddl"), str(prob), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err and str(prob) in err
+    assert not out.exists()
