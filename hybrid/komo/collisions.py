@@ -19,7 +19,9 @@ object sits at its last placement (a constant). Pairs: robot links x objects
 Between the held object and its pick and place supporters the margin is
 ``contact_margin`` (-0.5 mm): touching there is the intended contact, deeper
 penetration is not; the slack keeps the penalty's kink away from the exact
-contact that the place equality enforces.
+contact that the place equality enforces. The same holds between the robot and
+the object it is about to grasp (the slice before) or has just released (the
+slice after), marked in ``Schedule.touch``.
 
 Cost: pairs are culled by a bounding-sphere test and then by a separating-axis
 lower bound on oriented boxes (exact lower bounds of the distance, so a culled
@@ -74,6 +76,9 @@ class Schedule:
     p: np.ndarray  # (Tk, O, 3)
     contact: np.ndarray  # (Tk, O) bool: margin 0 between the held object and this one
     k: int
+    # (Tk, O) bool: the robot may touch this object at this slice (the slice before a grasp
+    # and after a release: the gripper is at the object though it is not held there)
+    touch: np.ndarray | None = None
 
 
 def _sat_lower_bound(R1, c1, h1, R2, c2, h2) -> np.ndarray:
@@ -201,7 +206,10 @@ class Collisions:
                 lb = _sat_lower_bound(RL[b, i], cL[b, i], self.link_half[i], RO[b, o], cO[b, o], self.obj_half[o])
                 keep = lb < reach
                 b, i, o = b[keep], i[keep], o[keep]
-                out.append((b, np.zeros_like(b), i, o, np.full(b.size, self.margin)))
+                lm = np.full(b.size, self.margin)
+                if S.touch is not None:
+                    lm[S.touch[rows[b], o]] = self.contact_margin
+                out.append((b, np.zeros_like(b), i, o, lm))
         # held object x other objects
         hb = np.flatnonzero(h >= 0)
         if hb.size:
@@ -314,7 +322,8 @@ class Collisions:
 
     def min_distances(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Brute force (no culling): per slice the minimum signed distance over all
-        relevant pairs, and over the contact pairs separately (checking, not optimizing)."""
+        relevant pairs, and over the contact pairs (held object on a supporter, robot
+        at the object it grasps or releases) separately (checking, not optimizing)."""
         _, RL, cL, RO, cO, h, rows = self.poses(X, t)
         B, L, O = RL.shape[0], RL.shape[1], RO.shape[1]
         dmin = np.full(B, np.inf)
@@ -323,8 +332,13 @@ class Collisions:
             for o in range(O):
                 if o == h[bb]:
                     continue
+                touching = self.schedule.touch is not None and self.schedule.touch[rows[bb], o]
                 for i in range(L):
-                    dmin[bb] = min(dmin[bb], self.signed_distance(0, i, o, bb, RL, cL, RO, cO))
+                    d = self.signed_distance(0, i, o, bb, RL, cL, RO, cO)
+                    if touching:
+                        cmin[bb] = min(cmin[bb], d)
+                    else:
+                        dmin[bb] = min(dmin[bb], d)
                 if h[bb] >= 0:
                     d = self.signed_distance(1, int(h[bb]), o, bb, RL, cL, RO, cO)
                     if self.schedule.contact[rows[bb], o]:
@@ -343,7 +357,10 @@ class Collisions:
         dmin, cmin = float(self.margin), float("inf")
         for m in range(b.size):
             d = self.signed_distance(int(kind[m]), int(i[m]), int(o[m]), int(b[m]), RL, cL, RO, cO)
-            if kind[m] == 1 and self.schedule.contact[rows[b[m]], o[m]]:
+            S = self.schedule
+            if (kind[m] == 1 and S.contact[rows[b[m]], o[m]]) or (
+                kind[m] == 0 and S.touch is not None and S.touch[rows[b[m]], o[m]]
+            ):
                 cmin = min(cmin, d)
             else:
                 dmin = min(dmin, d)

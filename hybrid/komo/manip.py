@@ -74,6 +74,7 @@ def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, ste
     R = np.broadcast_to(np.array([b.R for b in bodies]), (Tk, O, 3, 3)).copy()
     p = np.broadcast_to(np.array([b.p for b in bodies]), (Tk, O, 3)).copy()
     contact = np.zeros((Tk, O), dtype=bool)
+    touch = np.zeros((Tk, O), dtype=bool)
     for i, op in enumerate(ops):
         o = names[op.obj]
         tg, tp = (2 * i + 1) * steps - 1 + k, (2 * i + 2) * steps - 1 + k
@@ -83,7 +84,10 @@ def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, ste
         contact[tg: tp + 1, names[op.pick_support]] = True
         sups = op.place_support if isinstance(op.place_support, tuple) else (op.place_support,)
         contact[tg: tp + 1, [names[s] for s in sups]] = True
-    return Schedule(holder, R, p, contact, k)
+        touch[tg - 1, o] = True  # the gripper is at the object one slice before the grasp...
+        if tp + 1 < Tk:
+            touch[tp + 1, o] = True  # ...and one slice after the release
+    return Schedule(holder, R, p, contact, k, touch)
 
 
 def build(
@@ -98,8 +102,13 @@ def build(
     manip_scale: float = 0.3,
     home_scale: float = 0.05,
     x_init: np.ndarray | None = None,
+    rest_at_switches: bool = False,
 ) -> ManipulationProblem:
-    """Keyframes: ``steps=1, order=1``; full path: ``steps=20, order=2``."""
+    """Keyframes: ``steps=1, order=1``; full path: ``steps=20, order=2``.
+
+    ``rest_at_switches`` (paths only) adds the paper's "zero velocities during pick
+    and place": every phase ends at rest (x_t = x_{t-1} at each grasp and place
+    slice), so phase durations can be rescaled independently afterwards."""
     M = len(ops)
     T = 2 * M * steps
     n = chain.n
@@ -135,6 +144,8 @@ def build(
     tcols = mcols[:3]
     P.add(JointState(tcols), tg, INEQ, scale=1.0, target=np.repeat(bound, 3, axis=1), name="grasp-in-object+")
     P.add(JointState(tcols), tg, INEQ, scale=-1.0, target=-np.repeat(bound, 3, axis=1), name="grasp-in-object-")
+    if rest_at_switches and steps > 1:
+        P.add(JointState(np.arange(n)), np.concatenate([tg, tp]), EQ, order=1, name="rest")
     coll = Collisions(chain, bodies, sched, margin=margin)
     P.add(coll, allt, INEQ, name="collisions")
     return ManipulationProblem(P, chain, bodies, coll, tg, tp, steps, rcols)

@@ -240,3 +240,25 @@ def test_komo_fk_matches_the_shared_world_kinematics(chain):
         np.testing.assert_allclose(K.R[:, f], F.rotation(name), atol=1e-12)
         np.testing.assert_allclose(K.pos_jac(f, K.p[:, f]), F.jpos(name), atol=1e-10)
         np.testing.assert_allclose(K.ang_jac(f), F.jang(name), atol=1e-10)
+
+
+def test_rest_at_switches_ends_each_phase_at_rest(chain):
+    from hybrid.komo.manip import KOMO_OPTIONS
+
+    bodies, ops = tower_task(1)
+    start = chain.home.copy()
+    kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
+    rk = solve(kf.problem.nlp(), options=KOMO_OPTIONS)
+    S = 6
+    mp = build(chain, bodies, ops, start, steps=S, order=2, rest_at_switches=True,
+               x_init=interpolate_keyframes(rk.x.reshape(2, -1), start, S))
+    res = solve(mp.problem.nlp(), options=KOMO_OPTIONS)
+    assert res.feasible, res.status
+    X = res.x.reshape(mp.problem.T, chain.n)
+    for t in (mp.grasp_times[0], mp.place_times[0]):
+        assert np.abs(X[t] - X[t - 1]).max() <= 1e-3
+    free = build(chain, bodies, ops, start, steps=S, order=2,
+                 x_init=interpolate_keyframes(rk.x.reshape(2, -1), start, S))
+    Xf = solve(free.problem.nlp(), options=KOMO_OPTIONS).x.reshape(mp.problem.T, chain.n)
+    t = mp.grasp_times[0]
+    assert np.abs(Xf[t] - Xf[t - 1]).max() > 1e-2  # without the option the robot moves through the grasp
