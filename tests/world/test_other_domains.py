@@ -358,3 +358,15 @@ def test_scene_command_rejects_what_it_cannot_build(tmp_path, capsys, init, need
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err and str(prob) in err
     assert not out.exists()
+
+
+@pytest.mark.xfail(reason="hybrid.validation.check_configuration takes as contact points only the "
+                   "footprint corners inside the other footprint: two equal squares offset "
+                   "diagonally share 2 such points, no hull, so the cube is called unstable")
+def test_validator_accepts_equal_cubes_slightly_offset():
+    from hybrid.validation import check_configuration
+
+    scene = load_scene(GEOM / "blocks-3.yaml")
+    poses = {"b1": [0.9, 0.0, 0.65, 1, 0, 0, 0], "b3": [0.91, 0.01, 0.75, 1, 0, 0, 0]}
+    reasons, _ = check_configuration(scene, poses)  # b3's centre is 4 cm inside b1's top
+    assert reasons == []
