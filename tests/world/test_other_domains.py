@@ -292,6 +292,12 @@ def test_cup_3_plan_raises_the_cup(tmp_path):
     z_final = r["final_poses"]["cup"][2]
     assert z_final > cup0.position[2] + 0.05  # on the block at least (0.1 m)
     assert any("cup" in a for a in r["plan"])
+    # reachable: the plan's keyframes (every pick and place) are feasible on this scene
+    prob = hybrid.load(CUP / "domain.pddl", CUP / "cup-3.pddl", scene=scene_path, objective="cup-height")
+    be = prob.backend()
+    sk = [prob.task.action_index(a) for a in r["plan"]]
+    kf = be.keyframes(sk, be.end_state(sk))
+    assert kf.feasible, kf.status
 
 
 def test_blocks_4_plan_reaches_the_goal(tmp_path):
