@@ -4,8 +4,8 @@ On the paper's distribution (``tower:10-29``: 10-29 pieces) with a small MCTS
 budget at ``levels=end``. Each configuration runs the same units into a fresh
 rows file on a fresh executor, so process start-up (spawn + imports) is paid as
 a real sweep pays it; Ray's own start-up (``ray.init``) is measured apart and
-not in ``per_min``. ``same_rows`` checks that every configuration produced the
-same deterministic fields (plan, objective, ...) as the first. ``speedup`` is
+not in ``per_min``. ``diff_rows`` counts rows whose deterministic fields (plan, objective to
+1e-9 relative, ...) differ from the first configuration's (0 expected). ``speedup`` is
 relative to the same executor with one worker.
 """
 
@@ -18,7 +18,7 @@ from typing import Any
 
 DESCRIPTION = "sweep throughput (instances/min), 1 vs 2 workers, process pool vs Ray"
 COLUMNS = ["executor", "workers", "units", "failed", "wall_s", "per_min", "speedup",
-           "startup_s", "per_min_incl_startup", "same_rows"]
+           "startup_s", "per_min_incl_startup", "diff_rows", "first_error"]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--count", type=int, default=8, help="instances (default 8)")
     p.add_argument("--rollouts", type=int, default=20, help="MCTS rollouts per run (default 20)")
     p.add_argument("--workers", default="1,2", help="worker counts (default 1,2)")
+    p.add_argument("--keep", metavar="DIR", help="keep each configuration's rows file in DIR")
     p.add_argument("--executors", default="local,ray",
                    help="executors to compare (default local,ray; ray is skipped if missing)")
 
@@ -34,7 +35,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     from hybrid.scale.executor import make_executor
     from hybrid.scale.instances import parse_instances
     from hybrid.scale.sweep import SweepConfig, build_units, run_sweep
-    from hybrid.scale.units import DETERMINISTIC
+    from hybrid.scale.units import rows_agree
 
     units = build_units(SweepConfig(
         instances=parse_instances([args.instances], args.count), strategies=["mcts"], seeds=[0],
@@ -54,7 +55,12 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
                 out = Path(tmp) / f"{kind}-{w}.jsonl"
                 with make_executor(kind, w) as ex:
                     res = run_sweep(units, ex, out)
-                got = {r["key"]: tuple(r.get(f) for f in DETERMINISTIC) for r in res.rows}
+                if args.keep:
+                    import shutil
+
+                    Path(args.keep).mkdir(parents=True, exist_ok=True)
+                    shutil.copy(out, Path(args.keep) / out.name)
+                got = {r["key"]: r for r in res.rows}
                 if reference is None:
                     reference = got
                 per_min = res.per_minute
@@ -65,5 +71,8 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
                              "speedup": per_min / base[kind] if base[kind] else None,
                              "startup_s": res.startup_s,
                              "per_min_incl_startup": 60.0 * res.computed / total if total else None,
-                             "same_rows": got == reference})
+                             "diff_rows": sum(k not in got or not rows_agree(got[k], v)
+                                              for k, v in reference.items()),
+                             "first_error": next((str(r.get("error"))[:60] for r in res.rows
+                                                  if r.get("status") != "ok"), None)})
     return rows

@@ -15,6 +15,7 @@ the same unit (``DETERMINISTIC``) exclude times and worker names.
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import time
@@ -27,6 +28,21 @@ from hybrid.scale.instances import InstanceSpec, scratch_dir
 ROW_SCHEMA = 1
 DETERMINISTIC = ("key", "status", "plan", "plan_length", "objective", "feasible", "evaluated",
                  "stop_reason")
+# Level 1 repeated in another process can differ in the last bits of the objective
+# (numpy's SIMD reductions depend on memory alignment), so objectives agree to this:
+OBJECTIVE_RTOL = 1e-9
+
+
+def rows_agree(a: dict[str, Any], b: dict[str, Any], rtol: float = OBJECTIVE_RTOL) -> bool:
+    """Same deterministic fields; objectives equal to ``rtol`` (relative)."""
+    for f in DETERMINISTIC:
+        x, y = a.get(f), b.get(f)
+        if f == "objective" and isinstance(x, float) and isinstance(y, float):
+            if not math.isclose(x, y, rel_tol=rtol, abs_tol=rtol):
+                return False
+        elif x != y:
+            return False
+    return True
 
 
 @runtime_checkable

@@ -17,5 +17,5 @@ def test_bench_sweep_rows():
     assert len(rows) == 1
     r = rows[0]
     assert set(mod.COLUMNS) <= set(r)
-    assert r["units"] == 1 and r["failed"] == 0 and r["same_rows"] is True
+    assert r["units"] == 1 and r["failed"] == 0 and r["diff_rows"] == 0
     assert r["per_min"] > 0 and r["speedup"] == 1.0

@@ -7,7 +7,7 @@ import pytest
 from hybrid.errors import InputError
 from hybrid.scale.executor import InlineExecutor, LocalExecutor, make_executor
 from hybrid.scale.testing import FaultUnit
-from hybrid.scale.units import DETERMINISTIC, execute
+from hybrid.scale.units import execute, rows_agree
 
 
 def _by_key(rows):
@@ -49,7 +49,7 @@ def test_pool_matches_in_process_on_a_real_sweep(small_units, pooled_rows):
     for k, r in inline.items():
         assert r["status"] == "ok", r
         assert r["plan"] and r["objective"] is not None
-        assert {f: r[f] for f in DETERMINISTIC} == {f: pooled_rows[k][f] for f in DETERMINISTIC}
+        assert rows_agree(r, pooled_rows[k]), (r, pooled_rows[k])
     assert all(r["executor"] == "local" for r in pooled_rows.values())
 
 

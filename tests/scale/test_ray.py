@@ -12,7 +12,7 @@ pytest.importorskip("ray")
 from hybrid.scale.ray_executor import RayExecutor
 from hybrid.scale.sweep import read_rows, run_sweep
 from hybrid.scale.testing import FaultUnit
-from hybrid.scale.units import DETERMINISTIC
+from hybrid.scale.units import rows_agree
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,7 @@ def test_ray_rows_equal_process_pool_rows(ray_ex, small_units, pooled_rows, tmp_
     for r in rows:
         assert r["executor"] == "ray" and r["status"] == "ok"
         ref = pooled_rows[r["key"]]
-        assert {f: r[f] for f in DETERMINISTIC} == {f: ref[f] for f in DETERMINISTIC}
+        assert rows_agree(r, ref), (r, ref)
 
 
 def test_ray_worker_that_raises_or_dies_is_a_failed_row(ray_ex):

@@ -111,3 +111,14 @@ def test_summary_median_and_quartiles():
     assert t["score_med"] == 2.5 and t["score_q25"] == 1.75 and t["score_q75"] == 3.25
     assert t["time_med"] == 2.5 and t["feasible"] == 4
     assert size_bucket(29, 5) == "25-29" and size_bucket(None, 5) == "-" and size_bucket(7, 1) == "7"
+
+
+def test_rows_agree_tolerates_last_bits_of_the_objective_only():
+    from hybrid.scale.units import rows_agree
+
+    a = {"key": "k", "status": "ok", "plan": ["(pick a b)"], "plan_length": 1,
+         "objective": 95.16973502622982, "feasible": True, "evaluated": 5, "stop_reason": "x"}
+    assert rows_agree(a, dict(a, objective=95.16973502622983, time_s=9.0))
+    assert not rows_agree(a, dict(a, objective=95.1698))
+    assert not rows_agree(a, dict(a, plan=["(pick b a)"]))
+    assert not rows_agree(a, dict(a, evaluated=6))
