@@ -31,6 +31,9 @@ from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
 from hybrid.world.rotations import matrix_to_quat, quat_to_matrix
 
 PATH_STEPS = 20
+MAX_PATH_STEPS = 80  # refinement stops doubling the time grid here
+PATH_MARGIN = 0.02  # m: collision margin of the full path (0.04 made tower-12 infeasible)
+SWEEP_TOL = 2e-3  # m: allowed penetration between slices (the validator's tolerance)
 CLEARANCE = 0.05  # m: vertical lift after a grasp and descent before a place
 OPTIONS = SolverOptions(rho=100.0, constraint_tol=1e-4)
 
@@ -153,6 +156,14 @@ def add_vertical_approach(mp: Any, m: SkeletonMotion, steps: int,
             times.append(t)
             pos.append(p[None] + np.outer(lift * j / J, [0.0, 0.0, 1.0]))
             axes.append(np.repeat(np.r_[R[:, 0], R[:, 2]][None], J, axis=0))
+    # the held object may touch its old and new supporters only while it leaves
+    # and while it arrives, not in mid-air: a carry that grazes a support with
+    # zero margin at the slices sweeps into it between them
+    C = sched.contact
+    for op, tg, tp in zip(m.ops, mp.grasp_times, mp.place_times):
+        sups = op.place_support if isinstance(op.place_support, tuple) else (op.place_support,)
+        cols = [names[x] for x in (op.pick_support, *sups) if x in names]
+        C[tg + J + 1 + sched.k: tp - J + sched.k, cols] = False
     t = np.concatenate(times)
     P = mp.problem
     P.add(FramePosition(m.chain, MANIP), t, EQ, target=np.concatenate(pos), name="vertical-approach")
@@ -201,12 +212,57 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
     if not m.ops:
         return PathResult(feasible=True, cost=0.0, q=m.start[None], steps_per_phase=steps,
                           status="no manipulation", time_s=time.perf_counter() - t0)
-    mp = build(m.chain, m.bodies, m.ops, m.start, steps=steps, order=2,
-               x_init=interpolate_keyframes(np.asarray(kf.q), m.start, steps))
-    add_vertical_approach(mp, m, steps)
-    res = solve(mp.problem.nlp(), options=OPTIONS)
-    X = res.x.reshape(mp.problem.T, m.chain.n)
-    return PathResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
+    x_init = interpolate_keyframes(np.asarray(kf.q), m.start, steps)
+    refinements = 0
+    best = None
+    while True:
+        mp = build(m.chain, m.bodies, m.ops, m.start, steps=steps, order=2, x_init=x_init,
+                   margin=PATH_MARGIN)
+        add_vertical_approach(mp, m, steps)
+        res = solve(mp.problem.nlp(), options=OPTIONS)
+        X = res.x.reshape(mp.problem.T, m.chain.n)
+        sweep = between_slices_clearance(mp, X, m.start)
+        if not res.feasible and best is not None:
+            res, X, mp, steps, sweep = best  # the refinement failed: keep the coarser path
+            break
+        if not res.feasible or sweep >= -SWEEP_TOL or 2 * steps > MAX_PATH_STEPS:
+            break
+        best = (res, X, mp, steps, sweep)
+        # a sweep between two slices cuts through something: halve the time step,
+        # starting from the current path (each slice split in two)
+        steps *= 2
+        refinements += 1
+        x_init = interpolate_keyframes(X, m.start, 2)
+    status = res.status
+    feasible = res.feasible
+    if feasible and sweep < -SWEEP_TOL:
+        feasible = False
+        status = f"collision between time slices ({-sweep * 1000:.1f} mm at {steps} steps per phase)"
+    return PathResult(feasible=feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
                       time_s=time.perf_counter() - t0, iterations=res.iterations,
-                      evaluations=res.evaluations, status=res.status, q=X, steps_per_phase=steps,
-                      poses=_poses(mp, m.chain, X, m.bodies))
+                      evaluations=res.evaluations, status=status + (f"; {refinements} time-grid refinement(s)"
+                                                                    if refinements else ""),
+                      q=X, steps_per_phase=steps, poses=_poses(mp, m.chain, X, m.bodies))
+
+
+def between_slices_clearance(mp: Any, X: np.ndarray, start: np.ndarray, points: int = 4) -> float:
+    """Smallest signed distance at ``points`` configurations between consecutive slices
+    (linear in q), over the robot and held-object pairs KOMO constrains — contact pairs
+    included. Collision terms act on the slices only; this finds sweeps through objects."""
+    T = X.shape[0]
+    prev = np.vstack([np.asarray(start, float)[None], X[:-1]])
+    s = (np.arange(1, points + 1) / (points + 1))[:, None, None]
+    Xs = (prev[None] + s * (X - prev)[None]).reshape(-1, X.shape[1])
+    # Intervals that cross a switch (grasp or release) are skipped: the object rests
+    # at both ends, and the gripper is meant to reach into it there (the grasp point
+    # lies inside the object); the vertical approach terms keep those motions straight.
+    sched = mp.collisions.schedule
+    h = sched.holder[sched.k:]
+    hp = np.r_[sched.holder[sched.k - 1] if sched.k else -1, h[:-1]]
+    keep = hp == h
+    Xs = Xs.reshape(points, T, -1)[:, keep].reshape(-1, X.shape[1])
+    ts = np.tile(np.arange(T)[keep], points)
+    if ts.size == 0:
+        return float("inf")
+    dmin, cmin = mp.collisions.clearance(Xs, ts)
+    return float(min(dmin, cmin))
