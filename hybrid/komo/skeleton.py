@@ -23,7 +23,7 @@ import numpy as np
 
 from hybrid.komo.collisions import Body
 from hybrid.komo.kin import MANIP, Chain
-from hybrid.komo.manip import PickPlace, build, interpolate_keyframes, keyframe_guess
+from hybrid.komo.manip import KOMO_OPTIONS, PickPlace, build, interpolate_keyframes, keyframe_guess
 from hybrid.komo.nlp import EQ
 from hybrid.komo.world_features import FrameOrientation, FramePosition
 from hybrid.komo.solver import SolverOptions, solve
@@ -35,7 +35,7 @@ MAX_PATH_STEPS = 80  # refinement stops doubling the time grid here
 PATH_MARGIN = 0.02  # m: collision margin of the full path (0.04 made tower-12 infeasible)
 SWEEP_TOL = 2e-3  # m: allowed penetration between slices (the validator's tolerance)
 CLEARANCE = 0.05  # m: vertical lift after a grasp and descent before a place
-OPTIONS = SolverOptions(rho=100.0, constraint_tol=1e-4)
+OPTIONS = KOMO_OPTIONS  # tuned for pick-and-place by the KOMO bench
 
 
 @dataclass
