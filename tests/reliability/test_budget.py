@@ -97,10 +97,10 @@ class _BlockingKeyframes:
         raise AssertionError("path after a cut")
 
 
-def test_time_limit_cuts_an_overrunning_level():
-    problem = hybrid.load(DOMAIN, PROBLEM, scene=SCENE)
+def test_time_limit_cuts_an_overrunning_level(tower6_problem):
+    problem = tower6_problem
     be = _BlockingKeyframes(problem.backend())
-    sol = hybrid.plan(problem, search_options=["rollouts=20"], time_limit=3.0, backend=be)
+    sol = hybrid.plan(problem, search_options=["rollouts=20"], time_limit=1.5, backend=be)
     assert sol.stop_reason == "time-limit"
     assert sol.search["interrupted_in"] == "keyframes"
     assert not sol.feasible
@@ -117,10 +117,10 @@ def test_time_limit_stops_search_with_its_best():
     assert sol.feasible and sol.plan
 
 
-def test_mcts_node_cap_bounds_the_tree():
+def test_mcts_node_cap_bounds_the_tree(tower6_problem):
     from hybrid.search import Limits, SearchProblem, make_strategy
 
-    problem = hybrid.load(DOMAIN, PROBLEM, scene=SCENE)
+    problem = tower6_problem
     sizes = {}
     for cap in (5, 50):
         strat = make_strategy("mcts", [f"node_cap={cap}", "rollouts=120"])
@@ -135,9 +135,8 @@ def test_mcts_node_cap_bounds_the_tree():
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])
-def test_bad_time_limit_is_input_error(bad):
+def test_bad_time_limit_is_input_error(bad, tower6_problem):
     from hybrid.errors import InputError
 
-    problem = hybrid.load(DOMAIN, PROBLEM, scene=SCENE)
     with pytest.raises(InputError, match="time limit"):
-        hybrid.plan(problem, time_limit=bad)
+        hybrid.plan(tower6_problem, time_limit=bad)

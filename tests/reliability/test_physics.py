@@ -7,8 +7,6 @@ when MuJoCo is not installed (it is an optional extra)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -106,14 +104,16 @@ def test_planned_tower6_stands(tower6):
     assert rep.stands, rep.reasons()
 
 
-def test_cli_validate_physics(tower6, tmp_path):
+def test_cli_validate_physics(tower6, tmp_path, capsys):
+    from hybrid.cli import main
+
     dom, prob, sc, out = tower6
     res = tmp_path / "v.json"
-    r = subprocess.run([sys.executable, "-m", "hybrid", "validate", str(dom), str(prob), str(out),
-                        "--scene", str(sc), "--physics", "--json", str(res)],
-                       check=False, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert "physics" in r.stdout and "max drift" in r.stdout
+    rc = main(["validate", str(dom), str(prob), str(out), "--scene", str(sc), "--physics",
+               "--json", str(res)])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "physics" in text and "max drift" in text
     doc = json.loads(res.read_text())
     assert doc["checks"]["physics"]["stands"] is True
     # lift the top piece 5 cm: the validator now fails and names it
@@ -122,11 +122,15 @@ def test_cli_validate_physics(tower6, tmp_path):
     bad["final_poses"][top][2] += 0.05
     out2 = tmp_path / "bad.json"
     out2.write_text(json.dumps(bad))
-    r = subprocess.run([sys.executable, "-m", "hybrid", "validate", str(dom), str(prob), str(out2),
-                        "--scene", str(sc), "--physics", "--physics-time", "1"],
-                       check=False, capture_output=True, text=True, timeout=120)
-    assert r.returncode == 1
-    assert f"physics: {top} does not stand" in r.stdout
+    rc = main(["validate", str(dom), str(prob), str(out2), "--scene", str(sc), "--physics",
+               "--physics-time", "1"])
+    text = capsys.readouterr().out
+    assert rc == 1
+    assert f"physics: {top} does not stand" in text
+    # bad --physics-time: exit 2 with a message, not a traceback
+    assert main(["validate", str(dom), str(prob), str(out), "--scene", str(sc), "--physics",
+                 "--physics-time", "-1"]) == 2
+    assert "physics duration" in capsys.readouterr().err
 
 
 def test_bench_physics_rows():
