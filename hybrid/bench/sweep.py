@@ -6,7 +6,11 @@ rows file on a fresh executor, so process start-up (spawn + imports) is paid as
 a real sweep pays it; Ray's own start-up (``ray.init``) is measured apart and
 not in ``per_min``. ``diff_rows`` counts rows whose deterministic fields (plan, objective to
 1e-9 relative, ...) differ from the first configuration's (0 expected). ``speedup`` is
-relative to the same executor with one worker.
+relative to the same executor with one worker; ``busy`` is the units' summed
+run time over the wall time (how many units ran at once, on average: near
+``workers`` when cores are free, lower when the machine is shared);
+``cpu_share`` is the units' CPU time over their run time (1 on free cores; 0.5
+means each unit got half a core: contention, not the executor).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 DESCRIPTION = "sweep throughput (instances/min), 1 vs 2 workers, process pool vs Ray"
-COLUMNS = ["executor", "workers", "units", "failed", "wall_s", "per_min", "speedup",
+COLUMNS = ["executor", "workers", "units", "failed", "wall_s", "per_min", "speedup", "busy", "cpu_share",
            "startup_s", "per_min_incl_startup", "diff_rows", "first_error"]
 
 
@@ -69,6 +73,10 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
                 rows.append({"executor": kind, "workers": w, "units": res.computed,
                              "failed": res.failed, "wall_s": res.wall_s, "per_min": per_min,
                              "speedup": per_min / base[kind] if base[kind] else None,
+                             "busy": sum(float(r.get("wall_s") or 0.0) for r in res.rows)
+                             / res.wall_s if res.wall_s else None,
+                             "cpu_share": sum(float(r.get("cpu_s") or 0.0) for r in res.rows)
+                             / max(1e-9, sum(float(r.get("wall_s") or 0.0) for r in res.rows)),
                              "startup_s": res.startup_s,
                              "per_min_incl_startup": 60.0 * res.computed / total if total else None,
                              "diff_rows": sum(k not in got or not rows_agree(got[k], v)

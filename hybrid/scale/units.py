@@ -137,7 +137,7 @@ def execute(unit: Any) -> dict[str, Any]:
     parallelism is across processes, and n workers x m BLAS threads on n cores
     only thrash.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         from threadpoolctl import threadpool_limits
 
@@ -150,5 +150,6 @@ def execute(unit: Any) -> dict[str, Any]:
     row = {"schema": ROW_SCHEMA, **_describe(unit), "status": "ok", "error": None}
     row.update(out)
     row["wall_s"] = time.perf_counter() - t0
+    row["cpu_s"] = time.process_time() - c0  # wall_s >> cpu_s: the core was shared
     row["worker"] = _worker_name()
     return row
