@@ -11,8 +11,13 @@ Terms, following the author's 2015 code (15-LGP-endStateOptim.cpp) in order:
 3. the same for the objects resting directly on each object, with weights
    ``0.1 (1 - d)`` and ``1.0 (p - centroid)``; a *box* carrying a single object:
    ``1.0 (p - p_above)`` (this centres one cylinder on a board);
-4. (ours, the issue's addition) non-penetration of objects sharing a supporter,
-   see :class:`~hybrid.objectives.terms.SeparationBlock`.
+4. (ours, the issue's addition) non-penetration of objects sharing a supporter —
+   and of any two objects at overlapping heights (:func:`level_pairs`), see
+   :class:`~hybrid.objectives.terms.SeparationBlock`;
+5. (ours) static stability: the centre of mass of each object and what rests
+   only on it stays inside its support region
+   (:class:`~hybrid.objectives.stability.StabilityBlock`); ``stability=false``
+   gives the paper's psi exactly.
 
 Where the code and the paper's prose differ, the code wins: "above" means
 directly on top (not transitively), and single-support centring only applies
@@ -55,6 +60,9 @@ class TowerParams:
     separation_scale: float = 10.0
     height_weight: float = 10.0
     support_weight: float = 0.2
+    stability: bool = True  # ours: centres of mass over their supports (stability.py)
+    stability_margin: float = 0.005
+    stability_scale: float = 10.0
 
 
 def support_pairs(space: EndSpace) -> tuple[np.ndarray, np.ndarray]:
@@ -82,6 +90,24 @@ def sharing_pairs(space: EndSpace) -> tuple[np.ndarray, np.ndarray]:
                 pairs.add((idx[a], idx[b]))
     ps = sorted(pairs)
     return np.array([p[0] for p in ps], np.int64), np.array([p[1] for p in ps], np.int64)
+
+
+def level_pairs(space: EndSpace, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs of objects whose vertical extents overlap and neither rests on the
+    other: they must not overlap in xy either. Objects sharing a supporter are
+    such pairs, but so are two boards at the same height on different posts
+    (heights are fixed by the structure, so this is decided once)."""
+    lo = space.P0[:, 2] - 0.5 * space.height
+    hi = space.P0[:, 2] + 0.5 * space.height
+    over = (np.minimum(hi[:, None], hi[None, :]) - np.maximum(lo[:, None], lo[None, :])) > tol
+    touching = np.zeros_like(over)
+    for y, xs in space.supports.items():
+        for x in xs:
+            touching[space.index[y], space.index[x]] = touching[space.index[x], space.index[y]] = True
+    fixed = space.col[:, 0] < 0
+    ok = over & ~touching & ~(fixed[:, None] & fixed[None, :])
+    a, b = np.nonzero(np.triu(ok, 1))
+    return a.astype(np.int64), b.astype(np.int64)
 
 
 def tower_blocks(space: EndSpace, p: TowerParams) -> list:
@@ -114,9 +140,13 @@ def tower_blocks(space: EndSpace, p: TowerParams) -> list:
     if anchors:
         blocks.append(OffsetBlock(np.array(anchors, np.int64), o_groups, np.array(o_w), space))
     if p.separation:
-        a, b = sharing_pairs(space)
+        a, b = level_pairs(space)
         if a.size:
             blocks.append(SeparationBlock(a, b, space, p.separation_scale))
+    if p.stability:
+        from hybrid.objectives.stability import StabilityBlock
+
+        blocks.append(StabilityBlock(space, p.stability_scale, p.stability_margin))
     return blocks
 
 
