@@ -138,6 +138,36 @@ def _inside(poly: np.ndarray, pts: np.ndarray, margin: float = 0.0) -> np.ndarra
     return (d.sum(2) >= margin - 1e-12).all(1)
 
 
+def _ccw(poly: np.ndarray) -> np.ndarray:
+    x, y = poly[:, 0], poly[:, 1]
+    area = 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    return poly if area >= 0 else poly[::-1]
+
+
+def _intersection(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Convex polygon a ∩ convex polygon b (Sutherland-Hodgman): the contact
+    region of two footprints. Vertices of either inside the other are not enough:
+    two equal squares offset diagonally share only two such vertices."""
+    out = _ccw(a)
+    clip = _ccw(b)
+    for i in range(len(clip)):
+        p, q = clip[i], clip[(i + 1) % len(clip)]
+        e = q - p
+        if len(out) == 0:
+            break
+        side = e[0] * (out[:, 1] - p[1]) - e[1] * (out[:, 0] - p[0])  # >= 0: inside (left)
+        nxt = np.roll(out, -1, 0)
+        snx = np.roll(side, -1)
+        pts = []
+        for v, w, sv, sw in zip(out, nxt, side, snx):
+            if sv >= 0:
+                pts.append(v)
+            if (sv >= 0) != (sw >= 0):
+                pts.append(v + (w - v) * (sv / (sv - sw)))
+        out = np.array(pts).reshape(-1, 2)
+    return out
+
+
 def _depth_inside(poly: np.ndarray, pt: np.ndarray) -> float:
     """Signed distance of ``pt`` inside a convex polygon (negative: outside, roughly)."""
     c = poly.mean(0)
@@ -232,8 +262,7 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
                 if s in gset:
                     continue
                 held_by.add(s)
-                pts.append(fps[g][_inside(fps[s], fps[g])])
-                pts.append(fps[s][_inside(fps[g], fps[s])])
+                pts.append(_intersection(fps[g], fps[s]))
         pts_a = np.concatenate(pts) if pts else np.zeros((0, 2))
         depth = -np.inf
         if len(pts_a) >= 3:

@@ -366,9 +366,6 @@ def test_scene_command_rejects_what_it_cannot_build(tmp_path, capsys, init, need
     assert not out.exists()
 
 
-@pytest.mark.xfail(reason="hybrid.validation.check_configuration takes as contact points only the "
-                   "footprint corners inside the other footprint: two equal squares offset "
-                   "diagonally share 2 such points, no hull, so the cube is called unstable")
 def test_validator_accepts_equal_cubes_slightly_offset():
     from hybrid.validation import check_configuration
 
