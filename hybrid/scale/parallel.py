@@ -57,6 +57,8 @@ from hybrid.search.events import Finished, NewBest
 from hybrid.search.mcts import MCTSOptions, _Run
 from hybrid.search.strategy import Strategy
 
+TIME_SHARE = 0.95  # of the search's time limit given to the trees' rounds
+
 
 @dataclass
 class ParallelMCTSOptions(MCTSOptions):
@@ -222,13 +224,19 @@ class _RemoteTree:
         self.conn.send(("step", frac, slice_s, incoming))
 
     def close(self) -> None:
+        """Tell the worker to exit (it is idle between rounds)."""
         try:
             self.conn.send(("close",))
         except (BrokenPipeError, OSError):
             pass
-        self.proc.join(timeout=5)
+
+    def reap(self) -> None:
+        """Stop the process without waiting for its interpreter to tear down (that
+        would eat into the caller's time limit); a worker still busy mid-round (the
+        search was interrupted) is stopped the same way: nobody needs its answer."""
         if self.proc.is_alive():
-            self.proc.kill()
+            self.proc.terminate()
+        self.proc.join(timeout=0.05)
         self.conn.close()
 
 
@@ -272,7 +280,8 @@ class ParallelMCTS(Strategy):
         if o.rollouts is None and lim.time_limit is None and lim.max_evaluations is None:
             raise InputError("mcts-parallel with rollouts=none needs a time limit or "
                              "max_evaluations", field="rollouts")
-        deadline = math.inf if lim.time_limit is None else t0 + lim.time_limit
+        # rounds end a little early: merging, pipes and worker exit need their moment
+        deadline = math.inf if lim.time_limit is None else t0 + TIME_SHARE * lim.time_limit
         base = MCTSOptions(**{f: getattr(o, f) for f in MCTSOptions.__dataclass_fields__})
         budgets: list[int | None] = (
             [None] * k if o.rollouts is None else list(split_budget(o.rollouts, k)))
@@ -306,6 +315,8 @@ class ParallelMCTS(Strategy):
             if remote:
                 for t in trees:
                     t.close()
+                for t in trees:
+                    t.reap()
 
     def _rounds(self, problem: SearchProblem, trees: list[Any], remote: bool,
                 deadline: float, t0: float) -> SearchResult:
