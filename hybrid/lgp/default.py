@@ -56,12 +56,17 @@ class DefaultBackend:
                  level1: Level1Options | None = None,
                  keyframes_fn: Callable[..., KeyframesResult] | None = None,
                  path_fn: Callable[..., PathResult] | None = None,
-                 geometry: Any = None):
+                 geometry: Any = None, action_cost_weight: float = 1e-3):
+        """``action_cost_weight`` per unit of plan cost is subtracted from the
+        level-1 score (the paper's control costs, in their simplest form): it only
+        breaks near-ties, so among skeletons reaching the same end structure the
+        shortest wins instead of one padded with useless pick-and-place pairs."""
         from hybrid.objectives.geometry import geometry_from_scene
 
         self.task, self.scene, self.objective = task, scene, objective
         self.geometry = geometry if geometry is not None else geometry_from_scene(scene)
         self.level1 = level1 or Level1Options()
+        self.action_cost_weight = float(action_cost_weight)
         self._keyframes_fn, self._path_fn = keyframes_fn, path_fn
         self._cache: dict[tuple, EndStateResult] = {}
         self._stats = {"end_state_calls": 0, "end_state_solves": 0, "cache_hits": 0,
@@ -80,12 +85,21 @@ class DefaultBackend:
         if hit is not None:
             self._stats["cache_hits"] += 1
             self._stats["end_state_time_s"] += time.perf_counter() - t0
-            return replace(hit, cached=True)
+            return self._charge(replace(hit, cached=True), skeleton)
         res = solve_end_state(ks, self.geometry, self.objective, self.level1)
         self._cache[key] = res
         self._stats["end_state_solves"] += 1
         self._stats["end_state_time_s"] += time.perf_counter() - t0
-        return res
+        return self._charge(res, skeleton)
+
+    def _charge(self, res: EndStateResult, skeleton: Sequence[int]) -> EndStateResult:
+        """The cached structure result, minus this skeleton's action cost."""
+        if not self.action_cost_weight:
+            return res
+        cost_fn = getattr(self.task, "action_cost", None)
+        cost = float(sum(cost_fn(a) for a in skeleton)) if cost_fn else float(len(skeleton))
+        pen = self.action_cost_weight * cost
+        return replace(res, score=res.score - pen, terms={**res.terms, "action_cost": pen})
 
     def keyframes(self, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
         fn = self._keyframes_fn or _komo_level("keyframes")

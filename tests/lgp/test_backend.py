@@ -71,7 +71,9 @@ def test_random_rollouts_give_checked_end_states():
         if res.feasible:
             n_feasible += 1
             assert check_poses(ks, be.geometry, res.poses) == []
-            assert res.score == pytest.approx(res.reward - res.cost)
+            # r - f, minus the tie-breaking action cost (1e-3 per action)
+            assert res.score == pytest.approx(res.reward - res.cost - 1e-3 * len(ro.actions))
+            assert res.terms["action_cost"] == pytest.approx(1e-3 * len(ro.actions))
         else:
             assert res.score == float("-inf")
     assert n_feasible >= 3
