@@ -88,12 +88,45 @@ def manipulations(task: Any, skeleton: Sequence[int], final_poses: dict[str, np.
         if last_place[obj] == i and obj in final_poses:
             v = np.asarray(final_poses[obj], float)
             R, p = quat_to_matrix(v[3:7]), v[:3]
-        else:  # an intermediate placement: put it back where it was (a conservative choice)
-            R, p = current[obj]
+        else:  # an intermediate placement (level 1 only knows final poses)
+            R, p = _interim_pose(scene, current, obj, sups, final_poses)
         current[obj] = (R, p)
         place = sups if len(sups) != 1 else sups[0]
         ops.append(PickPlace(obj, frm or "", tuple(place) if isinstance(place, tuple) else place, R, p))
     return ops
+
+
+def _interim_pose(scene: Any, current: dict, obj: str, sups: tuple[str, ...],
+                  final: dict | None = None):
+    """Where to put an object that will be moved again (level 1 only knows final
+    poses): centred on a movable supporter (a block on a block); on a fixed one
+    (a table), at the free spot of its top farthest from every other object's
+    current and final position (so it blocks neither a stack nor a later place)."""
+    o = scene.objects[obj]
+    half_h = 0.5 * o.height
+    if sups and all(not scene.objects[x].fixed for x in sups):
+        Rs, _ = current[sups[0]]
+        top = max(current[x][1][2] + 0.5 * scene.objects[x].height for x in sups)
+        xy = np.mean([current[x][1][:2] for x in sups], axis=0)
+        return Rs.copy(), np.array([xy[0], xy[1], top + half_h])
+    if not sups:
+        return current[obj]
+    t = scene.objects[sups[0]]
+    hx, hy = t.half_xy
+    r = o.radius
+    gx = np.linspace(-max(hx - r, 0.0), max(hx - r, 0.0), 15)
+    gy = np.linspace(-max(hy - r, 0.0), max(hy - r, 0.0), 15)
+    G = np.stack(np.meshgrid(gx, gy), -1).reshape(-1, 2) @ np.asarray(t.rotation)[:2, :2].T + t.position[:2]
+    others = [current[n][1][:2] for n in current if n != obj and not scene.objects[n].fixed]
+    others += [np.asarray(v)[:2] for n, v in (final or {}).items()
+               if n != obj and n in scene.objects and not scene.objects[n].fixed]
+    if others:
+        d = np.linalg.norm(G[:, None, :] - np.array(others)[None], axis=2).min(axis=1)
+        score = d - 1e-3 * np.linalg.norm(G - current[obj][1][:2], axis=1)
+        xy = G[int(np.argmax(score))]
+    else:
+        xy = current[obj][1][:2]
+    return np.asarray(o.rotation, float), np.array([xy[0], xy[1], t.top_z + half_h])
 
 
 def _motion(task: Any, scene: Any, skeleton: Sequence[int], final_poses: dict[str, np.ndarray]) -> SkeletonMotion:
