@@ -170,3 +170,13 @@ def test_png_of_final_configuration(tmp_path, report):
     out = render_report(report, load_scene(SCENE), tmp_path / "tower.png")
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+
+
+def test_blocksworld_with_scene_reaches_goal_with_a_valid_full_path():
+    """Re-stacking: intermediate placements on the table, a symbolic goal, all levels."""
+    d, p, s = (ROOT / "pddl/blocksworld/domain.pddl", ROOT / "pddl/blocksworld/blocks-4.pddl",
+               ROOT / "geometry/blocks-4.yaml")
+    sol = hybrid.plan(hybrid.load(d, p, scene=s), seed=0)
+    assert sol.feasible and sol.path is not None and sol.path.feasible
+    res = validate(d, p, sol.to_json(), scene=s)
+    assert res.valid, res.reasons
