@@ -270,9 +270,8 @@ def _hard_deadline(deadline: float | None):
 
     Only in the main thread of a POSIX process (signals); elsewhere the time
     limit stays the soft one the search and the candidate loop check."""
-    usable = (deadline is not None and hasattr(signal, "setitimer")
-              and threading.current_thread() is threading.main_thread())
-    if not usable:
+    if (deadline is None or not hasattr(signal, "setitimer")
+            or threading.current_thread() is not threading.main_thread()):
         yield
         return
 
