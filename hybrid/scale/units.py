@@ -84,6 +84,7 @@ class PlanUnit:
 
     def describe(self) -> dict[str, Any]:
         return {"key": self.key, "instance": self.instance.name, "objects": self.instance.objects,
+                "source": self.instance.kind, "scene": self.instance.scene,
                 "strategy": self.strategy, "options": canonical_options(self.options),
                 "seed": self.seed, "levels": self.levels, "time_limit": self.time_limit,
                 **dict(self.tags)}

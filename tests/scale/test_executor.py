@@ -70,3 +70,11 @@ def test_bad_executor_arguments():
         LocalExecutor(0)
     with pytest.raises(InputError):
         make_executor("local", 2, address="auto")
+
+
+def test_ray_missing_is_an_input_error(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(InputError, match="hybrid\\[ray\\]"):
+        make_executor("ray", 2)
