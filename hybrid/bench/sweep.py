@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
         except ImportError:
             kinds.remove("ray")
     rows: list[dict[str, Any]] = []
-    reference: dict[str, tuple] | None = None
+    reference: dict[str, dict[str, Any]] | None = None
     base: dict[str, float] = {}
     with tempfile.TemporaryDirectory(prefix="hybrid-bench-sweep-") as tmp:
         for kind in kinds:

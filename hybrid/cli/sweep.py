@@ -77,6 +77,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="local process pool (default), Ray (pip install 'hybrid[ray]') or "
                         "inline (this process, one at a time: for debugging)")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start Ray locally)")
+    p.add_argument("--unit-timeout", type=float, metavar="S",
+                   help="seconds per run before its worker is killed (a failed row); default none")
     p.add_argument("--out", required=True, metavar="ROWS.jsonl", help="result rows, one JSON per line")
     p.add_argument("--resume", action="store_true", help="skip units already in --out")
     p.add_argument("--retry-failed", action="store_true", help="with --resume: rerun failed rows")
@@ -136,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     progress = None
     if not args.quiet and sys.stderr.isatty():
         progress = _Progress()
-    executor = make_executor(args.executor, args.workers, args.address)
+    executor = make_executor(args.executor, args.workers, args.address, args.unit_timeout)
     interrupted = False
     result = None
     try:

@@ -16,13 +16,19 @@ suspect it is the culprit, with several each is re-run *alone* on a fresh pool
 (a death then names its unit exactly, and the innocent ones finish). Processes
 use the ``spawn`` start method: no fork of a parent holding threads or locks,
 and the same behaviour on Linux and macOS.
+
+``timeout`` (seconds per unit, counted from its submission, so the first units
+of a fresh pool include the workers' start-up): a unit past it gets a failed
+row; its pool is killed (a process pool cannot stop one task) and the other
+units in flight are re-run as above.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import time
 from collections import deque
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol, Self
@@ -55,10 +61,13 @@ class LocalExecutor:
 
     name = "local"
 
-    def __init__(self, workers: int = 2) -> None:
+    def __init__(self, workers: int = 2, timeout: float | None = None) -> None:
         if workers < 1:
             raise InputError(f"--workers must be >= 1, got {workers}", field="--workers")
+        if timeout is not None and not timeout > 0:
+            raise InputError(f"--unit-timeout must be > 0, got {timeout}", field="--unit-timeout")
         self.workers = workers
+        self.timeout = timeout
         self._ctx = multiprocessing.get_context("spawn")
         self._pool: ProcessPoolExecutor | None = None
         self.restarts = 0
@@ -110,14 +119,15 @@ class LocalExecutor:
     def map_unordered(self, units: Iterable[Any]) -> Iterator[dict[str, Any]]:
         todo: Iterator[Any] = iter(units)
         suspects: deque[Any] = deque()
-        inflight: dict[Future, tuple[Any, bool]] = {}  # future -> (unit, run alone?)
+        inflight: dict[Future, tuple[Any, bool, float]] = {}  # future -> (unit, alone?, start)
+        expired: set[int] = set()  # id() of units past the timeout (their pool is killed)
         exhausted = False
         while True:
             # fill: suspects run one at a time, alone; others up to `workers` at once
             if suspects:
                 if not inflight:
                     u = suspects.popleft()
-                    inflight[self.submit(u)] = (u, True)
+                    inflight[self.submit(u)] = (u, True, time.perf_counter())
             else:
                 while not exhausted and len(inflight) < self.workers:
                     try:
@@ -126,51 +136,71 @@ class LocalExecutor:
                         exhausted = True
                         break
                     try:
-                        inflight[self.submit(u)] = (u, False)
+                        f = self.submit(u)
                     except BrokenProcessPool:
                         # broken between our checks: retry this one on a fresh pool
                         self._restart()
-                        inflight[self.submit(u)] = (u, False)
+                        f = self.submit(u)
+                    inflight[f] = (u, False, time.perf_counter())
             if not inflight:
                 if exhausted and not suspects:
                     return
                 continue
-            done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+            wait_s = None
+            if self.timeout is not None:
+                first = min(t for _, _, t in inflight.values())
+                wait_s = max(0.0, first + self.timeout - time.perf_counter())
+            done, _ = wait(list(inflight), timeout=wait_s, return_when=FIRST_COMPLETED)
+            if not done:  # a unit ran past the timeout: kill the pool, settle below
+                now = time.perf_counter()
+                expired |= {id(u) for u, _, t in inflight.values()
+                            if now - t >= self.timeout}  # type: ignore[operator]
+                self._kill_workers()
+                done, _ = wait(list(inflight), timeout=30, return_when=FIRST_COMPLETED)
             broken = False
             before = len(suspects)
             for f in done:
-                unit, alone = inflight.pop(f)
-                try:
-                    row = f.result()
-                except BrokenProcessPool as exc:
-                    broken = True
-                    if alone:
-                        yield failed_row(unit, f"{DIED}: {exc}", executor=self.name)
-                    else:
-                        suspects.append(unit)
-                    continue
-                except Exception as exc:  # noqa: BLE001 -- e.g. the unit could not be pickled
-                    row = failed_row(unit, f"{type(exc).__name__}: {exc}")
-                row.setdefault("executor", self.name)
-                yield row
+                unit, alone, _t = inflight.pop(f)
+                row = yield from self._settle(f, unit, alone, expired, suspects)
+                broken |= row is None
             if broken:
                 # every other future of the broken pool fails too: collect them
                 for f in list(inflight):
-                    unit, _alone = inflight.pop(f)
-                    try:
-                        row = f.result()
-                    except BrokenProcessPool:
-                        suspects.append(unit)
-                        continue
-                    except Exception as exc:  # noqa: BLE001
-                        row = failed_row(unit, f"{type(exc).__name__}: {exc}")
-                    row.setdefault("executor", self.name)
-                    yield row
+                    unit, _alone, _t = inflight.pop(f)
+                    yield from self._settle(f, unit, False, expired, suspects)
                 if len(suspects) - before == 1:
                     # the only unit in flight killed its worker: no need to re-run it
                     yield failed_row(suspects.pop(), f"{DIED} (pool restarted)",
                                      executor=self.name)
                 self._restart()
+
+    def _settle(self, f: Future, unit: Any, alone: bool, expired: set[int],
+                suspects: deque[Any]) -> Generator[dict[str, Any], None, dict[str, Any] | None]:
+        """Yield the row of a finished future; None (and a suspect) for a broken pool."""
+        try:
+            row = f.result()
+        except BrokenProcessPool as exc:
+            if id(unit) in expired:
+                row = failed_row(unit, f"timed out after {self.timeout:g} s (worker killed)",
+                                 executor=self.name)
+                yield row
+                return None
+            if alone:
+                yield failed_row(unit, f"{DIED}: {exc}", executor=self.name)
+            else:
+                suspects.append(unit)
+            return None
+        except Exception as exc:  # noqa: BLE001 -- e.g. the unit could not be pickled
+            row = failed_row(unit, f"{type(exc).__name__}: {exc}")
+        row.setdefault("executor", self.name)
+        yield row
+        return row
+
+    def _kill_workers(self) -> None:
+        pool = self._pool
+        for p in list(getattr(pool, "_processes", {}).values()) if pool else []:
+            if p.is_alive():
+                p.kill()
 
 
 class InlineExecutor:
@@ -201,16 +231,18 @@ class InlineExecutor:
         pass
 
 
-def make_executor(kind: str = "local", workers: int = 2, address: str | None = None) -> Any:
-    """``local`` (process pool) or ``ray`` (needs ``pip install hybrid[ray]``)."""
+def make_executor(kind: str = "local", workers: int = 2, address: str | None = None,
+                  timeout: float | None = None) -> Any:
+    """``local`` (process pool), ``ray`` (needs ``pip install hybrid[ray]``) or
+    ``inline``; ``timeout``: seconds per unit before its worker is killed."""
     if kind == "local":
         if address:
             raise InputError("--address is for --executor ray", field="--address")
-        return LocalExecutor(workers)
+        return LocalExecutor(workers, timeout)
     if kind == "inline":
         return InlineExecutor()
     if kind == "ray":
         from hybrid.scale.ray_executor import RayExecutor
 
-        return RayExecutor(workers, address=address)
+        return RayExecutor(workers, address=address, timeout=timeout)
     raise InputError(f"unknown executor '{kind}'; expected local or ray", field="--executor")

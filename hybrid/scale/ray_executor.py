@@ -35,9 +35,12 @@ class RayExecutor:
     name = "ray"
 
     def __init__(self, workers: int = 2, address: str | None = None,
-                 inflight_per_worker: int = 2) -> None:
+                 inflight_per_worker: int = 2, timeout: float | None = None) -> None:
         if workers < 1:
             raise InputError(f"--workers must be >= 1, got {workers}", field="--workers")
+        if timeout is not None and not timeout > 0:
+            raise InputError(f"--unit-timeout must be > 0, got {timeout}", field="--unit-timeout")
+        self.timeout = timeout
         self.workers = workers
         self.address = address
         self.inflight = max(1, inflight_per_worker) * workers
@@ -85,22 +88,27 @@ class RayExecutor:
         self.start()
         return self._remote.remote(unit).future()
 
-    def _row(self, ref: Any, unit: Any) -> dict[str, Any]:
+    def _row(self, ref: Any, unit: Any, expired: bool = False) -> dict[str, Any]:
         ray = self._ray
         try:
             row = ray.get(ref)
         except ray.exceptions.WorkerCrashedError as exc:
             row = failed_row(unit, f"worker process died: {exc}")
         except ray.exceptions.RayError as exc:
-            row = failed_row(unit, f"{type(exc).__name__}: {exc}")
+            msg = (f"timed out after {self.timeout:g} s (task cancelled)" if expired
+                   else f"{type(exc).__name__}: {exc}")
+            row = failed_row(unit, msg)
         row.setdefault("executor", self.name)
         return row
 
     def map_unordered(self, units: Iterable[Any]) -> Iterator[dict[str, Any]]:
+        """Rows as tasks finish. The timeout counts from a task's submission; up to
+        ``2 x workers`` tasks are queued, so it includes some queueing."""
         self.start()
         ray = self._ray
         todo = iter(units)
-        inflight: dict[Any, Any] = {}
+        inflight: dict[Any, tuple[Any, float]] = {}
+        expired: set[Any] = set()
         exhausted = False
         while True:
             while not exhausted and len(inflight) < self.inflight:
@@ -109,9 +117,21 @@ class RayExecutor:
                 except StopIteration:
                     exhausted = True
                     break
-                inflight[self._remote.remote(u)] = u
+                inflight[self._remote.remote(u)] = (u, time.perf_counter())
             if not inflight:
                 return
-            ready, _ = ray.wait(list(inflight), num_returns=1)
+            wait_s = None
+            if self.timeout is not None:
+                first = min(t for _, t in inflight.values())
+                wait_s = max(0.0, first + self.timeout - time.perf_counter())
+            ready, _ = ray.wait(list(inflight), num_returns=1, timeout=wait_s)
+            if not ready:
+                now = time.perf_counter()
+                for ref, (_u, t) in inflight.items():
+                    if ref not in expired and now - t >= self.timeout:  # type: ignore[operator]
+                        expired.add(ref)
+                        ray.cancel(ref, force=True)
+                continue
             for ref in ready:
-                yield self._row(ref, inflight.pop(ref))
+                unit, _t = inflight.pop(ref)
+                yield self._row(ref, unit, ref in expired)

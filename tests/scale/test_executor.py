@@ -78,3 +78,19 @@ def test_ray_missing_is_an_input_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     with pytest.raises(InputError, match="hybrid\\[ray\\]"):
         make_executor("ray", 2)
+
+
+def test_unit_past_the_timeout_is_a_failed_row_and_the_rest_finish():
+    with LocalExecutor(2) as ex:
+        warm = list(ex.map_unordered([FaultUnit("w1", "ok", 1, delay=0.2),
+                                      FaultUnit("w2", "ok", 2, delay=0.2)]))
+        assert all(r["status"] == "ok" for r in warm)
+        ex.timeout = 3.0  # on a warm pool: the clock is the unit's, not the spawn's
+        units = [FaultUnit("slow", "ok", 3, delay=120), FaultUnit("c", "ok", 4),
+                 FaultUnit("d", "ok", 5)]
+        rows = _by_key(list(ex.map_unordered(units)))
+    assert rows[units[0].key]["status"] == "failed"
+    assert "timed out after 3 s" in rows[units[0].key]["error"]
+    assert rows[units[1].key]["value"] == 8 and rows[units[2].key]["value"] == 10
+    with pytest.raises(InputError):
+        LocalExecutor(2, timeout=0)

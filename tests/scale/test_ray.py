@@ -44,3 +44,15 @@ def test_ray_worker_that_raises_or_dies_is_a_failed_row(ray_ex):
     assert "died" in rows[units[1].key]["error"]
     assert rows[units[2].key]["status"] == "failed"
     assert "raised on purpose" in rows[units[2].key]["error"]
+
+
+def test_ray_task_past_the_timeout_is_cancelled_and_reported(ray_ex):
+    ray_ex.timeout = 3.0
+    try:
+        units = [FaultUnit("slow", "ok", 1, delay=120), FaultUnit("quick", "ok", 2)]
+        rows = {r["key"]: r for r in ray_ex.map_unordered(units)}
+    finally:
+        ray_ex.timeout = None
+    assert rows[units[1].key]["value"] == 4
+    assert rows[units[0].key]["status"] == "failed"
+    assert "timed out after 3 s" in rows[units[0].key]["error"]
