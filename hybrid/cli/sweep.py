@@ -70,13 +70,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--levels", choices=("end", "keyframes", "path"), default="end",
                    help="last level to run (default end)")
     p.add_argument("--time-limit", type=float, metavar="S", help="per-run time limit in seconds")
-    p.add_argument("--top-k", type=int, default=5, metavar="K")
+    p.add_argument("--top-k", type=int, default=5, metavar="K",
+                   help="candidates refined by levels 2/3 (default 5)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
                    help="parallel workers (default: the number of CPUs)")
     p.add_argument("--executor", choices=("local", "ray", "inline"), default="local",
                    help="local process pool (default), Ray (pip install 'hybrid[ray]') or "
                         "inline (this process, one at a time: for debugging)")
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start Ray locally)")
+    p.add_argument("--address", metavar="ADDR",
+                   help="Ray cluster address, e.g. auto or ray://HOST:10001 (default: start Ray "
+                        "locally with --workers CPUs; on a cluster --workers sets how many runs "
+                        "are in flight, x2)")
     p.add_argument("--unit-timeout", type=float, metavar="S",
                    help="seconds per run before its worker is killed (a failed row); default none")
     p.add_argument("--out", required=True, metavar="ROWS.jsonl", help="result rows, one JSON per line")

@@ -2,7 +2,9 @@
 
 Spread is the inter-quartile range (q25..q75), robust to the few runs a noisy
 machine makes slow. Score statistics are over rows that finished with a finite
-objective; ``feasible`` counts rows whose levels run were all feasible.
+objective; ``feasible`` counts rows whose levels run were all feasible. Time is
+``hybrid.plan``'s (search and the levels run), not loading the instance
+(``load_s`` in the rows) nor process start-up.
 """
 
 from __future__ import annotations
