@@ -14,8 +14,9 @@ Modelling choices (why): wood-like density (600 kg/m^3), friction 0.8;
 ``multiccd`` so that flat faces resting on flat faces get several contact
 points (one point would let a post rock on a board); elliptic friction cones
 with ``impratio`` 10 and ``noslip`` iterations to remove the creep of soft
-contacts; a 1 ms timestep and stiff contacts (``solref`` 5 ms) so a thin board
-does not sink through its supports. A cup is simulated as a solid cylinder of
+contacts; a 1 ms timestep and stiff contacts (see :data:`CONTACTS`: the result
+of a delicately balanced tower depends on contact compliance, so a "soft"
+preset is there to measure robustness). A cup is simulated as a solid cylinder of
 its outer size. MuJoCo is deterministic for a given model on one thread, so the
 same inputs give the same drift.
 
@@ -37,8 +38,12 @@ DURATION = 2.0  # s
 TIMESTEP = 1e-3  # s
 DENSITY = 600.0  # kg/m^3 (wood)
 FRICTION = 0.8
-SOLREF = "0.005 1"
-SOLIMP = "0.95 0.99 0.001"
+# Contact presets, (solref, solimp). "stiff" (the default) is close to hard wood: a 2 ms
+# time constant (>= 2 timesteps, as MuJoCo requires) and impedance 0.99-0.999 within
+# 1 mm, so a 10-piece assembly on one post sinks < 1 mm. "soft" (5 ms, 0.95-0.99) lets
+# heavy contacts give by ~1 mm: a delicately balanced tower (centre of mass a few mm
+# inside its support) then tips, so it is a robustness test, stricter than reality.
+CONTACTS = {"stiff": ("0.002 1", "0.99 0.999 0.001"), "soft": ("0.005 1", "0.95 0.99 0.001")}
 CHUNK = 50  # steps between drift samples (mj_step(nstep=...) runs them in C)
 
 
@@ -61,6 +66,7 @@ class PhysicsReport:
     duration_s: float
     timestep_s: float
     tol_m: float
+    contacts: str = "stiff"
     objects: dict[str, ObjectDrift] = field(default_factory=dict)
 
     @property
@@ -86,7 +92,7 @@ class PhysicsReport:
 
     def to_json(self) -> dict[str, Any]:
         return {"stands": self.stands, "duration_s": self.duration_s,
-                "timestep_s": self.timestep_s, "tol_m": self.tol_m,
+                "timestep_s": self.timestep_s, "tol_m": self.tol_m, "contacts": self.contacts,
                 "max_drift_m": self.max_drift_m, "failed": self.failed,
                 "objects": {n: o.to_json() for n, o in sorted(self.objects.items())}}
 
@@ -128,9 +134,17 @@ def _pose(scene: Any, poses: Mapping[str, Any], name: str) -> np.ndarray:
 
 
 def build_mjcf(scene: Any, poses: Mapping[str, Any], *, timestep: float = TIMESTEP,
-               density: float = DENSITY, friction: float = FRICTION) -> str:
+               density: float = DENSITY, friction: float = FRICTION,
+               contacts: str = "stiff") -> str:
     """The MJCF text of the scene's objects at ``poses`` (name -> x y z qw qx qy qz;
-    objects without a pose stay where the scene puts them)."""
+    objects without a pose stay where the scene puts them); ``contacts`` one of
+    :data:`CONTACTS`."""
+    if contacts not in CONTACTS:
+        from hybrid.errors import InputError
+
+        raise InputError(f"unknown contact model '{contacts}'; expected one of "
+                         f"{', '.join(CONTACTS)}", field="contacts")
+    solref, solimp = CONTACTS[contacts]
     names = sorted(scene.objects)
     static, bodies = [], []
     for n in names:
@@ -148,7 +162,7 @@ def build_mjcf(scene: Any, poses: Mapping[str, Any], *, timestep: float = TIMEST
     <flag multiccd="enable"/>
   </option>
   <default>
-    <geom friction="{friction:g} 0.01 0.0001" solref="{SOLREF}" solimp="{SOLIMP}"
+    <geom friction="{friction:g} 0.01 0.0001" solref="{solref}" solimp="{solimp}"
           condim="4" margin="0" rgba="0.7 0.6 0.4 1"/>
   </default>
   <worldbody>
@@ -160,8 +174,10 @@ def build_mjcf(scene: Any, poses: Mapping[str, Any], *, timestep: float = TIMEST
 
 
 def simulate(scene: Any, poses: Mapping[str, Any], duration: float = DURATION, *,
-             timestep: float = TIMESTEP, tol: float = DRIFT_TOL) -> PhysicsReport:
-    """Let the configuration ``poses`` evolve under gravity for ``duration`` s.
+             timestep: float = TIMESTEP, tol: float = DRIFT_TOL,
+             contacts: str = "stiff") -> PhysicsReport:
+    """Let the configuration ``poses`` evolve under gravity for ``duration`` s
+    (``contacts``: a preset of :data:`CONTACTS`).
 
     Raises ImportError when MuJoCo is missing (see :func:`available`).
     """
@@ -172,13 +188,15 @@ def simulate(scene: Any, poses: Mapping[str, Any], duration: float = DURATION, *
 
         raise InputError(f"physics duration must be a positive number of seconds, got {duration}",
                          field="physics-time")
-    model = mujoco.MjModel.from_xml_string(build_mjcf(scene, poses, timestep=timestep))
+    model = mujoco.MjModel.from_xml_string(build_mjcf(scene, poses, timestep=timestep,
+                                                      contacts=contacts))
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     movable = sorted(n for n, o in scene.objects.items() if not o.fixed)
     ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in movable],
                    dtype=int)
-    report = PhysicsReport(duration_s=float(duration), timestep_s=float(timestep), tol_m=float(tol))
+    report = PhysicsReport(duration_s=float(duration), timestep_s=float(timestep), tol_m=float(tol),
+                           contacts=contacts)
     if len(ids) == 0:
         return report
     p0 = data.xpos[ids].copy()

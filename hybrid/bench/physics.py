@@ -10,7 +10,10 @@ of mass inside the support hull) and a MuJoCo simulation of ``--duration`` s
 row gives the fractions. Disagreements between the two columns are the point:
 the static check is a model, the simulator an independent judge. ``pen_pairs``
 counts object pairs that interpenetrate by more than 2 mm in the final
-configuration (the simulator pushes those apart violently).
+configuration (the simulator pushes those apart violently). ``physics_stands``
+uses the default "stiff" contacts (hard wood); ``stands_soft`` repeats the
+simulation with "soft" contacts that give ~1 mm under load, a robustness test
+that a delicately balanced tower fails.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import argparse
 
 DESCRIPTION = "fraction of planned towers that stand in MuJoCo vs. the static-stability check"
 COLUMNS = ["instance", "objects", "placed", "score", "feasible", "static_check", "pen_pairs",
-           "physics_stands", "max_drift_m", "worst", "plan_s", "sim_s"]
+           "physics_stands", "max_drift_m", "worst", "stands_soft", "plan_s", "sim_s"]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -75,6 +78,8 @@ def run(args: argparse.Namespace) -> list[dict]:
                            max_drift_m=rep.max_drift_m,
                            worst=max(rep.objects, key=lambda n: rep.objects[n].drift_m, default=None),
                            sim_s=time.perf_counter() - t1)
+                row["stands_soft"] = simulate(problem.scene, final, duration=args.duration,
+                                              contacts="soft").stands
             rows.append(row)
     judged = [r for r in rows if "physics_stands" in r]
     n = max(1, len(judged))
@@ -82,5 +87,6 @@ def run(args: argparse.Namespace) -> list[dict]:
                  "feasible": sum(bool(r["feasible"]) for r in rows) / max(1, len(rows)),
                  "static_check": sum(r["static_check"] for r in judged) / n,
                  "physics_stands": sum(r["physics_stands"] for r in judged) / n,
+                 "stands_soft": sum(r["stands_soft"] for r in judged) / n,
                  "max_drift_m": max((r["max_drift_m"] for r in judged), default=None)})
     return rows

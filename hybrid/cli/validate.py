@@ -24,6 +24,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "hybrid[physics]); an object drifting >= 1 cm fails")
     p.add_argument("--physics-time", type=float, default=2.0, metavar="S",
                    help="simulated seconds for --physics (default 2)")
+    p.add_argument("--physics-contacts", choices=("stiff", "soft"), default="stiff",
+                   help="contact model for --physics: stiff (hard wood, default) or soft "
+                        "(gives ~1 mm under load: a robustness test)")
     p.set_defaults(func=run)
 
 
@@ -66,11 +69,13 @@ def _physics(args: argparse.Namespace, doc: dict, scene: str | None, res) -> Non
         res.reasons.append("physics: the report has no final poses to simulate")
         res.valid = False
         return
-    rep = simulate(load_scene(scene), doc["final_poses"], duration=args.physics_time)
+    rep = simulate(load_scene(scene), doc["final_poses"], duration=args.physics_time,
+                   contacts=args.physics_contacts)
     res.checks["physics"] = rep.to_json()
     res.reasons += rep.reasons()
     res.valid = not res.reasons
-    print(f"physics: {len(rep.objects)} objects simulated for {rep.duration_s:g} s, "
+    print(f"physics: {len(rep.objects)} objects simulated for {rep.duration_s:g} s "
+          f"({rep.contacts} contacts), "
           f"max drift {rep.max_drift_m * 1000:.2f} mm -> "
           + ("stands" if rep.stands else f"{len(rep.failed)} object(s) do not stand"))
     for n, o in sorted(rep.objects.items()):

@@ -34,8 +34,9 @@ def _two_posts(board_x: float = 0.6) -> dict:
             "b1": [board_x, 0.0, TOP + 0.21, *Q]}
 
 
-def test_board_on_two_posts_stands(scene):
-    rep = simulate(scene, _two_posts())
+@pytest.mark.parametrize("contacts", ["stiff", "soft"])
+def test_board_on_two_posts_stands(scene, contacts):
+    rep = simulate(scene, _two_posts(), contacts=contacts)
     assert rep.stands, rep.reasons()
     assert rep.max_drift_m < 2e-3
     assert set(rep.objects) == {"c1", "c2", "b1", "k1"}  # fixed tables are not bodies
@@ -44,10 +45,11 @@ def test_board_on_two_posts_stands(scene):
     assert not check_configuration(scene, _two_posts())[0]
 
 
-def test_board_overhanging_one_post_falls(scene):
+@pytest.mark.parametrize("contacts", ["stiff", "soft"])
+def test_board_overhanging_one_post_falls(scene, contacts):
     # the board's left end rests on c1 only: its centre of mass is 0.2 m beyond the post
     poses = {"c1": [0.5, 0.0, TOP + 0.1, *Q], "b1": [0.72, 0.0, TOP + 0.21, *Q]}
-    rep = simulate(scene, poses)
+    rep = simulate(scene, poses, contacts=contacts)
     assert not rep.stands
     assert "b1" in rep.failed
     assert rep.objects["b1"].drift_m > 5 * DRIFT_TOL
@@ -76,11 +78,13 @@ def test_mjcf_has_static_tables_and_free_pieces(scene):
     assert 'name="target" type="box" size="0.5 0.5 0.02"' in xml
 
 
-def test_bad_duration_is_input_error(scene):
+def test_bad_duration_or_contacts_is_input_error(scene):
     from hybrid.errors import InputError
 
     with pytest.raises(InputError):
         simulate(scene, {}, duration=0.0)
+    with pytest.raises(InputError, match="contact model"):
+        simulate(scene, {}, contacts="rubber")
 
 
 @pytest.fixture(scope="module")
