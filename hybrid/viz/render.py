@@ -51,16 +51,24 @@ def render_configuration(scene: Any, poses: Mapping[str, Any], path: str | Path,
     fig = plt.figure(figsize=(7, 7))
     ax = fig.add_subplot(projection="3d")
     pts = []
+    faces_all, colors = [], []
+    fc = np.asarray(scene.objects[focus].position[:2]) if focus in scene.objects else None
     for name, obj in scene.objects.items():
         v = np.asarray(poses.get(name, np.r_[obj.position, obj.quaternion]), float)
         R, p = _rot(v[3:7]), v[:3]
+        near = fc is None or name == focus or np.linalg.norm(p[:2] - fc) < 0.8
+        if not near:  # the side table and what still lies on it: off the picture
+            continue
         faces = (_box_faces(obj.size, R, p) if obj.shape == "box"
                  else _cylinder_faces(obj.size[0], obj.size[1], R, p))
         color = tuple(obj.color[:3]) if getattr(obj, "color", None) else (0.7, 0.7, 0.7)
-        ax.add_collection3d(Poly3DCollection(faces, facecolors=color, edgecolors=(0, 0, 0, 0.25),
-                                             linewidths=0.3, alpha=0.95 if not obj.fixed else 0.5))
-        if focus is None or obj.fixed is False and np.linalg.norm(p[:2] - scene.objects[focus].position[:2]) < 0.8:
+        faces_all += faces
+        colors += [(*color, 0.6 if obj.fixed else 1.0)] * len(faces)
+        if not obj.fixed:
             pts.append(p)
+    # one collection: matplotlib depth-sorts faces within a collection only
+    ax.add_collection3d(Poly3DCollection(faces_all, facecolors=colors, edgecolors=(0, 0, 0, 0.3),
+                                         linewidths=0.3))
     if focus is not None and focus in scene.objects:
         pts.append(scene.objects[focus].position)
     P = np.array(pts) if pts else np.zeros((1, 3))
