@@ -56,7 +56,8 @@ class DefaultBackend:
                  level1: Level1Options | None = None,
                  keyframes_fn: Callable[..., KeyframesResult] | None = None,
                  path_fn: Callable[..., PathResult] | None = None,
-                 geometry: Any = None, action_cost_weight: float = 1e-3):
+                 geometry: Any = None, action_cost_weight: float = 1e-3,
+                 cache_size: int = 20_000):
         """``action_cost_weight`` per unit of plan cost is subtracted from the
         level-1 score (the paper's control costs, in their simplest form): it only
         breaks near-ties, so among skeletons reaching the same end structure the
@@ -67,6 +68,7 @@ class DefaultBackend:
         self.geometry = geometry if geometry is not None else geometry_from_scene(scene)
         self.level1 = level1 or Level1Options()
         self.action_cost_weight = float(action_cost_weight)
+        self.cache_size = int(cache_size)  # level-1 results kept (~9 KB each)
         self._keyframes_fn, self._path_fn = keyframes_fn, path_fn
         self._cache: dict[tuple, EndStateResult] = {}
         self._stats = {"end_state_calls": 0, "end_state_solves": 0, "cache_hits": 0,
@@ -88,6 +90,8 @@ class DefaultBackend:
             return self._charge(replace(hit, cached=True), skeleton)
         res = solve_end_state(ks, self.geometry, self.objective, self.level1)
         self._cache[key] = res
+        if len(self._cache) > self.cache_size:  # bounded memory on long runs: drop the oldest
+            del self._cache[next(iter(self._cache))]
         self._stats["end_state_solves"] += 1
         self._stats["end_state_time_s"] += time.perf_counter() - t0
         return self._charge(res, skeleton)

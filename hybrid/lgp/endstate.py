@@ -182,6 +182,10 @@ def solve_end_state(
                               time_s=time.perf_counter() - t0)
     space = build_space(structure, geometry)
     reward = float(objective.reward(structure, space))
+    if np.isnan(reward) or reward == float("inf"):
+        return EndStateResult(feasible=False, cost=float("inf"), reward=reward,
+                              status=f"numerical-fault: reward is {reward}",
+                              time_s=time.perf_counter() - t0)
     if space.mismatch:
         return EndStateResult(
             feasible=False, cost=float("inf"), reward=reward,
@@ -209,7 +213,6 @@ def solve_end_state(
         ws = warm_start(nlp, x0, iterations=opt.warm_iterations, relax=opt.warm_relax)
         x0 = ws.x
         terms["warm_qp_iterations"] = float(ws.iterations)
-        terms["warm_time_s"] = ws.time_s
     if solver is None:
         from hybrid.komo.solver import solve as solver
     if nlp.dim:

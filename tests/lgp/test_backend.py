@@ -137,3 +137,15 @@ def test_default_backend_runs_level2_through_komo_and_forwards_level3():
     assert p.status == "stub" and calls[0][0] == a and calls[0][1] is kf
     st = be.stats()
     assert st["keyframes_calls"] == 1 and st["path_calls"] == 1
+
+
+def test_level1_cache_is_bounded():
+    task, scene = _tower("tower-6-s0")
+    be = DefaultBackend(task, scene, get_objective("tower"), cache_size=2)
+    rng = np.random.default_rng(1)
+    keys = set()
+    for _ in range(8):
+        ro = task.rollout(rng, 12)
+        be.end_state(ro.actions)
+        keys.add(be.structure(ro.actions).key())
+    assert len(keys) > 2 and be.stats()["cache_size"] <= 2

@@ -70,9 +70,6 @@ def test_search_continues_past_faults(mode, search, tower6_problem):
     assert math.isfinite(sol.objective) and sol.objective > 20  # a real tower instead
 
 
-@pytest.mark.xfail(strict=True, reason="level 1 (hybrid/lgp/endstate.py) keeps feasible=True "
-                   "when the objective's reward is NaN; only the search's isfinite(score) "
-                   "guard drops it: the result should say 'numerical-fault: reward'")
 def test_nan_reward_is_marked_failed(tower6_problem, skeleton):
     be = DefaultBackend(tower6_problem.task, tower6_problem.scene,
                         NaNObjective(poison=POISON, mode="reward"))
