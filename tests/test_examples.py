@@ -25,6 +25,9 @@ def test_tower_rerun(tmp_path):
     ents = read_back(tmp_path / "tower.rrd")
     assert "path" in ents["/world/objects/c1"] and "keyframe" in ents["/world/objects/c1"]
     assert "search" in ents["/search/best"]
+    assert "solver" in ents["/solver/path/sos"] and "solver" in ents["/solver/keyframes/max_eq"]
+    assert "path" in ents["/world/robot/gripper"]  # the robot moves along the path
+    assert any(e.startswith("/world/robot/") and e.endswith("/geom") for e in ents)
 
 
 def test_custom_objective():

@@ -234,6 +234,7 @@ def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResul
                           evaluations=res.evaluations, status=res.status, q=X,
                           poses=_poses(mp, m.chain, X, m.bodies))
     out.final_poses = dict(end.poses)  # type: ignore[attr-defined]  # the path's place targets
+    out.history = list(res.history)  # type: ignore[attr-defined]  # for loggers
     return out
 
 
@@ -271,11 +272,13 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
     if feasible and sweep < -SWEEP_TOL:
         feasible = False
         status = f"collision between time slices ({-sweep * 1000:.1f} mm at {steps} steps per phase)"
-    return PathResult(feasible=feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
-                      time_s=time.perf_counter() - t0, iterations=res.iterations,
-                      evaluations=res.evaluations, status=status + (f"; {refinements} time-grid refinement(s)"
-                                                                    if refinements else ""),
-                      q=X, steps_per_phase=steps, poses=_poses(mp, m.chain, X, m.bodies))
+    out = PathResult(feasible=feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
+                     time_s=time.perf_counter() - t0, iterations=res.iterations,
+                     evaluations=res.evaluations, status=status + (f"; {refinements} time-grid refinement(s)"
+                                                                   if refinements else ""),
+                     q=X, steps_per_phase=steps, poses=_poses(mp, m.chain, X, m.bodies))
+    out.history = list(res.history)  # type: ignore[attr-defined]  # for loggers
+    return out
 
 
 def between_slices_clearance(mp: Any, X: np.ndarray, start: np.ndarray, points: int = 4) -> float:

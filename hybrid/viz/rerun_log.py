@@ -109,6 +109,19 @@ class RerunLogger:
                 arch = rr.Cylinders3D(lengths=[h], radii=[r], colors=rgb and [rgb],
                                       fill_mode="solid", labels=[name])
             self.rec.log(f"{ent}/shape", arch, static=True)
+        robot = getattr(scene, "robot", None)
+        for j in getattr(robot, "joints", ()):  # link shapes, in their joint frame
+            for k, sh in enumerate(j.shapes):
+                ent = f"world/robot/{j.name}/shape{k}"
+                rgb = [int(255 * c) for c in sh.color[:3]]
+                self.rec.log(ent, rr.Transform3D(translation=np.asarray(sh.origin.t, float),
+                                                 mat3x3=np.asarray(sh.origin.R, float)), static=True)
+                if sh.shape == "box":
+                    arch = rr.Boxes3D(half_sizes=[[v / 2 for v in sh.size]], colors=[rgb], fill_mode="solid")
+                else:
+                    arch = rr.Cylinders3D(lengths=[sh.size[1]], radii=[sh.size[0]], colors=[rgb],
+                                          fill_mode="solid")
+                self.rec.log(f"{ent}/geom", arch, static=True)
         initial = {n: np.r_[o.position, o.quaternion] for n, o in scene.objects.items()}
         for tl in ("search", "keyframe", "path"):
             self._time(tl, 0)
@@ -192,6 +205,14 @@ class RerunLogger:
                     grip.append(np.asarray(g)[:3])
             if grip:
                 self.rec.log("world/gripper_trace", rr.LineStrips3D([np.array(grip)]), static=True)
+        for level in ("keyframes", "path"):  # solver cost and violations per outer iteration
+            hist = getattr(getattr(solution, level, None), "history", None) or []
+            for i, h in enumerate(hist):
+                self._time("solver", i)
+                for key in ("sos", "max_eq", "max_ineq"):
+                    v = h.get(key)
+                    if v is not None and np.isfinite(v):
+                        self.rec.log(f"solver/{level}/{key}", rr.Scalars(float(v)))
         plan = getattr(solution, "plan", None)
         if plan:
             self.rec.log("plan", rr.TextDocument("\n".join(plan)), static=True)
