@@ -28,6 +28,9 @@ _DOMAIN_SECTIONS = {
 _PROBLEM_SECTIONS = {"domain", "objects", "init", "goal", "metric", "requirements", "constraints"}
 
 
+MAX_PDDL_BYTES = 16 * 2**20  # unified-planning's parser would take hours on much larger files
+
+
 @dataclass(frozen=True)
 class SourceText:
     """A PDDL file's text with comments blanked out (same offsets), for locating tokens."""
@@ -40,6 +43,11 @@ class SourceText:
     def read(cls, path: str | Path, role: str) -> SourceText:
         p = Path(path)
         try:
+            size = p.stat().st_size
+            if size > MAX_PDDL_BYTES and p.is_file():
+                raise PDDLError(f"{role} file is {size / 2**20:.1f} MiB; PDDL files over "
+                                f"{MAX_PDDL_BYTES // 2**20} MiB are refused (a 100-object tower "
+                                "problem is about 0.1 MiB)", file=p)
             raw = p.read_bytes()
         except FileNotFoundError:
             raise PDDLError(f"{role} file not found", file=p) from None
@@ -47,6 +55,10 @@ class SourceText:
             raise PDDLError(f"{role} path is a directory, expected a PDDL file", file=p) from None
         except OSError as exc:
             raise PDDLError(f"cannot read {role} file: {exc.strerror or exc}", file=p) from None
+        nul = raw.find(b"\x00")
+        if nul >= 0:
+            raise PDDLError(f"{role} file is binary (a NUL byte), not PDDL text", file=p,
+                            line=raw[:nul].count(b"\n") + 1)
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
