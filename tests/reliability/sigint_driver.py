@@ -5,6 +5,7 @@ test can send SIGINT at a known stage. Test helper, not a pytest module."""
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 
@@ -44,6 +45,10 @@ def _patch(slow_keyframes: bool) -> None:
 
 
 if __name__ == "__main__":
+    # A shell that starts a job in the background (nohup, `&` without job control)
+    # makes its children ignore SIGINT, and Python then installs no KeyboardInterrupt
+    # handler; the tests send SIGINT on purpose, so take the normal handler back.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     argv = sys.argv[1:]
     slow = bool(argv) and argv[0] == "--slow-keyframes"
     _patch(slow)

@@ -23,12 +23,12 @@ PROBLEM = ROOT / "pddl/tower/tower-6-s0.pddl"
 SCENE = ROOT / "geometry/tower-6-s0.yaml"
 
 
-def _start(tmp_path, *extra, slow_keyframes=False):
+def _start(tmp_path, *extra, slow_keyframes=False, problem=PROBLEM, scene=SCENE):
     out = tmp_path / "r.json"
     cmd = [sys.executable, str(HERE / "sigint_driver.py")]
     if slow_keyframes:
         cmd.append("--slow-keyframes")
-    cmd += ["plan", str(DOMAIN), str(PROBLEM), "--scene", str(SCENE), "--json", str(out),
+    cmd += ["plan", str(DOMAIN), str(problem), "--scene", str(scene), "--json", str(out),
             "--quiet", *extra]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=ROOT)
@@ -48,7 +48,10 @@ def _wait_for(proc, word: str, limit: float = 120.0) -> None:
 
 
 def test_sigint_during_search_keeps_best_and_exits_130(tmp_path):
-    proc, out = _start(tmp_path, "--search-opt", "rollouts=1000000", "--levels", "end")
+    # 25 objects: MCTS cannot exhaust the tree before the signal arrives (tower-6 it can)
+    proc, out = _start(tmp_path, "--search-opt", "rollouts=1000000", "--levels", "end",
+                       problem=ROOT / "pddl/tower/tower-25-s0.pddl",
+                       scene=ROOT / "geometry/tower-25-s0.yaml")
     _wait_for(proc, "best")
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
