@@ -180,3 +180,14 @@ def test_blocksworld_with_scene_reaches_goal_with_a_valid_full_path():
     assert sol.feasible and sol.path is not None and sol.path.feasible
     res = validate(d, p, sol.to_json(), scene=s)
     assert res.valid, res.reasons
+
+
+def test_bad_plugin_options_are_exit_2(capsys):
+    from hybrid.cli import main
+
+    base = ["plan", str(DOMAIN), str(PROBLEM), "--scene", str(SCENE)]
+    for extra, needle in ((["--search-opt", "bogus=1"], "valid options"),
+                          (["--search-opt", "rollouts=abc"], "expected an integer"),
+                          (["--objective", "nope"], "available: cup-height, tower")):
+        assert main(base + extra) == 2
+        assert needle in capsys.readouterr().err
