@@ -188,6 +188,9 @@ def test_bad_plugin_options_are_exit_2(capsys):
     base = ["plan", str(DOMAIN), str(PROBLEM), "--scene", str(SCENE)]
     for extra, needle in ((["--search-opt", "bogus=1"], "valid options"),
                           (["--search-opt", "rollouts=abc"], "expected an integer"),
-                          (["--objective", "nope"], "available: cup-height, tower")):
+                          (["--objective", "nope"], "unknown objective 'nope'; available: ")):
         assert main(base + extra) == 2
-        assert needle in capsys.readouterr().err
+        err = capsys.readouterr().err
+        assert needle in err
+        if "objective" in needle:  # other tests may have registered more objectives
+            assert "cup-height" in err and "tower" in err
