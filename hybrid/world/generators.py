@@ -46,16 +46,15 @@ from hybrid.world.tower import (
     CYL_HEIGHT,
     CYL_RADIUS,
     GAP,
-    MAX_TRIES,
     TABLE_THICKNESS,
     TABLE_TOP,
     _corners,
     _fmt,
     _r,
-    _separated,
     _vec,
     _wrap,
     draw_pieces,
+    scatter,
 )
 
 TABLE_NAME = "table"
@@ -143,29 +142,9 @@ def layout_stacks(rng: np.random.Generator, stacks: Sequence[Sequence[Item]],
 
 def _random_layout(rng: np.random.Generator,
                    stacks: Sequence[Sequence[Item]]) -> list[tuple[float, float, float]] | None:
-    cx, cy = TABLE_CENTER
-    ex, ey = TABLE_SIZE[0] / 2 - GAP, TABLE_SIZE[1] / 2 - GAP
-    placed = [_corners(cx, cy, 0.0, BUILD_AREA[0] / 2, BUILD_AREA[1] / 2)]
-    halves = [_stack_footprint(s) for s in stacks]
-    order = sorted(range(len(stacks)), key=lambda i: (-halves[i][0] * halves[i][1], i))
-    poses: dict[int, tuple[float, float, float]] = {}
-    for i in order:
-        hx, hy = halves[i]
-        round_ = all(it.round for it in stacks[i])
-        for _ in range(MAX_TRIES):
-            yaw = 0.0 if round_ else _r(rng.uniform(-math.pi, math.pi))
-            x = _r(rng.uniform(cx - ex, cx + ex))
-            y = _r(rng.uniform(cy - ey, cy + ey))
-            quad = _corners(x, y, yaw, hx, hy)
-            if (np.abs(quad[:, 0] - cx) > ex).any() or (np.abs(quad[:, 1] - cy) > ey).any():
-                continue
-            if all(_separated(quad, q, GAP) for q in placed):
-                placed.append(quad)
-                poses[i] = (x, y, yaw)
-                break
-        else:
-            return None
-    return [poses[i] for i in range(len(stacks))]
+    build = _corners(*TABLE_CENTER, 0.0, BUILD_AREA[0] / 2, BUILD_AREA[1] / 2)
+    return scatter(rng, [_stack_footprint(s) for s in stacks],
+                   [all(it.round for it in s) for s in stacks], TABLE_CENTER, TABLE_SIZE, [build])
 
 
 def _shelf_layout(stacks: Sequence[Sequence[Item]]) -> list[tuple[float, float, float]] | None:

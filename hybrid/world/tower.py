@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -140,29 +141,40 @@ def layout(rng: np.random.Generator, pieces: list[Piece]) -> list[tuple[float, f
     return poses
 
 
-def _random_layout(rng: np.random.Generator, pieces: list[Piece]) -> list[tuple[float, float, float]] | None:
-    cx, cy = SIDE_CENTER
-    ex, ey = SIDE_SIZE[0] / 2 - GAP, SIDE_SIZE[1] / 2 - GAP
-    order = sorted(range(len(pieces)), key=lambda i: -np.prod(pieces[i].half_xy()))
-    placed: list[np.ndarray] = []
+def scatter(rng: np.random.Generator, halves: Sequence[tuple[float, float]], round_: Sequence[bool],
+            center: tuple[float, float], size: tuple[float, float],
+            placed: Sequence[np.ndarray] = ()) -> list[tuple[float, float, float]] | None:
+    """Random non-overlapping (x, y, yaw) for footprints of half extents ``halves``
+    on a ``size`` table at ``center``, largest first, at least GAP apart from each
+    other and from the already ``placed`` corner quads; round footprints keep
+    yaw 0. None when one finds no spot in MAX_TRIES draws. Shared by every
+    generator so that the paper's scattered layout is drawn one way only."""
+    cx, cy = center
+    ex, ey = size[0] / 2 - GAP, size[1] / 2 - GAP
+    order = sorted(range(len(halves)), key=lambda i: -(halves[i][0] * halves[i][1]))
+    quads = list(placed)
     poses: dict[int, tuple[float, float, float]] = {}
     for i in order:
-        p = pieces[i]
-        hx, hy = p.half_xy()
+        hx, hy = halves[i]
         for _ in range(MAX_TRIES):
-            yaw = 0.0 if p.kind == "cylinder" else _r(rng.uniform(-math.pi, math.pi))
+            yaw = 0.0 if round_[i] else _r(rng.uniform(-math.pi, math.pi))
             x = _r(rng.uniform(cx - ex, cx + ex))
             y = _r(rng.uniform(cy - ey, cy + ey))
             quad = _corners(x, y, yaw, hx, hy)
             if (np.abs(quad[:, 0] - cx) > ex).any() or (np.abs(quad[:, 1] - cy) > ey).any():
                 continue
-            if all(_separated(quad, q, GAP) for q in placed):
-                placed.append(quad)
+            if all(_separated(quad, q, GAP) for q in quads):
+                quads.append(quad)
                 poses[i] = (x, y, yaw)
                 break
         else:
             return None
-    return [poses[i] for i in range(len(pieces))]
+    return [poses[i] for i in range(len(halves))]
+
+
+def _random_layout(rng: np.random.Generator, pieces: list[Piece]) -> list[tuple[float, float, float]] | None:
+    return scatter(rng, [p.half_xy() for p in pieces], [p.kind == "cylinder" for p in pieces],
+                   SIDE_CENTER, SIDE_SIZE)
 
 
 def _shelf_layout(pieces: list[Piece]) -> list[tuple[float, float, float]] | None:
