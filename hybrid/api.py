@@ -220,8 +220,6 @@ def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float |
             kf = be.keyframes(cand.skeleton, cand.end)
             entry["keyframes"] = {"feasible": kf.feasible, "max_eq": kf.max_eq,
                                   "max_ineq": kf.max_ineq, "status": kf.status}
-            _emit(observers, {"kind": "solver", "level": "keyframes", "sos": kf.cost,
-                              "max_eq": kf.max_eq, "max_ineq": kf.max_ineq})
             if not kf.feasible:
                 entry["pruned"] = "keyframes infeasible"
                 _emit(observers, {"kind": "pruned", "reason": f"keyframes infeasible ({kf.status})"})

@@ -191,7 +191,6 @@ def _volume(obj: Any) -> float:
 
 def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTACT_TOL) -> tuple[list[str], dict]:
     """Collision, support and static stability of one configuration."""
-    import fcl
     from scipy.spatial import ConvexHull, QhullError
 
     reasons: list[str] = []
@@ -295,7 +294,6 @@ def _interp_poses(a: Mapping[str, Any], b: Mapping[str, Any], s: float) -> dict[
 def check_path(scene: Any, path_poses: list[Mapping[str, Any]], resolution: int = 5,
                tol: float = CONTACT_TOL) -> tuple[list[str], dict]:
     """Object-object penetration along the path at ``resolution`` x its time steps."""
-    import fcl
 
     names = sorted(n for n in scene.objects if path_poses and n in path_poses[0])
     shrunk = {n: _fcl_geom(scene.objects[n], tol / 2) for n in names}

@@ -25,8 +25,8 @@ from hybrid.komo.collisions import Body
 from hybrid.komo.kin import MANIP, Chain
 from hybrid.komo.manip import KOMO_OPTIONS, PickPlace, build, interpolate_keyframes, keyframe_guess
 from hybrid.komo.nlp import EQ
+from hybrid.komo.solver import solve
 from hybrid.komo.world_features import FrameOrientation, FramePosition
-from hybrid.komo.solver import SolverOptions, solve
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
 from hybrid.world.rotations import matrix_to_quat, quat_to_matrix
 
