@@ -1,0 +1,129 @@
+"""`hybrid bench komo --peer robotic`: the skip path (always) and a real rai run (when installed).
+
+rai runs the same tower shapes (tower_task) with a floating gripper; these tests check the
+plumbing of its columns and that what rai reports as solved really is a built tower, read
+back from rai's own frames, not just a number we copy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+import pytest
+
+from hybrid.bench import _komo_robotic as peer
+from hybrid.bench import komo
+from hybrid.cli import main
+
+CONTRACT = ("objects", "level", "steps", "time_s", "max_eq", "max_ineq", "feasible")
+
+
+def _args(**kw) -> argparse.Namespace:
+    p = argparse.ArgumentParser()
+    komo.add_arguments(p)
+    ns = p.parse_args([])
+    for k, v in kw.items():
+        setattr(ns, k, v)
+    return ns
+
+
+@pytest.fixture
+def no_robotic(monkeypatch):
+    # a None entry makes `import robotic` raise ImportError, as on a machine without it
+    monkeypatch.setitem(sys.modules, "robotic", None)
+
+
+def test_missing_robotic_is_reported_with_the_reason(no_robotic):
+    ry, why = peer.load_robotic()
+    assert ry is None and "robotic" in why  # ModuleNotFoundError: ... robotic ...
+
+
+def test_missing_robotic_skips_the_peer_and_keeps_the_table(no_robotic, capsys):
+    rows = komo.run(_args(objects=[1], repeats=1, levels=["keyframes"], peer="robotic"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "peer robotic skipped" in err[0]
+    assert "apt-get install liblapack3" in err[0] and "pip install robotic" in err[0]
+    (r,) = rows
+    assert all(k in r for k in CONTRACT) and r["feasible"] is True
+    assert all(r[k] is None for k in peer.PEER_KEYS)
+
+
+def test_missing_robotic_cli_exits_0(no_robotic, capsys):
+    rc = main(["bench", "komo", "--objects", "1", "--levels", "keyframes", "--repeats", "1", "--peer", "robotic"])
+    out = capsys.readouterr()
+    assert rc == 0
+    assert "peer robotic skipped" in out.err and "Traceback" not in out.err
+    assert "peer_time_s" in out.out and "keyframes" in out.out
+
+
+def test_without_peer_option_the_peer_columns_are_none(capsys):
+    (r,) = komo.run(_args(objects=[1], repeats=1, levels=["keyframes"]))
+    assert all(r[k] is None for k in peer.PEER_KEYS)
+    assert capsys.readouterr().err == ""
+
+
+def test_a_rai_failure_costs_only_its_row():
+    class Broken:
+        def solve(self, *a, **kw):
+            raise RuntimeError("frame.cpp:setJoint CHECK failed\nSTACK...")
+
+    res, status = komo._solve_peer(Broken(), 1, 1, 1)
+    assert res is None and status == "rai error: frame.cpp:setJoint CHECK failed"
+
+
+def test_peer_columns_ratio():
+    r = peer.PeerResult(time_s=0.5, cpu_s=0.4, evals=3, dim=4, rows=5, max_eq=2e-3, max_ineq=0.0,
+                        sum_eq=4e-3, sum_ineq=0.0, feasible=True, placed=np.zeros((1, 3)),
+                        final=np.zeros((1, 3)), targets=np.zeros((1, 3)), waypoints=[])
+    row = peer.peer_columns(2.0, r, "ok")
+    assert row["ratio"] == pytest.approx(4.0)
+    assert row["peer_feasible"] is True and row["peer_strict"] is False  # 2e-3 > 1e-3
+
+
+# ---------------------------------------------------------------- with robotic installed
+
+
+@pytest.fixture(scope="module")
+def ry():
+    # importorskip, but through load_robotic: rai writes its log file into the cwd on import
+    mod, why = peer.load_robotic()
+    if mod is None:
+        pytest.skip(f"robotic not importable: {why}")
+    return mod
+
+
+def test_peer_columns_are_filled(ry):
+    rows = komo.run(_args(objects=[1], repeats=1, peer="robotic"))
+    assert [r["level"] for r in rows] == ["keyframes", "path"]
+    for r in rows:
+        assert r["peer_status"] == "ok"
+        assert r["peer_time_s"] > 0 and r["peer_evals"] > 0
+        assert r["ratio"] == pytest.approx(r["time_s"] / r["peer_time_s"])
+        assert np.isfinite(r["peer_eq"]) and r["peer_eq"] >= 0 and r["peer_ineq"] >= 0
+        assert r["peer_strict"] == (r["peer_eq"] <= 1e-3 and r["peer_ineq"] <= 1e-3)
+        assert isinstance(r["peer_feasible"], bool)
+    # same phases in both: the path adds only the floating gripper's 7 coordinates (position +
+    # quaternion) per extra slice; each switch's 7 joint coordinates appear once in both
+    assert rows[1]["peer_dim"] - rows[0]["peer_dim"] == 7 * (rows[1]["steps"] - rows[0]["steps"])
+
+
+def test_rai_keyframes_build_the_tower(ry):
+    """Read the cubes back from rai's solved keyframes and compare with the tower poses.
+
+    Tolerance: the place rows are unscaled position differences (meters), so every cube's
+    error must be within rai's own max |eq| at that solution (consistency of the read-back
+    and of our violation measure), and within 5 mm absolutely: a 0.08 m cube displaced by
+    less than 5 mm still overlaps the one below by over 90 %, i.e. it rests on it. (rai's
+    default stop tolerance is 1e-2 on summed errors, so the strict 1e-3 is not promised.)
+    """
+    tower = peer.RaiTower(ry, 2)
+    res = tower.solve(1, 1, 1)
+    start = np.array([b.p for b in tower.bodies[2:]])
+    assert np.all(np.linalg.norm(start - res.targets, axis=1) > 0.5)  # not satisfied by the start
+    err = np.abs(res.placed - res.targets).max()
+    assert err <= res.max_eq + 1e-9
+    assert err <= 5e-3
+    # the stable switch keeps each cube where it was put: unchanged at the last slice
+    np.testing.assert_allclose(res.final, res.placed, atol=1e-6)
