@@ -51,7 +51,8 @@ def test_missing_robotic_skips_the_peer_and_keeps_the_table(no_robotic, capsys):
 
 
 def test_missing_robotic_cli_exits_0(no_robotic, capsys):
-    rc = main(["bench", "komo", "--objects", "1", "--levels", "keyframes", "--repeats", "1", "--peer", "robotic"])
+    rc = main(["bench", "komo", "--objects", "1", "--levels", "keyframes", "--repeats", "1",
+               "--peer", "robotic"])
     out = capsys.readouterr()
     assert rc == 0
     assert "peer robotic skipped" in out.err and "Traceback" not in out.err
