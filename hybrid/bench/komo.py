@@ -102,7 +102,8 @@ def run(args: argparse.Namespace) -> list[dict]:
 
     objects = args.objects or (QUICK_OBJECTS if args.quick else DEFAULT_OBJECTS)
     repeats = 1 if args.quick else args.repeats
-    peer_repeats = getattr(args, "peer_repeats", None) or repeats
+    peer_repeats = getattr(args, "peer_repeats", None)
+    peer_repeats = repeats if peer_repeats is None else peer_repeats
     if any(n < 1 for n in objects) or repeats < 1 or args.steps < 2 or peer_repeats < 1:
         raise InputError("--objects must be >= 1, --repeats >= 1, --peer-repeats >= 1 and --steps >= 2",
                          field="--objects")
@@ -120,7 +121,8 @@ def run(args: argparse.Namespace) -> list[dict]:
         res, cpu = _timed(solve, nlp, opts, repeats)
         # rai solves its own keyframes whenever it runs: they initialize its path
         tower = RaiTower(ry, n_obj) if ry is not None else None
-        pk, pk_status = _solve_peer(tower, 1, 1, peer_repeats) if tower else (None, None)
+        kf_repeats = peer_repeats if "keyframes" in args.levels else 1  # only the path's start
+        pk, pk_status = _solve_peer(tower, 1, 1, kf_repeats) if tower else (None, None)
         if "keyframes" in args.levels:
             row = _row(n_obj, "keyframes", kf, nlp, res, cpu)
             rows.append(row | peer_columns(row["time_s"], pk, pk_status))

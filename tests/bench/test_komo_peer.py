@@ -16,6 +16,7 @@ import pytest
 from hybrid.bench import _komo_robotic as peer
 from hybrid.bench import komo
 from hybrid.cli import main
+from hybrid.errors import InputError
 
 CONTRACT = ("objects", "level", "steps", "time_s", "max_eq", "max_ineq", "feasible")
 
@@ -63,6 +64,11 @@ def test_without_peer_option_the_peer_columns_are_none(capsys):
     (r,) = komo.run(_args(objects=[1], repeats=1, levels=["keyframes"]))
     assert all(r[k] is None for k in peer.PEER_KEYS)
     assert capsys.readouterr().err == ""
+
+
+def test_bad_peer_repeats_is_an_input_error():
+    with pytest.raises(InputError):
+        komo.run(_args(objects=[1], peer="robotic", peer_repeats=0))
 
 
 def test_a_rai_failure_costs_only_its_row():
