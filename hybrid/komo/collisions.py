@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import fcl
 import numpy as np
 
-from hybrid.komo.kin import MANIP, Chain, KinState
+from hybrid.komo.kin import MANIP, Chain, KinState, cross
 from hybrid.world.collision import fcl_geometry, pair_distance
 
 
@@ -122,8 +122,8 @@ def _sat_gap_grad(R1, c1, h1, R2, c2, h2):
         sgn = np.sign(pd1[mm, j])[:, None]
         sig = np.sign(C[mm, j, :])  # (M1, 3): sign(u . a2_i)
         A2 = R2[mm]  # columns a2_i
-        cr = np.cross(u[:, None, :], np.swapaxes(A2, 1, 2))  # u x a2_i, (M1, 3, 3)
-        gw[mm] = sgn * np.cross(u, D[mm]) - np.einsum("mi,mi,mic->mc", h2[mm], sig, cr)
+        cr = cross(u[:, None, :], np.swapaxes(A2, 1, 2))  # u x a2_i, (M1, 3, 3)
+        gw[mm] = sgn * cross(u, D[mm]) - np.einsum("mi,mi,mic->mc", h2[mm], sig, cr)
         gc[mm] = -sgn * u
     two = ~one
     if two.any():  # axis u = column j of R2 (static)
@@ -132,7 +132,7 @@ def _sat_gap_grad(R1, c1, h1, R2, c2, h2):
         sgn = np.sign(pd2[mm, j])[:, None]
         sig = np.sign(C[mm, :, j])  # sign(a1_i . u)
         A1 = np.swapaxes(R1[mm], 1, 2)  # rows a1_i
-        cr = np.cross(A1, u[:, None, :])  # a1_i x u
+        cr = cross(A1, u[:, None, :])  # a1_i x u
         gw[mm] = -np.einsum("mi,mi,mic->mc", h1[mm], sig, cr)
         gc[mm] = -sgn * u
     return gap, gw, gc
@@ -150,6 +150,8 @@ class Collisions:
     contact_tol: float = 1e-4  # SAT gap below this: treated as touching/overlapping (no fcl)
     contact_margin: float = -5e-4  # for supporter pairs: up to 0.5 mm of overlap is contact, not collision
     stats: dict = field(default_factory=lambda: {"candidates": 0, "fcl": 0})
+    broadphase_slack: float = 0.05  # m of extra reach of the reused broadphase (0: recompute always)
+    _cache: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.columns = np.arange(self.chain.n)
@@ -183,47 +185,98 @@ class Collisions:
         cO[hb, h[hb]] = K.p[hb, self.fm]
         return K, RL, cL, RO, cO, h, rows
 
-    def pairs(self, RL, cL, RO, cO, h, rows, margin_extra: float = 0.0):
-        """Candidate pairs (b, kind, i, o, margin): kind 0 = link i vs object o, 1 = held vs o."""
+    def _sphere_candidates(self, cL, cO, h, rows, extra: float):
+        """Pairs whose bounding spheres are closer than their reach + ``extra``:
+        (b, i, o) link i vs object o, and (j, o) held object at slice hb[j] vs o."""
         S = self.schedule
-        O = RO.shape[1]
+        O = cO.shape[1]
         rL, rO = self._rL, self._rO
-        reach = self.margin + margin_extra
-        out = []
+        reach = self.margin + extra
         # links x objects (not the held one): first one sphere around all links per slice
         cR = cL.mean(axis=1)
-        rR = np.sqrt(np.einsum("blc,blc->bl", cL - cR[:, None], cL - cR[:, None]).max(axis=1)) + rL.max()
+        dR = cL - cR[:, None]
+        rR = np.sqrt(np.einsum("blc,blc->bl", dR, dR).max(axis=1)) + rL.max()
         dv = cO - cR[:, None]
         ok = np.einsum("boc,boc->bo", dv, dv) < (rR[:, None] + rO[None, :] + reach) ** 2
         ok &= np.arange(O)[None, :] != h[:, None]
         bb, oo = np.nonzero(ok)
+        link = np.zeros((3, 0), np.int64)
         if bb.size:
             dv = cL[bb] - cO[bb, oo][:, None, :]  # (P, L, 3)
             near = np.einsum("plc,plc->pl", dv, dv) < (rL[None, :] + rO[oo][:, None] + reach) ** 2
             p, i = np.nonzero(near)
-            b, o = bb[p], oo[p]
-            if b.size:
-                lb = _sat_lower_bound(RL[b, i], cL[b, i], self.link_half[i], RO[b, o], cO[b, o], self.obj_half[o])
-                keep = lb < reach
-                b, i, o = b[keep], i[keep], o[keep]
-                lm = np.full(b.size, self.margin)
-                if S.touch is not None:
-                    lm[S.touch[rows[b], o]] = self.contact_margin
-                out.append((b, np.zeros_like(b), i, o, lm))
-        # held object x other objects
+            link = np.stack([bb[p], i, oo[p]])
         hb = np.flatnonzero(h >= 0)
+        held = np.zeros((2, 0), np.int64)
         if hb.size:
             hh = h[hb]
             dv = cO[hb, hh][:, None] - cO[hb]
             mar = np.where(S.contact[rows[hb]], self.contact_margin, self.margin)
-            lim = np.maximum(rO[hh][:, None] + rO[None, :] + mar + margin_extra, 0.0)
+            lim = np.maximum(rO[hh][:, None] + rO[None, :] + mar + extra, 0.0)
             ok = (np.einsum("boc,boc->bo", dv, dv) < lim**2) & (np.arange(O)[None, :] != hh[:, None])
-            j, o = np.nonzero(ok)
-            if j.size:
-                bb, hj = hb[j], hh[j]
-                lb = _sat_lower_bound(RO[bb, hj], cO[bb, hj], self.obj_half[hj], RO[bb, o], cO[bb, o], self.obj_half[o])
-                keep = lb < mar[j, o] + margin_extra
-                out.append((bb[keep], np.ones(int(keep.sum()), np.int64), hj[keep], o[keep], mar[j, o][keep]))
+            held = np.stack(np.nonzero(ok))
+        return link, held
+
+    def _cached_candidates(self, cL, cO, h, rows):
+        """:meth:`_sphere_candidates` at margin_extra 0 or a superset of it, reused
+        across evaluations: built with ``broadphase_slack`` of extra reach, it stays a
+        superset while every shape centre has moved less than half the slack (a
+        sphere distance shrinks by at most the two centres' displacements)."""
+        c = self._cache
+        if (c is not None and c[0].shape == cL.shape and c[1].shape == cO.shape
+                and np.array_equal(c[2], rows)):
+            dl = cL - c[0]
+            do = cO - c[1]
+            mv = np.sqrt(max(np.einsum("blc,blc->bl", dl, dl).max(initial=0.0),
+                             np.einsum("boc,boc->bo", do, do).max(initial=0.0)))
+            if 2.0 * mv < self.broadphase_slack:
+                return c[3], c[4]
+        link, held = self._sphere_candidates(cL, cO, h, rows, self.broadphase_slack)
+        self._cache = (cL.copy(), cO.copy(), rows.copy(), link, held)
+        return link, held
+
+    def pairs(self, RL, cL, RO, cO, h, rows, margin_extra: float = 0.0, cached: bool = False):
+        """Candidate pairs (b, kind, i, o, margin): kind 0 = link i vs object o, 1 = held vs o.
+
+        The same set with ``cached`` (a reused broadphase superset, filtered by the exact
+        sphere test here) as without: the feature stays a function of x alone."""
+        S = self.schedule
+        rL, rO = self._rL, self._rO
+        reach = self.margin + margin_extra
+        if cached and margin_extra == 0.0 and self.broadphase_slack > 0:
+            link, held = self._cached_candidates(cL, cO, h, rows)
+            b, i, o = link
+            if b.size:  # the exact per-link sphere test of the uncached path
+                dv = cL[b, i] - cO[b, o]
+                ok = np.einsum("pc,pc->p", dv, dv) < (rL[i] + rO[o] + reach) ** 2
+                b, i, o = b[ok], i[ok], o[ok]
+        else:
+            link, held = self._sphere_candidates(cL, cO, h, rows, margin_extra)
+            b, i, o = link
+        out = []
+        if b.size:
+            lb = _sat_lower_bound(RL[b, i], cL[b, i], self.link_half[i], RO[b, o], cO[b, o], self.obj_half[o])
+            keep = lb < reach
+            b, i, o = b[keep], i[keep], o[keep]
+            lm = np.full(b.size, self.margin)
+            if S.touch is not None:
+                lm[S.touch[rows[b], o]] = self.contact_margin
+            out.append((b, np.zeros_like(b), i, o, lm))
+        # held object x other objects
+        hb = np.flatnonzero(h >= 0)
+        j, o = held
+        if j.size:
+            hh = h[hb]
+            bb, hj = hb[j], hh[j]
+            mj = np.where(S.contact[rows[bb], o], self.contact_margin, self.margin)
+            if cached and margin_extra == 0.0 and self.broadphase_slack > 0:
+                dv = cO[bb, hj] - cO[bb, o]
+                lim = np.maximum(rO[hj] + rO[o] + mj, 0.0)
+                ok = np.einsum("pc,pc->p", dv, dv) < lim**2
+                bb, hj, o, mj = bb[ok], hj[ok], o[ok], mj[ok]
+            lb = _sat_lower_bound(RO[bb, hj], cO[bb, hj], self.obj_half[hj], RO[bb, o], cO[bb, o], self.obj_half[o])
+            keep = lb < mj + margin_extra
+            out.append((bb[keep], np.ones(int(keep.sum()), np.int64), hj[keep], o[keep], mj[keep]))
         if not out:
             e = np.zeros(0, np.int64)
             return e, e, e, e, np.zeros(0)
@@ -249,7 +302,7 @@ class Collisions:
         B, n, S = X.shape[0], self.chain.n, self.dim
         y = np.full((B, S), -self.margin)  # an empty slot reads as a pair 2 margins away
         J = np.zeros((B, S, n))
-        b, kind, i, o, mar = self.pairs(RL, cL, RO, cO, h, rows)
+        b, kind, i, o, mar = self.pairs(RL, cL, RO, cO, h, rows, cached=True)
         self.stats["candidates"] += int(b.size)
         if b.size == 0:
             return y, J
@@ -302,14 +355,11 @@ class Collisions:
 
     @staticmethod
     def _point_jac(K: KinState, b, f, P) -> np.ndarray:
-        lin = np.cross(K.axes[b], P[:, None, :] - K.anchors[b])  # (M, n, 3)
-        Jp = np.where(K.rot[None, :, None], lin, K.axes[b]) * K.anc[f][..., None]
-        return np.swapaxes(Jp, 1, 2)  # (M, 3, n)
+        return K.point_jac(b, f, P)  # (M, 3, n)
 
     @staticmethod
     def _ang_jac(K: KinState, b, f) -> np.ndarray:
-        m = K.anc[f] & K.rot[None, :]
-        return np.swapaxes(K.axes[b] * m[..., None], 1, 2)
+        return K.ang_jac(f, b)
 
     def signed_distance(self, kind: int, i: int, o: int, b: int, RL, cL, RO, cO) -> float:
         """One pair's signed distance as the feature sees it (fcl when separated, SAT when touching)."""

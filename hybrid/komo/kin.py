@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hybrid.world.rotations import axis_angle, rot_z, rotvec_left_jacobian, rotvec_to_matrix
+from hybrid.world.rotations import _sinc_terms, skew
 
 MANIP = "manip"  # name of the virtual manipulation frame
 
@@ -37,9 +37,33 @@ class ChainJoint:
     dofs: int
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (length 3), broadcast. numpy's ``np.cross`` spends
+    ~50 us per call in axis bookkeeping on the small arrays KOMO uses; this is ~5x less."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def skew_neg_matmul(p: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """-[p]x @ A for p (B, 3) and A (B, 3, n), i.e. the columns of A crossed with p (a_c x p),
+    written row by row (no (B, 3, 3) skew matrices, no batched matmul)."""
+    p0, p1, p2 = p[:, 0, None], p[:, 1, None], p[:, 2, None]
+    a0, a1, a2 = A[:, 0], A[:, 1], A[:, 2]
+    return np.stack([a1 * p2 - a2 * p1, a2 * p0 - a0 * p2, a0 * p1 - a1 * p0], axis=1)
+
+
 @dataclass
 class KinState:
-    """FK of a batch: frame rotations R (B, F, 3, 3), positions p (B, F, 3), DOF motion data."""
+    """FK of a batch: frame rotations R (B, F, 3, 3), positions p (B, F, 3), DOF motion data.
+
+    Jacobians come from two per-FK arrays in (B, 3, n) layout, so that a feature's
+    point Jacobian is one cross product and one mask, not a cross per DOF:
+    ``axr`` = the axis of each rotational DOF (0 for translational ones) and
+    ``lin0`` = anchor x axis for rotational DOFs, the axis for translational ones.
+    Then d p / d x_c = axis_c x (p - anchor_c) = axis_c x p + lin0_c (rotational)
+    and axis_c (translational), for any point p.
+    """
 
     R: np.ndarray
     p: np.ndarray
@@ -47,24 +71,40 @@ class KinState:
     anchors: np.ndarray  # (B, n, 3) a point on each rotational DOF's axis
     rot: np.ndarray  # (n,) bool
     anc: np.ndarray  # (F, n) bool: DOF c moves frame f
+    axr: np.ndarray | None = None  # (B, 3, n)
+    lin0: np.ndarray | None = None  # (B, 3, n)
 
-    def take(self, rows: np.ndarray) -> KinState:
-        """The FK of a subset of the batch (slices of a trajectory)."""
-        return KinState(self.R[rows], self.p[rows], self.axes[rows], self.anchors[rows], self.rot, self.anc)
+    def __post_init__(self) -> None:
+        if self.axr is None:
+            axT = np.swapaxes(self.axes, 1, 2)
+            self.axr = axT * self.rot
+            self.lin0 = np.where(self.rot, np.swapaxes(cross(self.anchors, self.axes), 1, 2), axT)
+
+    def take(self, rows: np.ndarray | slice) -> KinState:
+        """The FK of a subset of the batch (slices of a trajectory; a slice gives views)."""
+        if isinstance(rows, slice) and rows == slice(None):
+            return self
+        return KinState(self.R[rows], self.p[rows], self.axes[rows], self.anchors[rows], self.rot, self.anc,
+                        self.axr[rows], self.lin0[rows])
+
+    def point_jac(self, b: np.ndarray | slice, f: np.ndarray | int, points: np.ndarray) -> np.ndarray:
+        """d points / dx for points (M, 3) rigidly attached to frame(s) f at batch rows b -> (M, 3, n)."""
+        axr, lin0 = (self.axr, self.lin0) if isinstance(b, slice) else (self.axr[b], self.lin0[b])
+        J = skew_neg_matmul(points, axr)
+        J += lin0
+        mask = self.anc[f]  # (n,) or (M, n)
+        J *= mask[:, None, :] if mask.ndim == 2 else mask
+        return J
 
     def pos_jac(self, f: np.ndarray | int, points: np.ndarray) -> np.ndarray:
         """d points / dx, points (B, 3) rigidly attached to frame(s) f -> (B, 3, n)."""
-        lin = np.cross(self.axes, points[:, None, :] - self.anchors)  # (B, n, 3)
-        J = np.where(self.rot[None, :, None], lin, self.axes)
-        mask = self.anc[f]  # (n,) or (B, n)
-        J = J * (mask[..., None] if mask.ndim == 2 else mask[None, :, None])
-        return np.swapaxes(J, 1, 2)
+        return self.point_jac(slice(None), f, points)
 
-    def ang_jac(self, f: np.ndarray | int) -> np.ndarray:
-        """Angular velocity Jacobian of frame(s) f -> (B, 3, n)."""
+    def ang_jac(self, f: np.ndarray | int, b: np.ndarray | slice | None = None) -> np.ndarray:
+        """Angular velocity Jacobian of frame(s) f (at batch rows b) -> (B, 3, n)."""
+        axr = self.axr if b is None else self.axr[b]
         mask = self.anc[f]
-        m = (mask if mask.ndim == 2 else mask[None, :]) & self.rot[None, :]
-        return np.swapaxes(self.axes * m[..., None], 1, 2)
+        return axr * (mask[:, None, :] if mask.ndim == 2 else mask)
 
 
 class Chain:
@@ -120,51 +160,83 @@ class Chain:
         j = self.joints[self.index[MANIP]]
         return np.arange(j.offset, j.offset + 6)
 
+    def _consts(self) -> list[tuple]:
+        """Per joint, what FK needs that does not depend on x (built once): whether the
+        origin rotation / offset are trivial, and for revolute joints [a]x and [a]x^2."""
+        out = []
+        for j in self.joints:
+            K = skew(np.asarray(j.axis, float))
+            out.append((bool(np.allclose(j.R0, np.eye(3), rtol=0.0, atol=0.0)), bool(not np.any(j.t0)), K, K @ K))
+        return out
+
     def fk(self, X: np.ndarray) -> KinState:
         X = np.atleast_2d(X)
         B, F = X.shape[0], len(self.joints)
+        consts = self.__dict__.get("_fk_consts")
+        if consts is None:
+            consts = self.__dict__["_fk_consts"] = self._consts()
         R = np.empty((B, F, 3, 3))
         p = np.empty((B, F, 3))
         axes = np.zeros((B, self.n, 3))
         anchors = np.zeros((B, self.n, 3))
         for i, j in enumerate(self.joints):
+            r0_eye, t0_zero, Ka, KKa = consts[i]
             if j.parent >= 0:
                 Rp, pp = R[:, j.parent], p[:, j.parent]
-                Rb = Rp @ j.R0
-                pb = pp + Rp @ j.t0
+                Rb = Rp if r0_eye else Rp @ j.R0
+                pb = pp if t0_zero else pp + Rp @ j.t0
             else:
                 Rb = np.broadcast_to(j.R0, (B, 3, 3))
                 pb = np.broadcast_to(j.t0, (B, 3))
-            q = X[:, j.offset: j.offset + j.dofs]
             o = j.offset
             if j.type == "fixed":
                 R[:, i], p[:, i] = Rb, pb
             elif j.type == "revolute":
-                R[:, i] = Rb @ axis_angle(j.axis, q[:, 0])
+                q = X[:, o, None, None]
+                # Rodrigues: Rb (I + sin q [a]x + (1 - cos q) [a]x^2)
+                np.matmul(Rb, np.sin(q) * Ka + (1.0 - np.cos(q)) * KKa, out=R[:, i])
+                R[:, i] += Rb
                 p[:, i] = pb
                 axes[:, o] = Rb @ j.axis
                 anchors[:, o] = pb
             elif j.type == "prismatic":
                 a = Rb @ j.axis
                 R[:, i] = Rb
-                p[:, i] = pb + a * q[:, :1]
+                p[:, i] = pb + a * X[:, o, None]
                 axes[:, o] = a
             elif j.type == "planar":
-                ex, ey, ez = Rb[:, :, 0], Rb[:, :, 1], Rb[:, :, 2]
-                p[:, i] = pb + ex * q[:, :1] + ey * q[:, 1:2]
-                R[:, i] = Rb @ rot_z(q[:, 2])
-                axes[:, o], axes[:, o + 1], axes[:, o + 2] = ex, ey, ez
+                ex, ey = Rb[:, :, 0], Rb[:, :, 1]
+                p[:, i] = pb + ex * X[:, o, None] + ey * X[:, o + 1, None]
+                c, sn = np.cos(X[:, o + 2, None]), np.sin(X[:, o + 2, None])
+                Ri = R[:, i]
+                Ri[:, :, 0] = c * ex + sn * ey  # Rb @ rot_z(yaw), column by column
+                Ri[:, :, 1] = c * ey - sn * ex
+                Ri[:, :, 2] = Rb[:, :, 2]
+                axes[:, o] = ex
+                axes[:, o + 1] = ey
+                axes[:, o + 2] = Rb[:, :, 2]
                 anchors[:, o + 2] = p[:, i]
             elif j.type == "free":
-                p[:, i] = pb + np.einsum("bij,bj->bi", Rb, q[:, :3])
-                R[:, i] = Rb @ rotvec_to_matrix(q[:, 3:6])
+                q = X[:, o: o + 6]
+                p[:, i] = pb + (Rb @ q[:, :3, None])[..., 0]
+                # exp([r]x) and its left Jacobian share theta, [r]x and [r]x^2
+                r = q[:, 3:6]
+                theta = np.sqrt((r * r).sum(axis=1))
+                a, b, c = _sinc_terms(theta)
+                Kr = skew(r)
+                KK = Kr @ Kr
+                R[:, i] = Rb @ (_EYE + a[:, None, None] * Kr + b[:, None, None] * KK)
                 axes[:, o: o + 3] = np.swapaxes(Rb, 1, 2)  # columns of Rb
-                W = Rb @ rotvec_left_jacobian(q[:, 3:6])  # world angular velocity per r-dot
+                W = Rb @ (_EYE + b[:, None, None] * Kr + c[:, None, None] * KK)  # world angular velocity per r-dot
                 axes[:, o + 3: o + 6] = np.swapaxes(W, 1, 2)
                 anchors[:, o + 3: o + 6] = p[:, i][:, None, :]
             else:
                 raise ValueError(f"joint '{j.name}': unknown type '{j.type}'")
         return KinState(R, p, axes, anchors, self.rot, self.anc)
+
+
+_EYE = np.eye(3)
+_EYE.flags.writeable = False
 
 
 def default_chain() -> Chain:

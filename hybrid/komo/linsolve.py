@@ -57,6 +57,8 @@ class StructureCache:
     key: tuple | None = None
     method: str = "dense"
     bandwidth: int = 0
+    gram_max_pairs: int = 200_000  # pattern-cached J^T J (BandedGram) up to this many entry pairs
+    gram: BandedGram | None = None
 
     def choose(self, J: sp.csr_matrix) -> str:
         key = (J.shape, J.nnz)
@@ -76,6 +78,17 @@ class StructureCache:
                 else:
                     self.method = "dense" if n <= self.dense_max_dim else "sparse"
         return self.method
+
+    def banded_gram(self, J: sp.csr_matrix) -> BandedGram | None:
+        """The pattern-cached J^T J for a small banded J (None: use the sparse product)."""
+        if self.method != "banded":
+            return None
+        if self.gram is not None and self.gram.matches(J):
+            return self.gram
+        if BandedGram.pairs_count(J.indptr) > self.gram_max_pairs:
+            return None
+        self.gram = BandedGram(J.indptr, J.indices, J.shape[1], self.bandwidth)
+        return self.gram
 
 
 def normal_matrix_dense(Jw: sp.csr_matrix) -> np.ndarray:
@@ -100,19 +113,66 @@ def normal_matrix_banded(Jw: sp.csr_matrix, u: int) -> np.ndarray:
     return ab
 
 
+class BandedGram:
+    """J^T J in upper banded storage for one fixed CSR pattern, as one gather-multiply-
+    bincount over precomputed entry pairs.
+
+    Why: for small banded problems (keyframes: 2450 x 650) scipy's sparse product
+    spends most of its time in conversions (transpose, maxnnz pass, COO, masks);
+    with the pattern fixed across iterations, every (row, col_a <= col_b) product
+    and its target cell are known in advance. Large paths keep the sparse product
+    (measured there: faster than a pattern-cached bincount, 3.9 vs 5.7 ms)."""
+
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray, n: int, u: int):
+        self.indptr, self.indices = indptr.copy(), indices.copy()
+        lens = np.diff(indptr)
+        ia_l, ib_l = [], []
+        for L in np.unique(lens[lens > 0]):
+            starts = indptr[:-1][lens == L]
+            ti, tj = np.triu_indices(int(L))
+            ia_l.append((starts[:, None] + ti[None]).ravel())
+            ib_l.append((starts[:, None] + tj[None]).ravel())
+        ia = np.concatenate(ia_l) if ia_l else np.zeros(0, np.int64)
+        ib = np.concatenate(ib_l) if ib_l else np.zeros(0, np.int64)
+        ca, cb = indices[ia].astype(np.int64), indices[ib].astype(np.int64)
+        r, c = np.minimum(ca, cb), np.maximum(ca, cb)
+        self.u = max(u, int((c - r).max()) if c.size else 0)
+        self.n = n
+        self.ia, self.ib = ia, ib
+        self.target = (self.u + r - c) * n + c
+        # two different entries of one row in the same column meet twice in J^T J
+        self.w = np.where((ia != ib) & (ca == cb), 2.0, 1.0) if np.any((ia != ib) & (ca == cb)) else None
+
+    @staticmethod
+    def pairs_count(indptr: np.ndarray) -> int:
+        lens = np.diff(indptr).astype(np.int64)
+        return int((lens * (lens + 1) // 2).sum())
+
+    def matches(self, J: sp.csr_matrix) -> bool:
+        return (J.indptr.shape == self.indptr.shape and J.indices.shape == self.indices.shape
+                and np.array_equal(J.indptr, self.indptr) and np.array_equal(J.indices, self.indices))
+
+    def __call__(self, data: np.ndarray) -> np.ndarray:
+        v = data[self.ia] * data[self.ib]
+        if self.w is not None:
+            v *= self.w
+        return np.bincount(self.target, v, minlength=(self.u + 1) * self.n).reshape(self.u + 1, self.n)
+
+
 class SolveFailed(Exception):
     """The damped normal matrix was not positive definite at this damping."""
 
 
 def solve_spd(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int,
-              limit_threads: bool = True) -> np.ndarray:
+              limit_threads: bool = True, gram: BandedGram | None = None) -> np.ndarray:
     """Solve (Jw^T Jw + damping I) dx = g by the chosen method (``limit_threads=False``
-    when the caller already holds the one-thread BLAS limit)."""
+    when the caller already holds the one-thread BLAS limit; ``gram``: a
+    :class:`BandedGram` of Jw's pattern for the banded method)."""
     n = Jw.shape[1]
     if not limit_threads:
-        return _solve(method, Jw, g, damping, u, n)
+        return _solve(method, Jw, g, damping, u, n, gram)
     with _blas_controller().limit(limits=1, user_api="blas"):
-        return _solve(method, Jw, g, damping, u, n)
+        return _solve(method, Jw, g, damping, u, n, gram)
 
 
 def solve_dense(Jw: np.ndarray, g: np.ndarray, damping: float) -> np.ndarray:
@@ -126,7 +186,8 @@ def solve_dense(Jw: np.ndarray, g: np.ndarray, damping: float) -> np.ndarray:
     return sla.cho_solve(c, g, check_finite=False)
 
 
-def _solve(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int, n: int) -> np.ndarray:
+def _solve(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int, n: int,
+           gram: BandedGram | None = None) -> np.ndarray:
     if method == "dense":
         H = normal_matrix_dense(Jw)
         H[np.diag_indices(n)] += damping
@@ -136,7 +197,7 @@ def _solve(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: int
             raise SolveFailed(str(e)) from e
         return sla.cho_solve(c, g, check_finite=False)
     if method == "banded":
-        ab = normal_matrix_banded(Jw, u)
+        ab = gram(Jw.data) if gram is not None else normal_matrix_banded(Jw, u)
         ab[-1] += damping  # the diagonal (upper storage)
         try:
             cb = sla.cholesky_banded(ab, lower=False, check_finite=False)

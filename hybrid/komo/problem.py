@@ -177,10 +177,18 @@ class KOMONLP:
         # every slice this term reads, evaluated once: t - j for j = 0..order
         need = (tm.times[None, :] - np.arange(kk)[:, None]).ravel()  # (kk*m,)
         c = np.asarray(coef)[:, None, None] / self.problem.tau ** tm.order
-        scale = np.ascontiguousarray(np.broadcast_to(np.asarray(tm.scale, float), (m, d)))
-        target = np.ascontiguousarray(np.broadcast_to(np.asarray(tm.target, float), (m, d)))
+        scale = np.broadcast_to(np.asarray(tm.scale, float), (m, d))
+        target = np.broadcast_to(np.asarray(tm.target, float), (m, d))
+        sc = np.ascontiguousarray(c * scale[None])  # (kk, m, d): scale * finite-difference weight
+        tsc = np.ascontiguousarray(scale * target)  # (m, d)
         valid = need >= 0  # prefix slices are constants: no columns
-        return need, need + self.problem.k, c, scale, target, valid, bool(valid.all())
+        rows = need + self.problem.k
+        # a contiguous block of slices is passed as views (basic slicing), not gathered copies
+        sel: np.ndarray | slice = rows
+        if rows.size and np.array_equal(rows, np.arange(rows[0], rows[0] + rows.size)):
+            sel = slice(int(rows[0]), int(rows[0]) + rows.size)
+        diag = getattr(f, "row_columns", None) is not None
+        return need, sel, sc, tsc, valid, bool(valid.all()), kk, m, d, diag
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         P = self.problem
@@ -192,22 +200,21 @@ class KOMONLP:
         rows_l, cols_l = [], []
         for i, (tm, plan) in enumerate(zip(P.terms, self._plan)):
             f = tm.feature
-            need, rows, c, scale, target, valid, all_valid = plan
-            d, m, kk = f.dim, tm.times.size, c.shape[0]
+            need, sel, sc, tsc, valid, all_valid, kk, m, d, diag = plan
             if hasattr(f, "evaluate_fk"):
                 key = id(f.chain)
-                if key not in fk:
-                    fk[key] = f.chain.fk(X)
-                y, Jf = f.evaluate_fk(fk[key].take(rows), X[rows], need)
+                K = fk.get(key)
+                if K is None:
+                    K = fk[key] = f.chain.fk(X)
+                y, Jf = f.evaluate_fk(K.take(sel), X[sel], need)
             else:
-                y, Jf = f.evaluate(X[rows], need)
+                y, Jf = f.evaluate(X[sel], need)
             if kk == 1:  # order 0: no finite difference
-                phis.append((scale * (y.reshape(m, d) * c[0] - target)).ravel())
-                Jv = Jf.reshape(m, d, -1) * (scale * c[0])[:, :, None]
+                phis.append((sc[0] * y.reshape(m, d) - tsc).ravel())
+                Jv = Jf.reshape(m, d) * sc[0] if diag else Jf.reshape(m, d, -1) * sc[0][:, :, None]
             else:
-                val = (c * y.reshape(kk, m, d)).sum(axis=0)
-                phis.append((scale * (val - target)).ravel())
-                Jv = (c[..., None] * Jf.reshape(kk, m, d, -1)) * scale[None, :, :, None]  # (kk, m, d, nc)
+                phis.append(((sc * y.reshape(kk, m, d)).sum(axis=0) - tsc).ravel())
+                Jv = Jf.reshape(kk, m, d) * sc if diag else Jf.reshape(kk, m, d, -1) * sc[..., None]
             vals.append(Jv.ravel() if all_valid else Jv.reshape(kk * m, d, -1)[valid].ravel())
             if build:
                 colmap = _column_map(f)  # (d, nc)

@@ -62,6 +62,9 @@ class SolverOptions:
     max_backtracks: int = 4  # then damp x10 and re-solve
     dense_max_dim: int = 300
     linear_solver: str | None = None  # force 'dense' | 'banded' | 'sparse' (default: by structure)
+    max_step: float | None = None  # cap max|dx| of a Gauss-Newton step (None: no cap)
+    alpha_memory: float = 0.0  # >0: the next line search starts at min(1, this * last alpha)
+    ineq_activation: int = 0  # rounds of activating INEQ rows the step would violate (0: off)
 
 
 def _finite_jac(J: sp.csr_matrix) -> bool:
@@ -157,6 +160,32 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
     ones = np.ones(types.size)
     con = (is_eq | is_in).astype(float)  # 1 on constraint rows
 
+    def activate_ineq(dx, phi, w, J, Jd, g, step):
+        """Re-solve with the inactive INEQ rows that the linear model says the step
+        would violate (z + J dx > 0) counted as active: the plain AL Gauss-Newton
+        model ignores them and then overshoots into them. Keeps the new step only
+        while it stays a descent direction of the true merit A."""
+        z = phi + lam * (0.5 / rho)
+        wa = w
+        sr = np.sqrt(rho)
+        for _ in range(opt.ineq_activation):
+            zl = z + (Jd @ dx if Jd is not None else J @ dx)
+            new = is_in & (wa == 0.0) & (zl > 0.0)
+            if not new.any():
+                break
+            wa = wa.copy()
+            wa[new] = sr
+            if Jd is not None:
+                Jw2 = Jd * wa[:, None]
+            else:
+                Jw2 = J.copy()
+                Jw2.data *= np.repeat(wa, np.diff(J.indptr))
+            dx2 = step(Jw2, Jw2.T @ (wa * z))
+            if dx2 is None or float(g @ dx2) >= 0.0:
+                break
+            dx = dx2
+        return dx
+
     def weights(phi: np.ndarray):
         """Shifted residuals r and row weights w so that A = r @ r, Jw = diag(w) J."""
         if not has_con:
@@ -186,6 +215,7 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
     stall = 0
     outer = 0
     nu, rejects = 2.0, 0
+    alpha0 = 1.0
     for outer in range(1, opt.max_outer + 1):
         r, w = weights(phi)
         A = float(r @ r)
@@ -205,19 +235,27 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
             else:
                 Jw = J
             g = Jw.T @ r  # half the gradient of A
-            dx = None
-            while dx is None:
-                try:
-                    if method == "dense":
-                        dx = solve_dense(Jw, -g, damping)
-                    else:
-                        dx = solve_spd(method, Jw, -g, damping, cache.bandwidth, limit_threads=False)
-                except SolveFailed:
-                    damping *= 10.0
-                    if damping > opt.damping_max:
-                        return fault("normal matrix not positive definite", phi, total_inner, outer)
+
+            def step(Jw_, g_):
+                nonlocal damping
+                while True:
+                    try:
+                        if method == "dense":
+                            return solve_dense(Jw_, -g_, damping)
+                        return solve_spd(method, Jw_, -g_, damping, cache.bandwidth, limit_threads=False,
+                                         gram=cache.banded_gram(Jw_))
+                    except SolveFailed:
+                        damping *= 10.0
+                        if damping > opt.damping_max:
+                            return None
+
+            dx = step(Jw, g)
+            if dx is None:
+                return fault("normal matrix not positive definite", phi, total_inner, outer)
+            if opt.ineq_activation and has_con and opt.step_control == "linesearch":
+                dx = activate_ineq(dx, phi, w, J, Jd if method == "dense" else None, g, step)
             slope = 2.0 * float(g @ dx)  # directional derivative of A (< 0)
-            alpha = 1.0
+            alpha = alpha0
             accepted = False
             if opt.step_control == "lm":
                 # Levenberg-Marquardt (Nielsen): one evaluation per step, damping from the gain
@@ -272,6 +310,8 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
                     if np.max(np.abs(dx)) * alpha < step_tol or damping >= opt.damping_max:
                         break
                     continue
+                if opt.alpha_memory:
+                    alpha0 = min(1.0, alpha * opt.alpha_memory)
                 if alpha == 1.0:
                     damping = max(damping / 3.0, opt.damping_min)
                 elif alpha < 0.25:

@@ -196,3 +196,36 @@ def test_banded_assembly_widens_for_a_changed_pattern():
     ref = np.linalg.solve(J2.toarray().T @ J2.toarray() + 1e-2 * np.eye(n), g)
     np.testing.assert_allclose(x, ref, rtol=1e-9)
     assert J.nnz == 3
+
+
+def test_pattern_cached_gram_equals_the_sparse_product():
+    """BandedGram (small banded problems) against normal_matrix_banded, including
+    a row with two entries in one column (they meet twice in J^T J)."""
+    from hybrid.komo.linsolve import BandedGram, normal_matrix_banded
+
+    rng = np.random.default_rng(2)
+    n = 40
+    rows, cols = [], []
+    for i in range(n - 3):
+        rows += [i] * 4
+        cols += [i, i + 1, i + 3, i + 2]  # unsorted within the row
+    rows += [n, n]
+    cols += [5, 5]  # duplicate column: scipy sums them
+    data = rng.normal(size=len(rows))
+    J = sp.csr_matrix((data, (rows, cols)), shape=(n + 1, n))
+    J.sum_duplicates()  # scipy's canonical form; build the duplicate by hand below
+    u = half_bandwidth(J)
+    ref = normal_matrix_banded(J, u)
+    G = BandedGram(J.indptr, J.indices, n, u)
+    np.testing.assert_allclose(G(J.data), ref, atol=1e-12)
+    # a non-canonical CSR with the duplicate kept
+    ptr = np.r_[J.indptr[:-1], J.indptr[-2] + 2]
+    idx = np.r_[J.indices[:-1], 5, 5]
+    val = np.r_[J.data[:-1], 0.3, J.data[-1] - 0.3]  # the same matrix, split in two entries
+    Jd = sp.csr_matrix((val, idx, ptr), shape=J.shape)
+    Gd = BandedGram(Jd.indptr, Jd.indices, n, u)
+    np.testing.assert_allclose(Gd(Jd.data), normal_matrix_banded(Jd, u), atol=1e-12)
+    assert Gd.matches(Jd) and not Gd.matches(J)
+    np.testing.assert_allclose(Gd(Jd.data), ref, atol=1e-12)
+    sc = StructureCache(force="banded")
+    assert sc.choose(J) == "banded" and sc.banded_gram(J) is sc.banded_gram(J)

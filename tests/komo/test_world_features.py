@@ -262,3 +262,41 @@ def test_rest_at_switches_ends_each_phase_at_rest(chain):
     Xf = solve(free.problem.nlp(), options=KOMO_OPTIONS).x.reshape(mp.problem.T, chain.n)
     t = mp.grasp_times[0]
     assert np.abs(Xf[t] - Xf[t - 1]).max() > 1e-2  # without the option the robot moves through the grasp
+
+
+def test_cached_broadphase_gives_the_uncached_feature(chain):
+    """The reused broadphase superset must not change the feature: across moves
+    smaller and larger than its slack, values and Jacobians equal a feature that
+    recomputes its candidates at every evaluation."""
+    bodies, ops = tower_task(4)
+    start = chain.home.copy()
+    kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
+    T = kf.problem.T
+    c = kf.collisions
+    fresh = type(c)(c.chain, c.bodies, c.schedule, margin=c.margin, broadphase_slack=0.0)
+    X0 = kf.problem.initial()
+    t = np.arange(T)
+    rng = np.random.default_rng(3)
+    rebuilt = reused = 0
+    for s in [0.0, 0.002, 0.004, 0.01, 0.03, 0.1, 0.3, 0.001]:
+        X = X0 + s * rng.normal(size=X0.shape)
+        before = c._cache
+        y1, J1 = c.evaluate(X, t)
+        rebuilt += c._cache is not before
+        reused += c._cache is before
+        y2, J2 = fresh.evaluate(X, t)
+        np.testing.assert_array_equal(y1, y2)
+        np.testing.assert_array_equal(J1, J2)
+    assert rebuilt >= 2 and reused >= 2  # both paths were exercised
+    assert (y1 > -c.margin).any()  # and some slots held real pairs
+
+
+def test_explicit_cross_products_match_numpy():
+    from hybrid.komo.kin import cross, skew_neg_matmul
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(5, 4, 3)), rng.normal(size=(4, 3))
+    np.testing.assert_allclose(cross(a, b), np.cross(a, b), atol=1e-14)
+    p, A = rng.normal(size=(5, 3)), rng.normal(size=(5, 3, 7))
+    ref = np.cross(np.swapaxes(A, 1, 2), p[:, None, :])  # column c: a_c x p
+    np.testing.assert_allclose(skew_neg_matmul(p, A), np.swapaxes(ref, 1, 2), atol=1e-14)
