@@ -205,15 +205,31 @@ class OffsetBlock(Block):
 
 
 class SeparationBlock(Block):
-    """Non-penetration of two objects resting on a common supporter (same base
-    height): ``s (h_a(n) + h_b(n) - |p_b - p_a|) <= 0`` with n the unit vector
-    between their centres and h the footprint's support function along n
-    (r for a disc, ``hx|n.u| + hy|n.v|`` for a box with axes u, v).
+    """Non-penetration of two objects at overlapping heights:
+    ``s (h_a(n) + h_b(n) - |p_b - p_a|) <= 0`` with n the unit vector between
+    their centres and h the footprint's support function along n (r for a
+    disc, ``hx|n.u| + hy|n.v|`` for a box with axes u, v).
 
     The centre line is one candidate separating axis, so this is sufficient for
     non-overlap: exact for two discs, conservative for boxes (two boards offset
     diagonally are kept a little farther apart than needed).
+
+    Why one row per sign pattern: ``|n.u|`` has a kink where n is along a box
+    axis (two boards side by side, the common case), and a smoothed ``|.|``
+    there makes every Gauss-Newton or SQP model wrong at first order for steps
+    longer than the smoothing width (measured: trust regions collapsing to
+    1e-4 m). ``hx|a| + hy|b| = max over signs of hx(+-a) + hy(+-b)``, so the
+    constraint is the same set as the rows ``s (sum of signed terms - |d|) <= 0``
+    for every sign pattern of the boxes' terms (4 per box: 16 rows for two
+    boards, 4 for a board and a disc, 1 for two discs), each smooth. Only the
+    pattern matching the true signs can be active; the others lie
+    ``2 hx|n.u|``-ish below it and cost nothing in a solver that only sees
+    active or nearly active rows.
     """
+
+    # sign patterns (su_a, sv_a, su_b, sv_b) of the 16 rows of a box-box pair
+    SIGNS = np.array([[a, b, c, d] for a in (1, -1) for b in (1, -1)
+                      for c in (1, -1) for d in (1, -1)], float)
 
     def __init__(self, a: np.ndarray, b: np.ndarray, space, scale: float = 10.0):
         self.a, self.b, self.scale = a, b, scale
@@ -221,48 +237,89 @@ class SeparationBlock(Block):
         self.m = m
         self.ab = np.concatenate([a, b])
         half = space.half[self.ab]
-        box = (space.code[self.ab] == 0).astype(float)
-        self.hxb, self.hyb = half[:, 0] * box, half[:, 1] * box
-        self.r = half[:, 0] * (1.0 - box)
+        box = (space.code[self.ab] == 0)
+        self.r = half[:, 0] * (~box)
         self.any_box = bool(box.any())
         self.rsum = self.r[:m] + self.r[m:]
-        objs = np.stack([a, a, b, b, a, b], axis=1)
-        coords = np.broadcast_to(np.array([0, 1, 0, 1, 2, 2]), (m, 6))
-        super().__init__("separation", m, INEQ, np.repeat(np.arange(m), 6), objs.ravel(), coords.ravel())
+        # pieces: pair q(p) and the signs of its box terms (0 for a disc: no term)
+        na, nb = box[:m].astype(int), box[m:].astype(int)
+        npieces = 4 ** (na + nb)
+        self.pair = np.repeat(np.arange(m), npieces)
+        sg = np.zeros((self.pair.size, 4))
+        start = np.concatenate([[0], np.cumsum(npieces)])
+        for q in range(m):  # small loop over pairs, once per structure
+            S = self.SIGNS
+            if not na[q]:
+                S = S[S[:, 0] > 0][:, :] * np.array([0, 0, 1, 1])
+            if not nb[q]:
+                S = S[S[:, 2] > 0] * np.array([1, 1, 0, 0])
+            S = np.unique(S, axis=0)
+            sg[start[q]:start[q + 1]] = S
+        self.hu_a = half[:m, 0][self.pair] * sg[:, 0]  # signed coefficients of n.u, n.v
+        self.hv_a = half[:m, 1][self.pair] * sg[:, 1]
+        self.hu_b = half[m:, 0][self.pair] * sg[:, 2]
+        self.hv_b = half[m:, 1][self.pair] * sg[:, 3]
+        self.rs_p = self.rsum[self.pair]
+        k = self.pair.size
+        self.k = k
+        objs = np.stack([a, a, b, b, a, b], axis=1)[self.pair]
+        coords = np.broadcast_to(np.array([0, 1, 0, 1, 2, 2]), (k, 6))
+        super().__init__("separation", k, INEQ, np.repeat(np.arange(k), 6), objs.ravel(), coords.ravel())
 
     def evaluate(self, P, yaw):
-        m = self.m
+        m, q = self.m, self.pair
         d = P[self.b, :2] - P[self.a, :2]
         L = np.sqrt(np.einsum("ij,ij->i", d, d) + EPS_LEN)
         n = d / L[:, None]
-        if not self.any_box:  # discs only: h = r, no yaw
+        if not self.any_box:  # discs only: one row per pair, h = r, no yaw
             J = np.zeros((m, 6))
             J[:, 0:2] = n
             J[:, 2:4] = -n
             return self.scale * (self.rsum - L), (self.scale * J).ravel()
-        n0 = np.concatenate([n[:, 0], n[:, 0]])
-        n1 = np.concatenate([n[:, 1], n[:, 1]])
         y = yaw[self.ab]
         c, s = np.cos(y), np.sin(y)
-        nu = n0 * c + n1 * s
+        n0 = np.concatenate([n[:, 0], n[:, 0]])
+        n1 = np.concatenate([n[:, 1], n[:, 1]])
+        nu = n0 * c + n1 * s  # n in each object's axes
         nv = n1 * c - n0 * s
-        au = np.sqrt(nu * nu + EPS_ABS * EPS_ABS)
-        av = np.sqrt(nv * nv + EPS_ABS * EPS_ABS)
-        A = self.hxb * (nu / au)
-        B = self.hyb * (nv / av)
-        h = self.hxb * au + self.hyb * av + self.r
-        gx = A * c - B * s
-        gy = A * s + B * c
-        dyaw = A * nv - B * nu
-        Gx, Gy = gx[:m] + gx[m:], gy[:m] + gy[m:]
-        phi = self.scale * (h[:m] + h[m:] - L)
-        gn = Gx * n[:, 0] + Gy * n[:, 1]
-        J = np.empty((m, 6))
-        J[:, 2] = (Gx - gn * n[:, 0]) / L - n[:, 0]
-        J[:, 3] = (Gy - gn * n[:, 1]) / L - n[:, 1]
+        nua, nva, nub, nvb = nu[:m][q], nv[:m][q], nu[m:][q], nv[m:][q]
+        ca, sa, cb, sb = c[:m][q], s[:m][q], c[m:][q], s[m:][q]
+        Au, Av, Bu, Bv = self.hu_a, self.hv_a, self.hu_b, self.hv_b
+        h = Au * nua + Av * nva + Bu * nub + Bv * nvb + self.rs_p
+        # gradient of the signed support terms with respect to n (world frame)
+        Gx = Au * ca - Av * sa + Bu * cb - Bv * sb
+        Gy = Au * sa + Av * ca + Bu * sb + Bv * cb
+        Lq, nx, ny = L[q], n[q, 0], n[q, 1]
+        gn = Gx * nx + Gy * ny
+        J = np.empty((self.k, 6))
+        J[:, 2] = (Gx - gn * nx) / Lq - nx
+        J[:, 3] = (Gy - gn * ny) / Lq - ny
         J[:, 0] = -J[:, 2]
         J[:, 1] = -J[:, 3]
-        J[:, 4] = dyaw[:m]
-        J[:, 5] = dyaw[m:]
+        J[:, 4] = Au * nva - Av * nua
+        J[:, 5] = Bu * nvb - Bv * nub
         J *= self.scale
-        return phi, J.ravel()
+        return self.scale * (h - Lq), J.ravel()
+
+    def untangle(self, P: np.ndarray, movable: np.ndarray, min_dist: float = 5e-3,
+                 step: float = 0.01) -> np.ndarray:
+        """P with every pair whose centres (nearly) coincide pushed ``step`` apart.
+
+        Why: at coincident centres the centre line, and with it every row's
+        gradient, is undefined (|J| ~ 1/|d|), which wrecks any Gauss-Newton or
+        SQP model there; starts put objects at their supporters' centroid, so
+        two boards on coincident supports, or a start that ignored separations,
+        do coincide. Directions follow the golden angle over the pair index, so
+        the result is deterministic and no two nudges are parallel."""
+        P = P.copy()
+        for q in range(self.m):  # only the (rare) coincident pairs do any work
+            a, b = int(self.a[q]), int(self.b[q])
+            if np.hypot(*(P[b, :2] - P[a, :2])) >= min_dist:
+                continue
+            ang = 2.399963229728653 * (q + 1)
+            u = step * np.array([np.cos(ang), np.sin(ang)])
+            if movable[b]:
+                P[b, :2] += u
+            elif movable[a]:
+                P[a, :2] -= u
+        return P

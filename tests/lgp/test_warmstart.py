@@ -13,7 +13,10 @@ from tests.objectives.helpers import structure
 from tests.objectives.test_tower import STRUCTS
 
 
-@pytest.mark.parametrize("name", sorted(STRUCTS))
+# box-box separations are not concave in the positions (a box's support function
+# turns with the centre line), so their linearization is not conservative: only
+# structures whose separations involve a disc have the exact-feasibility property
+@pytest.mark.parametrize("name", sorted(set(STRUCTS) - {"boards-side-by-side"}))
 def test_warm_start_satisfies_support_constraints(name):
     sup, geo = STRUCTS[name]
     nlp = TowerObjective().build(structure(sup), geo)

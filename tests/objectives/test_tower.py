@@ -28,6 +28,10 @@ STRUCTS = {
         {"b1": ("target",), "b2": ("b1",), "c1": ("b2",), "c2": ("b2",), "c3": ("b2",)},
         _geo(board("b1", 0.4, 0.7, 0), board("b2", 0.3, 0.5, 1), cyl("c1", 2), cyl("c2", 3), cyl("c3", 4)),
     ),
+    "boards-side-by-side": (  # box-box and box-disc separations (the split rows)
+        {"b1": ("target",), "b2": ("target",), "c1": ("target",)},
+        _geo(board("b1", 0.3, 0.6, 0, yaw=0.2), board("b2", 0.25, 0.5, 1), cyl("c1", 2)),
+    ),
     "mixed": (
         {"c1": ("target",), "c2": ("target",), "b1": ("c1", "c2"), "c3": ("b1",), "b2": ("c3",),
          "c4": ("b2",), "b3": ("target",)},
@@ -220,3 +224,54 @@ def test_align_single_all_adds_the_cylinder_offsets():
     # same placement; f grows by the cylinder's constant z offset to the board: (0.1 + 0.01)^2
     np.testing.assert_allclose(prose.poses["c1"][:3], code.poses["c1"][:3], atol=1e-4)
     assert prose.cost - code.cost == pytest.approx(0.11 ** 2, abs=1e-5)
+
+
+def test_separation_rows_are_the_exact_support_function_split_by_sign():
+    """The max over each pair's sign-pattern rows equals s (h_a + h_b - |d|) with the
+    exact |.| (computed here independently from corner projections)."""
+    from hybrid.objectives.terms import SeparationBlock
+
+    sup, geo = STRUCTS["boards-side-by-side"]
+    ks = structure(sup)
+    nlp = TowerObjective().build(ks, geo)
+    sp_ = nlp.space
+    blk = next(b for b in nlp.blocks if isinstance(b, SeparationBlock))
+    assert blk.m == 3 and blk.n_rows == 16 + 4 + 4
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        P, yaw = sp_.pose_arrays(random_start(sp_, rng))
+        phi, _ = blk.evaluate(P, yaw)
+        for q in range(blk.m):
+            a, b = blk.a[q], blk.b[q]
+            d = P[b, :2] - P[a, :2]
+            n = d / np.linalg.norm(d)
+
+            def h(i, n=n, yaw=yaw):
+                if sp_.code[i] != 0:
+                    return sp_.half[i, 0]
+                c, s_ = math.cos(yaw[i]), math.sin(yaw[i])
+                u, v = np.array([c, s_]), np.array([-s_, c])
+                return sp_.half[i, 0] * abs(n @ u) + sp_.half[i, 1] * abs(n @ v)
+
+            ref = blk.scale * (h(a) + h(b) - np.linalg.norm(d))
+            assert phi[blk.pair == q].max() == pytest.approx(ref, rel=1e-6, abs=1e-8)  # |d| is smoothed by 1e-9
+
+
+def test_untangle_separates_coincident_starts_deterministically():
+    from hybrid.lgp.endstate import untangle
+
+    sup, geo = STRUCTS["boards-side-by-side"]
+    ks = structure(sup)
+    nlp = TowerObjective().build(ks, geo)
+    sp_ = nlp.space
+    P, yaw = sp_.pose_arrays(naive_start(sp_))
+    P[:, :2] = P[sp_.index["target"], :2]  # everything at one point
+    x = sp_.to_x(P, yaw)
+    x1, x2 = untangle(nlp, sp_, x), untangle(nlp, sp_, x)
+    np.testing.assert_array_equal(x1, x2)
+    P1, _ = sp_.pose_arrays(x1)
+    blk = next(b for b in nlp.blocks if b.name == "separation")
+    dist = np.hypot(*(P1[blk.b, :2] - P1[blk.a, :2]).T)
+    assert dist.min() > 5e-3
+    _, J = nlp.evaluate(x1)
+    assert np.isfinite(J.toarray()).all() and np.abs(J.toarray()).max() < 1e4
