@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 DESCRIPTION = "level-1 (end-state) time, iterations and scores vs objects, with/without the warm start"
-COLUMNS = ["objects", "end_states", "optimized", "median_placed", "warm_start", "median_time_s",
+COLUMNS = ["objects", "end_states", "optimized", "median_placed", "method", "warm_start", "median_time_s",
            "p90_time_s", "feasible_frac", "median_iterations", "median_evaluations",
            "median_score", "best_frac"]
 STARTS = (("qp", True, "naive"), ("naive", False, "naive"), ("random", False, "random"))
@@ -42,6 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "end state above ~20 objects is rejected structurally)")
     parser.add_argument("--precision", choices=["fast", "precise"], default="fast",
                         help="level-1 solver preset (hybrid.lgp.endstate.level1_solver_options)")
+    parser.add_argument("--method", choices=["sqp", "al"], nargs="+", default=["sqp"],
+                        help="level-1 solver(s): trust-region SQP (default) and/or the augmented Lagrangian")
     parser.add_argument("--starts", nargs="+", default=[s[0] for s in STARTS],
                         choices=[s[0] for s in STARTS], help="which starts to compare")
 
@@ -161,7 +163,9 @@ def run(args: argparse.Namespace) -> list[dict]:
         raise InputError("--objects and --instances must be positive", field="--objects")
     domain = Path(__file__).resolve().parents[2] / "pddl" / "tower" / "domain.pddl"
     objective = get_objective("tower")
-    starts = [s for s in STARTS if s[0] in args.starts]
+    methods = getattr(args, "method", ["sqp"])
+    starts = [(f"{m}/{s[0]}" if len(methods) > 1 else s[0], s[1], s[2], m)
+              for m in methods for s in STARTS if s[0] in args.starts]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.objects:
@@ -178,10 +182,10 @@ def run(args: argparse.Namespace) -> list[dict]:
                     plan = full_rollout(task, rng, 2 * n + 2, geo if args.level_rollouts else None)
                     ks = task.kinematics(rollout_state(task, plan))
                     placed.append(len(ks.movable))
-                    for name, ws, start in starts:
+                    for name, ws, start, method in starts:
                         t0 = time.perf_counter()
                         res = solve_end_state(ks, geo, objective,
-                                              Level1Options(warm_start=ws, start=start,
+                                              Level1Options(method=method, warm_start=ws, start=start,
                                                             precision=args.precision,
                                                             seed=int(rng.integers(1 << 30))))
                         wall = time.perf_counter() - t0
@@ -190,7 +194,7 @@ def run(args: argparse.Namespace) -> list[dict]:
             for j in range(len(placed)):
                 fs = [rec[s[0]][j][0].cost for s in starts if rec[s[0]][j][0].feasible]
                 best.append(min(fs) if fs else None)
-            for name, _, _ in starts:
+            for name, _, _, method in starts:
                 items = rec[name]
                 opt = [(r, w) for r, w in items if not r.status.startswith("infeasible: height")]
                 times = np.array([w for _, w in opt]) if opt else np.array([np.nan])
@@ -200,7 +204,8 @@ def run(args: argparse.Namespace) -> list[dict]:
                 n_best = sum(1 for b in best if b is not None)
                 rows.append({
                     "objects": n, "end_states": len(items), "optimized": len(opt),
-                    "median_placed": float(np.median(placed)), "warm_start": name,
+                    "median_placed": float(np.median(placed)), "method": method,
+                    "warm_start": name.split("/")[-1],
                     "median_time_s": float(np.median(times)),
                     "p90_time_s": float(np.percentile(times, 90)),
                     "feasible_frac": len(feas) / max(1, len(items)),

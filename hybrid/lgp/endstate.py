@@ -39,18 +39,26 @@ from hybrid.symbolic.kinematics import KinematicStructure
 class Level1Options:
     """Switches of level 1 (``warm_start`` on/off is the one the issue asks for)."""
 
-    warm_start: bool = True
+    method: str = "sqp"  # 'sqp' (hybrid.komo.sqp, default) | 'al' (hybrid.komo.solver)
+    warm_start: bool | None = None  # None: on for 'al' (it needs it), off for 'sqp' (no gain)
     start: str = "naive"  # 'naive' | 'random': the point the warm start (or the solver) starts from
     seed: int = 0  # for start='random'
     warm_iterations: int = 1
     warm_relax: float = 1e-3  # see hybrid.lgp.warmstart.warm_start
     tol: Tolerances = field(default_factory=Tolerances)
     precision: str = "fast"  # 'fast' | 'precise': see level1_solver_options
-    solver_options: Any = None  # hybrid.komo.solver.SolverOptions; overrides precision
+    solver_options: Any = None  # SolverOptions ('al') or SQPOptions ('sqp'); overrides precision
 
 
-def level1_solver_options(precision: str = "fast") -> Any:
-    """KOMO solver settings for level 1.
+def level1_solver_options(precision: str = "fast", method: str = "al") -> Any:
+    """Solver settings for level 1.
+
+    ``method='sqp'``: :class:`hybrid.komo.sqp.SQPOptions`; ``'precise'`` tightens
+    its stopping rules. Measured on random full tower rollouts (20 and 30 objects,
+    16 end states each, CPU time on a loaded machine): median 18 / 49 ms against the
+    AL's 48 / 152 ms, with f lower by 0.007 / 0.037 on the end states both solve.
+
+    ``method='al'``, the augmented Lagrangian:
 
     ``'fast'`` (default): search compares scores r - f whose r moves in steps of
     0.2 or more, so f needs ~1e-2, not 1e-9. The inner loop stops once an
@@ -63,7 +71,16 @@ def level1_solver_options(precision: str = "fast") -> Any:
     solver's defaults, f above theirs by 0.004-0.011 on average.
     ``'precise'``: the solver's own defaults."""
     from hybrid.komo.solver import SolverOptions
+    from hybrid.komo.sqp import SQPOptions
 
+    if precision not in ("fast", "precise"):
+        raise ValueError(f"unknown level-1 precision '{precision}' (fast, precise)")
+    if method == "sqp":
+        if precision == "precise":
+            return SQPOptions(max_iterations=300, step_tol=1e-8, rel_decrease_tol=1e-12)
+        return SQPOptions()
+    if method != "al":
+        raise ValueError(f"unknown level-1 method '{method}' (sqp, al)")
     if precision == "precise":
         return SolverOptions()
     if precision != "fast":
@@ -141,6 +158,19 @@ def random_start(space: EndSpace, rng: np.random.Generator) -> np.ndarray:
     return space.to_x(P, yaw)
 
 
+def untangle(nlp: Any, space: EndSpace, x: np.ndarray) -> np.ndarray:
+    """``x`` with coincident separation pairs pushed apart (see
+    :meth:`hybrid.objectives.terms.SeparationBlock.untangle`); other NLPs pass through."""
+    blocks = [b for b in getattr(nlp, "blocks", ()) if hasattr(b, "untangle")]
+    if not blocks or not space.n:
+        return x
+    P, yaw = space.pose_arrays(x)
+    movable = space.col[:, 0] >= 0
+    for b in blocks:
+        P = b.untangle(P, movable)
+    return space.to_x(P, yaw)
+
+
 def yaw_quaternion(yaw: np.ndarray) -> np.ndarray:
     """(N, 4) wxyz quaternions of rotations about z."""
     h = 0.5 * np.asarray(yaw, float)
@@ -207,16 +237,22 @@ def solve_end_state(
     else:
         raise ValueError(f"unknown level-1 start '{opt.start}' (naive, random)")
     terms: dict[str, float] = {}
-    if opt.warm_start and nlp.dim:
+    x0 = untangle(nlp, space, x0)
+    warm = opt.warm_start if opt.warm_start is not None else opt.method == "al"
+    if warm and nlp.dim:
         from hybrid.lgp.warmstart import warm_start
 
         ws = warm_start(nlp, x0, iterations=opt.warm_iterations, relax=opt.warm_relax)
-        x0 = ws.x
+        x0 = untangle(nlp, space, ws.x)
         terms["warm_qp_iterations"] = float(ws.iterations)
     if solver is None:
-        from hybrid.komo.solver import solve as solver
+        if opt.method == "sqp":
+            from hybrid.komo.sqp import solve_sqp as solver
+        else:
+            from hybrid.komo.solver import solve as solver
     if nlp.dim:
-        sopt = opt.solver_options if opt.solver_options is not None else level1_solver_options(opt.precision)
+        sopt = (opt.solver_options if opt.solver_options is not None
+                else level1_solver_options(opt.precision, opt.method))
         res = solver(nlp, x0, tol=opt.tol, options=sopt)
         x, feasible, status = res.x, bool(res.feasible), res.status
         f, max_eq, max_ineq = float(res.sos), float(res.max_eq), float(res.max_ineq)

@@ -15,8 +15,9 @@ MODES = ("phi0", "later", "jac", "inf", "reward")
 class _Poisoned:
     """Delegates to the real NLP; corrupts evaluate() from evaluation ``after`` on."""
 
-    def __init__(self, inner: Any, mode: str, after: int) -> None:
+    def __init__(self, inner: Any, mode: str, after: int, owner: Any = None) -> None:
         self.inner, self.mode, self.after, self.calls = inner, mode, after, 0
+        self.owner = owner
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)
@@ -25,6 +26,8 @@ class _Poisoned:
         phi, J = self.inner.evaluate(x)
         self.calls += 1
         if self.calls > self.after and phi.size:
+            if self.owner is not None:
+                self.owner.faults += 1
             phi = phi.copy()
             if self.mode == "jac":
                 J = J.copy()
@@ -47,6 +50,7 @@ class NaNObjective(TowerObjective):
             raise ValueError(mode)
         self.poison, self.mode = poison, mode
         self.poisoned_builds = 0
+        self.faults = 0  # evaluations corrupted
 
     def _hit(self, structure) -> bool:
         return self.poison in structure.movable
@@ -56,7 +60,8 @@ class NaNObjective(TowerObjective):
         if not self._hit(structure) or self.mode == "reward":
             return nlp
         self.poisoned_builds += 1
-        return _Poisoned(nlp, self.mode, after=0 if self.mode in ("phi0", "jac", "inf") else 2)
+        return _Poisoned(nlp, self.mode, after=0 if self.mode in ("phi0", "jac", "inf") else 1,
+                         owner=self)
 
     def reward(self, structure, space=None) -> float:
         r = super().reward(structure, space)

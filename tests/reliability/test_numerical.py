@@ -35,8 +35,26 @@ def skeleton(tower6_problem):
     return sk
 
 
+@pytest.fixture(scope="module")
+def skeleton_two_posts(tower6_problem):
+    """b4 on two posts: its spread term needs several solver steps, so a fault from the
+    second evaluation on ('later') is met mid-solve (b4 on one post is solved at the start)."""
+    task = tower6_problem.task
+    want = ["(pick c1 side)", "(place-post-on-table c1 target)", "(pick c2 side)",
+            "(place-post-on-table c2 target)", f"(pick {POISON} side)",
+            f"(place-board-on-two-posts {POISON} c1 c2)"]
+    s, sk = task.init, []
+    for name in want:
+        a = next(a for a in task.applicable(s) if task.action_name(a) == name)
+        sk.append(a)
+        s = task.successor(s, a)
+    return sk
+
+
 @pytest.mark.parametrize("mode", FAULT_MODES)
-def test_poisoned_end_state_is_failed_with_reason(mode, tower6_problem, skeleton):
+def test_poisoned_end_state_is_failed_with_reason(mode, tower6_problem, skeleton, skeleton_two_posts):
+    if mode == "later":
+        skeleton = skeleton_two_posts
     obj = NaNObjective(poison=POISON, mode=mode)
     be = DefaultBackend(tower6_problem.task, tower6_problem.scene, obj)
     with warnings.catch_warnings():
@@ -66,7 +84,12 @@ def test_search_continues_past_faults(mode, search, tower6_problem):
         assert problem.objective.poisoned_builds >= 1, "the fault was hit"
     assert sol.search["evaluated"] > problem.objective.poisoned_builds + 1  # it went on
     assert sol.feasible and sol.plan
-    assert all(POISON not in a.split() for a in sol.plan)  # never the faulty candidate
+    if mode == "later":
+        # a structure whose start is already optimal is solved with one evaluation and
+        # never meets a fault from the second on; the others must have been failed
+        assert problem.objective.faults >= 1
+    else:
+        assert all(POISON not in a.split() for a in sol.plan)  # never the faulty candidate
     assert math.isfinite(sol.objective) and sol.objective > 20  # a real tower instead
 
 

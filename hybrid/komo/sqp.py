@@ -1,0 +1,215 @@
+"""A trust-region SQP solver for small, dense NLPs (level 1's end-state problems).
+
+Why a second solver next to the augmented Lagrangian (:mod:`hybrid.komo.solver`):
+level 1's psi has hundreds of inequality rows over a few dozen to a few hundred
+variables (support areas, separations, centre-of-mass regions), many of them
+active at the optimum. The AL's Gauss-Newton sees only the rows that are
+violated at the current point, so every change of the active set costs
+rejected steps and growing penalties: measured on random full tower rollouts,
+150-400 iterations per end state. Here each step solves the Gauss-Newton model
+*with every nearly active row linearized as a constraint* (a convex QP, dense,
+solved by DAQP's dual active-set method in ~0.1 ms at these sizes), so the
+active set is found by the QP, not by trial and error: 5-40 iterations.
+
+Globalization: an l1 merit ``f + M (sum|h| + sum max(0, g))`` with a box trust
+region (M grows to twice the largest QP multiplier, so a QP step is a descent
+direction of the merit). When the linearized constraints have no solution in the
+trust box, a *restoration* step minimizes the model's squared violation instead
+(DAQP soft constraints); if restoration stops making progress at a clearly
+positive violation, the problem is reported infeasible (locally: no proof, as
+with any local solver). A row is passed to the QP only if it can reach zero within
+the trust box (``g + |J| delta >= 0``), which keeps the QPs small.
+
+Reports the same :class:`~hybrid.komo.nlp.SolveResult` as the AL solver, with the
+same strict per-constraint feasibility rule.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hybrid.komo.nlp import EQ, INEQ, SOS, SolveResult, Tolerances, violations
+
+_INF = 1e30
+_SENSE_EQ = 5  # DAQP: equality constraint
+_SENSE_SOFT = 8  # DAQP: soft constraint (violation penalized quadratically)
+
+
+@dataclass
+class SQPOptions:
+    """Knobs of :func:`solve_sqp` (defaults tuned on ``hybrid bench lgp-end``)."""
+
+    max_iterations: int = 60  # QP solves (= evaluations - 1 at most)
+    trust: float = 0.2  # initial trust-box half width, in the units of x
+    trust_min: float = 1e-7
+    trust_max: float = 10.0
+    accept: float = 0.1  # accept a step when actual/predicted merit decrease exceeds this
+    expand: float = 0.75  # ...and widen the box when it exceeds this at the box boundary
+    step_tol: float = 1e-4  # converged: an accepted step shorter than this (max norm)
+    rel_decrease_tol: float = 1e-7  # converged: the model predicts less than this relative decrease
+    reg: float = 1e-6  # Hessian regularization (directions without cost, e.g. a free yaw)
+    penalty: float = 10.0  # initial l1 penalty M
+    near_margin: float = 1e-9  # rows that cannot reach -margin within the box are left out
+    restoration_patience: int = 3  # after this many restoration steps...
+    restoration_progress: float = 0.02  # ...infeasible once a step predicts less than this
+    # fraction of decrease of the squared violation (measured: 2-3x fewer iterations on
+    # infeasible structures than waiting for zero progress, at 1 in 16 feasible ones lost)
+
+
+def _qp(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray,
+        sense: np.ndarray, retry: bool = False) -> tuple[np.ndarray, int, np.ndarray]:
+    import daqp
+
+    x, _, flag, info = daqp.solve(H, f, A, bu, bl, sense)
+    if flag < 0 and retry:  # DAQP reports nearly singular H (a free yaw) as infeasible: retry proximally
+        x, _, flag2, info = daqp.solve(H, f, A, bu, bl, sense, eps_prox=1e-6)
+        flag = flag2 if flag2 > 0 else flag
+    return np.asarray(x, float), int(flag), np.asarray(info["lam"], float)
+
+
+def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Tolerances(),  # noqa: B008
+              options: SQPOptions | None = None) -> SolveResult:
+    """Minimize the SOS rows of ``nlp`` subject to its EQ (=0) and INEQ (<=0) rows.
+
+    ``nlp.bounds = (lo, hi)``, when present, is kept exactly (every step stays
+    inside). Never raises for numerical trouble: NaN/Inf ends the solve with
+    status ``'numerical-fault: ...'`` and ``feasible=False``.
+    """
+    opt = options or SQPOptions()
+    t0 = time.perf_counter()
+    types = np.asarray(nlp.types, np.int8)
+    x = np.array(nlp.initial() if x0 is None else x0, dtype=float).ravel()
+    n = x.size
+    s, e, g = types == SOS, types == EQ, types == INEQ
+    ne = int(e.sum())
+    bounds = getattr(nlp, "bounds", None)
+    lo = np.broadcast_to(np.asarray(bounds[0], float), (n,)) if bounds is not None else np.full(n, -np.inf)
+    hi = np.broadcast_to(np.asarray(bounds[1], float), (n,)) if bounds is not None else np.full(n, np.inf)
+    x = np.clip(x, lo, hi)
+    evals = 0
+    history: list[dict] = []
+
+    def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        nonlocal evals
+        evals += 1
+        phi, J = nlp.evaluate(z)
+        phi = np.asarray(phi, float)
+        Jd = J.toarray() if hasattr(J, "toarray") else np.asarray(J, float)
+        if not (np.isfinite(phi).all() and np.isfinite(Jd).all()):
+            return None
+        return phi, Jd
+
+    def result(phi: np.ndarray | None, its: int, status: str) -> SolveResult:
+        if phi is None:
+            sos, me, mi = float("nan"), float("inf"), float("inf")
+        else:
+            sos, me, mi = violations(phi, types)
+        feasible = bool(phi is not None and me <= tol.eq and mi <= tol.ineq)
+        if not feasible and not status.startswith(("numerical", "infeasible")):
+            status = f"infeasible ({status})"
+        return SolveResult(x=x, feasible=feasible, sos=sos, max_eq=me, max_ineq=mi, iterations=its,
+                           outer_iterations=its, evaluations=evals, time_s=time.perf_counter() - t0,
+                           status=status, history=history)
+
+    ev = evaluate(x)
+    if ev is None:
+        return result(None, 0, "numerical-fault: NaN/Inf at the initial point")
+    phi, Jd = ev
+    if n == 0:
+        return result(phi, 0, "converged")
+    M = opt.penalty
+    delta = opt.trust
+    status = "max-iterations"
+    its = 0
+    restorations = 0
+    trial_fault = False
+    for its in range(1, opt.max_iterations + 1):
+        r, Js = phi[s], Jd[s]
+        he, Je = phi[e], Jd[e]
+        gg, Jg = phi[g], Jd[g]
+        dlo = np.maximum(-delta, lo - x)
+        dhi = np.minimum(delta, hi - x)
+        reach = gg + np.abs(Jg) @ np.maximum(-dlo, dhi)
+        act = np.flatnonzero(reach > -opt.near_margin)
+        A = np.vstack([Je, Jg[act]]) if ne else Jg[act]
+        bu = np.concatenate([dhi, -he, -gg[act]])
+        bl = np.concatenate([dlo, -he, np.full(act.size, -_INF)])
+        sense = np.zeros(bu.size, np.int32)
+        sense[n:n + ne] = _SENSE_EQ
+        H = 2.0 * (Js.T @ Js)
+        H[np.diag_indices(n)] += 2.0 * opt.reg
+        d, flag, lam = _qp(H, 2.0 * (Js.T @ r), A, bu, bl, sense)
+        restoration = flag != 1
+        if not restoration:
+            if lam.size > n:  # l1 penalty above the multipliers: the step descends the merit
+                M = max(M, 2.0 * float(np.abs(lam[n:]).max()))
+            m0 = float(r @ r) + M * (float(np.abs(he).sum()) + float(np.maximum(gg, 0.0).sum()))
+            lr = r + Js @ d
+            pred = m0 - float(lr @ lr) - M * (float(np.abs(he + Je @ d).sum())
+                                              + float(np.maximum(gg + Jg @ d, 0.0).sum()))
+            if pred <= opt.rel_decrease_tol * (1.0 + abs(m0)):
+                status = "converged"
+                history.append(_entry(its, phi, types, delta, "opt"))
+                break
+        else:
+            # restoration: the least squared violation of the linearized rows within the
+            # box (DAQP soft constraints; the tiny H only regularizes the step)
+            restorations += 1
+            sense[n:] = _SENSE_SOFT
+            d, flag, _ = _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
+            if flag not in (1, 2):
+                status = f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
+                break
+            vg = np.maximum(gg, 0.0)
+            m0 = float(he @ he) + float(vg @ vg)
+            le = he + Je @ d
+            lg = np.maximum(gg + Jg @ d, 0.0)
+            pred = m0 - float(le @ le) - float(lg @ lg)
+            if m0 <= 1e-16 or pred <= 1e-9 * m0 or (
+                    restorations > opt.restoration_patience and pred < opt.restoration_progress * m0):
+                status = "infeasible (restoration stalled)"
+                history.append(_entry(its, phi, types, delta, "restore"))
+                break
+        evn = evaluate(x + d)
+        trial_fault = evn is None  # a NaN/Inf trial is rejected like a bad step
+        if evn is None:
+            ratio, mn = -1.0, np.inf
+        else:
+            pn = evn[0]
+            if restoration:
+                vn, hn = np.maximum(pn[g], 0.0), pn[e]
+                mn = float(hn @ hn) + float(vn @ vn)
+            else:
+                rn = pn[s]
+                mn = float(rn @ rn) + M * (float(np.abs(pn[e]).sum()) + float(np.maximum(pn[g], 0.0).sum()))
+            ratio = (m0 - mn) / pred
+        dn = float(np.abs(d).max())
+        accepted = ratio > opt.accept
+        if accepted:
+            x = x + d
+            phi, Jd = evn  # type: ignore[misc]
+            if ratio > opt.expand and dn > 0.9 * delta:
+                delta = min(2.0 * delta, opt.trust_max)
+        if ratio < 0.25:
+            delta = min(delta, 0.5 * dn)
+        history.append(_entry(its, phi, types, delta, "restore" if restoration else "opt"))
+        if accepted and not restoration and dn < opt.step_tol:
+            status = "converged"
+            break
+        if delta < opt.trust_min:
+            status = "trust region collapsed"
+            break
+    if trial_fault and status != "converged":
+        # the last trial step hit NaN/Inf: whatever stopped the solve, the fault did
+        status = "numerical-fault: NaN/Inf in phi along every step"
+    return result(phi, its, status)
+
+
+def _entry(it: int, phi: np.ndarray, types: np.ndarray, delta: float, mode: str) -> dict:
+    sos, me, mi = violations(phi, types)
+    return {"outer": it, "inner": 1, "sos": sos, "max_eq": me, "max_ineq": mi, "trust": delta,
+            "mode": mode}
