@@ -235,11 +235,13 @@ class Collisions:
         self._cache = (cL.copy(), cO.copy(), rows.copy(), link, held)
         return link, held
 
-    def pairs(self, RL, cL, RO, cO, h, rows, margin_extra: float = 0.0, cached: bool = False):
+    def pairs(self, RL, cL, RO, cO, h, rows, margin_extra: float = 0.0, cached: bool = False,
+              gaps: bool = False):
         """Candidate pairs (b, kind, i, o, margin): kind 0 = link i vs object o, 1 = held vs o.
 
         The same set with ``cached`` (a reused broadphase superset, filtered by the exact
-        sphere test here) as without: the feature stays a function of x alone."""
+        sphere test here) as without: the feature stays a function of x alone. With
+        ``gaps`` also each pair's largest face-axis gap (the SAT bound used to cull)."""
         S = self.schedule
         rL, rO = self._rL, self._rO
         reach = self.margin + margin_extra
@@ -261,7 +263,7 @@ class Collisions:
             lm = np.full(b.size, self.margin)
             if S.touch is not None:
                 lm[S.touch[rows[b], o]] = self.contact_margin
-            out.append((b, np.zeros_like(b), i, o, lm))
+            out.append((b, np.zeros_like(b), i, o, lm, lb[keep]))
         # held object x other objects
         hb = np.flatnonzero(h >= 0)
         j, o = held
@@ -276,11 +278,13 @@ class Collisions:
                 bb, hj, o, mj = bb[ok], hj[ok], o[ok], mj[ok]
             lb = _sat_lower_bound(RO[bb, hj], cO[bb, hj], self.obj_half[hj], RO[bb, o], cO[bb, o], self.obj_half[o])
             keep = lb < mj + margin_extra
-            out.append((bb[keep], np.ones(int(keep.sum()), np.int64), hj[keep], o[keep], mj[keep]))
+            out.append((bb[keep], np.ones(int(keep.sum()), np.int64), hj[keep], o[keep], mj[keep], lb[keep]))
         if not out:
             e = np.zeros(0, np.int64)
-            return e, e, e, e, np.zeros(0)
-        return tuple(np.concatenate(c) for c in zip(*out))
+            res = (e, e, e, e, np.zeros(0), np.zeros(0))
+        else:
+            res = tuple(np.concatenate(c) for c in zip(*out))
+        return res if gaps else res[:5]
 
     def distance(self, kind, i, o, RL, cL, RO, cO, b):
         """fcl signed distance and witness points of one candidate pair."""
@@ -302,22 +306,23 @@ class Collisions:
         B, n, S = X.shape[0], self.chain.n, self.dim
         y = np.full((B, S), -self.margin)  # an empty slot reads as a pair 2 margins away
         J = np.zeros((B, S, n))
-        b, kind, i, o, mar = self.pairs(RL, cL, RO, cO, h, rows, cached=True)
+        b, kind, i, o, mar, gap = self.pairs(RL, cL, RO, cO, h, rows, cached=True, gaps=True)
         self.stats["candidates"] += int(b.size)
         if b.size == 0:
             return y, J
         M = b.size
         R1, c1, h1 = self._shape1(kind, i, b, RL, cL, RO, cO)
-        gap, gw, gc = _sat_gap_grad(R1, c1, h1, RO[b, o], cO[b, o], self.obj_half[o])
         frame1 = np.where(kind == 0, self.link_frame[np.where(kind == 0, i, 0)], self.fm)
         val = np.empty(M)
         G = np.empty((M, n))
         near = np.flatnonzero(gap <= self.contact_tol)  # touching or overlapping: SAT estimate
         if near.size:  # d(margin - gap)/dx = -(gw^T J_ang + gc^T J_pos(c1))
-            Jp = self._point_jac(K, b[near], frame1[near], c1[near])
-            Jw = self._ang_jac(K, b[near], frame1[near])
+            bn, on = b[near], o[near]
+            _, gw, gc = _sat_gap_grad(R1[near], c1[near], h1[near], RO[bn, on], cO[bn, on], self.obj_half[on])
+            Jp = self._point_jac(K, bn, frame1[near], c1[near])
+            Jw = self._ang_jac(K, bn, frame1[near])
             val[near] = mar[near] - gap[near]
-            G[near] = -np.einsum("mc,mcn->mn", gw[near], Jw) - np.einsum("mc,mcn->mn", gc[near], Jp)
+            G[near] = -np.einsum("mc,mcn->mn", gw, Jw) - np.einsum("mc,mcn->mn", gc, Jp)
         far = np.flatnonzero(gap > self.contact_tol)  # separated: fcl distance (GJK, no EPA)
         if far.size:
             P1 = np.empty((far.size, 3))

@@ -139,6 +139,7 @@ class BandedGram:
         self.u = max(u, int((c - r).max()) if c.size else 0)
         self.n = n
         self.ia, self.ib = ia, ib
+        self.prow = np.repeat(np.arange(lens.size), lens)[ia]  # the row each product comes from
         self.target = (self.u + r - c) * n + c
         # two different entries of one row in the same column meet twice in J^T J
         self.w = np.where((ia != ib) & (ca == cb), 2.0, 1.0) if np.any((ia != ib) & (ca == cb)) else None
@@ -153,9 +154,18 @@ class BandedGram:
                 and np.array_equal(J.indptr, self.indptr) and np.array_equal(J.indices, self.indices))
 
     def __call__(self, data: np.ndarray) -> np.ndarray:
+        return self.weighted(self.products(data), None)
+
+    def products(self, data: np.ndarray) -> np.ndarray:
+        """The entry products of J's data, to be weighted by :meth:`weighted`."""
         v = data[self.ia] * data[self.ib]
         if self.w is not None:
             v *= self.w
+        return v
+
+    def weighted(self, prods: np.ndarray, w: np.ndarray | None) -> np.ndarray:
+        """(diag(w) J)^T (diag(w) J) in banded storage from :meth:`products` (w per row of J)."""
+        v = prods if w is None else prods * (w * w)[self.prow]
         return np.bincount(self.target, v, minlength=(self.u + 1) * self.n).reshape(self.u + 1, self.n)
 
 
@@ -173,6 +183,16 @@ def solve_spd(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: 
         return _solve(method, Jw, g, damping, u, n, gram)
     with _blas_controller().limit(limits=1, user_api="blas"):
         return _solve(method, Jw, g, damping, u, n, gram)
+
+
+def solve_banded_normal(ab: np.ndarray, g: np.ndarray, damping: float) -> np.ndarray:
+    """Solve (H + damping I) dx = g for H in upper banded storage (overwritten)."""
+    ab[-1] += damping
+    try:
+        cb = sla.cholesky_banded(ab, lower=False, check_finite=False, overwrite_ab=True)
+    except np.linalg.LinAlgError as e:
+        raise SolveFailed(str(e)) from e
+    return sla.cho_solve_banded((cb, False), g, check_finite=False)
 
 
 def solve_dense(Jw: np.ndarray, g: np.ndarray, damping: float) -> np.ndarray:

@@ -32,11 +32,25 @@ from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.solver import SolverOptions
 from hybrid.komo.world_features import FramePose, pose_target
 
+#: Keyframe settings (level 2), tuned on ``hybrid bench komo`` for N = 1..32: Levenberg-
+#: Marquardt (one evaluation per step) whose steps see the INEQ rows they would violate
+#: (``ineq_activation``: joint limits, the grasp box and collision slots otherwise make
+#: the model overshoot) and never leave where the linearization holds (``max_step``,
+#: paid in linear solves, not evaluations); violations to 5e-4 (half the feasibility
+#: tolerance) with a 1e-3 step floor. Measured: 30-43 evaluations for 10-32 objects
+#: instead of 60-100, the cost within 0.3% of the tighter settings.
+KEYFRAME_OPTIONS = SolverOptions(rho=200.0, constraint_tol=5e-4, sos_rel_tol=1e-3, step_tol_first=3e-2,
+                                 step_tol=1e-3, step_control="lm", ineq_activation=1, max_step=0.5)
+
 #: Solver settings for manipulation problems (levels 2 and 3), tuned on ``hybrid bench
 #: komo``: starting at rho = 100 keeps a feasible keyframe guess nearly feasible, and
 #: the looser first inner tolerance / relative cost stop cut evaluations by ~40% for
 #: <0.1% (keyframes) to ~6% (paths) higher cost; feasibility is still judged strictly.
-KOMO_OPTIONS = SolverOptions(rho=100.0, constraint_tol=1e-4, sos_rel_tol=1e-3, step_tol_first=3e-2)
+#: Keyframe problems (``kind='keyframes'``, see :func:`build`) get :data:`KEYFRAME_OPTIONS`:
+#: on full paths the same LM settings stop in a worse local optimum (acceleration cost
+#: 14 instead of 0.3 for 25 objects), so the path keeps the line search.
+KOMO_OPTIONS = SolverOptions(rho=100.0, constraint_tol=1e-4, sos_rel_tol=1e-3, step_tol_first=3e-2,
+                             by_kind={"keyframes": KEYFRAME_OPTIONS})
 
 
 @dataclass(frozen=True)
@@ -115,7 +129,8 @@ def build(
     mcols = chain.manip_columns()
     rcols = np.setdiff1d(np.arange(n), mcols)
     start = np.asarray(start, float)
-    P = KOMOProblem(T=T, n=n, prefix=np.repeat(start[None], order, axis=0), tau=1.0)
+    P = KOMOProblem(T=T, n=n, prefix=np.repeat(start[None], order, axis=0), tau=1.0,
+                    kind="keyframes" if steps == 1 else "path")
     P.x_init = x_init
     allt = slice(None)
     P.add(JointState(rcols), allt, SOS, order=order, scale=control_scale, name="control")

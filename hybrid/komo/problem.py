@@ -85,6 +85,7 @@ class KOMOProblem:
     terms: list[Term] = field(default_factory=list)
     x_init: np.ndarray | None = None  # (T, n); default: the last prefix row everywhere
     bounds: tuple[np.ndarray, np.ndarray] | None = None  # per coordinate, (n,) each
+    kind: str = ""  # a label solvers may key tuned options on (``SolverOptions.by_kind``)
 
     def __post_init__(self) -> None:
         self.prefix = np.atleast_2d(np.asarray(self.prefix, dtype=float))
@@ -140,6 +141,7 @@ class KOMONLP:
 
     def __init__(self, problem: KOMOProblem):
         self.problem = problem
+        self.kind = problem.kind
         self._types = np.concatenate(
             [np.full(tm.rows, tm.type, np.int8) for tm in problem.terms] or [np.zeros(0, np.int8)]
         )

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -30,6 +30,7 @@ from hybrid.komo.linsolve import (
     SolveFailed,
     StructureCache,
     _blas_controller,
+    solve_banded_normal,
     solve_dense,
     solve_spd,
 )
@@ -62,8 +63,10 @@ class SolverOptions:
     max_backtracks: int = 4  # then damp x10 and re-solve
     dense_max_dim: int = 300
     linear_solver: str | None = None  # force 'dense' | 'banded' | 'sparse' (default: by structure)
-    max_step: float | None = None  # cap max|dx| of a Gauss-Newton step (None: no cap)
-    alpha_memory: float = 0.0  # >0: the next line search starts at min(1, this * last alpha)
+    max_step: float | None = None  # raise the damping until max|dx| <= this before evaluating (None: off)
+    # options for NLPs that declare a ``kind`` (KOMO problems: 'keyframes' / 'path'), so
+    # one options object can carry settings tuned per problem shape; empty: none
+    by_kind: dict[str, SolverOptions] = field(default_factory=dict)
     ineq_activation: int = 0  # rounds of activating INEQ rows the step would violate (0: off)
 
 
@@ -112,6 +115,7 @@ def solve(
     iteration with the history entry (for loggers; it must not modify anything).
     """
     opt = options or SolverOptions()
+    opt = opt.by_kind.get(getattr(nlp, "kind", None) or "", opt)
     if opt.step_control not in ("linesearch", "lm"):
         raise ValueError(f"step_control must be 'linesearch' or 'lm', got {opt.step_control!r}")
     # the whole solve runs with one BLAS thread: besides the factorization, every dot
@@ -160,7 +164,16 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
     ones = np.ones(types.size)
     con = (is_eq | is_in).astype(float)  # 1 on constraint rows
 
-    def activate_ineq(dx, phi, w, J, Jd, g, step):
+    entry_rows: list = [None, None]  # (indptr it was built for, row of every stored entry)
+
+    def scaled(J: sp.csr_matrix, w: np.ndarray) -> sp.csr_matrix:
+        """diag(w) J on J's pattern (the row index of each entry cached per pattern)."""
+        if entry_rows[0] is not J.indptr:
+            entry_rows[0] = J.indptr
+            entry_rows[1] = np.repeat(np.arange(J.shape[0]), np.diff(J.indptr))
+        return sp.csr_matrix((J.data * w[entry_rows[1]], J.indices, J.indptr), shape=J.shape)
+
+    def activate_ineq(dx, phi, w, J, Jd, g, step, grad):
         """Re-solve with the inactive INEQ rows that the linear model says the step
         would violate (z + J dx > 0) counted as active: the plain AL Gauss-Newton
         model ignores them and then overshoots into them. Keeps the new step only
@@ -175,12 +188,7 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
                 break
             wa = wa.copy()
             wa[new] = sr
-            if Jd is not None:
-                Jw2 = Jd * wa[:, None]
-            else:
-                Jw2 = J.copy()
-                Jw2.data *= np.repeat(wa, np.diff(J.indptr))
-            dx2 = step(Jw2, Jw2.T @ (wa * z))
+            dx2 = step(wa, grad(wa, wa * z))
             if dx2 is None or float(g @ dx2) >= 0.0:
                 break
             dx = dx2
@@ -215,7 +223,6 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
     stall = 0
     outer = 0
     nu, rejects = 2.0, 0
-    alpha0 = 1.0
     for outer in range(1, opt.max_outer + 1):
         r, w = weights(phi)
         A = float(r @ r)
@@ -226,46 +233,85 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
             inner += 1
             total_inner += 1
             method = cache.choose(J)
-            if method == "dense":  # small NLPs (level 1): plain numpy, no sparse-matrix overhead
+            gram = cache.banded_gram(J) if method == "banded" else None
+            if gram is not None:  # small banded NLPs (keyframes): J^T J from cached entry pairs
+                Jw = None
+                JT = J.T
+                prods = gram.products(J.data)
+            elif method == "dense":  # small NLPs (level 1): plain numpy, no sparse-matrix overhead
                 Jd = J.toarray()
                 Jw = Jd * w[:, None] if has_con else Jd
             elif has_con:  # scale rows in place of a sparse product: the pattern stays fixed
-                Jw = J.copy()
-                Jw.data *= np.repeat(w, np.diff(J.indptr))
+                Jw = scaled(J, w)
             else:
                 Jw = J
-            g = Jw.T @ r  # half the gradient of A
 
-            def step(Jw_, g_):
+            def weighted_jac(wv):
+                if wv is w:
+                    return Jw
+                return Jd * wv[:, None] if method == "dense" else scaled(J, wv)
+
+            def grad(wv, res):
+                """(diag(wv) J)^T res."""
+                return JT @ (wv * res) if gram is not None else weighted_jac(wv).T @ res
+
+            g = grad(w, r)  # half the gradient of A
+
+            def step(wv, g_):
                 nonlocal damping
                 while True:
                     try:
+                        if gram is not None:
+                            return solve_banded_normal(gram.weighted(prods, wv), -g_, damping)
                         if method == "dense":
-                            return solve_dense(Jw_, -g_, damping)
-                        return solve_spd(method, Jw_, -g_, damping, cache.bandwidth, limit_threads=False,
-                                         gram=cache.banded_gram(Jw_))
+                            return solve_dense(weighted_jac(wv), -g_, damping)
+                        return solve_spd(method, weighted_jac(wv), -g_, damping, cache.bandwidth,
+                                         limit_threads=False)
                     except SolveFailed:
                         damping *= 10.0
                         if damping > opt.damping_max:
                             return None
 
-            dx = step(Jw, g)
+            dx = step(w, g)
             if dx is None:
                 return fault("normal matrix not positive definite", phi, total_inner, outer)
-            if opt.ineq_activation and has_con and opt.step_control == "linesearch":
-                dx = activate_ineq(dx, phi, w, J, Jd if method == "dense" else None, g, step)
+            if opt.ineq_activation and has_con:
+                dx = activate_ineq(dx, phi, w, J, Jd if method == "dense" else None, g, step, grad)
+            # a Gauss-Newton step far beyond where the linearization holds is rejected anyway:
+            # damp and re-solve (a linear solve) rather than spend an evaluation on it
+            while opt.max_step is not None and n and (big := float(np.max(np.abs(dx)))) > opt.max_step:
+                damping *= min(max(2.0, 1.5 * big / opt.max_step), 100.0)  # |dx| ~ 1/damping once damped
+                if damping > opt.damping_max:
+                    return fault("normal matrix not positive definite", phi, total_inner, outer)
+                dx = step(w, g)
+                if dx is None:
+                    return fault("normal matrix not positive definite", phi, total_inner, outer)
+                if opt.ineq_activation and has_con:
+                    dx = activate_ineq(dx, phi, w, J, Jd if method == "dense" else None, g, step, grad)
             slope = 2.0 * float(g @ dx)  # directional derivative of A (< 0)
-            alpha = alpha0
+            alpha = 1.0
             accepted = False
             if opt.step_control == "lm":
                 # Levenberg-Marquardt (Nielsen): one evaluation per step, damping from the gain
                 # ratio of actual to predicted decrease. Measured on the tower: about as many
                 # evaluations as the line search on keyframes, 1.6x more on full paths.
-                Jdx = Jw @ dx
-                pred = -(slope + float(Jdx @ Jdx))
+                if opt.ineq_activation and has_con:
+                    # the decrease the piecewise model predicts: INEQ rows count only where
+                    # the linearization leaves them violated (the step may have activated some)
+                    zl = phi + lam * (0.5 / rho) + ((Jd @ dx) if method == "dense" else (J @ dx))
+                    zl[is_in] = np.maximum(zl[is_in], 0.0)
+                    wl = 1.0 + (np.sqrt(rho) - 1.0) * con
+                    ml = wl * zl
+                    pred = A - float(ml @ ml)
+                else:
+                    Jdx = Jw @ dx if Jw is not None else w * (J @ dx)
+                    pred = -(slope + float(Jdx @ Jdx))
                 xn = x + dx
-                phin, Jn = evaluate(xn)
-                if np.all(np.isfinite(phin)):
+                if pred <= 0.0 and opt.ineq_activation:  # the model promises nothing: no evaluation
+                    phin, gain = phi, -1.0
+                else:
+                    phin, Jn = evaluate(xn)
+                if np.all(np.isfinite(phin)) and phin is not phi:
                     rn, wn = weights(phin)
                     An = float(rn @ rn)
                     gain = (A - An) / pred if pred > 0 else -1.0
@@ -310,8 +356,6 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
                     if np.max(np.abs(dx)) * alpha < step_tol or damping >= opt.damping_max:
                         break
                     continue
-                if opt.alpha_memory:
-                    alpha0 = min(1.0, alpha * opt.alpha_memory)
                 if alpha == 1.0:
                     damping = max(damping / 3.0, opt.damping_min)
                 elif alpha < 0.25:
