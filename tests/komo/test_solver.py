@@ -59,13 +59,18 @@ def test_equality_constrained_matches_slsqp(step_control):
     np.testing.assert_allclose(res.x, ref, atol=1e-4)
 
 
-def test_inequality_constrained_matches_slsqp():
+_KEYFRAME_LIKE = SolverOptions(step_control="lm", ineq_activation=1, max_step=0.5)
+
+
+@pytest.mark.parametrize("opts", [None, _KEYFRAME_LIKE, SolverOptions(ineq_activation=2, max_step=0.3)],
+                         ids=["default", "lm-activation-cap", "ls-activation-cap"])
+def test_inequality_constrained_matches_slsqp(opts):
     # min |x - c|^2 s.t. x0 + 2 x1 <= 1, x0^2 - x1 <= 0 (one active, one not at the optimum)
     c = np.array([2.0, 1.5])
     fun = lambda x: np.concatenate([x - c, [x[0] + 2 * x[1] - 1.0, x[0] ** 2 - x[1]]])
     jac = lambda x: np.vstack([np.eye(2), [1.0, 2.0], [2 * x[0], -1.0]])
     nlp = FunctionNLP(fun, [SOS, SOS, INEQ, INEQ], np.array([0.0, 0.0]), jac=jac)
-    res = solve(nlp)
+    res = solve(nlp, options=opts)
     ref = _slsqp(lambda x: x - c, [{"type": "ineq", "fun": lambda x: 1.0 - x[0] - 2 * x[1]},
                                   {"type": "ineq", "fun": lambda x: x[1] - x[0] ** 2}], nlp.initial())
     assert res.feasible and res.status == "converged"
@@ -73,7 +78,7 @@ def test_inequality_constrained_matches_slsqp():
     assert res.max_ineq < 1e-5
 
 
-@pytest.mark.parametrize("step_control", ["linesearch", "lm"])
+@pytest.mark.parametrize("step_control", ["linesearch", "lm", "lm-activation-cap"])
 def test_mixed_constraints_and_bounds_match_slsqp(step_control):
     rng = np.random.default_rng(3)
     n = 6
@@ -84,7 +89,8 @@ def test_mixed_constraints_and_bounds_match_slsqp(step_control):
     jac = lambda x: np.vstack([A, a_eq, 2 * x, np.r_[np.cos(x[0]), -1.0, np.zeros(n - 2)]])
     lo, hi = np.full(n, -0.4), np.full(n, 0.8)
     nlp = FunctionNLP(fun, [SOS] * 9 + [EQ, INEQ, INEQ], np.zeros(n), jac=jac, bounds=(lo, hi))
-    res = solve(nlp, options=SolverOptions(step_control=step_control))
+    opts = _KEYFRAME_LIKE if step_control == "lm-activation-cap" else SolverOptions(step_control=step_control)
+    res = solve(nlp, options=opts)
     ref = _slsqp(lambda x: A @ x - b,
                  [{"type": "eq", "fun": lambda x: a_eq @ x - 0.5},
                   {"type": "ineq", "fun": lambda x: 2.0 - np.sum(x**2)},
@@ -229,3 +235,41 @@ def test_pattern_cached_gram_equals_the_sparse_product():
     np.testing.assert_allclose(Gd(Jd.data), ref, atol=1e-12)
     sc = StructureCache(force="banded")
     assert sc.choose(J) == "banded" and sc.banded_gram(J) is sc.banded_gram(J)
+
+
+@pytest.mark.parametrize("opts", [SolverOptions(), _KEYFRAME_LIKE], ids=["default", "lm-activation-cap"])
+def test_banded_inequality_chain_matches_slsqp(opts):
+    """A 120-variable chain (banded normal matrix, the pattern-cached J^T J) with
+    nonlinear inequalities, many active at the optimum: same optimum as SLSQP."""
+    n = 120
+    t = np.linspace(0, 1, n)
+    c = 1.5 * np.sin(6 * t)
+    D = sp.diags([np.ones(n - 1), -np.ones(n - 1)], [0, 1], shape=(n - 1, n), format="csr")
+
+    def fun(x):  # track c, smooth, and stay inside x_i^2 + 0.3 x_i <= 1
+        return np.concatenate([x - c, 3.0 * (D @ x), x**2 + 0.3 * x - 1.0])
+
+    def jac(x):
+        return sp.vstack([sp.eye(n), 3.0 * D, sp.diags(2 * x + 0.3)], format="csr")
+
+    types = [SOS] * (2 * n - 1) + [INEQ] * n
+    nlp = FunctionNLP(fun, types, np.zeros(n), jac=jac)
+    res = solve(nlp, options=opts)
+    ref = _slsqp(lambda x: np.concatenate([x - c, 3.0 * (D @ x)]),
+                 [{"type": "ineq", "fun": lambda x: 1.0 - x**2 - 0.3 * x,
+                   "jac": lambda x: -np.diag(2 * x + 0.3)}], np.zeros(n))
+    assert res.feasible and res.max_ineq < 1e-4
+    assert int(np.sum(ref**2 + 0.3 * ref - 1.0 > -1e-6)) >= 10  # many rows active at the optimum
+    np.testing.assert_allclose(res.x, ref, atol=2e-3)
+
+
+def test_options_by_kind_apply_to_nlps_of_that_kind():
+    fun = lambda x: np.array([x[0] - 1.0, x[0] - 1.5])
+    jac = lambda x: np.ones((2, 1))
+    opts = SolverOptions(by_kind={"keyframes": SolverOptions(max_outer=1)})
+    tagged = FunctionNLP(fun, [SOS, EQ], np.zeros(1), jac=jac)
+    tagged.kind = "keyframes"
+    plain = FunctionNLP(fun, [SOS, EQ], np.zeros(1), jac=jac)
+    assert solve(tagged, options=opts).outer_iterations == 1
+    r = solve(plain, options=opts)
+    assert r.outer_iterations > 1 and r.feasible

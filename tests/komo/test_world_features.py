@@ -300,3 +300,25 @@ def test_explicit_cross_products_match_numpy():
     p, A = rng.normal(size=(5, 3)), rng.normal(size=(5, 3, 7))
     ref = np.cross(np.swapaxes(A, 1, 2), p[:, None, :])  # column c: a_c x p
     np.testing.assert_allclose(skew_neg_matmul(p, A), np.swapaxes(ref, 1, 2), atol=1e-14)
+
+
+def test_keyframe_options_match_the_line_search_optimum(chain):
+    """Keyframe problems are tagged and get KEYFRAME_OPTIONS through KOMO_OPTIONS; the
+    faster settings must reach a feasible, collision-free solution of (nearly) the
+    cost the tighter line-search settings reach."""
+    import dataclasses
+
+    from hybrid.komo.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS
+
+    bodies, ops = tower_task(6)
+    start = chain.home.copy()
+    kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
+    assert kf.problem.kind == "keyframes" and KOMO_OPTIONS.by_kind["keyframes"] is KEYFRAME_OPTIONS
+    nlp = kf.problem.nlp()
+    fast = solve(nlp, options=KOMO_OPTIONS)
+    ref = solve(nlp, options=dataclasses.replace(KOMO_OPTIONS, by_kind={}))
+    assert fast.feasible and ref.feasible
+    assert fast.history[0]["rho"] == KEYFRAME_OPTIONS.rho  # the keyframe settings were used
+    dmin, cmin = kf.collisions.clearance(fast.x.reshape(kf.problem.T, -1), np.arange(kf.problem.T))
+    assert dmin >= kf.collisions.margin - 1e-3 and cmin >= kf.collisions.contact_margin - 1e-3
+    assert fast.sos <= ref.sos * 1.01
