@@ -79,15 +79,16 @@ class StructureCache:
                     self.method = "dense" if n <= self.dense_max_dim else "sparse"
         return self.method
 
-    def banded_gram(self, J: sp.csr_matrix) -> BandedGram | None:
-        """The pattern-cached J^T J for a small banded J (None: use the sparse product)."""
+    def banded_gram(self, J: sp.csr_matrix, block: int | None = None) -> BandedGram | None:
+        """The pattern-cached J^T J for a small banded J (None: use the sparse product);
+        ``block``: the size of the diagonal blocks to batch (a KOMO slice)."""
         if self.method != "banded":
             return None
         if self.gram is not None and self.gram.matches(J):
             return self.gram
         if BandedGram.pairs_count(J.indptr) > self.gram_max_pairs:
             return None
-        self.gram = BandedGram(J.indptr, J.indices, J.shape[1], self.bandwidth)
+        self.gram = BandedGram(J.indptr, J.indices, J.shape[1], self.bandwidth, block)
         return self.gram
 
 
@@ -114,35 +115,84 @@ def normal_matrix_banded(Jw: sp.csr_matrix, u: int) -> np.ndarray:
 
 
 class BandedGram:
-    """J^T J in upper banded storage for one fixed CSR pattern, as one gather-multiply-
-    bincount over precomputed entry pairs.
+    """J^T J in upper banded storage for one fixed CSR pattern, from precomputed
+    index maps: no sparse-matrix arithmetic per iteration.
 
     Why: for small banded problems (keyframes: 2450 x 650) scipy's sparse product
     spends most of its time in conversions (transpose, maxnnz pass, COO, masks);
-    with the pattern fixed across iterations, every (row, col_a <= col_b) product
-    and its target cell are known in advance. Large paths keep the sparse product
-    (measured there: faster than a pattern-cached bincount, 3.9 vs 5.7 ms)."""
+    with the pattern fixed across iterations every product's target cell is known
+    in advance. With ``block`` (the slice size n of a KOMO problem) the rows whose
+    entries all lie in one slice -- most of them: poses, collisions -- are packed
+    into a dense (blocks, rows, block) tensor and multiplied as a batch of small
+    dense Gram matrices; the remaining rows (finite differences across slices,
+    one-entry rows) go through a gather-multiply-bincount over their entry pairs.
+    Large paths keep the sparse product (measured there: faster than a
+    pattern-cached bincount, 3.9 vs 5.7 ms)."""
 
-    def __init__(self, indptr: np.ndarray, indices: np.ndarray, n: int, u: int):
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray, n: int, u: int, block: int | None = None):
         self.indptr, self.indices = indptr.copy(), indices.copy()
-        lens = np.diff(indptr)
+        lens = np.diff(indptr).astype(np.int64)
+        nrows = lens.size
+        erow = np.repeat(np.arange(nrows), lens)  # the row of every stored entry
+        cols = indices.astype(np.int64)
+        self.n = n
+        blocked = np.zeros(nrows, bool)
+        if block is not None and block > 1 and cols.size:
+            bs = int(block)
+            first = np.minimum.reduceat(cols, indptr[:-1][lens > 0]) // bs
+            last = np.maximum.reduceat(cols, indptr[:-1][lens > 0]) // bs
+            nz = np.flatnonzero(lens > 0)
+            blocked[nz[(first == last) & (lens[nz] >= 2)]] = True
+        # -- dense blocks: row r of block k goes to slot s(r) of tensor[k]
+        u_blk = 0
+        self.bpos = None
+        if blocked.any():
+            bs = int(block)
+            rows_b = np.flatnonzero(blocked)
+            k_of_row = np.full(nrows, -1, np.int64)
+            k_of_row[rows_b] = cols[indptr[rows_b]] // bs
+            order = np.argsort(k_of_row[rows_b], kind="stable")
+            rb = rows_b[order]
+            kb = k_of_row[rb]
+            slot = np.arange(rb.size) - np.searchsorted(kb, kb, side="left")
+            slot_of_row = np.full(nrows, -1, np.int64)
+            slot_of_row[rb] = slot
+            nb = -(-n // bs)
+            R = int(slot.max()) + 1
+            ent = np.flatnonzero(blocked[erow])
+            er = erow[ent]
+            self.bent = ent  # entries packed into the tensor
+            self.brow = er
+            self.bpos = ((k_of_row[er] * R + slot_of_row[er]) * bs + (cols[ent] - k_of_row[er] * bs))
+            self.bshape = (nb, R, bs)
+            ta, tb = np.triu_indices(bs)
+            kk = np.repeat(np.arange(nb), ta.size)
+            ra, cb = kk * bs + np.tile(ta, nb), kk * bs + np.tile(tb, nb)
+            ok = cb < n
+            u_blk = bs - 1 if ok.any() else 0
+            self._blk_src = (kk * bs * bs + np.tile(ta * bs + tb, nb))[ok]
+            self._blk_ra, self._blk_cb = ra[ok], cb[ok]
+        # -- the other rows: every entry pair (a <= b by position) of each row
+        lens_g = np.where(blocked, 0, lens)
         ia_l, ib_l = [], []
-        for L in np.unique(lens[lens > 0]):
-            starts = indptr[:-1][lens == L]
+        for L in np.unique(lens_g[lens_g > 0]):
+            starts = indptr[:-1][lens_g == L]
             ti, tj = np.triu_indices(int(L))
             ia_l.append((starts[:, None] + ti[None]).ravel())
             ib_l.append((starts[:, None] + tj[None]).ravel())
         ia = np.concatenate(ia_l) if ia_l else np.zeros(0, np.int64)
         ib = np.concatenate(ib_l) if ib_l else np.zeros(0, np.int64)
-        ca, cb = indices[ia].astype(np.int64), indices[ib].astype(np.int64)
+        ca, cb = cols[ia], cols[ib]
         r, c = np.minimum(ca, cb), np.maximum(ca, cb)
-        self.u = max(u, int((c - r).max()) if c.size else 0)
-        self.n = n
+        self.u = max(u, u_blk, int((c - r).max()) if c.size else 0)
         self.ia, self.ib = ia, ib
-        self.prow = np.repeat(np.arange(lens.size), lens)[ia]  # the row each product comes from
+        self.prow = erow[ia]  # the row each product comes from
         self.target = (self.u + r - c) * n + c
         # two different entries of one row in the same column meet twice in J^T J
-        self.w = np.where((ia != ib) & (ca == cb), 2.0, 1.0) if np.any((ia != ib) & (ca == cb)) else None
+        dup = (ia != ib) & (ca == cb)
+        self.w = np.where(dup, 2.0, 1.0) if dup.any() else None
+        if self.bpos is not None:
+            self.blk_target = (self.u + self._blk_ra - self._blk_cb) * n + self._blk_cb
 
     @staticmethod
     def pairs_count(indptr: np.ndarray) -> int:
@@ -156,17 +206,25 @@ class BandedGram:
     def __call__(self, data: np.ndarray) -> np.ndarray:
         return self.weighted(self.products(data), None)
 
-    def products(self, data: np.ndarray) -> np.ndarray:
-        """The entry products of J's data, to be weighted by :meth:`weighted`."""
+    def products(self, data: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """What :meth:`weighted` needs of J's data: pair products and packed block entries."""
         v = data[self.ia] * data[self.ib]
         if self.w is not None:
             v *= self.w
-        return v
+        return v, (data[self.bent] if self.bpos is not None else None)
 
-    def weighted(self, prods: np.ndarray, w: np.ndarray | None) -> np.ndarray:
+    def weighted(self, prods: tuple[np.ndarray, np.ndarray | None], w: np.ndarray | None) -> np.ndarray:
         """(diag(w) J)^T (diag(w) J) in banded storage from :meth:`products` (w per row of J)."""
-        v = prods if w is None else prods * (w * w)[self.prow]
-        return np.bincount(self.target, v, minlength=(self.u + 1) * self.n).reshape(self.u + 1, self.n)
+        v, bvals = prods
+        if w is not None:
+            v = v * (w * w)[self.prow]
+        ab = np.bincount(self.target, v, minlength=(self.u + 1) * self.n)
+        if bvals is not None:
+            T = np.zeros(self.bshape)
+            T.reshape(-1)[self.bpos] = bvals if w is None else bvals * w[self.brow]
+            H = np.matmul(T.transpose(0, 2, 1), T)  # (blocks, bs, bs)
+            ab[self.blk_target] += H.reshape(-1)[self._blk_src]
+        return ab.reshape(self.u + 1, self.n)
 
 
 class SolveFailed(Exception):

@@ -142,6 +142,7 @@ class KOMONLP:
     def __init__(self, problem: KOMOProblem):
         self.problem = problem
         self.kind = problem.kind
+        self.block_size = problem.n  # every slice's columns: a block of the banded normal matrix
         self._types = np.concatenate(
             [np.full(tm.rows, tm.type, np.int8) for tm in problem.terms] or [np.zeros(0, np.int8)]
         )

@@ -139,6 +139,7 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
     lam = np.zeros(types.size)
     rho = opt.rho
     cache = StructureCache(dense_max_dim=opt.dense_max_dim, force=opt.linear_solver)
+    block = getattr(prob, "block_size", None)  # KOMO: the slice size, for batched J^T J blocks
     state = {"evals": 0}
     history: list[dict] = []
 
@@ -233,7 +234,7 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
             inner += 1
             total_inner += 1
             method = cache.choose(J)
-            gram = cache.banded_gram(J) if method == "banded" else None
+            gram = cache.banded_gram(J, block) if method == "banded" else None
             if gram is not None:  # small banded NLPs (keyframes): J^T J from cached entry pairs
                 Jw = None
                 JT = J.T

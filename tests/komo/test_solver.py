@@ -224,6 +224,15 @@ def test_pattern_cached_gram_equals_the_sparse_product():
     ref = normal_matrix_banded(J, u)
     G = BandedGram(J.indptr, J.indices, n, u)
     np.testing.assert_allclose(G(J.data), ref, atol=1e-12)
+    # batched diagonal blocks (rows inside one block of 4 or 7 columns, the rest as pairs), weighted rows
+    w = rng.uniform(0.5, 2.0, size=J.shape[0])
+    refw = normal_matrix_banded(sp.csr_matrix(sp.diags(w) @ J), u)
+    for block in (4, 7):
+        Gb = BandedGram(J.indptr, J.indices, n, u, block=block)
+        assert Gb.bpos is not None and Gb.ia.size < G.ia.size  # some rows were batched
+        ab = Gb.weighted(Gb.products(J.data), w)
+        np.testing.assert_allclose(ab[-refw.shape[0]:], refw, atol=1e-12)
+        assert np.all(ab[:-refw.shape[0]] == 0.0)
     # a non-canonical CSR with the duplicate kept
     ptr = np.r_[J.indptr[:-1], J.indptr[-2] + 2]
     idx = np.r_[J.indices[:-1], 5, 5]
