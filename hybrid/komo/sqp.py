@@ -36,6 +36,7 @@ from hybrid.komo.nlp import EQ, INEQ, SOS, SolveResult, Tolerances, violations
 
 _INF = 1e30
 _SENSE_EQ = 5  # DAQP: equality constraint
+_SENSE_ACTIVE = 1  # DAQP: start with this inequality active (warm start)
 _SENSE_SOFT = 8  # DAQP: soft constraint (violation penalized quadratically)
 
 
@@ -54,10 +55,37 @@ class SQPOptions:
     reg: float = 1e-6  # Hessian regularization (directions without cost, e.g. a free yaw)
     penalty: float = 10.0  # initial l1 penalty M
     near_margin: float = 1e-9  # rows that cannot reach -margin within the box are left out
+    screen: float = 1.0  # first QP only with rows within this of active (0: all near rows)
+    good_enough_violation: float = 5e-4  # with f_tol: stop once this feasible and f settled
+    f_tol: float = 1e-5  # (0 disables the rule: polish to step_tol / rel_decrease_tol)
     restoration_patience: int = 3  # after this many restoration steps...
     restoration_progress: float = 0.02  # ...infeasible once a step predicts less than this
     # fraction of decrease of the squared violation (measured: 2-3x fewer iterations on
     # infeasible structures than waiting for zero progress, at 1 in 16 feasible ones lost)
+
+
+@dataclass
+class _Linearization:
+    """The NLP's rows at one point, split by type, and the trust box there."""
+
+    r: np.ndarray  # SOS residuals and Jacobian
+    Js: np.ndarray
+    he: np.ndarray  # EQ
+    Je: np.ndarray
+    gg: np.ndarray  # INEQ
+    Jg: np.ndarray
+    dlo: np.ndarray  # step bounds: trust box intersected with the NLP's bounds
+    dhi: np.ndarray
+
+    def qp_rows(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """DAQP data (A, bu, bl, sense) for the box, every EQ row and INEQ rows ``idx``."""
+        n, ne = self.dlo.size, self.he.size
+        A = np.vstack([self.Je, self.Jg[idx]]) if ne else self.Jg[idx]
+        bu = np.concatenate([self.dhi, -self.he, -self.gg[idx]])
+        bl = np.concatenate([self.dlo, -self.he, np.full(idx.size, -_INF)])
+        sense = np.zeros(bu.size, np.int32)
+        sense[n:n + ne] = _SENSE_EQ
+        return A, bu, bl, sense
 
 
 def _qp(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray,
@@ -79,7 +107,15 @@ def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Toler
     inside). Never raises for numerical trouble: NaN/Inf ends the solve with
     status ``'numerical-fault: ...'`` and ``feasible=False``.
     """
-    opt = options or SQPOptions()
+    from hybrid.komo.linsolve import _blas_controller
+
+    # one BLAS thread: at these sizes a threaded J^T J costs 3 ms instead of 60 us when
+    # the two cores are shared (measured), as in the AL solver
+    with _blas_controller().limit(limits=1, user_api="blas"):
+        return _solve_sqp(nlp, x0, tol, options or SQPOptions())
+
+
+def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions) -> SolveResult:
     t0 = time.perf_counter()
     types = np.asarray(nlp.types, np.int8)
     x = np.array(nlp.initial() if x0 is None else x0, dtype=float).ravel()
@@ -127,24 +163,46 @@ def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Toler
     its = 0
     restorations = 0
     trial_fault = False
+    ng = int(g.sum())
+    was_active = np.zeros(ng, bool)  # INEQ rows active in the last QP: DAQP's warm start
+    bound_active = np.zeros(n, bool)
+    # True while the last restoration QP could not zero the linearized violation: the
+    # hard QP would be infeasible as well, so skip it (saves a failed QP per step)
+    hopeless = False
     for its in range(1, opt.max_iterations + 1):
-        r, Js = phi[s], Jd[s]
-        he, Je = phi[e], Jd[e]
-        gg, Jg = phi[g], Jd[g]
-        dlo = np.maximum(-delta, lo - x)
-        dhi = np.minimum(delta, hi - x)
-        reach = gg + np.abs(Jg) @ np.maximum(-dlo, dhi)
-        act = np.flatnonzero(reach > -opt.near_margin)
-        A = np.vstack([Je, Jg[act]]) if ne else Jg[act]
-        bu = np.concatenate([dhi, -he, -gg[act]])
-        bl = np.concatenate([dlo, -he, np.full(act.size, -_INF)])
-        sense = np.zeros(bu.size, np.int32)
-        sense[n:n + ne] = _SENSE_EQ
+        lin = _Linearization(phi[s], Jd[s], phi[e], Jd[e], phi[g], Jd[g],
+                             np.maximum(-delta, lo - x), np.minimum(delta, hi - x))
+        r, Js, he, Je, gg, Jg = lin.r, lin.Js, lin.he, lin.Je, lin.gg, lin.Jg
+        reach = gg + np.abs(Jg) @ np.maximum(-lin.dlo, lin.dhi)
+        near = reach > -opt.near_margin
+        # screening: start with the rows close to active (or active before) and add any
+        # other near row the step's linearization violates, re-solving (rarely needed)
+        act = np.flatnonzero(near & ((gg > -opt.screen) | was_active)) if opt.screen else np.flatnonzero(near)
         H = 2.0 * (Js.T @ Js)
         H[np.diag_indices(n)] += 2.0 * opt.reg
-        d, flag, lam = _qp(H, 2.0 * (Js.T @ r), A, bu, bl, sense)
+        fq = 2.0 * (Js.T @ r)
+        for _ in range(0 if hopeless else 4):
+            A, bu, bl, sense = lin.qp_rows(act)
+            # warm start: the rows (and box faces) active in the previous QP, marked active
+            sense[:n][bound_active] = _SENSE_ACTIVE
+            sense[n + ne:][was_active[act]] = _SENSE_ACTIVE
+            d, flag, lam = _qp(H, fq, A, bu, bl, sense)
+            if flag != 1:
+                break
+            missed = near & (gg + Jg @ d > 1e-9)
+            missed[act] = False
+            if not missed.any():
+                break
+            act = np.union1d(act, np.flatnonzero(missed))
+        else:
+            flag = -1  # still missing rows (or hopeless): treat like an infeasible linearization
+        if flag == 1:
+            was_active[:] = False
+            was_active[act] = lam[n + ne:] != 0.0
+            bound_active = lam[:n] != 0.0
         restoration = flag != 1
         if not restoration:
+            hopeless = False
             if lam.size > n:  # l1 penalty above the multipliers: the step descends the merit
                 M = max(M, 2.0 * float(np.abs(lam[n:]).max()))
             m0 = float(r @ r) + M * (float(np.abs(he).sum()) + float(np.maximum(gg, 0.0).sum()))
@@ -159,6 +217,8 @@ def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Toler
             # restoration: the least squared violation of the linearized rows within the
             # box (DAQP soft constraints; the tiny H only regularizes the step)
             restorations += 1
+            # every near row, unscreened: one larger QP is cheaper than re-solves
+            A, bu, bl, sense = lin.qp_rows(np.flatnonzero(near))
             sense[n:] = _SENSE_SOFT
             d, flag, _ = _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
             if flag not in (1, 2):
@@ -168,7 +228,9 @@ def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Toler
             m0 = float(he @ he) + float(vg @ vg)
             le = he + Je @ d
             lg = np.maximum(gg + Jg @ d, 0.0)
-            pred = m0 - float(le @ le) - float(lg @ lg)
+            left = float(le @ le) + float(lg @ lg)
+            pred = m0 - left
+            hopeless = left > 1e-3 * m0 + 1e-10  # the soft QP left (nearly) all of it
             if m0 <= 1e-16 or pred <= 1e-9 * m0 or (
                     restorations > opt.restoration_patience and pred < opt.restoration_progress * m0):
                 status = "infeasible (restoration stalled)"
@@ -189,6 +251,7 @@ def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Toler
             ratio = (m0 - mn) / pred
         dn = float(np.abs(d).max())
         accepted = ratio > opt.accept
+        f_prev = float(phi[s] @ phi[s])
         if accepted:
             x = x + d
             phi, Jd = evn  # type: ignore[misc]
@@ -200,6 +263,16 @@ def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Toler
         if accepted and not restoration and dn < opt.step_tol:
             status = "converged"
             break
+        if accepted and not restoration and opt.good_enough_violation > 0.0:
+            # feasible with margin and the cost settled: what remains is polishing the
+            # last 1e-4 of violation, which shrinks ~2x per step (measured: a third of all
+            # iterations on random tower rollouts) and moves f by less than f_tol
+            _, me, mi = violations(phi, types)
+            f_now = float(phi[s] @ phi[s])
+            if (max(me, mi) <= opt.good_enough_violation
+                    and abs(f_prev - f_now) <= opt.f_tol * (1.0 + f_now)):
+                status = "converged"
+                break
         if delta < opt.trust_min:
             status = "trust region collapsed"
             break

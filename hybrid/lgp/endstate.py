@@ -77,7 +77,8 @@ def level1_solver_options(precision: str = "fast", method: str = "al") -> Any:
         raise ValueError(f"unknown level-1 precision '{precision}' (fast, precise)")
     if method == "sqp":
         if precision == "precise":
-            return SQPOptions(max_iterations=300, step_tol=1e-8, rel_decrease_tol=1e-12)
+            return SQPOptions(max_iterations=300, step_tol=1e-8, rel_decrease_tol=1e-12,
+                              good_enough_violation=0.0)
         return SQPOptions()
     if method != "al":
         raise ValueError(f"unknown level-1 method '{method}' (sqp, al)")

@@ -132,12 +132,13 @@ def test_three_cylinders_on_a_small_board_do_not_overlap():
     dist = np.linalg.norm(P[:, None] - P[None], axis=2)[np.triu_indices(3, 1)]
     assert dist.min() >= 0.1 - 1e-3
     assert check_poses(ks, geo, res.poses) == []
-    # without the separation term two of them coincide (spreading 3 points on a
-    # segment puts two at one end)
+    # without the separation term two of them overlap (spreading 3 points on a
+    # segment pulls two toward one end; the cost is nearly flat there, so how close
+    # they get depends on the solver's stopping rule)
     res2 = solve_end_state(ks, geo, TowerObjective(separation=False), Level1Options())
     P2 = np.array([res2.poses[k][:2] for k in ("c1", "c2", "c3")])
     d2 = np.linalg.norm(P2[:, None] - P2[None], axis=2)[np.triu_indices(3, 1)]
-    assert d2.min() < 0.1 - 1e-2
+    assert d2.min() < 0.1 - 2e-3
 
 
 def test_too_many_posts_for_a_board_is_infeasible():
