@@ -20,7 +20,8 @@ keyframes (``initWithWaypoints`` with interpolation), as ours starts from ours.
 All rows are unscaled (meters, unit vectors), so rai's residuals are comparable with ours:
 ``max_eq``/``max_ineq`` are per-constraint maxima over the rows of rai's NLP at its solution,
 judged by our strict tolerances; ``sum_eq``/``feasible`` are rai's own summed errors and
-flag (its looser rule). rai's solver runs with its default options.
+flag (its looser rule). rai's solver runs with its default options. Its solves are random;
+repeat r is seeded with r (see :class:`PeerResult`).
 """
 
 from __future__ import annotations
@@ -68,27 +69,84 @@ def load_robotic() -> tuple[ModuleType | None, str]:
 
 
 @dataclass
-class PeerResult:
-    """One rai solve (times are medians over the repeats; the rest is from the last)."""
+class PeerRun:
+    """One seeded rai solve, measured at its solution."""
 
+    seed: int
     time_s: float
     cpu_s: float
     evals: int
-    dim: int
-    rows: int
-    max_eq: float
-    max_ineq: float
-    sum_eq: float
+    max_eq: float  # per-constraint max |h| over rai's eq rows (unscaled: m / unit vectors)
+    max_ineq: float  # per-constraint max g+ over its ineq rows (0 when it has none)
+    sum_eq: float  # rai's own summed |h|
     sum_ineq: float
     feasible: bool  # rai's own flag
+
+    @property
+    def strict(self) -> bool:
+        return self.max_eq <= EQ_TOL and self.max_ineq <= INEQ_TOL
+
+
+@dataclass
+class PeerResult:
+    """``repeats`` rai solves of one problem, run ``r`` seeded with ``r``.
+
+    rai's solve is random (the same input gives different iterates unless ``ry.rnd_seed`` is
+    set), so each repeat gets its own fixed seed: the benchmark is reproducible and still
+    shows the spread. Row values are medians over the runs; the flags are majorities, with
+    the counts beside them. Frames and waypoints are from run 0 (seed 0).
+    """
+
+    runs: list[PeerRun]
+    dim: int
+    rows: int
     placed: np.ndarray  # (N, 3): each cube's position at its place slice, read back from rai
     final: np.ndarray  # (N, 3): each cube's position at the last slice (it must stay placed)
     targets: np.ndarray  # (N, 3): the tower poses it should be at
     waypoints: list  # rai's per-slice configurations (keyframes initialize the path)
 
+    def _median(self, key: str) -> float:
+        return float(statistics.median(getattr(r, key) for r in self.runs))
+
+    @property
+    def time_s(self) -> float:
+        return self._median("time_s")
+
+    @property
+    def cpu_s(self) -> float:
+        return self._median("cpu_s")
+
+    @property
+    def evals(self) -> int:
+        return round(self._median("evals"))
+
+    @property
+    def max_eq(self) -> float:
+        return self._median("max_eq")
+
+    @property
+    def max_ineq(self) -> float:
+        return self._median("max_ineq")
+
+    @property
+    def sum_eq(self) -> float:
+        return self._median("sum_eq")
+
+    @property
+    def n_feasible(self) -> int:
+        return sum(r.feasible for r in self.runs)
+
+    @property
+    def n_strict(self) -> int:
+        return sum(r.strict for r in self.runs)
+
+    @property
+    def feasible(self) -> bool:
+        return 2 * self.n_feasible > len(self.runs)
+
     @property
     def strict_feasible(self) -> bool:
-        return self.max_eq <= EQ_TOL and self.max_ineq <= INEQ_TOL
+        return 2 * self.n_strict > len(self.runs)
 
 
 class RaiTower:
@@ -134,36 +192,38 @@ class RaiTower:
         return k
 
     def solve(self, steps: int, order: int, repeats: int, waypoints: list | None = None) -> PeerResult:
-        """Build afresh and solve ``repeats`` times; only ``NLP_Solver.solve`` is timed."""
+        """Build afresh and solve ``repeats`` times (run r seeded with r); only
+        ``NLP_Solver.solve`` is timed."""
         ry = self.ry
-        wall, cpu = [], []
-        for _ in range(repeats):
+        runs: list[PeerRun] = []
+        for seed in range(repeats):
+            ry.rnd_seed(seed)
             k = self.komo(steps, order)
             if waypoints is not None:
                 k.initWithWaypoints(waypoints, 1, True, 0.0, 0)
-            solver = ry.NLP_Solver(k.nlp(), verbose=0)
+            nlp = k.nlp()
+            solver = ry.NLP_Solver(nlp, verbose=0)
             t0, c0 = time.perf_counter(), time.process_time()
             ret = solver.solve()
-            wall.append(time.perf_counter() - t0)
-            cpu.append(time.process_time() - c0)
-        nlp = k.nlp()
-        phi, _ = nlp.evaluate(ret.x)
-        types = np.array([int(t) for t in nlp.getTypes()])
-        eq = np.abs(phi[types == int(ry.OT.eq)])
-        ineq = phi[types == int(ry.OT.ineq)]
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            phi, _ = nlp.evaluate(ret.x)
+            types = np.array([int(t) for t in nlp.getTypes()])
+            eq = np.abs(phi[types == int(ry.OT.eq)])
+            ineq = phi[types == int(ry.OT.ineq)]
+            runs.append(PeerRun(seed, wall, cpu, int(ret.evals), float(eq.max(initial=0.0)),
+                                float(max(0.0, ineq.max(initial=0.0))), float(ret.eq), float(ret.ineq),
+                                bool(ret.feasible)))
+            if seed == 0:
+                first = (k, int(nlp.getDimension()), int(phi.size))
+        k, dim, rows = first
         placed = np.array([k.getFrame(op.obj, 2.0 * i + 2.0).getPosition() for i, op in enumerate(self.ops)])
         final = np.array([k.getFrame(op.obj, 2.0 * self.n).getPosition() for op in self.ops])
-        return PeerResult(
-            time_s=statistics.median(wall), cpu_s=statistics.median(cpu), evals=int(ret.evals),
-            dim=int(nlp.getDimension()), rows=int(phi.size),
-            max_eq=float(eq.max(initial=0.0)), max_ineq=float(max(0.0, ineq.max(initial=0.0))),
-            sum_eq=float(ret.eq), sum_ineq=float(ret.ineq), feasible=bool(ret.feasible),
-            placed=placed, final=final, targets=self.targets.copy(), waypoints=k.getPath_qAll(),
-        )
+        return PeerResult(runs=runs, dim=dim, rows=rows, placed=placed, final=final,
+                          targets=self.targets.copy(), waypoints=k.getPath_qAll())
 
 
 PEER_KEYS = ("peer_time_s", "peer_cpu_s", "peer_evals", "peer_dim", "peer_eq", "peer_ineq",
-             "peer_sum_eq", "peer_feasible", "peer_strict", "ratio", "peer_status")
+             "peer_sum_eq", "peer_feasible", "peer_ok", "peer_strict", "ratio", "peer_status", "peer_runs")
 
 
 def peer_columns(time_s: float | None, res: PeerResult | None, status: str | None) -> dict:
@@ -173,6 +233,9 @@ def peer_columns(time_s: float | None, res: PeerResult | None, status: str | Non
     if res is not None:
         row.update(peer_time_s=res.time_s, peer_cpu_s=res.cpu_s, peer_evals=res.evals, peer_dim=res.dim,
                    peer_eq=res.max_eq, peer_ineq=res.max_ineq, peer_sum_eq=res.sum_eq,
-                   peer_feasible=res.feasible, peer_strict=res.strict_feasible,
+                   peer_feasible=res.feasible, peer_ok=f"{res.n_feasible}/{len(res.runs)}",
+                   peer_strict=res.strict_feasible,
+                   peer_runs=[{"seed": r.seed, "time_s": r.time_s, "max_eq": r.max_eq, "max_ineq": r.max_ineq,
+                               "sum_eq": r.sum_eq, "feasible": r.feasible} for r in res.runs],
                    ratio=(time_s / res.time_s) if (time_s is not None and res.time_s > 0) else None)
     return row

@@ -10,7 +10,8 @@ per-constraint rule (max |eq| <= 1e-3 and max ineq <= 1e-3). ``min_dist`` and
 
 ``--peer robotic`` also builds and solves the same tower in rai's C++ KOMO (the `robotic`
 package, see :mod:`hybrid.bench._komo_robotic`) and fills the ``peer_*`` columns and
-``ratio`` = our time / rai's time; without `robotic` installed it says so and runs without.
+``ratio`` = our time / rai's time (rai's values: medians over its seeded repeats; ``peer_ok``:
+in how many of them rai's own rule said feasible); without `robotic` it says so and runs without.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import time
 DESCRIPTION = "KOMO keyframes and full paths for an N-cube tower (default robot)"
 COLUMNS = ["objects", "level", "steps", "dim", "terms", "rows", "time_s", "cpu_s", "iterations",
            "evaluations", "max_eq", "max_ineq", "feasible", "min_dist", "contact_pen", "status",
-           "peer_time_s", "peer_eq", "peer_ineq", "peer_sum_eq", "peer_feasible", "ratio"]
+           "peer_time_s", "peer_eq", "peer_ineq", "peer_sum_eq", "peer_feasible", "peer_ok", "ratio"]
 DEFAULT_OBJECTS = [1, 2, 4, 8, 16, 25, 32]
 QUICK_OBJECTS = [1, 2, 4]
 

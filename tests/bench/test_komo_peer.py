@@ -80,13 +80,22 @@ def test_a_rai_failure_costs_only_its_row():
     assert res is None and status == "rai error: frame.cpp:setJoint CHECK failed"
 
 
-def test_peer_columns_ratio():
-    r = peer.PeerResult(time_s=0.5, cpu_s=0.4, evals=3, dim=4, rows=5, max_eq=2e-3, max_ineq=0.0,
-                        sum_eq=4e-3, sum_ineq=0.0, feasible=True, placed=np.zeros((1, 3)),
-                        final=np.zeros((1, 3)), targets=np.zeros((1, 3)), waypoints=[])
-    row = peer.peer_columns(2.0, r, "ok")
-    assert row["ratio"] == pytest.approx(4.0)
-    assert row["peer_feasible"] is True and row["peer_strict"] is False  # 2e-3 > 1e-3
+def _run(seed, time_s, max_eq, feasible):
+    return peer.PeerRun(seed=seed, time_s=time_s, cpu_s=time_s, evals=10 + seed, max_eq=max_eq,
+                        max_ineq=0.0, sum_eq=2 * max_eq, sum_ineq=0.0, feasible=feasible)
+
+
+def test_peer_columns_are_medians_and_majorities():
+    runs = [_run(0, 0.5, 2e-3, True), _run(1, 0.9, 5e-4, True), _run(2, 0.4, 3.0, False)]
+    z = np.zeros((1, 3))
+    res = peer.PeerResult(runs=runs, dim=4, rows=5, placed=z, final=z, targets=z, waypoints=[])
+    row = peer.peer_columns(2.0, res, "ok")
+    assert row["peer_time_s"] == pytest.approx(0.5) and row["ratio"] == pytest.approx(4.0)
+    assert row["peer_eq"] == pytest.approx(2e-3) and row["peer_sum_eq"] == pytest.approx(4e-3)
+    assert row["peer_evals"] == 11
+    assert row["peer_feasible"] is True and row["peer_ok"] == "2/3"  # rai's own flag, 2 of 3
+    assert row["peer_strict"] is False  # only seed 1 meets max |eq| <= 1e-3
+    assert [r["seed"] for r in row["peer_runs"]] == [0, 1, 2]
 
 
 # ---------------------------------------------------------------- with robotic installed
@@ -130,7 +139,14 @@ def test_rai_keyframes_build_the_tower(ry):
     start = np.array([b.p for b in tower.bodies[2:]])
     assert np.all(np.linalg.norm(start - res.targets, axis=1) > 0.5)  # not satisfied by the start
     err = np.abs(res.placed - res.targets).max()
-    assert err <= res.max_eq + 1e-9
+    assert err <= res.runs[0].max_eq + 1e-9
     assert err <= 5e-3
     # the stable switch keeps each cube where it was put: unchanged at the last slice
     np.testing.assert_allclose(res.final, res.placed, atol=1e-6)
+
+
+def test_rai_runs_are_reproducible_by_seed(ry):
+    # rai's solve is random; seeding run r with r makes the benchmark repeatable
+    tower = peer.RaiTower(ry, 2)
+    a, b = tower.solve(1, 1, 2), tower.solve(1, 1, 2)
+    assert [(r.evals, r.max_eq) for r in a.runs] == [(r.evals, r.max_eq) for r in b.runs]
