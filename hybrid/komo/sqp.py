@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from hybrid.komo.nlp import EQ, INEQ, SOS, SolveResult, Tolerances, violations
 
@@ -58,8 +59,13 @@ class SQPOptions:
     screen: float = 1.0  # first QP only with rows within this of active (0: all near rows)
     good_enough_violation: float = 5e-4  # with f_tol: stop once this feasible and f settled
     f_tol: float = 1e-5  # (0 disables the rule: polish to step_tol / rel_decrease_tol)
+    f_window: int = 5  # ...or f fell by less than f_window_tol (relative) over this many
+    f_window_tol: float = 1e-3  # feasible steps (a sub-tower sliding along a flat valley)
+    dense_max_dim: int = 200  # above: sparse Jacobians and clarabel for the QPs (DAQP's dense
+    # active set costs 80-300 ms per QP at 250 variables and 1-3k rows; clarabel 10-50 ms)
+    restoration_screen_rows: float = 4.0  # restoration QPs screened above this many near rows per variable
     restoration_patience: int = 3  # after this many restoration steps...
-    restoration_progress: float = 0.02  # ...infeasible once a step predicts less than this
+    restoration_progress: float = 0.05  # ...infeasible once a step predicts less than this
     # fraction of decrease of the squared violation (measured: 2-3x fewer iterations on
     # infeasible structures than waiting for zero progress, at 1 in 16 feasible ones lost)
 
@@ -80,7 +86,10 @@ class _Linearization:
     def qp_rows(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """DAQP data (A, bu, bl, sense) for the box, every EQ row and INEQ rows ``idx``."""
         n, ne = self.dlo.size, self.he.size
-        A = np.vstack([self.Je, self.Jg[idx]]) if ne else self.Jg[idx]
+        if sp.issparse(self.Jg):
+            A = sp.vstack([self.Je, self.Jg[idx]], format="csr") if ne else self.Jg[idx]
+        else:
+            A = np.vstack([self.Je, self.Jg[idx]]) if ne else self.Jg[idx]
         bu = np.concatenate([self.dhi, -self.he, -self.gg[idx]])
         bl = np.concatenate([self.dlo, -self.he, np.full(idx.size, -_INF)])
         sense = np.zeros(bu.size, np.int32)
@@ -88,8 +97,13 @@ class _Linearization:
         return A, bu, bl, sense
 
 
-def _qp(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndarray,
+def _qp(H: np.ndarray, f: np.ndarray, A: Any, bu: np.ndarray, bl: np.ndarray,
         sense: np.ndarray, retry: bool = False) -> tuple[np.ndarray, int, np.ndarray]:
+    """min 1/2 z'Hz + f'z with bl <= (z[:nb]; A z) <= bu, nb = len(bu) - rows(A), rows
+    typed by DAQP's ``sense``. Returns (z, DAQP exit flag, multipliers); a sparse ``A``
+    goes to clarabel (same flags: 1 solved, 2 solved with soft rows, -1 infeasible)."""
+    if sp.issparse(A):
+        return _qp_clarabel(H, f, A, bu, bl, sense)
     import daqp
 
     x, _, flag, info = daqp.solve(H, f, A, bu, bl, sense)
@@ -97,6 +111,47 @@ def _qp(H: np.ndarray, f: np.ndarray, A: np.ndarray, bu: np.ndarray, bl: np.ndar
         x, _, flag2, info = daqp.solve(H, f, A, bu, bl, sense, eps_prox=1e-6)
         flag = flag2 if flag2 > 0 else flag
     return np.asarray(x, float), int(flag), np.asarray(info["lam"], float)
+
+
+def _qp_clarabel(H: np.ndarray, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray, bl: np.ndarray,
+                 sense: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+    import clarabel
+
+    n, m = H.shape[0], A.shape[0]
+    nb = bu.size - m
+    soft = np.flatnonzero(sense[nb:] == _SENSE_SOFT)
+    G = sp.vstack([sp.eye(n, format="csr")[:nb], A], format="csr")
+    P = sp.csc_matrix(H)
+    q = f
+    if soft.size:  # slack t per soft row (row - t within bounds), cost 1/2 |t|^2
+        k = soft.size
+        T = sp.csr_matrix((-np.ones(k), (nb + soft, np.arange(k))), shape=(G.shape[0], k))
+        G = sp.hstack([G, T], format="csr")
+        P = sp.block_diag([P, sp.eye(k)], format="csc")
+        q = np.concatenate([f, np.zeros(k)])
+    eq = np.zeros(bu.size, bool)
+    eq[nb:] = sense[nb:] == _SENSE_EQ
+    up = ~eq & (bu < 0.5 * _INF)
+    lo = ~eq & (bl > -0.5 * _INF)
+    Acl = sp.vstack([G[eq], G[up], -G[lo]], format="csc")
+    b = np.concatenate([bu[eq], bu[up], -bl[lo]])
+    cones = [clarabel.ZeroConeT(int(eq.sum()))] if eq.any() else []
+    cones.append(clarabel.NonnegativeConeT(int(up.sum() + lo.sum())))
+    st = clarabel.DefaultSettings()
+    st.verbose = False
+    sol = clarabel.DefaultSolver(sp.triu(P, format="csc"), q, Acl, b, cones, st).solve()
+    status = str(sol.status)
+    if not status.startswith(("Solved", "AlmostSolved")):
+        return np.zeros(n), -1, np.zeros(bu.size)
+    z = np.asarray(sol.x, float)[:n]
+    dual = np.asarray(sol.z, float)
+    lam = np.zeros(bu.size)
+    ne_, nu = int(eq.sum()), int(up.sum())
+    lam[eq] = dual[:ne_]
+    lam[up] += dual[ne_:ne_ + nu]
+    lam[lo] -= dual[ne_ + nu:]
+    lam[np.abs(lam) < 1e-8] = 0.0  # interior point: tiny duals are inactive rows
+    return z, (2 if soft.size else 1), lam
 
 
 def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Tolerances(),  # noqa: B008
@@ -128,14 +183,20 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     x = np.clip(x, lo, hi)
     evals = 0
     history: list[dict] = []
+    large = n > opt.dense_max_dim
 
     def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         nonlocal evals
         evals += 1
         phi, J = nlp.evaluate(z)
         phi = np.asarray(phi, float)
-        Jd = J.toarray() if hasattr(J, "toarray") else np.asarray(J, float)
-        if not (np.isfinite(phi).all() and np.isfinite(Jd).all()):
+        if large:
+            Jd = sp.csr_matrix(J)
+            ok = np.isfinite(Jd.data).all()
+        else:
+            Jd = J.toarray() if hasattr(J, "toarray") else np.asarray(J, float)
+            ok = np.isfinite(Jd).all()
+        if not (ok and np.isfinite(phi).all()):
             return None
         return phi, Jd
 
@@ -169,18 +230,21 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     # True while the last restoration QP could not zero the linearized violation: the
     # hard QP would be infeasible as well, so skip it (saves a failed QP per step)
     hopeless = False
+    f_hist: list[float] = []  # f at the last consecutive feasible accepted steps
     for its in range(1, opt.max_iterations + 1):
         lin = _Linearization(phi[s], Jd[s], phi[e], Jd[e], phi[g], Jd[g],
                              np.maximum(-delta, lo - x), np.minimum(delta, hi - x))
         r, Js, he, Je, gg, Jg = lin.r, lin.Js, lin.he, lin.Je, lin.gg, lin.Jg
-        reach = gg + np.abs(Jg) @ np.maximum(-lin.dlo, lin.dhi)
+        reach = gg + abs(Jg) @ np.maximum(-lin.dlo, lin.dhi)
         near = reach > -opt.near_margin
         # screening: start with the rows close to active (or active before) and add any
         # other near row the step's linearization violates, re-solving (rarely needed)
         act = np.flatnonzero(near & ((gg > -opt.screen) | was_active)) if opt.screen else np.flatnonzero(near)
         H = 2.0 * (Js.T @ Js)
+        if large:
+            H = H.toarray()
         H[np.diag_indices(n)] += 2.0 * opt.reg
-        fq = 2.0 * (Js.T @ r)
+        fq = 2.0 * np.asarray(Js.T @ r).ravel()
         for _ in range(0 if hopeless else 4):
             A, bu, bl, sense = lin.qp_rows(act)
             # warm start: the rows (and box faces) active in the previous QP, marked active
@@ -217,10 +281,21 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             # restoration: the least squared violation of the linearized rows within the
             # box (DAQP soft constraints; the tiny H only regularizes the step)
             restorations += 1
-            # every near row, unscreened: one larger QP is cheaper than re-solves
-            A, bu, bl, sense = lin.qp_rows(np.flatnonzero(near))
-            sense[n:] = _SENSE_SOFT
-            d, flag, _ = _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
+            # every near row, unscreened (one larger QP is cheaper than re-solves), unless
+            # there are many: then screened like the hard QP
+            many = int(near.sum()) > opt.restoration_screen_rows * n
+            ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
+            for _ in range(4):
+                A, bu, bl, sense = lin.qp_rows(ract)
+                sense[n:] = _SENSE_SOFT
+                d, flag, _ = _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
+                if flag not in (1, 2) or not many:
+                    break
+                missed = near & (gg + Jg @ d > 1e-9)
+                missed[ract] = False
+                if not missed.any():
+                    break
+                ract = np.union1d(ract, np.flatnonzero(missed))
             if flag not in (1, 2):
                 status = f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
                 break
@@ -269,9 +344,12 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             # iterations on random tower rollouts) and moves f by less than f_tol
             _, me, mi = violations(phi, types)
             f_now = float(phi[s] @ phi[s])
-            if (max(me, mi) <= opt.good_enough_violation
-                    and abs(f_prev - f_now) <= opt.f_tol * (1.0 + f_now)):
-                status = "converged"
+            feasible_now = max(me, mi) <= opt.good_enough_violation
+            f_hist = f_hist + [f_now] if feasible_now else []
+            w = opt.f_window
+            if feasible_now and (abs(f_prev - f_now) <= opt.f_tol * (1.0 + f_now) or (
+                    len(f_hist) > w and f_hist[-1 - w] - f_now <= opt.f_window_tol * (1.0 + f_now))):
+                status = "converged"  # settled, or creeping along a flat valley
                 break
         if delta < opt.trust_min:
             status = "trust region collapsed"
