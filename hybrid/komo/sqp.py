@@ -227,6 +227,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     ng = int(g.sum())
     was_active = np.zeros(ng, bool)  # INEQ rows active in the last QP: DAQP's warm start
     bound_active = np.zeros(n, bool)
+    rest_active = np.zeros(ng, bool)  # the same for restoration QPs
     # True while the last restoration QP could not zero the linearized violation: the
     # hard QP would be infeasible as well, so skip it (saves a failed QP per step)
     hopeless = False
@@ -288,7 +289,11 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             for _ in range(4):
                 A, bu, bl, sense = lin.qp_rows(ract)
                 sense[n:] = _SENSE_SOFT
-                d, flag, _ = _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
+                sense[n + ne:][rest_active[ract]] |= _SENSE_ACTIVE  # warm start, as above
+                d, flag, rlam = _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
+                if flag in (1, 2):
+                    rest_active[:] = False
+                    rest_active[ract] = rlam[n + ne:] != 0.0
                 if flag not in (1, 2) or not many:
                     break
                 missed = near & (gg + Jg @ d > 1e-9)
