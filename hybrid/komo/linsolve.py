@@ -246,11 +246,15 @@ def solve_spd(method: str, Jw: sp.csr_matrix, g: np.ndarray, damping: float, u: 
 def solve_banded_normal(ab: np.ndarray, g: np.ndarray, damping: float) -> np.ndarray:
     """Solve (H + damping I) dx = g for H in upper banded storage (overwritten)."""
     ab[-1] += damping
-    try:
-        cb = sla.cholesky_banded(ab, lower=False, check_finite=False, overwrite_ab=True)
-    except np.linalg.LinAlgError as e:
-        raise SolveFailed(str(e)) from e
-    return sla.cho_solve_banded((cb, False), g, check_finite=False)
+    # LAPACK directly: scipy's cholesky_banded / cho_solve_banded wrappers cost more
+    # than the factorization itself at keyframe sizes (650 x 14)
+    cb, info = sla.lapack.dpbtrf(ab, lower=0, overwrite_ab=1)
+    if info != 0:
+        raise SolveFailed(f"dpbtrf info {info}")
+    x, info = sla.lapack.dpbtrs(cb, g, lower=0)
+    if info != 0:
+        raise SolveFailed(f"dpbtrs info {info}")
+    return x
 
 
 def solve_dense(Jw: np.ndarray, g: np.ndarray, damping: float) -> np.ndarray:
