@@ -119,7 +119,7 @@ def _qp_clarabel(H: np.ndarray, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray,
 
     n, m = H.shape[0], A.shape[0]
     nb = bu.size - m
-    soft = np.flatnonzero(sense[nb:] == _SENSE_SOFT)
+    soft = np.flatnonzero(sense[nb:] & _SENSE_SOFT)  # a bit flag: 9 = soft + warm active
     G = sp.vstack([sp.eye(n, format="csr")[:nb], A], format="csr")
     P = sp.csc_matrix(H)
     q = f
@@ -130,7 +130,7 @@ def _qp_clarabel(H: np.ndarray, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray,
         P = sp.block_diag([P, sp.eye(k)], format="csc")
         q = np.concatenate([f, np.zeros(k)])
     eq = np.zeros(bu.size, bool)
-    eq[nb:] = sense[nb:] == _SENSE_EQ
+    eq[nb:] = (sense[nb:] & _SENSE_EQ) == _SENSE_EQ
     up = ~eq & (bu < 0.5 * _INF)
     lo = ~eq & (bl > -0.5 * _INF)
     Acl = sp.vstack([G[eq], G[up], -G[lo]], format="csc")

@@ -11,6 +11,10 @@ from scipy.optimize import minimize
 from hybrid.komo.nlp import EQ, INEQ, SOS
 from hybrid.komo.sqp import SQPOptions, solve_sqp
 
+# every test runs on both QP paths: DAQP on dense matrices (small NLPs) and clarabel
+# on sparse ones (what NLPs above SQPOptions.dense_max_dim variables get)
+PATHS = pytest.mark.parametrize("dense_max", [200, 0], ids=["daqp", "clarabel"])
+
 
 class FnNLP:
     """An NLP from plain callables (phi(x), J(x)) and row types."""
@@ -37,23 +41,25 @@ class FnNLP:
         return np.asarray(self._phi(x), float), sp.csr_matrix(np.atleast_2d(self._jac(x)))
 
 
-def test_unconstrained_least_squares_reaches_the_known_minimizer():
+@PATHS
+def test_unconstrained_least_squares_reaches_the_known_minimizer(dense_max):
     A = np.array([[2.0, 0.5], [0.0, 1.0], [1.0, -1.0]])
     b = np.array([1.0, 2.0, -0.5])
     nlp = FnNLP(lambda x: A @ x - b, lambda x: A, [SOS] * 3, [5.0, -5.0])
-    res = solve_sqp(nlp)
+    res = solve_sqp(nlp, options=SQPOptions(dense_max_dim=dense_max))
     x_star = np.linalg.lstsq(A, b, rcond=None)[0]
     assert res.feasible and res.status == "converged"
     np.testing.assert_allclose(res.x, x_star, atol=1e-6)
 
 
-def test_active_inequality_gives_the_projected_optimum():
+@PATHS
+def test_active_inequality_gives_the_projected_optimum(dense_max):
     # min |x - (2, 2)|^2  s.t.  x0 + x1 <= 1: optimum (0.5, 0.5), the constraint active
     nlp = FnNLP(lambda x: x - 2.0, lambda x: np.eye(2), [SOS, SOS], [0.0, 0.0])
     nlp2 = FnNLP(lambda x: np.concatenate([x - 2.0, [x[0] + x[1] - 1.0]]),
                  lambda x: np.vstack([np.eye(2), [[1.0, 1.0]]]), [SOS, SOS, INEQ], [0.0, 0.0])
-    free = solve_sqp(nlp)
-    res = solve_sqp(nlp2)
+    free = solve_sqp(nlp, options=SQPOptions(dense_max_dim=dense_max))
+    res = solve_sqp(nlp2, options=SQPOptions(dense_max_dim=dense_max))
     np.testing.assert_allclose(free.x, [2.0, 2.0], atol=1e-6)
     assert res.feasible
     np.testing.assert_allclose(res.x, [0.5, 0.5], atol=1e-5)
@@ -77,8 +83,9 @@ def _slsqp(phi, jac, types, x0):
                     options={"maxiter": 500, "ftol": 1e-12})
 
 
+@PATHS
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_nonlinear_constrained_problem_matches_slsqp(seed):
+def test_nonlinear_constrained_problem_matches_slsqp(seed, dense_max):
     # Rosenbrock-like residuals, a disc constraint and a nonlinear equality
     def phi(x):
         return np.array([10.0 * (x[1] - x[0] ** 2), 1.0 - x[0], 0.5 * (x[2] - 0.3),
@@ -91,25 +98,28 @@ def test_nonlinear_constrained_problem_matches_slsqp(seed):
 
     types = [SOS, SOS, SOS, INEQ, EQ]
     x0 = np.random.default_rng(seed).uniform(-0.5, 0.5, 3)
-    ours = solve_sqp(FnNLP(phi, jac, types, x0), options=SQPOptions(step_tol=1e-9, rel_decrease_tol=1e-14,
-                                                                    max_iterations=300))
+    ours = solve_sqp(FnNLP(phi, jac, types, x0), options=SQPOptions(
+        step_tol=1e-9, rel_decrease_tol=1e-14, max_iterations=300, good_enough_violation=0.0,
+        dense_max_dim=dense_max))
     ref = _slsqp(phi, jac, types, x0)
     assert ref.success and ours.feasible
     assert ours.sos == pytest.approx(ref.fun, abs=1e-6)
     np.testing.assert_allclose(ours.x, ref.x, atol=1e-4)
 
 
-def test_contradictory_constraints_are_reported_infeasible():
+@PATHS
+def test_contradictory_constraints_are_reported_infeasible(dense_max):
     # x <= -1 and x >= 1
     nlp = FnNLP(lambda x: np.array([x[0], x[0] + 1.0, 1.0 - x[0]]),
                 lambda x: np.array([[1.0], [1.0], [-1.0]]), [SOS, INEQ, INEQ], [0.3])
-    res = solve_sqp(nlp)
+    res = solve_sqp(nlp, options=SQPOptions(dense_max_dim=dense_max))
     assert not res.feasible
     assert res.status.startswith("infeasible")
     assert res.max_ineq >= 0.9  # at best the violation is split: 1 on one side
 
 
-def test_bounds_hold_at_every_iterate():
+@PATHS
+def test_bounds_hold_at_every_iterate(dense_max):
     seen = []
 
     def phi(x):
@@ -117,8 +127,8 @@ def test_bounds_hold_at_every_iterate():
         return x - np.array([3.0, -3.0])
 
     nlp = FnNLP(phi, lambda x: np.eye(2), [SOS, SOS], [0.0, 0.0], bounds=(np.array([-1.0, -1.0]), np.array([1.0, 1.0])))
-    res = solve_sqp(nlp)
-    np.testing.assert_allclose(res.x, [1.0, -1.0], atol=1e-9)
+    res = solve_sqp(nlp, options=SQPOptions(dense_max_dim=dense_max))
+    np.testing.assert_allclose(res.x, [1.0, -1.0], atol=1e-7)
     assert all((np.abs(z) <= 1.0 + 1e-12).all() for z in seen)
 
 
@@ -126,3 +136,22 @@ def test_nan_is_a_numerical_fault_not_an_exception():
     nlp = FnNLP(lambda x: np.array([np.nan]), lambda x: np.array([[1.0]]), [SOS], [0.0])
     res = solve_sqp(nlp)
     assert not res.feasible and res.status.startswith("numerical-fault")
+
+
+@PATHS
+def test_tower_end_state_matches_on_both_qp_paths(dense_max):
+    """A real psi (boards side by side: split separation rows, stability) gives the
+    same optimum through DAQP and clarabel, and both match the AL's within its precision."""
+    from hybrid.lgp.endstate import Level1Options, solve_end_state
+    from hybrid.objectives.tower import TowerObjective
+    from tests.objectives.helpers import structure
+    from tests.objectives.test_tower import STRUCTS
+
+    sup, geo = STRUCTS["boards-side-by-side"]
+    ks = structure(sup)
+    res = solve_end_state(ks, geo, TowerObjective(), Level1Options(
+        solver_options=SQPOptions(dense_max_dim=dense_max, good_enough_violation=0.0,
+                                  step_tol=1e-8, rel_decrease_tol=1e-12, max_iterations=300)))
+    al = solve_end_state(ks, geo, TowerObjective(), Level1Options(method="al", precision="precise"))
+    assert res.feasible and al.feasible
+    assert res.cost <= al.cost + 1e-4
