@@ -137,11 +137,13 @@ def plan(problem: Problem, search: str | None = None,
         max_evaluations = DEFAULT_MAX_EVALUATIONS
     limits = Limits(seed=seed, time_limit=search_time, top_k=top_k, max_evaluations=max_evaluations,
                     **({"max_depth": max_depth} if max_depth is not None else {}))
-    # the best candidate so far, for an interrupted search (plain PDDL has no partial result)
+    # the best candidate so far, for an interrupted search (plain PDDL has no partial result);
+    # first in line, so an interrupt while a user's observer (a rerun logger) handles a
+    # new best cannot lose it
     tracker = _BestSoFar() if problem.geometric else None
     sp = SearchProblem(task=problem.task, backend=be, limits=limits,
                        stop_at_goal=not problem.geometric,
-                       observers=tuple(observers) + ((tracker,) if tracker else ()))
+                       observers=((tracker,) if tracker else ()) + tuple(observers))
     deadline = None if time_limit is None else t0 + time_limit
     cut: str | None = None  # why a stage was cut short ("interrupted" / "time-limit")
     try:
