@@ -37,20 +37,27 @@ from hybrid.komo.world_features import FramePose, pose_target
 #: (``ineq_activation``: joint limits, the grasp box and collision slots otherwise make
 #: the model overshoot) and never leave where the linearization holds (``max_step``,
 #: paid in linear solves, not evaluations); violations to 5e-4 (half the feasibility
-#: tolerance) with a 1e-3 step floor. Measured: 30-43 evaluations for 10-32 objects
-#: instead of 60-100, the cost within 0.3% of the tighter settings.
+#: tolerance) with a 1e-3 step floor, and an inner loop that ends once a step gains
+#: less than 2 x its step tolerance (relative): polishing an outer iteration whose
+#: multipliers are about to change anyway is wasted (-20% evaluations, +0.6% cost at
+#: worst). Measured: 20-30 evaluations for 10-32 objects instead of 60-100, the cost
+#: within 1% of the tighter line-search settings.
 KEYFRAME_OPTIONS = SolverOptions(rho=200.0, constraint_tol=5e-4, sos_rel_tol=1e-3, step_tol_first=3e-2,
-                                 step_tol=1e-3, step_control="lm", ineq_activation=1, max_step=0.5)
+                                 step_tol=1e-3, rel_decrease_factor=2.0, step_control="lm",
+                                 ineq_activation=1, max_step=0.5)
 
 #: Solver settings for manipulation problems (levels 2 and 3), tuned on ``hybrid bench
 #: komo``: starting at rho = 100 keeps a feasible keyframe guess nearly feasible, and
 #: the looser first inner tolerance / relative cost stop cut evaluations by ~40% for
 #: <0.1% (keyframes) to ~6% (paths) higher cost; feasibility is still judged strictly.
+#: ``max_step=0.5`` damps Gauss-Newton steps that would move a coordinate by more than
+#: 0.5 before evaluating them (measured on the 16-32 object paths from two different
+#: keyframe solutions: 20-45% fewer evaluations at the same cost).
 #: Keyframe problems (``kind='keyframes'``, see :func:`build`) get :data:`KEYFRAME_OPTIONS`:
 #: on full paths the same LM settings stop in a worse local optimum (acceleration cost
 #: 14 instead of 0.3 for 25 objects), so the path keeps the line search.
 KOMO_OPTIONS = SolverOptions(rho=100.0, constraint_tol=1e-4, sos_rel_tol=1e-3, step_tol_first=3e-2,
-                             by_kind={"keyframes": KEYFRAME_OPTIONS})
+                             max_step=0.5, by_kind={"keyframes": KEYFRAME_OPTIONS})
 
 
 @dataclass(frozen=True)
