@@ -21,7 +21,7 @@ All rows are unscaled (meters, unit vectors), so rai's residuals are comparable 
 ``max_eq``/``max_ineq`` are per-constraint maxima over the rows of rai's NLP at its solution,
 judged by our strict tolerances; ``sum_eq``/``feasible`` are rai's own summed errors and
 flag (its looser rule). rai's solver runs with its default options. Its solves are random;
-repeat r is seeded with r (see :class:`PeerResult`).
+repeat r is seeded with r + 1 (see :class:`PeerResult`).
 """
 
 from __future__ import annotations
@@ -89,12 +89,13 @@ class PeerRun:
 
 @dataclass
 class PeerResult:
-    """``repeats`` rai solves of one problem, run ``r`` seeded with ``r``.
+    """``repeats`` rai solves of one problem, run ``r`` seeded with ``r + 1``.
 
     rai's solve is random (the same input gives different iterates unless ``ry.rnd_seed`` is
     set), so each repeat gets its own fixed seed: the benchmark is reproducible and still
-    shows the spread. Row values are medians over the runs; the flags are majorities, with
-    the counts beside them. Frames and waypoints are from run 0 (seed 0).
+    shows the spread (seeds start at 1: rai's seeds 0 and 1 give the same stream). Row
+    values are medians over the runs; the flags are majorities, with the counts beside
+    them. Frames and waypoints are from the first run (seed 1).
     """
 
     runs: list[PeerRun]
@@ -192,11 +193,11 @@ class RaiTower:
         return k
 
     def solve(self, steps: int, order: int, repeats: int, waypoints: list | None = None) -> PeerResult:
-        """Build afresh and solve ``repeats`` times (run r seeded with r); only
+        """Build afresh and solve ``repeats`` times (run r seeded with r + 1); only
         ``NLP_Solver.solve`` is timed."""
         ry = self.ry
         runs: list[PeerRun] = []
-        for seed in range(repeats):
+        for seed in range(1, repeats + 1):
             ry.rnd_seed(seed)
             k = self.komo(steps, order)
             if waypoints is not None:
@@ -213,7 +214,7 @@ class RaiTower:
             runs.append(PeerRun(seed, wall, cpu, int(ret.evals), float(eq.max(initial=0.0)),
                                 float(max(0.0, ineq.max(initial=0.0))), float(ret.eq), float(ret.ineq),
                                 bool(ret.feasible)))
-            if seed == 0:
+            if seed == 1:
                 first = (k, int(nlp.getDimension()), int(phi.size))
         k, dim, rows = first
         placed = np.array([k.getFrame(op.obj, 2.0 * i + 2.0).getPosition() for i, op in enumerate(self.ops)])

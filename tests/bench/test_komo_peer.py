@@ -86,16 +86,16 @@ def _run(seed, time_s, max_eq, feasible):
 
 
 def test_peer_columns_are_medians_and_majorities():
-    runs = [_run(0, 0.5, 2e-3, True), _run(1, 0.9, 5e-4, True), _run(2, 0.4, 3.0, False)]
+    runs = [_run(1, 0.5, 2e-3, True), _run(2, 0.9, 5e-4, True), _run(3, 0.4, 3.0, False)]
     z = np.zeros((1, 3))
     res = peer.PeerResult(runs=runs, dim=4, rows=5, placed=z, final=z, targets=z, waypoints=[])
     row = peer.peer_columns(2.0, res, "ok")
     assert row["peer_time_s"] == pytest.approx(0.5) and row["ratio"] == pytest.approx(4.0)
     assert row["peer_eq"] == pytest.approx(2e-3) and row["peer_sum_eq"] == pytest.approx(4e-3)
-    assert row["peer_evals"] == 11
+    assert row["peer_evals"] == 12
     assert row["peer_feasible"] is True and row["peer_ok"] == "2/3"  # rai's own flag, 2 of 3
-    assert row["peer_strict"] is False  # only seed 1 meets max |eq| <= 1e-3
-    assert [r["seed"] for r in row["peer_runs"]] == [0, 1, 2]
+    assert row["peer_strict"] is False  # only seed 2 meets max |eq| <= 1e-3
+    assert [r["seed"] for r in row["peer_runs"]] == [1, 2, 3]
 
 
 # ---------------------------------------------------------------- with robotic installed
@@ -150,3 +150,4 @@ def test_rai_runs_are_reproducible_by_seed(ry):
     tower = peer.RaiTower(ry, 2)
     a, b = tower.solve(1, 1, 2), tower.solve(1, 1, 2)
     assert [(r.evals, r.max_eq) for r in a.runs] == [(r.evals, r.max_eq) for r in b.runs]
+    assert [r.seed for r in a.runs] == [1, 2]
