@@ -75,6 +75,9 @@ class SolverOptions:
     # one options object can carry settings tuned per problem shape; empty: none
     by_kind: dict[str, SolverOptions] = field(default_factory=dict)
     ineq_activation: int = 0  # rounds of activating INEQ rows the step would violate (0: off)
+    # line search: after a step cut below 1/4 (damping raised), keep the damping through the
+    # next full step instead of lowering it at once (breaks a 2-cycle of full / 1% steps)
+    damping_hysteresis: bool = False
 
 
 def _finite_jac(J: sp.csr_matrix) -> bool:
@@ -231,6 +234,7 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
     stall = 0
     outer = 0
     nu, rejects = 2.0, 0
+    short_before = False  # the last accepted line-search step was cut below 1/4
     for outer in range(1, opt.max_outer + 1):
         r, w = weights(phi)
         A = float(r @ r)
@@ -366,9 +370,12 @@ def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
                         break
                     continue
                 if alpha == 1.0:
-                    damping = max(damping / 3.0, opt.damping_min)
+                    # with hysteresis: not straight back to a damping whose step just failed
+                    if not (opt.damping_hysteresis and short_before):
+                        damping = max(damping / 3.0, opt.damping_min)
                 elif alpha < 0.25:
                     damping = min(damping * 3.0, opt.damping_max)
+                short_before = alpha < 0.25
             if not _finite_jac(Jn):
                 x = xn
                 return fault("NaN/Inf in the Jacobian", phin, total_inner, outer)

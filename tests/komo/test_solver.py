@@ -62,8 +62,9 @@ def test_equality_constrained_matches_slsqp(step_control):
 _KEYFRAME_LIKE = SolverOptions(step_control="lm", ineq_activation=1, max_step=0.5)
 
 
-@pytest.mark.parametrize("opts", [None, _KEYFRAME_LIKE, SolverOptions(ineq_activation=2, max_step=0.3)],
-                         ids=["default", "lm-activation-cap", "ls-activation-cap"])
+@pytest.mark.parametrize("opts", [None, _KEYFRAME_LIKE, SolverOptions(ineq_activation=2, max_step=0.3),
+                                  SolverOptions(max_step=0.5, damping_hysteresis=True)],
+                         ids=["default", "lm-activation-cap", "ls-activation-cap", "ls-cap-hysteresis"])
 def test_inequality_constrained_matches_slsqp(opts):
     # min |x - c|^2 s.t. x0 + 2 x1 <= 1, x0^2 - x1 <= 0 (one active, one not at the optimum)
     c = np.array([2.0, 1.5])
@@ -246,7 +247,8 @@ def test_pattern_cached_gram_equals_the_sparse_product():
     assert sc.choose(J) == "banded" and sc.banded_gram(J) is sc.banded_gram(J)
 
 
-@pytest.mark.parametrize("opts", [SolverOptions(), _KEYFRAME_LIKE], ids=["default", "lm-activation-cap"])
+@pytest.mark.parametrize("opts", [SolverOptions(), _KEYFRAME_LIKE, SolverOptions(max_step=0.5, damping_hysteresis=True)],
+                         ids=["default", "lm-activation-cap", "ls-cap-hysteresis"])
 def test_banded_inequality_chain_matches_slsqp(opts):
     """A 120-variable chain (banded normal matrix, the pattern-cached J^T J) with
     nonlinear inequalities, many active at the optimum: same optimum as SLSQP."""
