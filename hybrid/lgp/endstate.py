@@ -3,11 +3,19 @@
 From a symbolic end state's kinematic structure and the scene geometry, the
 objective builds psi as an NLP over the end-space variables (planar poses of
 placed objects, heights from contact; see :mod:`hybrid.objectives.space`),
-which the KOMO solver (augmented Lagrangian + Gauss-Newton) solves from a
-start point: a deterministic *naive* layout (every object over its supporters'
-centroid, siblings on a grid over their supporter), the 2015 code's *random* one (uniform
-offsets of +-0.1 m and random yaw), either optionally refined by the convex
-warm start (:mod:`hybrid.lgp.warmstart`).
+which a solver from :mod:`hybrid.komo` solves from a start point: a deterministic
+*naive* layout (every object over its supporters' centroid, siblings on a grid over
+their supporter), or the 2015 code's *random* one (uniform offsets of +-0.1 m and
+random yaw), either optionally refined by the convex warm start
+(:mod:`hybrid.lgp.warmstart`); coincident objects are pushed apart first.
+
+The solver is the trust-region SQP (:mod:`hybrid.komo.sqp`) by default, the
+augmented Lagrangian (``method='al'``) on request. Why the SQP: psi is dominated
+by inequalities that are active at the optimum, which the SQP's QPs handle
+directly (measured on random full rollouts: 3-5x fewer milliseconds at 20-30
+objects, lower f where both are feasible). The convex warm start helps the AL
+(it starts nearly feasible) but not the SQP, whose first QP already is that
+step with yaw included, so it is on by default only for the AL.
 
 Infeasible end states get ``score = -inf`` so no search ever prefers them: a
 structural height mismatch (posts of different heights under one board) is
