@@ -26,7 +26,7 @@ from pathlib import Path
 
 DESCRIPTION = "LGP end to end: optimality vs exhaustive, the paper's distribution, a validated path"
 COLUMNS = ["part", "instance", "objects", "strategy", "score", "optimum", "optimal", "time_s",
-           "end_states", "level1_median_s", "feasible", "valid", "detail"]
+           "end_states", "level1_mean_s", "feasible", "valid", "detail"]
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> list[dict]:
                              "score": None if sol.end is None else _rf(sol.end),
                              "time_s": time.perf_counter() - t0,
                              "end_states": st.get("end_state_calls"),
-                             "level1_median_s": st.get("end_state_time_s", 0.0) / solves,
+                             "level1_mean_s": st.get("end_state_time_s", 0.0) / solves,
                              "feasible": sol.feasible,
                              "detail": f"{args.rollouts} rollouts, {st.get('cache_hits', 0)} cache hits"})
         if "path" in args.parts:
