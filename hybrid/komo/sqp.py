@@ -63,6 +63,7 @@ class SQPOptions:
     f_window_tol: float = 1e-3  # feasible steps (a sub-tower sliding along a flat valley)
     dense_max_dim: int = 200  # above: sparse Jacobians and clarabel for the QPs (DAQP's dense
     # active set costs 80-300 ms per QP at 250 variables and 1-3k rows; clarabel 10-50 ms)
+    second_order: bool = True  # try a second-order correction before rejecting a step
     restoration_screen_rows: float = 4.0  # restoration QPs screened above this many near rows per variable
     restoration_patience: int = 3  # after this many restoration steps...
     restoration_progress: float = 0.05  # ...infeasible once a step predicts less than this
@@ -329,6 +330,22 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 rn = pn[s]
                 mn = float(rn @ rn) + M * (float(np.abs(pn[e]).sum()) + float(np.maximum(pn[g], 0.0).sum()))
             ratio = (m0 - mn) / pred
+            if not restoration and ratio <= opt.accept and opt.second_order:
+                # second-order correction (Nocedal & Wright 18.3): the step failed on the
+                # constraints' curvature, so re-solve with the rows' values at the trial
+                # point, shifted back by the linear part, and try the corrected step
+                lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi)
+                A2, bu2, bl2, sense2 = lin2.qp_rows(act)
+                d2, flag2, _ = _qp(H, fq, A2, bu2, bl2, sense2)
+                if flag2 == 1:
+                    ev2 = evaluate(x + d2)
+                    if ev2 is not None:
+                        p2 = ev2[0]
+                        r2 = p2[s]
+                        m2 = float(r2 @ r2) + M * (float(np.abs(p2[e]).sum())
+                                                   + float(np.maximum(p2[g], 0.0).sum()))
+                        if (m0 - m2) / pred > opt.accept:
+                            d, evn, mn, ratio = d2, ev2, m2, (m0 - m2) / pred
         dn = float(np.abs(d).max())
         accepted = ratio > opt.accept
         f_prev = float(phi[s] @ phi[s])
