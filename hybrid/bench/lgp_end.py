@@ -171,7 +171,10 @@ def run(args: argparse.Namespace) -> list[dict]:
         for n in args.objects:
             k_total = args.end_states or (24 if n <= 30 else 12 if n <= 60 else 6)
             per_inst = max(1, -(-k_total // args.instances))
-            rng = np.random.default_rng(args.seed + n)
+            rng = np.random.default_rng(args.seed + n)  # the rollouts only
+            # random starts draw from their own stream, so the end states do not depend
+            # on which starts (or methods) are compared
+            start_rng = np.random.default_rng([args.seed, n, 1])
             rec = {s[0]: [] for s in starts}
             placed = []
             for inst in range(args.instances):
@@ -187,7 +190,7 @@ def run(args: argparse.Namespace) -> list[dict]:
                         res = solve_end_state(ks, geo, objective,
                                               Level1Options(method=method, warm_start=ws, start=start,
                                                             precision=args.precision,
-                                                            seed=int(rng.integers(1 << 30))))
+                                                            seed=int(start_rng.integers(1 << 30))))
                         wall = time.perf_counter() - t0
                         rec[name].append((res, wall))
             best = []
