@@ -338,6 +338,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 # point, shifted back by the linear part, and try the corrected step
                 lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi)
                 A2, bu2, bl2, sense2 = lin2.qp_rows(act)
+                sense2[:n][bound_active] = _SENSE_ACTIVE  # warm: the step's own active set
+                sense2[n + ne:][was_active[act]] = _SENSE_ACTIVE
                 d2, flag2, _ = _qp(H, fq, A2, bu2, bl2, sense2)
                 if flag2 == 1:
                     ev2 = evaluate(x + d2)
