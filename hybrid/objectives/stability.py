@@ -110,9 +110,20 @@ class StabilityBlock(Block):
         super().__init__("stability", R, INEQ, np.array(er, np.int64), np.array(eo, np.int64),
                          np.array(ec, np.int64))
         self._N = N
+        # per entry: its mass weight and whether it is the region's first / second object,
+        # so evaluate() forms the Jacobian values directly (no (rows, objects, 3) array)
+        eg = self.row_group[self.ent_row] if R else np.zeros(0, np.int64)
+        self._ew = self.W[eg, self.ent_obj] if R else np.zeros(0)
+        self._ea = (self.ent_obj == self.reg[eg, 0]).astype(float) if R else np.zeros(0)
+        rect_e = self.kind[eg] == RECT if R else np.zeros(0, bool)
+        # a disc's region is one object (a == b): both gradients land on it, as they should;
+        # a rectangle's moves once
+        self._eb = ((self.ent_obj == self.reg[eg, 1]) & ~rect_e).astype(float) if R else np.zeros(0)
+        self._ec = np.minimum(self.ent_coord, 1)
+        self._eyaw = self.ent_coord == 2
 
     def evaluate(self, P: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        R, N = self.row_group.size, self._N
+        R = self.row_group.size
         if R == 0:
             return np.zeros(0), np.zeros(0)
         com = self.W @ P[:, :2]  # (G, 2)
@@ -136,22 +147,22 @@ class StabilityBlock(Block):
         dcom[round_] = n[round_]
         da[round_] = (-(1.0 - t)[:, None] * n)[round_]  # envelope theorem: t is optimal
         db[round_] = (-t[:, None] * n)[round_]
-        # rows
+        # per row: d phi / d com (RC), / d region object a (RA) and b (RB), / d yaw (RY)
         g = self.row_group
         phi = phi_g[g].copy()
-        D = np.zeros((R, N, 3))
-        rows = np.arange(R)
         gr = round_[g]
-        D[:, :, :2] += self.W[g][:, :, None] * np.where(gr[:, None], 1.0, 0.0)[:, :, None] * dcom[g][:, None, :]
-        np.add.at(D, (rows[gr], self.reg[g[gr], 0], slice(0, 2)), da[g[gr]])
-        np.add.at(D, (rows[gr], self.reg[g[gr], 1], slice(0, 2)), db[g[gr]])
+        RC = dcom[g]
+        RA = da[g]
+        RB = db[g]
+        RY = np.zeros(R)
         rect = ~gr
         if rect.any():
-            rr, gg = rows[rect], g[rect]
+            gg = g[rect]
             c = self.reg[gg, 0]
             th = yaw[c]
-            u = np.stack([np.cos(th), np.sin(th)], axis=1)
-            w = np.stack([-np.sin(th), np.cos(th)], axis=1)
+            cs, sn = np.cos(th), np.sin(th)
+            u = np.stack([cs, sn], axis=1)
+            w = np.stack([-sn, cs], axis=1)
             sub = self.row_sub[rect]
             axis = np.where(sub[:, None] < 2, u, w)  # rows 0,1: +-u; rows 2,3: +-w
             dax = np.where(sub[:, None] < 2, w, -u)  # d axis / d theta
@@ -160,8 +171,11 @@ class StabilityBlock(Block):
             d = com[gg] - P[c, :2]
             phi[rect] = sgn * np.einsum("ij,ij->i", axis, d) - half
             gcom = sgn[:, None] * axis
-            D[rr, :, :2] += self.W[gg][:, :, None] * gcom[:, None, :]
-            np.add.at(D, (rr, c, slice(0, 2)), -gcom)
-            np.add.at(D, (rr, c, 2), sgn * np.einsum("ij,ij->i", dax, d))
-        vals = D[self.ent_row, self.ent_obj, self.ent_coord]
+            RC[rect] = gcom
+            RA[rect] = -gcom
+            RB[rect] = 0.0
+            RY[rect] = sgn * np.einsum("ij,ij->i", dax, d)
+        r, cc = self.ent_row, self._ec
+        vals = self._ew * RC[r, cc] + self._ea * RA[r, cc] + self._eb * RB[r, cc]
+        vals = np.where(self._eyaw, RY[r], vals)
         return self.scale * phi, self.scale * vals
