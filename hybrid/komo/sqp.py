@@ -191,6 +191,12 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         nonlocal evals
         evals += 1
+        dense = getattr(nlp, "evaluate_dense", None)
+        if dense is not None and not large:  # small psi NLPs: skip the CSR round trip
+            phi, Jd = dense(z)
+            if not (np.isfinite(Jd).all() and np.isfinite(phi).all()):
+                return None
+            return np.asarray(phi, float), Jd
         phi, J = nlp.evaluate(z)
         phi = np.asarray(phi, float)
         if large:

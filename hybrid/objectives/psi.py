@@ -51,6 +51,7 @@ class PsiNLP:
         self._indices = (uniq % max(self._dim, 1)).astype(np.int32)
         self._indptr = np.searchsorted(urow, np.arange(self.m + 1)).astype(np.int32)
         self._x0 = space.to_x(space.P0, space.yaw0) if x0 is None else np.asarray(x0, float)
+        self._flat: np.ndarray | None = None  # entry -> flat dense slot (evaluate_dense)
 
     @property
     def dim(self) -> int:
@@ -78,6 +79,18 @@ class PsiNLP:
         data = np.concatenate(jacs) if jacs else np.zeros(0)
         vals = np.bincount(self._target, weights=data, minlength=self._nnz + 1)[: self._nnz]
         return phi, self._csr(vals)
+
+    def evaluate_dense(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals and the Jacobian as a dense array: one ``bincount`` over flat
+        (row, column) slots, for dense solvers on small NLPs (no CSR built and undone)."""
+        phi, jacs = self.residuals(x)
+        data = np.concatenate(jacs) if jacs else np.zeros(0)
+        if self._flat is None:
+            urow = np.repeat(np.arange(self.m), np.diff(self._indptr))
+            flat = urow.astype(np.int64) * self._dim + self._indices
+            self._flat = np.concatenate([flat, [self.m * self._dim]])[self._target]
+        J = np.bincount(self._flat, weights=data, minlength=self.m * self._dim + 1)
+        return phi, J[: self.m * self._dim].reshape(self.m, self._dim)
 
     def _csr(self, vals: np.ndarray) -> sp.csr_matrix:
         """CSR with our fixed, canonical pattern. scipy's constructor re-validates

@@ -61,6 +61,9 @@ def test_jacobian_matches_central_differences(name):
         phi, J = nlp.evaluate(x)
         assert phi.shape == (len(nlp.types),) and J.shape == (len(nlp.types), nlp.dim)
         np.testing.assert_allclose(J.toarray(), _fd(nlp, x), atol=2e-6, rtol=1e-5)
+        phi_d, J_d = nlp.evaluate_dense(x)  # the dense path the SQP uses: the same numbers
+        np.testing.assert_array_equal(phi_d, phi)
+        np.testing.assert_allclose(J_d, J.toarray(), rtol=0, atol=1e-15)
     # every kind of term is present and typed
     assert set(nlp.row_slices) >= {"support", "spread", "center"} or name != "mixed"
     assert (nlp.types == INEQ).any() and (nlp.types == SOS).any() and not (nlp.types == EQ).any()
