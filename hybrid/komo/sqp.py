@@ -187,13 +187,15 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     evals = 0
     history: list[dict] = []
     large = n > opt.dense_max_dim
+    # only a method of the NLP's own class: a wrapper that forwards attributes to an
+    # inner NLP but overrides evaluate (fault injection, logging) must not be bypassed
+    has_dense = callable(getattr(type(nlp), "evaluate_dense", None))
 
     def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         nonlocal evals
         evals += 1
-        dense = getattr(nlp, "evaluate_dense", None)
-        if dense is not None and not large:  # small psi NLPs: skip the CSR round trip
-            phi, Jd = dense(z)
+        if has_dense and not large:  # small psi NLPs: skip the CSR round trip
+            phi, Jd = nlp.evaluate_dense(z)
             if not (np.isfinite(Jd).all() and np.isfinite(phi).all()):
                 return None
             return np.asarray(phi, float), Jd
