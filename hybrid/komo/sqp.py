@@ -58,7 +58,7 @@ class SQPOptions:
     near_margin: float = 1e-9  # rows that cannot reach -margin within the box are left out
     screen: float = 1.0  # first QP only with rows within this of active (0: all near rows)
     good_enough_violation: float = 5e-4  # with f_tol: stop once this feasible and f settled
-    f_tol: float = 1e-5  # (0 disables the rule: polish to step_tol / rel_decrease_tol)
+    f_tol: float = 1e-4  # (0 disables the rule: polish to step_tol / rel_decrease_tol)
     f_window: int = 5  # ...or f fell by less than f_window_tol (relative) over this many
     f_window_tol: float = 1e-3  # feasible steps (a sub-tower sliding along a flat valley)
     dense_max_dim: int = 200  # above: sparse Jacobians and clarabel for the QPs (DAQP's dense
