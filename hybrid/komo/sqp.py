@@ -36,6 +36,7 @@ import scipy.sparse as sp
 from hybrid.komo.nlp import EQ, INEQ, SOS, SolveResult, Tolerances, violations
 
 _INF = 1e30
+_CLARABEL_TOL = 1e-6
 _SENSE_EQ = 5  # DAQP: equality constraint
 _SENSE_ACTIVE = 1  # DAQP: start with this inequality active (warm start)
 _SENSE_SOFT = 8  # DAQP: soft constraint (violation penalized quadratically)
@@ -142,6 +143,10 @@ def _qp_clarabel(H: np.ndarray, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray,
     cones.append(clarabel.NonnegativeConeT(int(up.sum() + lo.sum())))
     st = clarabel.DefaultSettings()
     st.verbose = False
+    # an SQP step needs far less than clarabel's 1e-8 defaults (the next linearization
+    # moves more than that): 40% fewer interior-point iterations at 100 objects
+    st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = _CLARABEL_TOL
+    st.tol_ktratio = 1e-5
     sol = clarabel.DefaultSolver(sp.triu(P, format="csc"), q, Acl, b, cones, st).solve()
     status = str(sol.status)
     if not status.startswith(("Solved", "AlmostSolved")):
