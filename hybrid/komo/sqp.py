@@ -248,20 +248,23 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     # hard QP would be infeasible as well, so skip it (saves a failed QP per step)
     hopeless = False
     f_hist: list[float] = []  # f at the last consecutive feasible accepted steps
+    point = None  # per accepted point: its rows split by type, |J_g|, the QP's H and f
     for its in range(1, opt.max_iterations + 1):
-        lin = _Linearization(phi[s], Jd[s], phi[e], Jd[e], phi[g], Jd[g],
-                             np.maximum(-delta, lo - x), np.minimum(delta, hi - x))
-        r, Js, he, Je, gg, Jg = lin.r, lin.Js, lin.he, lin.Je, lin.gg, lin.Jg
-        reach = gg + abs(Jg) @ np.maximum(-lin.dlo, lin.dhi)
+        if point is None or point[0] is not phi:  # a rejected step keeps the point's data
+            Js_, Jg_ = Jd[s], Jd[g]
+            H = 2.0 * (Js_.T @ Js_)
+            if large:
+                H = H.toarray()
+            H[np.diag_indices(n)] += 2.0 * opt.reg
+            point = (phi, phi[s], Js_, phi[e], Jd[e], phi[g], Jg_, abs(Jg_), H,
+                     2.0 * np.asarray(Js_.T @ phi[s]).ravel())
+        _, r, Js, he, Je, gg, Jg, absJg, H, fq = point
+        lin = _Linearization(r, Js, he, Je, gg, Jg, np.maximum(-delta, lo - x), np.minimum(delta, hi - x))
+        reach = gg + absJg @ np.maximum(-lin.dlo, lin.dhi)
         near = reach > -opt.near_margin
         # screening: start with the rows close to active (or active before) and add any
         # other near row the step's linearization violates, re-solving (rarely needed)
         act = np.flatnonzero(near & ((gg > -opt.screen) | was_active)) if opt.screen else np.flatnonzero(near)
-        H = 2.0 * (Js.T @ Js)
-        if large:
-            H = H.toarray()
-        H[np.diag_indices(n)] += 2.0 * opt.reg
-        fq = 2.0 * np.asarray(Js.T @ r).ravel()
         for _ in range(0 if hopeless else 4):
             A, bu, bl, sense = lin.qp_rows(act)
             # warm start: the rows (and box faces) active in the previous QP, marked active
