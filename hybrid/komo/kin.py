@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hybrid.world.rotations import _sinc_terms, skew
+from hybrid.world.rotations import sinc_terms, skew
 
 MANIP = "manip"  # name of the virtual manipulation frame
 
@@ -220,7 +220,7 @@ class Chain:
                 # exp([r]x) and its left Jacobian share theta, [r]x and [r]x^2
                 r = q[:, 3:6]
                 theta = np.sqrt((r * r).sum(axis=1))
-                a, b, c = _sinc_terms(theta)
+                a, b, c = sinc_terms(theta)
                 Kr = skew(r)
                 KK = Kr @ Kr
                 R[:, i] = Rb @ (_EYE + a[:, None, None] * Kr + b[:, None, None] * KK)

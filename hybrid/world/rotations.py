@@ -96,8 +96,10 @@ def axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * K + (1 - c) * (K @ K)
 
 
-def _sinc_terms(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """a = sin t / t, b = (1 - cos t) / t^2, c = (t - sin t) / t^3, series near 0."""
+def sinc_terms(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """a = sin t / t, b = (1 - cos t) / t^2, c = (t - sin t) / t^3, series near 0 (the
+    coefficients of the rotation-vector exponential and its Jacobian; shared with
+    the KOMO chain FK)."""
     t2 = theta * theta
     small = theta < 1e-4
     ts = np.where(small, 1.0, theta)
@@ -111,7 +113,7 @@ def rotvec_to_matrix(r: np.ndarray) -> np.ndarray:
     """exp([r]x) for r of shape (..., 3)."""
     r = np.asarray(r, dtype=float)
     theta = np.linalg.norm(r, axis=-1)
-    a, b, _ = _sinc_terms(theta)
+    a, b, _ = sinc_terms(theta)
     K = skew(r)
     return np.eye(3) + a[..., None, None] * K + b[..., None, None] * (K @ K)
 
@@ -120,7 +122,7 @@ def rotvec_left_jacobian(r: np.ndarray) -> np.ndarray:
     """J_l(r) with d/dt exp([r]) = [J_l(r) r_dot]x exp([r]) (space-frame angular velocity)."""
     r = np.asarray(r, dtype=float)
     theta = np.linalg.norm(r, axis=-1)
-    _, b, c = _sinc_terms(theta)
+    _, b, c = sinc_terms(theta)
     K = skew(r)
     return np.eye(3) + b[..., None, None] * K + c[..., None, None] * (K @ K)
 
