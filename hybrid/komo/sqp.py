@@ -184,6 +184,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     x = np.array(nlp.initial() if x0 is None else x0, dtype=float).ravel()
     n = x.size
     s, e, g = types == SOS, types == EQ, types == INEQ
+    masks = (s, e, g)
     ne = int(e.sum())
     bounds = getattr(nlp, "bounds", None)
     lo = np.broadcast_to(np.asarray(bounds[0], float), (n,)) if bounds is not None else np.full(n, -np.inf)
@@ -295,7 +296,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                                               + float(np.maximum(gg + Jg @ d, 0.0).sum()))
             if pred <= opt.rel_decrease_tol * (1.0 + abs(m0)):
                 status = "converged"
-                history.append(_entry(its, phi, types, delta, "opt"))
+                history.append(_entry(its, phi, masks, delta, "opt"))
                 break
         else:
             # restoration: the least squared violation of the linearized rows within the
@@ -333,7 +334,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             if m0 <= 1e-16 or pred <= 1e-9 * m0 or (
                     restorations > opt.restoration_patience and pred < opt.restoration_progress * m0):
                 status = "infeasible (restoration stalled)"
-                history.append(_entry(its, phi, types, delta, "restore"))
+                history.append(_entry(its, phi, masks, delta, "restore"))
                 break
         evn = evaluate(x + d)
         trial_fault = evn is None  # a NaN/Inf trial is rejected like a bad step
@@ -376,7 +377,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 delta = min(2.0 * delta, opt.trust_max)
         if ratio < 0.25:
             delta = min(delta, opt.shrink * dn)
-        history.append(_entry(its, phi, types, delta, "restore" if restoration else "opt"))
+        history.append(_entry(its, phi, masks, delta, "restore" if restoration else "opt"))
         if accepted and not restoration and dn < opt.step_tol:
             status = "converged"
             break
@@ -384,7 +385,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             # feasible with margin and the cost settled: what remains is polishing the
             # last 1e-4 of violation, which shrinks ~2x per step (measured: a third of all
             # iterations on random tower rollouts) and moves f by less than f_tol
-            _, me, mi = violations(phi, types)
+            _, me, mi = _viol(phi, masks)
             f_now = float(phi[s] @ phi[s])
             feasible_now = max(me, mi) <= opt.good_enough_violation
             f_hist = f_hist + [f_now] if feasible_now else []
@@ -402,7 +403,15 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     return result(phi, its, status)
 
 
-def _entry(it: int, phi: np.ndarray, types: np.ndarray, delta: float, mode: str) -> dict:
-    sos, me, mi = violations(phi, types)
+def _viol(phi: np.ndarray, rows: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[float, float, float]:
+    """:func:`hybrid.komo.nlp.violations` with the row masks computed once per solve."""
+    s, e, g = rows
+    r, h, v = phi[s], phi[e], phi[g]
+    return (float(r @ r), float(np.abs(h).max()) if h.size else 0.0,
+            float(max(0.0, v.max())) if v.size else 0.0)
+
+
+def _entry(it: int, phi: np.ndarray, rows: tuple, delta: float, mode: str) -> dict:
+    sos, me, mi = _viol(phi, rows)
     return {"outer": it, "inner": 1, "sos": sos, "max_eq": me, "max_ineq": mi, "trust": delta,
             "mode": mode}
