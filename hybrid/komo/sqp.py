@@ -8,17 +8,23 @@ violated at the current point, so every change of the active set costs
 rejected steps and growing penalties: measured on random full tower rollouts,
 150-400 iterations per end state. Here each step solves the Gauss-Newton model
 *with every nearly active row linearized as a constraint* (a convex QP, dense,
-solved by DAQP's dual active-set method in ~0.1 ms at these sizes), so the
-active set is found by the QP, not by trial and error: 5-40 iterations.
+solved by DAQP's dual active-set method in 0.1-1 ms at these sizes, warm-started
+from the previous active set; clarabel on sparse data above ``dense_max_dim``
+variables), so the active set is found by the QP, not by trial and error:
+5-30 iterations.
 
 Globalization: an l1 merit ``f + M (sum|h| + sum max(0, g))`` with a box trust
 region (M grows to twice the largest QP multiplier, so a QP step is a descent
-direction of the merit). When the linearized constraints have no solution in the
-trust box, a *restoration* step minimizes the model's squared violation instead
-(DAQP soft constraints); if restoration stops making progress at a clearly
-positive violation, the problem is reported infeasible (locally: no proof, as
-with any local solver). A row is passed to the QP only if it can reach zero within
-the trust box (``g + |J| delta >= 0``), which keeps the QPs small.
+direction of the merit); a step that fails on the constraints' curvature gets one
+second-order correction before it is rejected. When the linearized constraints
+have no solution in the trust box, a *restoration* step minimizes the model's
+squared violation instead (DAQP soft constraints); if restoration stops making
+progress at a clearly positive violation, the problem is reported infeasible
+(locally: no proof, as with any local solver). A row is passed to the QP only if
+it can reach zero within the trust box (``g + |J| delta >= 0``), and the first QP
+of a step only with the rows close to active (others are added if the step
+violates them), which keeps the QPs small. Search needs f to ~1e-3, so a solve
+also ends once it is feasible with margin and f has settled.
 
 Reports the same :class:`~hybrid.komo.nlp.SolveResult` as the AL solver, with the
 same strict per-constraint feasibility rule.
