@@ -149,7 +149,7 @@ def summary(doc: dict) -> str:
     lines += [f"  {i + 1:3d}. {a}" for i, a in enumerate(plan)]
     if doc.get("objective") is not None:
         lines.append(f"objective: {doc['objective']:.4f}"
-                     + (f"  (reward {doc['reward']:.3g})" if doc.get("reward") is not None else ""))
+                     + (f"  (reward {doc['reward']:.4f})" if doc.get("reward") is not None else ""))
     for lv in ("end", "keyframes", "path"):
         r = doc["levels"].get(lv)
         if r is None:
