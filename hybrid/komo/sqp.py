@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -168,6 +169,48 @@ def _qp_clarabel(H: np.ndarray, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray,
     return z, (2 if soft.size else 1), lam
 
 
+def _hard_qp(lin: _Linearization, H: np.ndarray, fq: np.ndarray, bound_active: np.ndarray,
+             was_active: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+    """The step's QP with INEQ rows ``idx``, warm-started from the box faces and rows
+    active in the previous QP."""
+    n, ne = lin.dlo.size, lin.he.size
+    A, bu, bl, sense = lin.qp_rows(idx)
+    sense[:n][bound_active] = _SENSE_ACTIVE
+    sense[n + ne:][was_active[idx]] = _SENSE_ACTIVE
+    return _qp(H, fq, A, bu, bl, sense)
+
+
+def _soft_qp(lin: _Linearization, rest_active: np.ndarray,
+             idx: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+    """Restoration's QP: the least squared violation of the soft rows ``idx`` within the
+    box (the tiny H only regularizes the step), warm-started like the step's QP."""
+    n, ne = lin.dlo.size, lin.he.size
+    A, bu, bl, sense = lin.qp_rows(idx)
+    sense[n:] = _SENSE_SOFT
+    sense[n + ne:][rest_active[idx]] |= _SENSE_ACTIVE
+    return _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
+
+
+def _screened(solve_rows: Any, idx: np.ndarray, near: np.ndarray, gg: np.ndarray, Jg: Any,
+              ok: tuple[int, ...], rounds: int) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, bool]:
+    """Solve with INEQ rows ``idx`` (``solve_rows(idx) -> (d, flag, lam)``), adding the
+    near rows whose linearization the step violates and re-solving, up to ``rounds``
+    times. Returns (rows, d, flag, lam, complete): complete is False when rows were
+    still missing after the last round (or no round ran)."""
+    d, flag, lam = np.zeros(0), -1, np.zeros(0)
+    for k in range(rounds):
+        d, flag, lam = solve_rows(idx)
+        if flag not in ok:
+            return idx, d, flag, lam, True
+        missed = near & (gg + Jg @ d > 1e-9)
+        missed[idx] = False
+        if not missed.any():
+            return idx, d, flag, lam, True
+        if k + 1 < rounds:  # idx stays the rows of the returned solution
+            idx = np.union1d(idx, np.flatnonzero(missed))
+    return idx, d, flag, lam, False
+
+
 def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Tolerances(),  # noqa: B008
               options: SQPOptions | None = None) -> SolveResult:
     """Minimize the SOS rows of ``nlp`` subject to its EQ (=0) and INEQ (<=0) rows.
@@ -255,6 +298,16 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     # hard QP would be infeasible as well, so skip it (saves a failed QP per step)
     hopeless = False
     f_hist: list[float] = []  # f at the last consecutive feasible accepted steps
+    def l1_merit(p: np.ndarray) -> float:
+        """f + M (sum |h| + sum max(0, g)), with the current penalty M."""
+        r_ = p[s]
+        return float(r_ @ r_) + M * (float(np.abs(p[e]).sum()) + float(np.maximum(p[g], 0.0).sum()))
+
+    def sq_violation(p: np.ndarray) -> float:
+        """Restoration's merit: sum h^2 + sum max(0, g)^2."""
+        h_, v_ = p[e], np.maximum(p[g], 0.0)
+        return float(h_ @ h_) + float(v_ @ v_)
+
     point = None  # per accepted point: its rows split by type, |J_g|, the QP's H and f
     for its in range(1, opt.max_iterations + 1):
         if point is None or point[0] is not phi:  # a rejected step keeps the point's data
@@ -272,20 +325,10 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         # screening: start with the rows close to active (or active before) and add any
         # other near row the step's linearization violates, re-solving (rarely needed)
         act = np.flatnonzero(near & ((gg > -opt.screen) | was_active)) if opt.screen else np.flatnonzero(near)
-        for _ in range(0 if hopeless else 4):
-            A, bu, bl, sense = lin.qp_rows(act)
-            # warm start: the rows (and box faces) active in the previous QP, marked active
-            sense[:n][bound_active] = _SENSE_ACTIVE
-            sense[n + ne:][was_active[act]] = _SENSE_ACTIVE
-            d, flag, lam = _qp(H, fq, A, bu, bl, sense)
-            if flag != 1:
-                break
-            missed = near & (gg + Jg @ d > 1e-9)
-            missed[act] = False
-            if not missed.any():
-                break
-            act = np.union1d(act, np.flatnonzero(missed))
-        else:
+        act, d, flag, lam, complete = _screened(
+            partial(_hard_qp, lin, H, fq, bound_active, was_active), act, near, gg, Jg, (1,),
+            0 if hopeless else 4)
+        if not complete:
             flag = -1  # still missing rows (or hopeless): treat like an infeasible linearization
         if flag == 1:
             was_active[:] = False
@@ -296,7 +339,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             hopeless = False
             if lam.size > n:  # l1 penalty above the multipliers: the step descends the merit
                 M = max(M, 2.0 * float(np.abs(lam[n:]).max()))
-            m0 = float(r @ r) + M * (float(np.abs(he).sum()) + float(np.maximum(gg, 0.0).sum()))
+            m0 = l1_merit(phi)
             lr = r + Js @ d
             pred = m0 - float(lr @ lr) - M * (float(np.abs(he + Je @ d).sum())
                                               + float(np.maximum(gg + Jg @ d, 0.0).sum()))
@@ -312,26 +355,15 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             # there are many: then screened like the hard QP
             many = int(near.sum()) > opt.restoration_screen_rows * n
             ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
-            for _ in range(4):
-                A, bu, bl, sense = lin.qp_rows(ract)
-                sense[n:] = _SENSE_SOFT
-                sense[n + ne:][rest_active[ract]] |= _SENSE_ACTIVE  # warm start, as above
-                d, flag, rlam = _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
-                if flag in (1, 2):
-                    rest_active[:] = False
-                    rest_active[ract] = rlam[n + ne:] != 0.0
-                if flag not in (1, 2) or not many:
-                    break
-                missed = near & (gg + Jg @ d > 1e-9)
-                missed[ract] = False
-                if not missed.any():
-                    break
-                ract = np.union1d(ract, np.flatnonzero(missed))
+            ract, d, flag, rlam, _ = _screened(partial(_soft_qp, lin, rest_active), ract, near, gg, Jg,
+                                               (1, 2), 4 if many else 1)
+            if flag in (1, 2):
+                rest_active[:] = False
+                rest_active[ract] = rlam[n + ne:] != 0.0
             if flag not in (1, 2):
                 status = f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
                 break
-            vg = np.maximum(gg, 0.0)
-            m0 = float(he @ he) + float(vg @ vg)
+            m0 = sq_violation(phi)
             le = he + Je @ d
             lg = np.maximum(gg + Jg @ d, 0.0)
             left = float(le @ le) + float(lg @ lg)
@@ -348,29 +380,19 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             ratio, mn = -1.0, np.inf
         else:
             pn = evn[0]
-            if restoration:
-                vn, hn = np.maximum(pn[g], 0.0), pn[e]
-                mn = float(hn @ hn) + float(vn @ vn)
-            else:
-                rn = pn[s]
-                mn = float(rn @ rn) + M * (float(np.abs(pn[e]).sum()) + float(np.maximum(pn[g], 0.0).sum()))
+            mn = sq_violation(pn) if restoration else l1_merit(pn)
             ratio = (m0 - mn) / pred
             if not restoration and ratio <= opt.accept and opt.second_order:
                 # second-order correction (Nocedal & Wright 18.3): the step failed on the
                 # constraints' curvature, so re-solve with the rows' values at the trial
                 # point, shifted back by the linear part, and try the corrected step
+                # (warm-started from the step's own active set)
                 lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi)
-                A2, bu2, bl2, sense2 = lin2.qp_rows(act)
-                sense2[:n][bound_active] = _SENSE_ACTIVE  # warm: the step's own active set
-                sense2[n + ne:][was_active[act]] = _SENSE_ACTIVE
-                d2, flag2, _ = _qp(H, fq, A2, bu2, bl2, sense2)
+                d2, flag2, _ = _hard_qp(lin2, H, fq, bound_active, was_active, act)
                 if flag2 == 1:
                     ev2 = evaluate(x + d2)
                     if ev2 is not None:
-                        p2 = ev2[0]
-                        r2 = p2[s]
-                        m2 = float(r2 @ r2) + M * (float(np.abs(p2[e]).sum())
-                                                   + float(np.maximum(p2[g], 0.0).sum()))
+                        m2 = l1_merit(ev2[0])
                         if (m0 - m2) / pred > opt.accept:
                             d, evn, mn, ratio = d2, ev2, m2, (m0 - m2) / pred
         dn = float(np.abs(d).max())
@@ -394,7 +416,10 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             _, me, mi = _viol(phi, masks)
             f_now = float(phi[s] @ phi[s])
             feasible_now = max(me, mi) <= opt.good_enough_violation
-            f_hist = f_hist + [f_now] if feasible_now else []
+            if feasible_now:
+                f_hist.append(f_now)
+            else:
+                f_hist.clear()
             w = opt.f_window
             if feasible_now and (abs(f_prev - f_now) <= opt.f_tol * (1.0 + f_now) or (
                     len(f_hist) > w and f_hist[-1 - w] - f_now <= opt.f_window_tol * (1.0 + f_now))):

@@ -12,7 +12,7 @@ random yaw), either optionally refined by the convex warm start
 The solver is the trust-region SQP (:mod:`hybrid.komo.sqp`) by default, the
 augmented Lagrangian (``method='al'``) on request. Why the SQP: psi is dominated
 by inequalities that are active at the optimum, which the SQP's QPs handle
-directly (measured on random full rollouts: 3-5x fewer milliseconds at 20-30
+directly (measured on random full rollouts: 4-5x fewer milliseconds at 20-30
 objects, lower f where both are feasible). The convex warm start helps the AL
 (it starts nearly feasible) but not the SQP, whose first QP already is that
 step with yaw included, so it is on by default only for the AL.
@@ -62,9 +62,10 @@ def level1_solver_options(precision: str = "fast", method: str = "al") -> Any:
     """Solver settings for level 1.
 
     ``method='sqp'``: :class:`hybrid.komo.sqp.SQPOptions`; ``'precise'`` tightens
-    its stopping rules. Measured on random full tower rollouts (20 and 30 objects,
-    16 end states each, CPU time on a loaded machine): median 18 / 49 ms against the
-    AL's 48 / 152 ms, with f lower by 0.007 / 0.037 on the end states both solve.
+    its stopping rules (no early stop once feasible and f settled). Measured with
+    ``hybrid bench lgp-end`` on random full tower rollouts (same end states, quiet
+    machine): median 10 / 23 ms at 20 / 30 objects against the AL's 53 / 112 ms, the
+    same feasible fraction, f lower where both are feasible.
 
     ``method='al'``, the augmented Lagrangian:
 
@@ -92,8 +93,6 @@ def level1_solver_options(precision: str = "fast", method: str = "al") -> Any:
         raise ValueError(f"unknown level-1 method '{method}' (sqp, al)")
     if precision == "precise":
         return SolverOptions()
-    if precision != "fast":
-        raise ValueError(f"unknown level-1 precision '{precision}' (fast, precise)")
     return SolverOptions(rel_decrease_tol=1e-5, step_control="lm", constraint_tol=1e-4, rho=100.0)
 
 

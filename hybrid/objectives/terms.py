@@ -204,6 +204,14 @@ class OffsetBlock(Block):
         return (self.A @ P).ravel(), self.vals
 
 
+# sign patterns (su_a, sv_a, su_b, sv_b) of a separation pair's rows, keyed by (a is a
+# box, b is a box); a disc has no |.| terms (signs 0): 16, 4, 4 and 1 rows
+_SIGNS = np.array([[a, b, c, d] for a in (1, -1) for b in (1, -1)
+                   for c in (1, -1) for d in (1, -1)], float)
+_SEPARATION_PATTERNS = {(ia, ib): np.unique(_SIGNS * np.array([ia, ia, ib, ib], float), axis=0)
+                        for ia in (0, 1) for ib in (0, 1)}
+
+
 class SeparationBlock(Block):
     """Non-penetration of two objects at overlapping heights:
     ``s (h_a(n) + h_b(n) - |p_b - p_a|) <= 0`` with n the unit vector between
@@ -227,10 +235,6 @@ class SeparationBlock(Block):
     active or nearly active rows.
     """
 
-    # sign patterns (su_a, sv_a, su_b, sv_b) of the 16 rows of a box-box pair
-    SIGNS = np.array([[a, b, c, d] for a in (1, -1) for b in (1, -1)
-                      for c in (1, -1) for d in (1, -1)], float)
-
     def __init__(self, a: np.ndarray, b: np.ndarray, space, scale: float = 10.0):
         self.a, self.b, self.scale = a, b, scale
         m = a.size
@@ -243,18 +247,9 @@ class SeparationBlock(Block):
         self.rsum = self.r[:m] + self.r[m:]
         # pieces: pair q(p) and the signs of its box terms (0 for a disc: no term)
         na, nb = box[:m].astype(int), box[m:].astype(int)
-        npieces = 4 ** (na + nb)
-        self.pair = np.repeat(np.arange(m), npieces)
-        sg = np.zeros((self.pair.size, 4))
-        start = np.concatenate([[0], np.cumsum(npieces)])
-        for q in range(m):  # small loop over pairs, once per structure
-            S = self.SIGNS
-            if not na[q]:
-                S = S[S[:, 0] > 0][:, :] * np.array([0, 0, 1, 1])
-            if not nb[q]:
-                S = S[S[:, 2] > 0] * np.array([1, 1, 0, 0])
-            S = np.unique(S, axis=0)
-            sg[start[q]:start[q + 1]] = S
+        self.pair = np.repeat(np.arange(m), 4 ** (na + nb))
+        sg = (np.concatenate([_SEPARATION_PATTERNS[(ia, ib)] for ia, ib in zip(na.tolist(), nb.tolist())])
+              if m else np.zeros((0, 4)))
         self.hu_a = half[:m, 0][self.pair] * sg[:, 0]  # signed coefficients of n.u, n.v
         self.hv_a = half[:m, 1][self.pair] * sg[:, 1]
         self.hu_b = half[m:, 0][self.pair] * sg[:, 2]

@@ -21,34 +21,32 @@ POISON = "b4"
 FAULT_MODES = ["phi0", "later", "jac", "inf"]
 
 
-@pytest.fixture(scope="module")
-def skeleton(tower6_problem):
-    """pick c1, put it on the table, pick b4, put it on c1 (places the poisoned piece)."""
-    task = tower6_problem.task
-    want = ["(pick c1 side)", "(place-post-on-table c1 target)", f"(pick {POISON} side)",
-            f"(place-board-on-post {POISON} c1)"]
+def _skeleton(task, want: list[str]) -> list[int]:
+    """The action indices of the named ground actions, applied in order."""
     s, sk = task.init, []
     for name in want:
         a = next(a for a in task.applicable(s) if task.action_name(a) == name)
         sk.append(a)
         s = task.successor(s, a)
     return sk
+
+
+@pytest.fixture(scope="module")
+def skeleton(tower6_problem):
+    """pick c1, put it on the table, pick b4, put it on c1 (places the poisoned piece)."""
+    return _skeleton(tower6_problem.task, [
+        "(pick c1 side)", "(place-post-on-table c1 target)", f"(pick {POISON} side)",
+        f"(place-board-on-post {POISON} c1)"])
 
 
 @pytest.fixture(scope="module")
 def skeleton_two_posts(tower6_problem):
     """b4 on two posts: its spread term needs several solver steps, so a fault from the
     second evaluation on ('later') is met mid-solve (b4 on one post is solved at the start)."""
-    task = tower6_problem.task
-    want = ["(pick c1 side)", "(place-post-on-table c1 target)", "(pick c2 side)",
-            "(place-post-on-table c2 target)", f"(pick {POISON} side)",
-            f"(place-board-on-two-posts {POISON} c1 c2)"]
-    s, sk = task.init, []
-    for name in want:
-        a = next(a for a in task.applicable(s) if task.action_name(a) == name)
-        sk.append(a)
-        s = task.successor(s, a)
-    return sk
+    return _skeleton(tower6_problem.task, [
+        "(pick c1 side)", "(place-post-on-table c1 target)", "(pick c2 side)",
+        "(place-post-on-table c2 target)", f"(pick {POISON} side)",
+        f"(place-board-on-two-posts {POISON} c1 c2)"])
 
 
 @pytest.mark.parametrize("mode", FAULT_MODES)
