@@ -45,7 +45,8 @@ from hybrid.komo.nlp import EQ, INEQ, SOS, SolveResult, Tolerances, violations
 _INF = 1e30
 _CLARABEL_TOL = 1e-6
 _SENSE_EQ = 5  # DAQP: equality constraint
-_SENSE_ACTIVE = 1  # DAQP: start with this inequality active (warm start)
+_SENSE_ACTIVE = 1  # DAQP: start with this constraint active (warm start)...
+_SENSE_LOWER = 2  # ...at its lower bound
 _SENSE_SOFT = 8  # DAQP: soft constraint (violation penalized quadratically)
 
 
@@ -169,39 +170,70 @@ def _qp_clarabel(H: np.ndarray, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray,
     return z, (2 if soft.size else 1), lam
 
 
-def _hard_qp(lin: _Linearization, H: np.ndarray, fq: np.ndarray, bound_active: np.ndarray,
-             was_active: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
-    """The step's QP with INEQ rows ``idx``, warm-started from the box faces and rows
-    active in the previous QP."""
+def _active_flags(lam: np.ndarray) -> np.ndarray:
+    """DAQP warm-start flags from a solution's multipliers: active at the upper bound
+    (lam > 0) or at the lower one (lam < 0, which needs DAQP's LOWER bit as well:
+    without it a box face active at its lower side is started on the wrong side,
+    and the warm start costs more active-set iterations than a cold one)."""
+    return np.where(lam > 0.0, _SENSE_ACTIVE, np.where(lam < 0.0, _SENSE_ACTIVE | _SENSE_LOWER, 0)).astype(np.int32)
+
+
+@dataclass
+class _Warm:
+    """The active set of the last QP of one kind (step or restoration), as DAQP
+    flags: ``bounds`` for the trust-box faces, ``rows`` for every INEQ row of the NLP."""
+
+    bounds: np.ndarray
+    rows: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int, ng: int) -> _Warm:
+        return cls(np.zeros(n, np.int32), np.zeros(ng, np.int32))
+
+    def update(self, lam: np.ndarray, idx: np.ndarray) -> None:
+        """Take the active set of a solved QP over INEQ rows ``idx`` (its EQ rows sit
+        between the box and ``idx``); rows outside ``idx`` become inactive."""
+        n = self.bounds.size
+        self.bounds = _active_flags(lam[:n])
+        self.rows[:] = 0
+        self.rows[idx] = _active_flags(lam[lam.size - idx.size:])
+
+
+def _hard_qp(lin: _Linearization, H: np.ndarray, fq: np.ndarray, warm: _Warm,
+             idx: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+    """The step's QP with INEQ rows ``idx``, warm-started from ``warm``."""
     n, ne = lin.dlo.size, lin.he.size
     A, bu, bl, sense = lin.qp_rows(idx)
-    sense[:n][bound_active] = _SENSE_ACTIVE
-    sense[n + ne:][was_active[idx]] = _SENSE_ACTIVE
+    sense[:n] = warm.bounds
+    sense[n + ne:] = warm.rows[idx]
     return _qp(H, fq, A, bu, bl, sense)
 
 
-def _soft_qp(lin: _Linearization, rest_active: np.ndarray,
+def _soft_qp(lin: _Linearization, warm: _Warm,
              idx: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
     """Restoration's QP: the least squared violation of the soft rows ``idx`` within the
     box (the tiny H only regularizes the step), warm-started like the step's QP."""
     n, ne = lin.dlo.size, lin.he.size
     A, bu, bl, sense = lin.qp_rows(idx)
+    sense[:n] = warm.bounds
     sense[n:] = _SENSE_SOFT
-    sense[n + ne:][rest_active[idx]] |= _SENSE_ACTIVE
+    sense[n + ne:] |= warm.rows[idx]
     return _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
 
 
-def _screened(solve_rows: Any, idx: np.ndarray, near: np.ndarray, gg: np.ndarray, Jg: Any,
+def _screened(solve_rows: Any, warm: _Warm, idx: np.ndarray, near: np.ndarray, gg: np.ndarray, Jg: Any,
               ok: tuple[int, ...], rounds: int) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, bool]:
-    """Solve with INEQ rows ``idx`` (``solve_rows(idx) -> (d, flag, lam)``), adding the
-    near rows whose linearization the step violates and re-solving, up to ``rounds``
-    times. Returns (rows, d, flag, lam, complete): complete is False when rows were
-    still missing after the last round (or no round ran)."""
+    """Solve with INEQ rows ``idx`` (``solve_rows(warm, idx) -> (d, flag, lam)``), adding
+    the near rows whose linearization the step violates and re-solving, up to ``rounds``
+    times; each solved round updates ``warm`` in place, so a re-solve starts from the
+    last solution's active set. Returns (rows, d, flag, lam, complete): complete is
+    False when rows were still missing after the last round (or no round ran)."""
     d, flag, lam = np.zeros(0), -1, np.zeros(0)
     for k in range(rounds):
-        d, flag, lam = solve_rows(idx)
+        d, flag, lam = solve_rows(warm, idx)
         if flag not in ok:
             return idx, d, flag, lam, True
+        warm.update(lam, idx)
         missed = near & (gg + Jg @ d > 1e-9)
         missed[idx] = False
         if not missed.any():
@@ -234,7 +266,6 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     n = x.size
     s, e, g = types == SOS, types == EQ, types == INEQ
     masks = (s, e, g)
-    ne = int(e.sum())
     bounds = getattr(nlp, "bounds", None)
     lo = np.broadcast_to(np.asarray(bounds[0], float), (n,)) if bounds is not None else np.full(n, -np.inf)
     hi = np.broadcast_to(np.asarray(bounds[1], float), (n,)) if bounds is not None else np.full(n, np.inf)
@@ -291,9 +322,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     restorations = 0
     trial_fault = False
     ng = int(g.sum())
-    was_active = np.zeros(ng, bool)  # INEQ rows active in the last QP: DAQP's warm start
-    bound_active = np.zeros(n, bool)
-    rest_active = np.zeros(ng, bool)  # the same for restoration QPs
+    step_warm = _Warm.empty(n, ng)  # active set of the last step QP: DAQP's warm start
+    rest_warm = _Warm.empty(n, ng)  # the same for restoration QPs
     # True while the last restoration QP could not zero the linearized violation: the
     # hard QP would be infeasible as well, so skip it (saves a failed QP per step)
     hopeless = False
@@ -324,16 +354,12 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         near = reach > -opt.near_margin
         # screening: start with the rows close to active (or active before) and add any
         # other near row the step's linearization violates, re-solving (rarely needed)
-        act = np.flatnonzero(near & ((gg > -opt.screen) | was_active)) if opt.screen else np.flatnonzero(near)
+        act = (np.flatnonzero(near & ((gg > -opt.screen) | (step_warm.rows != 0))) if opt.screen
+               else np.flatnonzero(near))
         act, d, flag, lam, complete = _screened(
-            partial(_hard_qp, lin, H, fq, bound_active, was_active), act, near, gg, Jg, (1,),
-            0 if hopeless else 4)
+            partial(_hard_qp, lin, H, fq), step_warm, act, near, gg, Jg, (1,), 0 if hopeless else 4)
         if not complete:
             flag = -1  # still missing rows (or hopeless): treat like an infeasible linearization
-        if flag == 1:
-            was_active[:] = False
-            was_active[act] = lam[n + ne:] != 0.0
-            bound_active = lam[:n] != 0.0
         restoration = flag != 1
         if not restoration:
             hopeless = False
@@ -355,11 +381,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             # there are many: then screened like the hard QP
             many = int(near.sum()) > opt.restoration_screen_rows * n
             ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
-            ract, d, flag, rlam, _ = _screened(partial(_soft_qp, lin, rest_active), ract, near, gg, Jg,
-                                               (1, 2), 4 if many else 1)
-            if flag in (1, 2):
-                rest_active[:] = False
-                rest_active[ract] = rlam[n + ne:] != 0.0
+            _, d, flag, _, _ = _screened(partial(_soft_qp, lin), rest_warm, ract, near, gg, Jg,
+                                         (1, 2), 4 if many else 1)
             if flag not in (1, 2):
                 status = f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
                 break
@@ -388,7 +411,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 # point, shifted back by the linear part, and try the corrected step
                 # (warm-started from the step's own active set)
                 lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi)
-                d2, flag2, _ = _hard_qp(lin2, H, fq, bound_active, was_active, act)
+                d2, flag2, _ = _hard_qp(lin2, H, fq, step_warm, act)
                 if flag2 == 1:
                     ev2 = evaluate(x + d2)
                     if ev2 is not None:
