@@ -33,82 +33,167 @@ from hybrid.objectives.terms import EPS_LEN, Block
 DISC, RECT, CAPSULE = 0, 1, 2
 
 
-def _exclusive_subtree(space, y: int) -> list[int]:
-    """Y plus every object all of whose supporters are (transitively) in that set."""
-    group = {y}
-    changed = True
-    sups = {space.index[x]: [space.index[s] for s in ss] for x, ss in space.supports.items()}
-    while changed:
-        changed = False
-        for z, ss in sups.items():
-            if z not in group and ss and all(s in group for s in ss):
-                group.add(z)
-                changed = True
-    return sorted(group)
+def exclusive_membership(space) -> np.ndarray:
+    """(N, N) bool, ``M[y, z]``: z is in Y's exclusive subtree, i.e. z is Y or every
+    supporter of z is (transitively) in it.
+
+    Why this shape: the fixpoint per object (grow {Y} until nothing joins) is
+    O(N^2) Python work per object and was most of level 1's setup at 30 objects.
+    In an order where supporters come first, one pass decides every object for
+    every Y at once: z's column is its own bit OR the AND of its supporters'
+    columns. Columns are Python ints used as bitsets (one AND per support edge),
+    unpacked into a boolean matrix at the end."""
+    N = space.n
+    index = space.index
+    sups = [()] * N
+    for x, ss in space.supports.items():
+        sups[index[x]] = tuple(index[s] for s in ss)
+    cols = [0] * N
+    for z in _supporters_first(sups):
+        ss = sups[z]
+        if ss:
+            c = cols[ss[0]]
+            for s in ss[1:]:
+                c &= cols[s]
+            cols[z] = c | (1 << z)
+        else:
+            cols[z] = 1 << z
+    nb = (N + 7) // 8
+    if N == 0:
+        return np.zeros((0, 0), bool)
+    buf = np.frombuffer(b"".join(c.to_bytes(nb, "little") for c in cols), np.uint8).reshape(N, nb)
+    # row z holds the bits of column z: transpose to M[y, z]
+    return np.unpackbits(buf, axis=1, count=N, bitorder="little").astype(bool).T
+
+
+def _group_sums(vol: np.ndarray, M: np.ndarray, gi: np.ndarray, zi: np.ndarray) -> np.ndarray:
+    """Per row g of the mask ``M``: ``vol[members].sum()`` over its members in ascending
+    order, bit for bit as numpy sums them (so the mass weights equal those of the
+    one-group-at-a-time formula exactly), vectorized over the groups.
+
+    numpy's float sum of n <= 128 contiguous values: n < 8 sequentially; otherwise
+    eight running sums over the first n - n % 8 values combined as a fixed tree,
+    then the remaining values added one by one. Longer groups (over 128 members)
+    are summed by numpy itself, one at a time. tests/objectives checks this
+    against ``ndarray.sum`` for every length."""
+    G = M.shape[0]
+    n = M.sum(axis=1)
+    L = int(n.max(initial=0))
+    out = np.zeros(G)
+    if G == 0 or L == 0:
+        return out
+    starts = np.cumsum(n) - n
+    V = np.zeros((G, L))
+    V[gi, np.arange(gi.size) - starts[gi]] = vol[zi]
+    n8 = np.where(n >= 8, n - n % 8, 0)
+    R = np.where((n8 > 0)[:, None], V[:, :8], 0.0) if L >= 8 else np.zeros((G, 8))
+    for j0 in range(8, L - L % 8, 8):
+        R = np.where((j0 < n8)[:, None], R + V[:, j0:j0 + 8], R)
+    out = ((R[:, 0] + R[:, 1]) + (R[:, 2] + R[:, 3])) + ((R[:, 4] + R[:, 5]) + (R[:, 6] + R[:, 7]))
+    rows = np.arange(G)
+    for j in range(8):
+        k = n8 + j
+        out = np.where(k < n, out + V[rows, np.minimum(k, L - 1)], out)
+    for g in np.flatnonzero(n > 128):
+        out[g] = vol[zi[gi == g]].sum()
+    return out
+
+
+def _supporters_first(sups: list[tuple[int, ...]]) -> list[int]:
+    """Object indices with every supporter before what it supports: the index order
+    itself when it already is one (build_space sorts by depth), else a DFS order."""
+    if all(s < z for z, ss in enumerate(sups) for s in ss):
+        return list(range(len(sups)))
+    order: list[int] = []
+    state = [0] * len(sups)  # 0 new, 1 on the stack, 2 done
+    for root in range(len(sups)):
+        stack = [(root, 0)]
+        while stack:
+            z, k = stack.pop()
+            if k == 0:
+                if state[z] == 2:
+                    continue
+                if state[z] == 1:
+                    raise ValueError("support cycle in the end space")
+                state[z] = 1
+            if k < len(sups[z]):
+                stack.append((z, k + 1))
+                stack.append((sups[z][k], 0))
+            else:
+                state[z] = 2
+                order.append(z)
+    return order
 
 
 class StabilityBlock(Block):
+    """One group per placed object with one or two supporters (in the order of the
+    supported objects' names), its rows and Jacobian entries built with array
+    operations only (no loop per row or entry: this was most of level 1's setup)."""
+
     def __init__(self, space, scale: float = 10.0, margin: float = 0.005):
         N = space.n
         area = np.where(space.code == BOX, 4.0, np.pi) * space.half[:, 0] * space.half[:, 1]
         vol = area * space.height
         fixed = space.col[:, 0] < 0
-        W, kind, reg, rho, hx, hy = [], [], [], [], [], []
-        for name, ss in sorted(space.supports.items()):
-            y = space.index[name]
+        index = space.index
+        ys, s0, s1 = [], [], []
+        for name in sorted(space.supports):
+            ss = space.supports[name]
+            y = index[name]
             if fixed[y] or len(ss) > 2:
                 continue
-            s_idx = [space.index[s] for s in ss]
-            grp = _exclusive_subtree(space, y)
-            w = np.zeros(N)
-            w[grp] = vol[grp] / vol[grp].sum()
-            if len(s_idx) == 1:
-                x = s_idx[0]
-                inner = y if area[y] <= area[x] else x
-                if space.code[inner] == BOX:
-                    kind.append(RECT)
-                    hx.append(space.half[inner, 0] - margin)
-                    hy.append(space.half[inner, 1] - margin)
-                    rho.append(0.0)
-                else:
-                    kind.append(DISC)
-                    rho.append(space.half[inner, 0] - margin)
-                    hx.append(0.0), hy.append(0.0)
-                reg.append((inner, inner))
-            else:
-                a, b = s_idx
-                kind.append(CAPSULE)
-                rho.append(min(space.half[a].min(), space.half[b].min()) - margin)
-                hx.append(0.0), hy.append(0.0)
-                reg.append((a, b))
-            W.append(w)
-        self.G = len(kind)
-        self.W = np.array(W).reshape(self.G, N)
-        self.kind = np.array(kind, np.int64)
-        self.reg = np.array(reg, np.int64).reshape(self.G, 2)
-        self.rho = np.maximum(np.array(rho, float), 1e-4)
-        self.hx = np.maximum(np.array(hx, float), 1e-4)
-        self.hy = np.maximum(np.array(hy, float), 1e-4)
+            ys.append(y)
+            s0.append(index[ss[0]])
+            s1.append(index[ss[-1]])
+        ys_ = np.array(ys, np.int64)
+        a, b = np.array(s0, np.int64), np.array(s1, np.int64)
+        G = ys_.size
+        two = a != b
+        # one supporter x: the region is the smaller footprint of (y, x)
+        inner = np.where(area[ys_] <= area[a], ys_, a)
+        rect = ~two & (space.code[inner] == BOX)
+        kind = np.where(two, CAPSULE, np.where(rect, RECT, DISC)).astype(np.int64)
+        hi = space.half[inner]
+        rho = np.where(two, np.minimum(space.half[a].min(axis=1, initial=np.inf),
+                                       space.half[b].min(axis=1, initial=np.inf)) - margin,
+                       np.where(rect, 0.0, hi[:, 0] - margin))
+        hx = np.where(rect, hi[:, 0] - margin, 0.0)
+        hy = np.where(rect, hi[:, 1] - margin, 0.0)
+        reg = np.stack([np.where(two, a, inner), np.where(two, b, inner)], axis=1)
+        M = exclusive_membership(space)[ys_] if G else np.zeros((0, N), bool)
+        W = np.zeros((G, N))
+        if G:
+            gi, zi = np.nonzero(M)  # members of each group, ascending
+            W[gi, zi] = vol[zi] / _group_sums(vol, M, gi, zi)[gi]
+        self.G = G
+        self.W = W
+        self.kind = kind
+        self.reg = reg.reshape(G, 2)
+        self.rho = np.maximum(rho.astype(float), 1e-4)
+        self.hx = np.maximum(hx.astype(float), 1e-4)
+        self.hy = np.maximum(hy.astype(float), 1e-4)
         self.scale = scale
         # rows: one per disc/capsule group, four per rectangle group
         nrow = np.where(self.kind == RECT, 4, 1)
-        self.row_group = np.repeat(np.arange(self.G), nrow)
-        self.row_sub = np.concatenate([np.arange(k) for k in nrow]) if self.G else np.zeros(0, np.int64)
+        self.row_group = np.repeat(np.arange(G), nrow)
+        starts = np.cumsum(nrow) - nrow
+        self.row_sub = np.arange(self.row_group.size) - np.repeat(starts, nrow)
         R = self.row_group.size
-        # entries: every object with weight in the row's group or moving its region, x and y;
-        # plus the region object's yaw for rectangles
-        er, eo, ec = [], [], []
-        for r in range(R):
-            g = self.row_group[r]
-            objs = sorted(set(np.flatnonzero(self.W[g]).tolist()) | set(self.reg[g].tolist()))
-            for o in objs:
-                er += [r, r]
-                eo += [o, o]
-                ec += [0, 1]
-            if self.kind[g] == RECT:
-                er.append(r), eo.append(int(self.reg[g, 0])), ec.append(2)
-        super().__init__("stability", R, INEQ, np.array(er, np.int64), np.array(eo, np.int64),
-                         np.array(ec, np.int64))
+        # entries: every object with weight in the row's group or moving its region, x and y
+        # (objects ascending), then the region object's yaw for rectangles; as slots of a
+        # (row, 2N + 1) mask read out in row-major order
+        E = (W != 0.0)
+        E[np.arange(G), self.reg[:, 0]] = True
+        E[np.arange(G), self.reg[:, 1]] = True
+        S = np.zeros((R, 2 * N + 1), bool)
+        S[:, :2 * N] = np.repeat(E, 2, axis=1)[self.row_group]
+        S[:, 2 * N] = (self.kind == RECT)[self.row_group]
+        er, slot = np.nonzero(S)
+        tail = slot == 2 * N
+        eo = np.where(tail, self.reg[self.row_group[er], 0] if R else 0, slot // 2)
+        ec = np.where(tail, 2, slot % 2)
+        super().__init__("stability", R, INEQ, er.astype(np.int64), eo.astype(np.int64),
+                         ec.astype(np.int64))
         self._N = N
         # per entry: its mass weight and whether it is the region's first / second object,
         # so evaluate() forms the Jacobian values directly (no (rows, objects, 3) array)

@@ -11,7 +11,9 @@ Coordinates are 0 = x, 1 = y, 2 = yaw (z never varies: heights come from contact
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 
@@ -137,27 +139,25 @@ class SpreadBlock(Block):
     centroid (the supporters of one object, or the objects on one object):
     maximizing the spread of a support polygon."""
 
-    def __init__(self, groups: list[np.ndarray], weights: np.ndarray, space):
-        self.members = np.concatenate(groups)
-        sizes = np.array([g.size for g in groups])
+    def __init__(self, groups: Sequence[Sequence[int]], weights: np.ndarray, space):
+        sizes = np.array([len(g) for g in groups], np.int64)
+        self.members = np.fromiter(chain.from_iterable(groups), np.int64, int(sizes.sum()))
         self.gid = np.repeat(np.arange(len(groups)), sizes)
         self.w = np.repeat(np.asarray(weights, float), sizes)
         self.inv_n = np.repeat(1.0 / sizes, sizes)
         self.n_groups = len(groups)
         self.starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
         self.inv_size = (1.0 / sizes)[:, None]
-        # entries: for row (g, j), every member k of g, coords x, y
-        er, ek, ec = [], [], []
-        start = np.concatenate([[0], np.cumsum(sizes)])
-        for g, grp in enumerate(groups):
-            rows = np.arange(start[g], start[g + 1])
-            rr, kk = np.meshgrid(rows, np.arange(start[g], start[g + 1]), indexing="ij")
-            er.append(np.repeat(rr.ravel(), 2))
-            ek.append(np.repeat(kk.ravel(), 2))
-            ec.append(np.tile([0, 1], rr.size))
-        self.e_row = np.concatenate(er)
-        self.e_k = np.concatenate(ek)  # member position (in self.members) of the entry's object
-        self.e_c = np.concatenate(ec)
+        # entries: for row (g, j), every member k of g (ascending), coords x then y;
+        # built as arrays: row r repeated |g| times, k running over g's members
+        T = self.members.size
+        per_row = sizes[self.gid]  # |g| for each row
+        rows = np.repeat(np.arange(T), per_row)
+        first = np.repeat(self.starts[self.gid], per_row)  # the row's group's first member
+        run = np.arange(rows.size) - np.repeat(np.cumsum(per_row) - per_row, per_row)
+        self.e_row = np.repeat(rows, 2)
+        self.e_k = np.repeat(first + run, 2)  # member position (in self.members) of the entry's object
+        self.e_c = np.tile(np.array([0, 1], np.int64), rows.size)
         self.coef = (self.e_row == self.e_k).astype(float) - self.inv_n[self.e_row]
         super().__init__("spread", self.members.size, SOS, self.e_row, self.members[self.e_k], self.e_c)
 
@@ -177,28 +177,24 @@ class OffsetBlock(Block):
     object from its supporters' centroid, or of the objects above it). Linear in
     x, so its Jacobian is constant; the z row is a constant of the structure."""
 
-    def __init__(self, anchors: np.ndarray, groups: list[np.ndarray], weights: np.ndarray, space):
+    def __init__(self, anchors: np.ndarray, groups: Sequence[Sequence[int]], weights: np.ndarray, space):
         self.anchors = anchors
         self.w = np.asarray(weights, float)
         na = anchors.size
-        sizes = np.array([g.size for g in groups]) if groups else np.zeros(0, int)
+        sizes = np.array([len(g) for g in groups], np.int64)
+        members = np.fromiter(chain.from_iterable(groups), np.int64, int(sizes.sum()))
         A = np.zeros((na, space.n))
-        for a, (an, g) in enumerate(zip(anchors, groups)):
-            A[a, an] += 1.0
-            np.add.at(A[a], g, -1.0 / g.size)
+        A[np.arange(na), anchors] += 1.0
+        # the same additions, in the same order per cell, as one np.add.at per anchor
+        np.add.at(A, (np.repeat(np.arange(na), sizes), members), np.repeat(-1.0 / sizes, sizes))
         self.A = self.w[:, None] * A  # (na, N): residual = A @ P
-        er, eo, ec, ev = [], [], [], []
-        for a in range(na):
-            objs = np.flatnonzero(self.A[a])
-            for c in (0, 1):
-                er.append(np.full(objs.size, 3 * a + c))
-                eo.append(objs)
-                ec.append(np.full(objs.size, c))
-                ev.append(self.A[a, objs])
-        cat = (lambda L, dt: np.concatenate(L).astype(dt) if L else np.zeros(0, dt))
-        self.vals = cat(ev, float)
-        super().__init__("center", 3 * na, SOS, cat(er, np.int64), cat(eo, np.int64), cat(ec, np.int64))
-        del sizes
+        # entries per anchor a: rows 3a (x) then 3a + 1 (y), each over the objects with a
+        # nonzero coefficient (ascending): the nonzeros of a (na, 2, N) mask in C order
+        nz = np.broadcast_to((self.A != 0.0)[:, None, :], (na, 2, space.n))
+        ea, ec, eo = np.nonzero(nz)
+        self.vals = self.A[ea, eo].astype(float)
+        super().__init__("center", 3 * na, SOS, (3 * ea + ec).astype(np.int64), eo.astype(np.int64),
+                         ec.astype(np.int64))
 
     def evaluate(self, P, yaw):
         return (self.A @ P).ravel(), self.vals

@@ -111,30 +111,36 @@ def level_pairs(space: EndSpace, tol: float = 1e-6) -> tuple[np.ndarray, np.ndar
 
 
 def tower_blocks(space: EndSpace, p: TowerParams) -> list:
+    """psi's term blocks for ``space``, in the module docstring's order. Groups are
+    plain index tuples (the blocks vectorize over them), built in one pass over the
+    support edges."""
     inner, outer = support_pairs(space)
     blocks: list = [SupportBlock(inner, outer, space, p.support_scale)]
-    s_groups: list[np.ndarray] = []
+    s_groups: list[tuple[int, ...]] = []
     s_w: list[float] = []
     anchors: list[int] = []
-    o_groups: list[np.ndarray] = []
+    o_groups: list[tuple[int, ...]] = []
     o_w: list[float] = []
-    for y in space.names:  # below: supporters of y
-        sup = np.array([space.index[s] for s in space.supports.get(y, ())], np.int64)
-        iy = space.index[y]
-        if sup.size >= 2:
+    index = space.index
+    box = (space.code == BOX).tolist()
+    sups: list[tuple[int, ...]] = [()] * space.n
+    kids: list[list[int]] = [[] for _ in range(space.n)]
+    for y, ss in space.supports.items():
+        sups[index[y]] = tuple(index[s] for s in ss)
+    for iy, sup in enumerate(sups):  # below: supporters of y (and, by index, the kids of each)
+        for s in sup:
+            kids[s].append(iy)
+        if len(sup) >= 2:
             s_groups.append(sup), s_w.append(p.spread_below)
             anchors.append(iy), o_groups.append(sup), o_w.append(p.center_below)
-        elif sup.size == 1 and (space.code[iy] == BOX or p.align_single_all):
+        elif len(sup) == 1 and (box[iy] or p.align_single_all):
             anchors.append(iy), o_groups.append(sup), o_w.append(p.align_single)
-    children = space.children()
-    for x in space.names:  # above: objects directly on x
-        kids = np.array([space.index[k] for k in children.get(x, ())], np.int64)
-        ix = space.index[x]
-        if kids.size >= 2:
-            s_groups.append(kids), s_w.append(p.spread_above)
-            anchors.append(ix), o_groups.append(kids), o_w.append(p.center_above)
-        elif kids.size == 1 and space.code[ix] == BOX:
-            anchors.append(ix), o_groups.append(kids), o_w.append(p.align_single)
+    for ix, kk in enumerate(kids):  # above: objects directly on x, ascending (as space.children())
+        if len(kk) >= 2:
+            s_groups.append(tuple(kk)), s_w.append(p.spread_above)
+            anchors.append(ix), o_groups.append(tuple(kk)), o_w.append(p.center_above)
+        elif len(kk) == 1 and box[ix]:
+            anchors.append(ix), o_groups.append(tuple(kk)), o_w.append(p.align_single)
     if s_groups:
         blocks.append(SpreadBlock(s_groups, np.array(s_w), space))
     if anchors:

@@ -1,0 +1,164 @@
+"""The vectorized level-1 setup builds exactly the arrays of the straightforward
+per-object / per-row formulas (tests/objectives/reference_setup.py), on random
+generated structures, and psi's Jacobian on those structures matches central
+differences."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from hybrid.objectives import build_space
+from hybrid.objectives.geometry import Body
+from hybrid.objectives.stability import StabilityBlock, _group_sums, exclusive_membership
+from hybrid.objectives.terms import OffsetBlock, SpreadBlock
+from hybrid.objectives.tower import TowerObjective, TowerParams, tower_blocks
+
+from . import reference_setup as ref
+from .helpers import side_position, structure, table
+
+
+def random_tower(rng: np.random.Generator, n: int, held: bool = False):
+    """(structure, geometry) of n random pieces: each on the table, on one earlier
+    piece, or (boards) on two or three earlier pieces; random sizes and yaws;
+    optionally one piece held and some never placed."""
+    bodies = [table()]
+    supports: dict[str, tuple[str, ...]] = {}
+    placed: list[str] = []
+    for i in range(n):
+        is_box = rng.random() < 0.5
+        name = f"{'b' if is_box else 'c'}{i}"
+        pos = side_position(i)
+        if is_box:
+            b = Body.box(name, rng.uniform(0.1, 0.5), rng.uniform(0.1, 0.6), rng.uniform(0.01, 0.05),
+                         pos, yaw=float(rng.uniform(-1, 1)))
+        else:
+            b = Body.cylinder(name, rng.uniform(0.02, 0.08), rng.uniform(0.05, 0.3), pos)
+        bodies.append(b)
+        u = rng.random()
+        if u < 0.1:
+            continue  # never placed
+        if not placed or u < 0.3:
+            supports[name] = ("target",)
+        elif is_box and len(placed) >= 2 and u < 0.6:
+            k = 3 if (len(placed) >= 3 and u < 0.35) else 2
+            supports[name] = tuple(sorted(rng.choice(placed, k, replace=False).tolist()))
+        else:
+            supports[name] = (str(rng.choice(placed)),)
+        placed.append(name)
+    geo = {b.name: b for b in bodies}
+    h = None
+    if held and placed:
+        # the held piece must carry nothing
+        tops = [p for p in placed if not any(p in ss for ss in supports.values())]
+        h = tops[-1]
+        supports.pop(h)
+    ks = structure(supports, held=h, movable=set(supports) | ({h} if h else set()),
+                   extra=tuple(b.name for b in bodies))
+    return ks, geo
+
+
+CASES = [(seed, n) for seed in range(6) for n in (1, 3, 8, 20, 45)]
+
+
+def _shuffled_space(rng, n):
+    """A space-like object whose index order is NOT supporters-first."""
+    names = [f"o{i}" for i in range(n)]
+    supports = {}
+    for i in range(1, n):
+        k = int(rng.integers(0, 4))
+        if k:
+            supports[names[i]] = tuple(sorted(rng.choice(names[:i], min(k, i), replace=False).tolist()))
+    perm = rng.permutation(n)
+    index = {x: int(perm[i]) for i, x in enumerate(names)}
+    return SimpleNamespace(n=n, index=index, supports=supports)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_exclusive_membership_matches_the_fixpoint(seed):
+    rng = np.random.default_rng(seed)
+    for n in (1, 2, 7, 30, 70):
+        sp = _shuffled_space(rng, n) if seed % 2 else build_space(*random_tower(rng, n))
+        M = exclusive_membership(sp)
+        assert M.shape == (sp.n, sp.n)
+        for y in range(sp.n):
+            assert np.flatnonzero(M[y]).tolist() == ref.exclusive_subtree(sp, y)
+
+
+def test_group_sums_are_numpys_sums_bit_for_bit():
+    rng = np.random.default_rng(0)
+    for L in (1, 5, 7, 8, 9, 15, 16, 17, 64, 127, 128, 129, 200):
+        n = rng.integers(1, L + 1, 40)
+        n[0] = L
+        vol = rng.random(L) * 10.0 ** rng.uniform(-4, 4, L)
+        M = np.zeros((40, L), bool)
+        for g in range(40):
+            M[g, rng.choice(L, n[g], replace=False)] = True
+        gi, zi = np.nonzero(M)
+        got = _group_sums(vol, M, gi, zi)
+        want = np.array([vol[np.flatnonzero(M[g])].sum() for g in range(40)])
+        assert np.array_equal(got, want), L
+
+
+@pytest.mark.parametrize("seed,n", CASES)
+def test_stability_block_equals_the_reference(seed, n):
+    sp = build_space(*random_tower(np.random.default_rng(seed), n, held=seed % 3 == 0))
+    blk = StabilityBlock(sp)
+    want = ref.stability_arrays(sp)
+    for k, v in want.items():
+        got = getattr(blk, k)
+        assert got.shape == v.shape and np.array_equal(got, v), k  # bit for bit
+
+
+@pytest.mark.parametrize("seed,n", CASES)
+def test_spread_and_offset_blocks_equal_the_reference(seed, n):
+    sp = build_space(*random_tower(np.random.default_rng(seed), n))
+    for p in (TowerParams(), TowerParams(align_single_all=True)):
+        sg, sw, an, og, ow = ref.tower_groups(sp, p)
+        blocks = {b.name: b for b in tower_blocks(sp, p)}
+        if sg:
+            s = blocks["spread"]
+            er, ek, ec = ref.spread_entries(sg)
+            assert np.array_equal(s.members, np.concatenate(sg))
+            assert np.array_equal(s.ent_row, er) and np.array_equal(s.e_k, ek) and np.array_equal(s.ent_coord, ec)
+            assert np.array_equal(s.w, np.repeat(sw, [len(g) for g in sg]))
+            s2 = SpreadBlock([np.array(g) for g in sg], np.array(sw), sp)  # arrays work as groups too
+            assert np.array_equal(s2.ent_obj, s.ent_obj)
+        else:
+            assert "spread" not in blocks
+        if an:
+            o = blocks["center"]
+            want = ref.offset_arrays(an, og, ow, sp.n)
+            assert np.array_equal(o.anchors, an) and np.array_equal(o.A, want["A"])
+            for k in ("ent_row", "ent_obj", "ent_coord"):
+                assert np.array_equal(getattr(o, k), want[k]), k
+            assert np.array_equal(o.vals, want["vals"])
+            o2 = OffsetBlock(np.array(an), [np.array(g) for g in og], np.array(ow), sp)
+            assert np.array_equal(o2.vals, o.vals)
+        else:
+            assert "center" not in blocks
+
+
+def _fd(nlp, x, eps=1e-6):
+    J = np.zeros((len(nlp.types), nlp.dim))
+    for k in range(nlp.dim):
+        e = np.zeros(nlp.dim)
+        e[k] = eps
+        J[:, k] = (nlp.evaluate(x + e)[0] - nlp.evaluate(x - e)[0]) / (2 * eps)
+    return J
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_structures_jacobian_matches_central_differences(seed):
+    rng = np.random.default_rng(100 + seed)
+    ks, geo = random_tower(rng, 12, held=seed == 1)
+    nlp = TowerObjective().build(ks, geo)
+    assert nlp.dim > 0
+    for _ in range(3):
+        x = nlp.initial() + rng.normal(0.0, 0.05, nlp.dim)
+        phi, J = nlp.evaluate(x)
+        phid, Jd = nlp.evaluate_dense(x)
+        assert np.array_equal(phi, phid) and np.array_equal(J.toarray(), Jd)
+        np.testing.assert_allclose(Jd, _fd(nlp, x), atol=2e-5, rtol=1e-4)
