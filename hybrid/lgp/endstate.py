@@ -114,39 +114,60 @@ def naive_start(space: EndSpace) -> np.ndarray:
     """Each placed object over its supporters' centroid; k > 1 objects on one
     supporter on a grid over the supporter's area shrunk by their size (in the
     supporter's frame), so they start apart and the warm start's linearized
-    separations point where there is room; yaw 0."""
-    P = space.P0.copy()
-    yaw = np.zeros(space.n)
-    yaw[space.col[:, 2] < 0] = space.yaw0[space.col[:, 2] < 0]
-    kids = space.children()
-    var = set(space.variables)
-    slots: dict[str, np.ndarray] = {}
-    for x in space.names:
-        if x not in var:
+    separations point where there is room; yaw 0.
+
+    Objects are visited supporters first (a centroid uses the supporters' own
+    start positions). The walk runs on Python floats, not numpy rows: per object
+    it is a handful of scalar operations, where numpy's per-call overhead made it
+    ~10 us per object (the same IEEE operations in the same order, so the same x0)."""
+    n = space.n
+    index = space.index
+    px, py = space.P0[:, 0].tolist(), space.P0[:, 1].tolist()
+    yaw = np.where(space.col[:, 2] < 0, space.yaw0, 0.0).tolist()
+    var = (space.col[:, 0] >= 0).tolist()
+    sups: list[tuple[int, ...]] = [()] * n
+    for x, ss in space.supports.items():
+        sups[index[x]] = tuple(index[s] for s in ss)
+    # siblings of an object on its first supporter f: the placed objects whose first
+    # supporter is f, in index order (space.children() order)
+    sibs: dict[int, list[int]] = {}
+    for k in range(n):
+        if var[k] and sups[k]:
+            sibs.setdefault(sups[k][0], []).append(k)
+    box = (space.code == BOX).tolist()
+    half = space.half
+    slots: dict[int, np.ndarray] = {}
+    for i in range(n):
+        sup = sups[i]
+        if not var[i] or not sup:
             continue
-        i = space.index[x]
-        sup = [space.index[s] for s in space.supports.get(x, ())]
-        if not sup:
-            continue
-        P[i, :2] = P[sup, :2].mean(axis=0)
-        if len(sup) >= 2 and space.code[i] == BOX:  # diagonal along its first two posts
-            d = P[sup[1], :2] - P[sup[0], :2]
-            r = float(space.half[sup[0]].max())
-            ax, ay = np.maximum(space.half[i] - r, 1e-3)
-            yaw[i] = math.atan2(d[1], d[0]) - math.atan2(ay, ax)
-        first = space.supports[x][0]
-        sib = [k for k in kids.get(first, ()) if k in var and space.supports[k][0] == first]
+        if len(sup) == 1:
+            px[i], py[i] = px[sup[0]], py[sup[0]]
+        else:
+            sx, sy = px[sup[0]], py[sup[0]]
+            for s in sup[1:]:
+                sx += px[s]
+                sy += py[s]
+            px[i], py[i] = sx / len(sup), sy / len(sup)
+            if box[i]:  # diagonal along its first two posts
+                dx, dy = px[sup[1]] - px[sup[0]], py[sup[1]] - py[sup[0]]
+                r = float(half[sup[0]].max())
+                ax, ay = max(float(half[i, 0]) - r, 1e-3), max(float(half[i, 1]) - r, 1e-3)
+                yaw[i] = math.atan2(dy, dx) - math.atan2(ay, ax)
+        f = sup[0]
+        sib = sibs[f]
         if len(sib) > 1:
-            f = space.index[first]
-            if first not in slots:
-                r = max(float(space.half[space.index[k]].max()) for k in sib)
-                ax, ay = space.half[f] - r
+            if f not in slots:
+                r = max(float(half[k].max()) for k in sib)
+                ax, ay = half[f] - r
                 loc = _grid(len(sib), 0.8 * ax, 0.8 * ay) @ _ROT_JITTER  # break symmetry
                 c, s_ = math.cos(yaw[f]), math.sin(yaw[f])
-                slots[first] = P[f, :2] + loc @ np.array([[c, s_], [-s_, c]])
+                slots[f] = np.array([px[f], py[f]]) + loc @ np.array([[c, s_], [-s_, c]])
             if len(sup) == 1:
-                P[i, :2] = slots[first][sib.index(x)]
-    return space.to_x(P, yaw)
+                px[i], py[i] = slots[f][sib.index(i)].tolist()
+    P = space.P0.copy()
+    P[:, 0], P[:, 1] = px, py
+    return space.to_x(P, np.array(yaw, float))
 
 
 def random_start(space: EndSpace, rng: np.random.Generator) -> np.ndarray:
@@ -188,18 +209,22 @@ def yaw_quaternion(yaw: np.ndarray) -> np.ndarray:
 
 
 def _poses(space: EndSpace, geometry: Geometry, x: np.ndarray | None, held: str | None) -> dict:
-    out: dict[str, np.ndarray] = {}
-    for name, b in geometry.items():
-        if name == held:
-            continue
-        q = yaw_quaternion(np.array([b.yaw]))[0]
-        out[name] = np.concatenate([np.asarray(b.position, float), q])
+    """7-vector (position, wxyz quaternion) of every scene object but the held one:
+    the end space's objects at ``x``, the others where the geometry has them. One
+    array operation for all objects (each value its own row of one array)."""
+    names = [name for name in geometry if name != held]
+    pos = [geometry[name].position for name in names]
+    ang = [geometry[name].yaw for name in names]
     if x is not None and space.n:
         P, yaw = space.pose_arrays(x)
-        Q = yaw_quaternion(yaw)
-        for i, name in enumerate(space.names):
-            out[name] = np.concatenate([P[i], Q[i]])
-    return out
+        Pl, yl = P.tolist(), yaw.tolist()
+        index = space.index
+        for k, name in enumerate(names):
+            i = index.get(name)
+            if i is not None:
+                pos[k], ang[k] = Pl[i], yl[i]
+    M = np.concatenate([np.array(pos, float).reshape(-1, 3), yaw_quaternion(np.array(ang, float))], axis=1)
+    return dict(zip(names, M))
 
 
 def solve_end_state(

@@ -11,6 +11,7 @@ Coordinates are 0 = x, 1 = y, 2 = yaw (z never varies: heights come from contact
 
 from __future__ import annotations
 
+import heapq
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import chain
@@ -303,14 +304,40 @@ class SeparationBlock(Block):
         do coincide. Directions follow the golden angle over the pair index, so
         the result is deterministic and no two nudges are parallel."""
         P = P.copy()
-        for q in range(self.m):  # only the (rare) coincident pairs do any work
+        if not self.m:
+            return P
+        # the pair-by-pair walk, visiting only the pairs that can act: those (nearly)
+        # coincident at the start, and later pairs of an object once it has moved (its
+        # distances changed); every other pair's test is the vectorized one, unchanged
+        d = P[self.b, :2] - P[self.a, :2]
+        todo = np.flatnonzero(np.hypot(d[:, 0], d[:, 1]) < min_dist).tolist()  # sorted: a heap
+        if not todo:
+            return P
+        pairs_of: dict[int, list[int]] | None = None
+        q = -1
+        while todo:
+            p = heapq.heappop(todo)
+            if p <= q:  # queued twice
+                continue
+            q = p
             a, b = int(self.a[q]), int(self.b[q])
             if np.hypot(*(P[b, :2] - P[a, :2])) >= min_dist:
                 continue
+            moved = b if movable[b] else a if movable[a] else None
+            if moved is None:
+                continue
             ang = 2.399963229728653 * (q + 1)
             u = step * np.array([np.cos(ang), np.sin(ang)])
-            if movable[b]:
+            if moved == b:
                 P[b, :2] += u
-            elif movable[a]:
+            else:
                 P[a, :2] -= u
+            if pairs_of is None:
+                pairs_of = {}
+                for k, (i, j) in enumerate(zip(self.a.tolist(), self.b.tolist())):
+                    pairs_of.setdefault(i, []).append(k)
+                    pairs_of.setdefault(j, []).append(k)
+            for k in pairs_of[moved]:
+                if k > q:
+                    heapq.heappush(todo, k)
         return P

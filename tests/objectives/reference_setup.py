@@ -142,3 +142,20 @@ def tower_groups(space, p) -> tuple[list, list, list, list, list]:
         elif len(kids) == 1 and space.code[ix] == BOX:
             anchors.append(ix), o_groups.append(kids), o_w.append(p.align_single)
     return s_groups, s_w, anchors, o_groups, o_w
+
+
+def untangle(block, P: np.ndarray, movable: np.ndarray, min_dist: float = 5e-3,
+             step: float = 0.01) -> np.ndarray:
+    """SeparationBlock.untangle as a walk over every pair in order."""
+    P = P.copy()
+    for q in range(block.m):
+        a, b = int(block.a[q]), int(block.b[q])
+        if np.hypot(*(P[b, :2] - P[a, :2])) >= min_dist:
+            continue
+        ang = 2.399963229728653 * (q + 1)
+        u = step * np.array([np.cos(ang), np.sin(ang)])
+        if movable[b]:
+            P[b, :2] += u
+        elif movable[a]:
+            P[a, :2] -= u
+    return P

@@ -162,3 +162,21 @@ def test_random_structures_jacobian_matches_central_differences(seed):
         phid, Jd = nlp.evaluate_dense(x)
         assert np.array_equal(phi, phid) and np.array_equal(J.toarray(), Jd)
         np.testing.assert_allclose(Jd, _fd(nlp, x), atol=2e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_untangle_equals_the_pair_by_pair_walk(seed):
+    """Starts with many coincident objects (pushes that cascade into later pairs)."""
+    from hybrid.objectives.terms import SeparationBlock
+
+    rng = np.random.default_rng(seed)
+    sp = build_space(*random_tower(rng, 30))
+    blk = next(b for b in tower_blocks(sp, TowerParams()) if isinstance(b, SeparationBlock))
+    movable = sp.col[:, 0] >= 0
+    for spread in (0.0, 0.003, 0.05):
+        P = sp.P0.copy()
+        P[:, :2] = rng.choice(3, (sp.n, 1)) * 0.004 + rng.uniform(-spread, spread, (sp.n, 2))
+        want = ref.untangle(blk, P, movable)
+        assert np.array_equal(blk.untangle(P, movable), want)
+        if spread == 0.0:
+            assert not np.array_equal(want, P)  # the case does push things
