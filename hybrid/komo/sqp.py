@@ -13,6 +13,15 @@ from the previous active set; clarabel on sparse data above ``dense_max_dim``
 variables), so the active set is found by the QP, not by trial and error:
 5-30 iterations.
 
+The QP's Hessian is Gauss-Newton's ``2 J_s^T J_s`` plus, when the NLP provides
+``curvature(x, w)`` (a PSD approximation of ``sum_i w_i Hess(phi_i)``), the
+curvature of the rows that were active in the last QP, weighted by their
+multipliers: the Lagrangian's Hessian. Why: psi's stability rows keep a centre of
+mass within a post's disc of ~2 cm radius, so the linearization errs by
+``|step|^2 / (2 r)`` along the rim, and without the curvature the steps along an
+active rim were rejected over and over (trust boxes of ~1e-3 m, f creeping down
+1e-3 per step; measured: 58 -> 33 iterations on such a 30-object end state).
+
 Globalization: an l1 merit ``f + M (sum|h| + sum max(0, g))`` with a box trust
 region (M grows to twice the largest QP multiplier, so a QP step is a descent
 direction of the merit); a step that fails on the constraints' curvature gets one
@@ -74,6 +83,7 @@ class SQPOptions:
     # active set costs 80-300 ms per QP at 250 variables and 1-3k rows; clarabel 10-50 ms)
     shrink: float = 0.3  # a poor step (ratio < 0.25) shrinks the box to this times its length
     # (measured against 0.5: 15% fewer iterations on random rollouts, the same feasible set)
+    curvature: bool = True  # add the NLP's constraint curvature (``nlp.curvature``) to the QP Hessian
     second_order: bool = True  # try a second-order correction before rejecting a step
     restoration_screen_rows: float = 4.0  # restoration QPs screened above this many near rows per variable
     restoration_patience: int = 3  # after this many restoration steps...
@@ -125,49 +135,63 @@ def _qp(H: np.ndarray, f: np.ndarray, A: Any, bu: np.ndarray, bl: np.ndarray,
     return np.asarray(x, float), int(flag), np.asarray(info["lam"], float)
 
 
-def _qp_clarabel(H: np.ndarray, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray, bl: np.ndarray,
+def _qp_clarabel(H: Any, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray, bl: np.ndarray,
                  sense: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
     import clarabel
 
-    n, m = H.shape[0], A.shape[0]
+    n, m = f.size, A.shape[0]
     nb = bu.size - m
     soft = np.flatnonzero(sense[nb:] & _SENSE_SOFT)  # a bit flag: 9 = soft + warm active
-    G = sp.vstack([sp.eye(n, format="csr")[:nb], A], format="csr")
-    P = sp.csc_matrix(H)
-    q = f
-    if soft.size:  # slack t per soft row (row - t within bounds), cost 1/2 |t|^2
-        k = soft.size
-        T = sp.csr_matrix((-np.ones(k), (nb + soft, np.arange(k))), shape=(G.shape[0], k))
-        G = sp.hstack([G, T], format="csr")
-        P = sp.block_diag([P, sp.eye(k)], format="csc")
-        q = np.concatenate([f, np.zeros(k)])
+    k = soft.size
+    # G = [I_nb 0; A T]: the box rows, the QP rows and a slack t per soft row (row - t
+    # within bounds, cost 1/2 |t|^2), as one COO list; clarabel gets its rows as
+    # [G_eq; G_up; -G_lo] (one CSC built once: stacking scipy matrices cost ~2 ms a QP)
+    Ac = A.tocoo()
+    gr = np.concatenate([np.arange(nb), nb + Ac.row, nb + soft])
+    gc = np.concatenate([np.arange(nb), Ac.col, n + np.arange(k)])
+    gv = np.concatenate([np.ones(nb), Ac.data, -np.ones(k)])
     eq = np.zeros(bu.size, bool)
     eq[nb:] = (sense[nb:] & _SENSE_EQ) == _SENSE_EQ
     up = ~eq & (bu < 0.5 * _INF)
     lo = ~eq & (bl > -0.5 * _INF)
-    Acl = sp.vstack([G[eq], G[up], -G[lo]], format="csc")
-    b = np.concatenate([bu[eq], bu[up], -bl[lo]])
-    cones = [clarabel.ZeroConeT(int(eq.sum()))] if eq.any() else []
-    cones.append(clarabel.NonnegativeConeT(int(up.sum() + lo.sum())))
+    rows, cols, vals, b, off = [], [], [], [], 0
+    for mask, sign, bound in ((eq, 1.0, bu), (up, 1.0, bu), (lo, -1.0, bl)):
+        pos = np.cumsum(mask) - 1 + off
+        sel = mask[gr]
+        rows.append(pos[gr[sel]])
+        cols.append(gc[sel])
+        vals.append(sign * gv[sel])
+        b.append(sign * bound[mask])
+        off += int(mask.sum())
+    Acl = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                        shape=(off, n + k))
+    Pu = sp.triu(H if sp.issparse(H) else sp.csr_matrix(H), format="coo")
+    P = sp.csc_matrix((np.concatenate([Pu.data, np.ones(k)]),
+                       (np.concatenate([Pu.row, n + np.arange(k)]), np.concatenate([Pu.col, n + np.arange(k)]))),
+                      shape=(n + k, n + k))
+    q = np.concatenate([f, np.zeros(k)]) if k else f
+    ne_ = int(eq.sum())
+    cones = [clarabel.ZeroConeT(ne_)] if ne_ else []
+    cones.append(clarabel.NonnegativeConeT(off - ne_))
     st = clarabel.DefaultSettings()
     st.verbose = False
     # an SQP step needs far less than clarabel's 1e-8 defaults (the next linearization
     # moves more than that): 40% fewer interior-point iterations at 100 objects
     st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = _CLARABEL_TOL
     st.tol_ktratio = 1e-5
-    sol = clarabel.DefaultSolver(sp.triu(P, format="csc"), q, Acl, b, cones, st).solve()
+    sol = clarabel.DefaultSolver(P, q, Acl, np.concatenate(b), cones, st).solve()
     status = str(sol.status)
     if not status.startswith(("Solved", "AlmostSolved")):
         return np.zeros(n), -1, np.zeros(bu.size)
     z = np.asarray(sol.x, float)[:n]
     dual = np.asarray(sol.z, float)
     lam = np.zeros(bu.size)
-    ne_, nu = int(eq.sum()), int(up.sum())
+    nu = int(up.sum())
     lam[eq] = dual[:ne_]
     lam[up] += dual[ne_:ne_ + nu]
     lam[lo] -= dual[ne_ + nu:]
     lam[np.abs(lam) < 1e-8] = 0.0  # interior point: tiny duals are inactive rows
-    return z, (2 if soft.size else 1), lam
+    return z, (2 if k else 1), lam
 
 
 def _active_flags(lam: np.ndarray) -> np.ndarray:
@@ -276,6 +300,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     # only a method of the NLP's own class: a wrapper that forwards attributes to an
     # inner NLP but overrides evaluate (fault injection, logging) must not be bypassed
     has_dense = callable(getattr(type(nlp), "evaluate_dense", None))
+    has_curv = opt.curvature and not large and callable(getattr(type(nlp), "curvature", None))
 
     def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         nonlocal evals
@@ -322,6 +347,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     restorations = 0
     trial_fault = False
     ng = int(g.sum())
+    gi = np.flatnonzero(g)
+    lam_rows = np.zeros(types.size)  # the last step QP's INEQ multipliers, per NLP row
     step_warm = _Warm.empty(n, ng)  # active set of the last step QP: DAQP's warm start
     rest_warm = _Warm.empty(n, ng)  # the same for restoration QPs
     # True while the last restoration QP could not zero the linearized violation: the
@@ -343,9 +370,13 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         if point is None or point[0] is not phi:  # a rejected step keeps the point's data
             Js_, Jg_ = Jd[s], Jd[g]
             H = 2.0 * (Js_.T @ Js_)
-            if large:
-                H = H.toarray()
-            H[np.diag_indices(n)] += 2.0 * opt.reg
+            if large:  # clarabel takes it sparse
+                H = (H + sp.identity(n, format="csr") * (2.0 * opt.reg)).tocsr()
+            else:
+                H[np.diag_indices(n)] += 2.0 * opt.reg
+            C = nlp.curvature(x, lam_rows) if has_curv and lam_rows.any() else None
+            if C is not None:
+                H = H + C
             point = (phi, phi[s], Js_, phi[e], Jd[e], phi[g], Jg_, abs(Jg_), H,
                      2.0 * np.asarray(Js_.T @ phi[s]).ravel())
         _, r, Js, he, Je, gg, Jg, absJg, H, fq = point
@@ -361,13 +392,17 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         if not complete:
             flag = -1  # still missing rows (or hopeless): treat like an infeasible linearization
         restoration = flag != 1
+        if not restoration and has_curv:
+            lam_rows[:] = 0.0
+            lam_rows[gi[act]] = lam[lam.size - act.size:]
         if not restoration:
             hopeless = False
             if lam.size > n:  # l1 penalty above the multipliers: the step descends the merit
                 M = max(M, 2.0 * float(np.abs(lam[n:]).max()))
             m0 = l1_merit(phi)
             lr = r + Js @ d
-            pred = m0 - float(lr @ lr) - M * (float(np.abs(he + Je @ d).sum())
+            quad = 0.5 * float(d @ (C @ d)) if C is not None else 0.0
+            pred = m0 - float(lr @ lr) - quad - M * (float(np.abs(he + Je @ d).sum())
                                               + float(np.maximum(gg + Jg @ d, 0.0).sum()))
             if pred <= opt.rel_decrease_tol * (1.0 + abs(m0)):
                 status = "converged"

@@ -155,3 +155,35 @@ def test_tower_end_state_matches_on_both_qp_paths(dense_max):
     al = solve_end_state(ks, geo, TowerObjective(), Level1Options(method="al", precision="precise"))
     assert res.feasible and al.feasible
     assert res.cost <= al.cost + 1e-4
+
+
+class CurvedNLP(FnNLP):
+    """min |x - c|^2 over the unit disc, tangentially: the start lies on the rim and the
+    optimum further along it, so every step slides along an active curved constraint.
+    ``curvature`` is the disc row's exact Hessian times its multiplier (2 I per unit)."""
+
+    def __init__(self):
+        c = np.array([-0.2, 3.0])
+        super().__init__(lambda x: np.concatenate([x - c, [x @ x - 1.0]]),
+                         lambda x: np.vstack([np.eye(2), 2.0 * x[None, :]]), [SOS, SOS, INEQ],
+                         [1.0, 0.0])
+        self.target = c / np.linalg.norm(c)
+        self.calls = 0
+
+    def curvature(self, x, w):
+        self.calls += 1
+        assert w.shape == (3,) and w[2] >= 0.0 and not w[:2].any()
+        return 2.0 * w[2] * np.eye(2)
+
+
+def test_constraint_curvature_is_used_and_reaches_the_optimum_sooner():
+    opts = dict(step_tol=1e-9, rel_decrease_tol=1e-14, good_enough_violation=0.0, max_iterations=200)
+    plain_nlp, curved_nlp = CurvedNLP(), CurvedNLP()
+    plain = solve_sqp(plain_nlp, options=SQPOptions(curvature=False, **opts))
+    curved = solve_sqp(curved_nlp, options=SQPOptions(**opts))
+    assert plain_nlp.calls == 0 and curved_nlp.calls > 0
+    for res in (plain, curved):
+        assert res.feasible
+        np.testing.assert_allclose(res.x, curved_nlp.target, atol=1e-5)
+    # the Lagrangian's Hessian makes the steps along the rim Newton steps
+    assert curved.iterations < plain.iterations
