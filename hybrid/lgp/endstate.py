@@ -121,13 +121,10 @@ def naive_start(space: EndSpace) -> np.ndarray:
     it is a handful of scalar operations, where numpy's per-call overhead made it
     ~10 us per object (the same IEEE operations in the same order, so the same x0)."""
     n = space.n
-    index = space.index
     px, py = space.P0[:, 0].tolist(), space.P0[:, 1].tolist()
     yaw = np.where(space.col[:, 2] < 0, space.yaw0, 0.0).tolist()
     var = (space.col[:, 0] >= 0).tolist()
-    sups: list[tuple[int, ...]] = [()] * n
-    for x, ss in space.supports.items():
-        sups[index[x]] = tuple(index[s] for s in ss)
+    sups = space.sup_index
     # siblings of an object on its first supporter f: the placed objects whose first
     # supporter is f, in index order (space.children() order)
     sibs: dict[int, list[int]] = {}

@@ -9,6 +9,7 @@ of numpy calls per block plus one ``bincount``.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -26,14 +27,13 @@ class PsiNLP:
         self.space = space
         self.blocks = [b for b in blocks if b.n_rows > 0]
         self._dim = space.dim
-        offs = np.cumsum([0] + [b.n_rows for b in self.blocks])
+        n_rows = [b.n_rows for b in self.blocks]
+        offs = np.cumsum([0] + n_rows).tolist()
         self.row_slices = {}
         for b, lo, hi in zip(self.blocks, offs[:-1], offs[1:]):
-            self.row_slices.setdefault(b.name, []).append((int(lo), int(hi)))
-        self.m = int(offs[-1])
-        self._types = np.concatenate(
-            [np.full(b.n_rows, b.row_type, np.int8) for b in self.blocks]
-        ) if self.blocks else np.zeros(0, np.int8)
+            self.row_slices.setdefault(b.name, []).append((lo, hi))
+        self.m = offs[-1]
+        self._types = np.repeat(np.array([b.row_type for b in self.blocks], np.int8), n_rows)
         if self.blocks:
             rows = np.concatenate([b.ent_row + lo for b, lo in zip(self.blocks, offs[:-1])])
             cols = np.concatenate([space.col[b.ent_obj, b.ent_coord] for b in self.blocks])
@@ -41,17 +41,32 @@ class PsiNLP:
             rows = cols = np.zeros(0, np.int64)
         keep = np.flatnonzero(cols >= 0)
         # unique (row, col) pairs in CSR order; target[e] = slot of entry e, and
-        # entries on constants go to one extra slot that is cut off
-        key = rows[keep].astype(np.int64) * max(self._dim, 1) + cols[keep]
-        uniq, target = np.unique(key, return_inverse=True)
+        # entries on constants go to one extra slot that is cut off. Entries come
+        # mostly in row order already, so a stable (merge) sort of the keys is
+        # near-linear, where np.unique's quicksort was most of this constructor.
+        dim1 = max(self._dim, 1)
+        key = rows[keep].astype(np.int64) * dim1 + cols[keep]
+        order = np.argsort(key, kind="stable")
+        skey = key[order]
+        first = np.empty(skey.size, bool)
+        first[:1] = True
+        np.not_equal(skey[1:], skey[:-1], out=first[1:])
+        uniq = skey[first]
+        target = np.empty(skey.size, np.int64)
+        target[order] = np.cumsum(first, dtype=np.int64) - 1
         self._nnz = uniq.size
         self._target = np.full(rows.size, self._nnz, np.int64)
-        self._target[keep] = target.ravel()
-        urow = uniq // max(self._dim, 1)
-        self._indices = (uniq % max(self._dim, 1)).astype(np.int32)
+        self._target[keep] = target
+        urow = uniq // dim1
+        self._indices = (uniq % dim1).astype(np.int32)
         self._indptr = np.searchsorted(urow, np.arange(self.m + 1)).astype(np.int32)
+        # entry -> flat dense slot (row * dim + col; constants: one slot past the end)
+        self._flat = np.full(rows.size, self.m * self._dim, np.int64)
+        self._flat[keep] = key
         self._x0 = space.to_x(space.P0, space.yaw0) if x0 is None else np.asarray(x0, float)
-        self._flat: np.ndarray | None = None  # entry -> flat dense slot (evaluate_dense)
+        # phi at the last few points evaluated (bytes of x -> a copy of phi): level 1
+        # asks for terms(x) at the solver's answer, which it evaluated a few calls ago
+        self._recent: deque[tuple[bytes, np.ndarray]] = deque(maxlen=8)
 
     @property
     def dim(self) -> int:
@@ -65,13 +80,15 @@ class PsiNLP:
         return self._x0.copy()
 
     def residuals(self, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
-        P, yaw = self.space.pose_arrays(np.asarray(x, float))
+        x = np.asarray(x, float)
+        P, yaw = self.space.pose_arrays(x)
         phis, jacs = [], []
         for b in self.blocks:
             p, j = b.evaluate(P, yaw)
             phis.append(p)
             jacs.append(j)
         phi = np.concatenate(phis) if phis else np.zeros(0)
+        self._recent.append((x.tobytes(), phi.copy()))
         return phi, jacs
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
@@ -85,10 +102,6 @@ class PsiNLP:
         (row, column) slots, for dense solvers on small NLPs (no CSR built and undone)."""
         phi, jacs = self.residuals(x)
         data = np.concatenate(jacs) if jacs else np.zeros(0)
-        if self._flat is None:
-            urow = np.repeat(np.arange(self.m), np.diff(self._indptr))
-            flat = urow.astype(np.int64) * self._dim + self._indices
-            self._flat = np.concatenate([flat, [self.m * self._dim]])[self._target]
         J = np.bincount(self._flat, weights=data, minlength=self.m * self._dim + 1)
         return phi, J[: self.m * self._dim].reshape(self.m, self._dim)
 
@@ -107,8 +120,12 @@ class PsiNLP:
         return sp.csr_matrix((vals, self._indices, self._indptr), shape=(self.m, self._dim))
 
     def terms(self, x: np.ndarray) -> dict[str, float]:
-        """Per block name: its sos cost, or its max constraint violation."""
-        phi, _ = self.residuals(x)
+        """Per block name: its sos cost, or its max constraint violation (phi taken
+        from the recent evaluations when ``x`` is one of them: the same numbers)."""
+        xb = np.asarray(x, float).tobytes()
+        phi = next((p for key, p in reversed(self._recent) if key == xb), None)
+        if phi is None:
+            phi, _ = self.residuals(x)
         out: dict[str, float] = {}
         for name, slices in self.row_slices.items():
             seg = np.concatenate([phi[lo:hi] for lo, hi in slices])

@@ -15,6 +15,7 @@ objectives can build their terms as numpy index arrays.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -44,6 +45,7 @@ class EndSpace:
     ignored: tuple[str, ...] = ()  # movable objects not in X* (held)
     mismatch: list[str] = field(default_factory=list)  # structural height conflicts
     geometry: Geometry | None = None  # the whole scene's bodies (for objects outside X*)
+    depth: tuple[int, ...] = ()  # per object: the paper's h (a root 1, one more than its deepest supporter)
 
     @property
     def n(self) -> int:
@@ -67,11 +69,36 @@ class EndSpace:
 
     def to_x(self, P: np.ndarray, yaw: np.ndarray) -> np.ndarray:
         """The decision vector holding the variable parts of (P, yaw)."""
+        rxy, cxy, ryaw, cyaw = self._scatter
         x = np.zeros(self.dim)
-        for k in range(3):
-            rows = np.flatnonzero(self.col[:, k] >= 0)
-            x[self.col[rows, k]] = (P[rows, k] if k < 2 else yaw[rows])
+        x[cxy] = P[rxy, :2]
+        x[cyaw] = yaw[ryaw]
         return x
+
+    @cached_property
+    def sup_index(self) -> tuple[tuple[int, ...], ...]:
+        """Per object: its supporters' indices, in ``supports`` order. Like every
+        index array here it is derived once: a space is not changed after
+        :func:`build_space` (the blocks, starts and checks all read these)."""
+        sups: list[tuple[int, ...]] = [()] * self.n
+        index = self.index
+        for x, ss in self.supports.items():
+            sups[index[x]] = tuple(index[s] for s in ss)
+        return tuple(sups)
+
+    @cached_property
+    def edges(self) -> tuple[np.ndarray, np.ndarray]:
+        """(supported, supporter) index arrays of every support: supported objects in
+        index order, each one's supporters in ``supports`` order."""
+        sups = self.sup_index
+        child = np.fromiter((z for z, ss in enumerate(sups) for _ in ss), np.int64)
+        sup = np.fromiter((s for ss in sups for s in ss), np.int64)
+        return child, sup
+
+    @cached_property
+    def area(self) -> np.ndarray:
+        """Footprint areas (4 hx hy for boxes, pi r^2 for round objects)."""
+        return np.where(self.code == BOX, 4.0, np.pi) * self.half[:, 0] * self.half[:, 1]
 
     def children(self) -> dict[str, tuple[str, ...]]:
         out: dict[str, list[str]] = {}
@@ -91,6 +118,7 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
     """
     held = structure.held
     movable = set(structure.movable) - ({held} if held else set())
+    supports_of = structure.supports
     build: set[str] = set()
     stack = sorted(movable)
     while stack:
@@ -98,26 +126,29 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
         if x in build:
             continue
         build.add(x)
-        stack.extend(structure.supporters(x))
+        stack.extend(supports_of.get(x, ()))
     missing = sorted(b for b in build if b not in geometry)
     if missing:
         from hybrid.errors import SceneError
 
         raise SceneError(f"objects {missing} of the symbolic state have no geometry in the scene")
-    depth = structure.depth
-    names = tuple(sorted(build, key=lambda x: (depth.get(x, 1), x)))
+    depth = _depths(build, supports_of)
+    names = tuple(sorted(build, key=lambda x: (depth[x], x)))
     index = {x: i for i, x in enumerate(names)}
     N = len(names)
     bodies = [geometry[x] for x in names]
     code = np.array([b.code for b in bodies], dtype=np.int8)
     half = np.array([(b.hx, b.hy) for b in bodies], float).reshape(N, 2)
-    height = np.array([b.height for b in bodies], float)
-    P0 = np.array([b.position for b in bodies], float).reshape(N, 3)
+    hl = [b.height for b in bodies]
+    height = np.array(hl, float)
+    pos = [b.position for b in bodies]
     yaw0 = np.array([b.yaw for b in bodies], float)
-    supports = {x: tuple(structure.supporters(x)) for x in names if structure.supporters(x)}
-    col = -np.ones((N, 3), dtype=np.int64)
+    supports = {x: tuple(supports_of[x]) for x in names if supports_of.get(x)}
+    col = np.full((N, 3), -1, dtype=np.int64)
     mismatch: list[str] = []
     variables: list[str] = []
+    z = [float(p[2]) for p in pos]  # contact heights, on Python floats (per object: scalars)
+    box = code == BOX
     k = 0
     for i, x in enumerate(names):
         b = bodies[i]
@@ -126,21 +157,50 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
         variables.append(x)
         col[i, 0], col[i, 1] = k, k + 1
         k += 2
-        if code[i] == BOX:
+        if box[i]:
             col[i, 2] = k
             k += 1
         sup = supports.get(x, ())
         if sup:
-            tops = np.array([P0[index[s], 2] + 0.5 * height[index[s]] for s in sup])
-            if tops.max() - tops.min() > HEIGHT_TOL:
+            tops = [z[index[s]] + 0.5 * hl[index[s]] for s in sup]
+            if max(tops) - min(tops) > HEIGHT_TOL:
                 mismatch.append(
                     f"'{x}' rests on {list(sup)} whose tops differ "
                     f"({', '.join(f'{t:.3f}' for t in tops)} m)"
                 )
-            P0[i, 2] = tops.max() + 0.5 * height[i]
+            z[i] = max(tops) + 0.5 * hl[i]
+    P0 = np.array(pos, float).reshape(N, 3)
+    P0[:, 2] = z
     ignored = (held,) if held and held in structure.movable else ()
     return EndSpace(
         names=names, index=index, code=code, half=half, height=height, P0=P0, yaw0=yaw0,
         col=col, dim=k, supports=supports, variables=tuple(variables), ignored=ignored,
-        mismatch=mismatch, geometry=geometry,
+        mismatch=mismatch, geometry=geometry, depth=tuple(depth[x] for x in names),
     )
+
+
+def _depths(build: set[str], supports: Mapping[str, tuple[str, ...]]) -> dict[str, int]:
+    """Depth of every object of ``build`` (closed under supporters): 1 for a root,
+    else one more than its deepest supporter; as
+    :attr:`hybrid.symbolic.kinematics.KinematicStructure.depth`, without its
+    recursion (an explicit stack)."""
+    depth: dict[str, int] = {}
+    for root in build:
+        if root in depth:
+            continue
+        path = [root]  # the objects being expanded, each resting on the next
+        on_path = {root}
+        while path:
+            x = path[-1]
+            nxt = next((s for s in supports.get(x, ()) if s not in depth), None)
+            if nxt is not None:
+                if nxt in on_path:
+                    raise ValueError(f"support cycle through '{nxt}'")
+                path.append(nxt)
+                on_path.add(nxt)
+                continue
+            path.pop()
+            on_path.discard(x)
+            ss = supports.get(x, ())
+            depth[x] = 1 + max(depth[s] for s in ss) if ss else 1
+    return depth

@@ -24,6 +24,8 @@ times the (constant) mass weights, plus the region's own motion.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from hybrid.komo.nlp import INEQ
@@ -33,9 +35,10 @@ from hybrid.objectives.terms import EPS_LEN, Block
 DISC, RECT, CAPSULE = 0, 1, 2
 
 
-def exclusive_membership(space) -> np.ndarray:
+def exclusive_membership(sups: Sequence[tuple[int, ...]]) -> np.ndarray:
     """(N, N) bool, ``M[y, z]``: z is in Y's exclusive subtree, i.e. z is Y or every
-    supporter of z is (transitively) in it.
+    supporter of z is (transitively) in it; ``sups[z]`` are z's supporters' indices
+    (:attr:`~hybrid.objectives.space.EndSpace.sup_index`).
 
     Why this shape: the fixpoint per object (grow {Y} until nothing joins) is
     O(N^2) Python work per object and was most of level 1's setup at 30 objects.
@@ -43,11 +46,7 @@ def exclusive_membership(space) -> np.ndarray:
     every Y at once: z's column is its own bit OR the AND of its supporters'
     columns. Columns are Python ints used as bitsets (one AND per support edge),
     unpacked into a boolean matrix at the end."""
-    N = space.n
-    index = space.index
-    sups = [()] * N
-    for x, ss in space.supports.items():
-        sups[index[x]] = tuple(index[s] for s in ss)
+    N = len(sups)
     cols = [0] * N
     for z in _supporters_first(sups):
         ss = sups[z]
@@ -79,23 +78,28 @@ def _group_sums(vol: np.ndarray, M: np.ndarray, gi: np.ndarray, zi: np.ndarray) 
     G = M.shape[0]
     n = M.sum(axis=1)
     L = int(n.max(initial=0))
-    out = np.zeros(G)
     if G == 0 or L == 0:
-        return out
-    starts = np.cumsum(n) - n
-    V = np.zeros((G, L))
-    V[gi, np.arange(gi.size) - starts[gi]] = vol[zi]
-    n8 = np.where(n >= 8, n - n % 8, 0)
-    R = np.where((n8 > 0)[:, None], V[:, :8], 0.0) if L >= 8 else np.zeros((G, 8))
-    for j0 in range(8, L - L % 8, 8):
-        R = np.where((j0 < n8)[:, None], R + V[:, j0:j0 + 8], R)
-    out = ((R[:, 0] + R[:, 1]) + (R[:, 2] + R[:, 3])) + ((R[:, 4] + R[:, 5]) + (R[:, 6] + R[:, 7]))
-    rows = np.arange(G)
-    for j in range(8):
-        k = n8 + j
-        out = np.where(k < n, out + V[rows, np.minimum(k, L - 1)], out)
-    for g in np.flatnonzero(n > 128):
-        out[g] = vol[zi[gi == g]].sum()
+        return np.zeros(G)
+    V = np.zeros((G, L))  # members' volumes, left-aligned; zeros after (adding +0.0 is exact)
+    V[gi, np.arange(gi.size) - (np.cumsum(n) - n)[gi]] = vol[zi]
+    out = V[:, 0].copy()
+    for j in range(1, min(L, 7)):  # n < 8: one by one (the zeros add nothing)
+        out += V[:, j]
+    if L >= 8:
+        big = np.flatnonzero(n >= 8)
+        Vb, nb = V[big], n[big]
+        n8 = nb - nb % 8
+        R = Vb[:, :8].copy()
+        for j0 in range(8, L - L % 8, 8):
+            R += np.where((j0 < n8)[:, None], Vb[:, j0:j0 + 8], 0.0)
+        ob = ((R[:, 0] + R[:, 1]) + (R[:, 2] + R[:, 3])) + ((R[:, 4] + R[:, 5]) + (R[:, 6] + R[:, 7]))
+        rows = np.arange(big.size)
+        for j in range(int((nb - n8).max())):
+            k = n8 + j
+            ob = np.where(k < nb, ob + Vb[rows, np.minimum(k, L - 1)], ob)
+        out[big] = ob
+        for g in np.flatnonzero(n > 128):
+            out[g] = vol[zi[gi == g]].sum()
     return out
 
 
@@ -132,19 +136,20 @@ class StabilityBlock(Block):
 
     def __init__(self, space, scale: float = 10.0, margin: float = 0.005):
         N = space.n
-        area = np.where(space.code == BOX, 4.0, np.pi) * space.half[:, 0] * space.half[:, 1]
+        area = space.area
         vol = area * space.height
-        fixed = space.col[:, 0] < 0
+        fixed = (space.col[:, 0] < 0).tolist()
         index = space.index
+        sup_index = space.sup_index
         ys, s0, s1 = [], [], []
         for name in sorted(space.supports):
-            ss = space.supports[name]
             y = index[name]
+            ss = sup_index[y]
             if fixed[y] or len(ss) > 2:
                 continue
             ys.append(y)
-            s0.append(index[ss[0]])
-            s1.append(index[ss[-1]])
+            s0.append(ss[0])
+            s1.append(ss[-1])
         ys_ = np.array(ys, np.int64)
         a, b = np.array(s0, np.int64), np.array(s1, np.int64)
         G = ys_.size
@@ -160,7 +165,7 @@ class StabilityBlock(Block):
         hx = np.where(rect, hi[:, 0] - margin, 0.0)
         hy = np.where(rect, hi[:, 1] - margin, 0.0)
         reg = np.stack([np.where(two, a, inner), np.where(two, b, inner)], axis=1)
-        M = exclusive_membership(space)[ys_] if G else np.zeros((0, N), bool)
+        M = exclusive_membership(sup_index)[ys_] if G else np.zeros((0, N), bool)
         W = np.zeros((G, N))
         if G:
             gi, zi = np.nonzero(M)  # members of each group, ascending

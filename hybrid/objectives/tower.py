@@ -35,6 +35,7 @@ counts (movable objects and what they rest on); pieces never placed are ignored.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import combinations
 from typing import Any
 
 import numpy as np
@@ -66,28 +67,30 @@ class TowerParams:
 
 
 def support_pairs(space: EndSpace) -> tuple[np.ndarray, np.ndarray]:
-    """(inner, outer) object indices of every support in the space, the inner
-    being the smaller footprint (ties: the supported object is inner)."""
-    area = np.where(space.code == BOX, 4.0, np.pi) * space.half[:, 0] * space.half[:, 1]
-    inner, outer = [], []
-    for y in space.names:
-        for x in space.supports.get(y, ()):
-            iy, ix = space.index[y], space.index[x]
-            if area[iy] <= area[ix]:
-                inner.append(iy), outer.append(ix)
-            else:
-                inner.append(ix), outer.append(iy)
-    return np.array(inner, np.int64), np.array(outer, np.int64)
+    """(inner, outer) object indices of every support in the space (supported
+    objects in index order), the inner being the smaller footprint (ties: the
+    supported object is inner)."""
+    child, sup = space.edges
+    area = space.area
+    first = area[child] <= area[sup]
+    return np.where(first, child, sup), np.where(first, sup, child)
+
+
+def _kids(space: EndSpace) -> list[list[int]]:
+    """Per object: the indices of the objects resting directly on it, ascending."""
+    kids: list[list[int]] = [[] for _ in range(space.n)]
+    for z, ss in enumerate(space.sup_index):
+        for s in ss:
+            kids[s].append(z)
+    return kids
 
 
 def sharing_pairs(space: EndSpace) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs of objects resting on a common supporter (each pair once)."""
+    """Pairs of objects resting on a common supporter (each pair once, sorted)."""
     pairs: set[tuple[int, int]] = set()
-    for kids in space.children().values():
-        idx = sorted(space.index[k] for k in kids)
-        for a in range(len(idx)):
-            for b in range(a + 1, len(idx)):
-                pairs.add((idx[a], idx[b]))
+    for kk in _kids(space):
+        if len(kk) > 1:
+            pairs.update(combinations(kk, 2))
     ps = sorted(pairs)
     return np.array([p[0] for p in ps], np.int64), np.array([p[1] for p in ps], np.int64)
 
@@ -99,15 +102,15 @@ def level_pairs(space: EndSpace, tol: float = 1e-6) -> tuple[np.ndarray, np.ndar
     (heights are fixed by the structure, so this is decided once)."""
     lo = space.P0[:, 2] - 0.5 * space.height
     hi = space.P0[:, 2] + 0.5 * space.height
-    over = (np.minimum(hi[:, None], hi[None, :]) - np.maximum(lo[:, None], lo[None, :])) > tol
-    touching = np.zeros_like(over)
-    for y, xs in space.supports.items():
-        for x in xs:
-            touching[space.index[y], space.index[x]] = touching[space.index[x], space.index[y]] = True
+    ok = (np.minimum(hi[:, None], hi[None, :]) - np.maximum(lo[:, None], lo[None, :])) > tol
+    child, sup = space.edges
+    ok[child, sup] = False  # touching
+    ok[sup, child] = False
     fixed = space.col[:, 0] < 0
-    ok = over & ~touching & ~(fixed[:, None] & fixed[None, :])
-    a, b = np.nonzero(np.triu(ok, 1))
-    return a.astype(np.int64), b.astype(np.int64)
+    ok &= ~(fixed[:, None] & fixed[None, :])
+    a, b = np.nonzero(ok)
+    upper = a < b
+    return a[upper].astype(np.int64), b[upper].astype(np.int64)
 
 
 def tower_blocks(space: EndSpace, p: TowerParams) -> list:
@@ -121,12 +124,9 @@ def tower_blocks(space: EndSpace, p: TowerParams) -> list:
     anchors: list[int] = []
     o_groups: list[tuple[int, ...]] = []
     o_w: list[float] = []
-    index = space.index
     box = (space.code == BOX).tolist()
-    sups: list[tuple[int, ...]] = [()] * space.n
+    sups = space.sup_index
     kids: list[list[int]] = [[] for _ in range(space.n)]
-    for y, ss in space.supports.items():
-        sups[index[y]] = tuple(index[s] for s in ss)
     for iy, sup in enumerate(sups):  # below: supporters of y (and, by index, the kids of each)
         for s in sup:
             kids[s].append(iy)
@@ -172,14 +172,18 @@ def packing_conflicts(space: EndSpace, separation: bool = True, tol: float = 1e-
     confined: dict[int, set[int]] = {}
     for i, o in zip(inner.tolist(), outer.tolist()):
         confined.setdefault(i, set()).add(o)
+    box = (space.code == BOX).tolist()
+    half = space.half.tolist()
+    empty: set[int] = set()
     for a, b in zip(a_idx.tolist(), b_idx.tolist()):
-        if space.code[a] == BOX or space.code[b] == BOX:
+        if box[a] or box[b]:
             continue
-        for z in confined.get(a, set()) & confined.get(b, set()):
-            H = space.half[z]
-            ra, rb = space.half[a, 0], space.half[b, 0]
-            reach = np.hypot(abs(H[0] - ra) + abs(H[0] - rb), abs(H[1] - ra) + abs(H[1] - rb))
-            if space.code[z] != BOX:  # round outer: the square approximation
+        for z in confined.get(a, empty) & confined.get(b, empty):
+            H = half[z]
+            ra, rb = half[a][0], half[b][0]
+            if box[z]:
+                reach = np.hypot(abs(H[0] - ra) + abs(H[0] - rb), abs(H[1] - ra) + abs(H[1] - rb))
+            else:  # round outer: the square approximation
                 reach = np.hypot(abs(H[0] - ra) + abs(H[0] - rb), abs(H[0] - ra) + abs(H[0] - rb))
             if reach < ra + rb - tol:
                 out.append(f"'{space.names[a]}' and '{space.names[b]}' cannot be {ra + rb:.3f} m apart "
@@ -195,7 +199,10 @@ def tower_reward(structure: KinematicStructure, space: EndSpace | None = None,
     placed = set(structure.movable) - ({held} if held else set())
     if not placed:
         return 0.0
-    depth = structure.depth
+    if space is not None and len(space.depth) == space.n:  # the space's own depths: the same
+        depth = dict(zip(space.names, space.depth))  # numbers, without the structure's recursion
+    else:
+        depth = structure.depth
     h = max(depth[x] for x in placed)
     S = sum(support_weight * len(structure.supporters(x)) ** 2 for x in placed)
     return height_weight * h + S

@@ -81,7 +81,12 @@ def test_exclusive_membership_matches_the_fixpoint(seed):
     rng = np.random.default_rng(seed)
     for n in (1, 2, 7, 30, 70):
         sp = _shuffled_space(rng, n) if seed % 2 else build_space(*random_tower(rng, n))
-        M = exclusive_membership(sp)
+        sups = [()] * sp.n
+        for x, ss in sp.supports.items():
+            sups[sp.index[x]] = tuple(sp.index[s] for s in ss)
+        if not seed % 2:
+            assert tuple(sups) == sp.sup_index
+        M = exclusive_membership(sups)
         assert M.shape == (sp.n, sp.n)
         for y in range(sp.n):
             assert np.flatnonzero(M[y]).tolist() == ref.exclusive_subtree(sp, y)
