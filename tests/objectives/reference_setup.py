@@ -159,3 +159,164 @@ def untangle(block, P: np.ndarray, movable: np.ndarray, min_dist: float = 5e-3,
         elif movable[a]:
             P[a, :2] -= u
     return P
+
+
+def build_space_fields(structure, geometry) -> dict:
+    """build_space's names, columns, heights and mismatches, through the structure's
+    own (recursive) depths and numpy per object."""
+    held = structure.held
+    movable = set(structure.movable) - ({held} if held else set())
+    build: set[str] = set()
+    stack = sorted(movable)
+    while stack:
+        x = stack.pop()
+        if x in build:
+            continue
+        build.add(x)
+        stack.extend(structure.supporters(x))
+    depth = structure.depth
+    names = tuple(sorted(build, key=lambda x: (depth.get(x, 1), x)))
+    index = {x: i for i, x in enumerate(names)}
+    N = len(names)
+    bodies = [geometry[x] for x in names]
+    code = np.array([b.code for b in bodies], dtype=np.int8)
+    height = np.array([b.height for b in bodies], float)
+    P0 = np.array([b.position for b in bodies], float).reshape(N, 3)
+    supports = {x: tuple(structure.supporters(x)) for x in names if structure.supporters(x)}
+    col = -np.ones((N, 3), dtype=np.int64)
+    mismatch: list[str] = []
+    k = 0
+    for i, x in enumerate(names):
+        if x not in movable or bodies[i].fixed:
+            continue
+        col[i, 0], col[i, 1] = k, k + 1
+        k += 2
+        if code[i] == BOX:
+            col[i, 2] = k
+            k += 1
+        sup = supports.get(x, ())
+        if sup:
+            tops = np.array([P0[index[s], 2] + 0.5 * height[index[s]] for s in sup])
+            if tops.max() - tops.min() > 1e-4:
+                mismatch.append(f"'{x}' rests on {list(sup)} whose tops differ "
+                                f"({', '.join(f'{t:.3f}' for t in tops)} m)")
+            P0[i, 2] = tops.max() + 0.5 * height[i]
+    return {"names": names, "col": col, "P0": P0, "dim": k, "supports": supports, "mismatch": mismatch,
+            "depth": tuple(depth[x] for x in names)}
+
+
+def support_pairs(space) -> tuple[np.ndarray, np.ndarray]:
+    area = np.where(space.code == BOX, 4.0, np.pi) * space.half[:, 0] * space.half[:, 1]
+    inner, outer = [], []
+    for y in space.names:
+        for x in space.supports.get(y, ()):
+            iy, ix = space.index[y], space.index[x]
+            if area[iy] <= area[ix]:
+                inner.append(iy), outer.append(ix)
+            else:
+                inner.append(ix), outer.append(iy)
+    return np.array(inner, np.int64), np.array(outer, np.int64)
+
+
+def sharing_pairs(space) -> tuple[np.ndarray, np.ndarray]:
+    pairs: set[tuple[int, int]] = set()
+    for kids in space.children().values():
+        idx = sorted(space.index[k] for k in kids)
+        for a in range(len(idx)):
+            for b in range(a + 1, len(idx)):
+                pairs.add((idx[a], idx[b]))
+    ps = sorted(pairs)
+    return np.array([p[0] for p in ps], np.int64), np.array([p[1] for p in ps], np.int64)
+
+
+def level_pairs(space, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    lo = space.P0[:, 2] - 0.5 * space.height
+    hi = space.P0[:, 2] + 0.5 * space.height
+    over = (np.minimum(hi[:, None], hi[None, :]) - np.maximum(lo[:, None], lo[None, :])) > tol
+    touching = np.zeros_like(over)
+    for y, xs in space.supports.items():
+        for x in xs:
+            touching[space.index[y], space.index[x]] = touching[space.index[x], space.index[y]] = True
+    fixed = space.col[:, 0] < 0
+    ok = over & ~touching & ~(fixed[:, None] & fixed[None, :])
+    a, b = np.nonzero(np.triu(ok, 1))
+    return a.astype(np.int64), b.astype(np.int64)
+
+
+def csr_pattern(nlp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(target, indices, indptr) of PsiNLP's CSR map, by np.unique."""
+    offs = np.cumsum([0] + [b.n_rows for b in nlp.blocks])
+    rows = np.concatenate([np.zeros(0, np.int64)] + [b.ent_row + lo for b, lo in zip(nlp.blocks, offs[:-1])])
+    cols = np.concatenate([np.zeros(0, np.int64)] + [nlp.space.col[b.ent_obj, b.ent_coord] for b in nlp.blocks])
+    keep = np.flatnonzero(cols >= 0)
+    dim = max(nlp.dim, 1)
+    uniq, target = np.unique(rows[keep].astype(np.int64) * dim + cols[keep], return_inverse=True)
+    full = np.full(rows.size, uniq.size, np.int64)
+    full[keep] = target.ravel()
+    indptr = np.searchsorted(uniq // dim, np.arange(int(offs[-1]) + 1)).astype(np.int32)
+    return full, (uniq % dim).astype(np.int32), indptr
+
+
+def naive_start(space) -> np.ndarray:
+    """hybrid.lgp.endstate.naive_start with numpy rows per object."""
+    import math
+
+    from hybrid.lgp.endstate import _ROT_JITTER, _grid
+
+    P = space.P0.copy()
+    yaw = np.zeros(space.n)
+    yaw[space.col[:, 2] < 0] = space.yaw0[space.col[:, 2] < 0]
+    kids = space.children()
+    var = set(space.variables)
+    slots: dict[str, np.ndarray] = {}
+    for x in space.names:
+        if x not in var:
+            continue
+        i = space.index[x]
+        sup = [space.index[s] for s in space.supports.get(x, ())]
+        if not sup:
+            continue
+        P[i, :2] = P[sup, :2].mean(axis=0)
+        if len(sup) >= 2 and space.code[i] == BOX:
+            d = P[sup[1], :2] - P[sup[0], :2]
+            r = float(space.half[sup[0]].max())
+            ax, ay = np.maximum(space.half[i] - r, 1e-3)
+            yaw[i] = math.atan2(d[1], d[0]) - math.atan2(ay, ax)
+        first = space.supports[x][0]
+        sib = [k for k in kids.get(first, ()) if k in var and space.supports[k][0] == first]
+        if len(sib) > 1:
+            f = space.index[first]
+            if first not in slots:
+                r = max(float(space.half[space.index[k]].max()) for k in sib)
+                ax, ay = space.half[f] - r
+                loc = _grid(len(sib), 0.8 * ax, 0.8 * ay) @ _ROT_JITTER
+                c, s_ = math.cos(yaw[f]), math.sin(yaw[f])
+                slots[first] = P[f, :2] + loc @ np.array([[c, s_], [-s_, c]])
+            if len(sup) == 1:
+                P[i, :2] = slots[first][sib.index(x)]
+    return space.to_x(P, yaw)
+
+
+def packing_conflicts(space, tol: float = 1e-4) -> list[str]:
+    """hybrid.objectives.tower.packing_conflicts on numpy scalars."""
+    out: list[str] = []
+    a_idx, b_idx = sharing_pairs(space)
+    if not a_idx.size:
+        return out
+    inner, outer = support_pairs(space)
+    confined: dict[int, set[int]] = {}
+    for i, o in zip(inner.tolist(), outer.tolist()):
+        confined.setdefault(i, set()).add(o)
+    for a, b in zip(a_idx.tolist(), b_idx.tolist()):
+        if space.code[a] == BOX or space.code[b] == BOX:
+            continue
+        for z in confined.get(a, set()) & confined.get(b, set()):
+            H = space.half[z]
+            ra, rb = space.half[a, 0], space.half[b, 0]
+            reach = np.hypot(abs(H[0] - ra) + abs(H[0] - rb), abs(H[1] - ra) + abs(H[1] - rb))
+            if space.code[z] != BOX:
+                reach = np.hypot(abs(H[0] - ra) + abs(H[0] - rb), abs(H[0] - ra) + abs(H[0] - rb))
+            if reach < ra + rb - tol:
+                out.append(f"'{space.names[a]}' and '{space.names[b]}' cannot be {ra + rb:.3f} m apart "
+                           f"within '{space.names[z]}' (at most {reach:.3f} m)")
+    return out

@@ -185,3 +185,69 @@ def test_untangle_equals_the_pair_by_pair_walk(seed):
         assert np.array_equal(blk.untangle(P, movable), want)
         if spread == 0.0:
             assert not np.array_equal(want, P)  # the case does push things
+
+
+@pytest.mark.parametrize("seed,n", CASES)
+def test_space_pairs_pattern_and_start_equal_the_reference(seed, n):
+    from hybrid.lgp.endstate import naive_start
+    from hybrid.objectives import tower as tw
+
+    ks, geo = random_tower(np.random.default_rng(seed), n, held=seed % 3 == 1)
+    sp = build_space(ks, geo)
+    want = ref.build_space_fields(ks, geo)
+    assert sp.names == want["names"] and sp.dim == want["dim"] and sp.supports == want["supports"]
+    assert np.array_equal(sp.col, want["col"]) and np.array_equal(sp.P0, want["P0"])
+    assert sp.mismatch == want["mismatch"] and sp.depth == want["depth"]
+    assert tw.tower_reward(ks, sp) == tw.tower_reward(ks)
+    for f in ("support_pairs", "sharing_pairs", "level_pairs"):
+        got, exp = getattr(tw, f)(sp), getattr(ref, f)(sp)
+        assert all(np.array_equal(g, e) and g.dtype == e.dtype for g, e in zip(got, exp)), f
+    assert np.array_equal(naive_start(sp), ref.naive_start(sp))
+    nlp = TowerObjective().build(ks, geo, sp)
+    target, indices, indptr = ref.csr_pattern(nlp)
+    assert np.array_equal(nlp._target, target)
+    assert np.array_equal(nlp._indices, indices) and np.array_equal(nlp._indptr, indptr)
+
+
+def test_packing_conflicts_and_mismatches_equal_the_reference():
+    """Structural rejections, with messages, on structures where both occur."""
+    from hybrid.objectives.tower import packing_conflicts
+
+    n_mis = n_pack = 0
+    for seed in range(8):
+        for n in (8, 20, 45):
+            sp = build_space(*random_tower(np.random.default_rng(seed), n))
+            got = packing_conflicts(sp)
+            assert got == ref.packing_conflicts(sp)
+            n_mis += bool(sp.mismatch)
+            n_pack += bool(got)
+    assert n_mis > 0 and n_pack > 0
+
+
+def test_depths_match_the_structure_and_cycles_are_refused():
+    from hybrid.objectives.space import _depths
+
+    rng = np.random.default_rng(3)
+    for n in (1, 5, 40):
+        ks, _ = random_tower(rng, n)
+        names = set(ks.depth)
+        assert _depths(names, ks.supports) == ks.depth
+    # a supporter listed before the object it rests on (the order that fooled a naive stack)
+    sup = {"x": ("b", "a"), "a": ("b",), "b": ()}
+    assert _depths({"x", "a", "b"}, sup) == {"b": 1, "a": 2, "x": 3}
+    with pytest.raises(ValueError, match="cycle"):
+        _depths({"p", "q"}, {"p": ("q",), "q": ("p",)})
+
+
+def test_terms_from_the_recent_phi_equal_a_fresh_evaluation():
+    ks, geo = random_tower(np.random.default_rng(7), 15)
+    obj = TowerObjective()
+    nlp = obj.build(ks, geo)
+    x = nlp.initial() + 0.01
+    nlp.evaluate(x)
+    cached = nlp.terms(x)
+    fresh = obj.build(ks, geo).terms(x)  # a new NLP: nothing cached
+    assert cached == fresh
+    phi, _ = nlp.evaluate(x)
+    phi[:] = 1e9  # a caller scribbling on the returned phi does not reach the cache
+    assert nlp.terms(x) == fresh
