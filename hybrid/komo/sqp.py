@@ -85,6 +85,8 @@ class SQPOptions:
     # (measured against 0.5: 15% fewer iterations on random rollouts, the same feasible set)
     curvature: bool = True  # add the NLP's constraint curvature (``nlp.curvature``) to the QP Hessian
     second_order: bool = True  # try a second-order correction before rejecting a step
+    restore_first: bool = True  # a start violating a row by more than this...
+    restore_first_violation: float = 5e-3  # ...takes a restoration step first
     restoration_screen_rows: float = 4.0  # restoration QPs screened above this many near rows per variable
     restoration_patience: int = 3  # after this many restoration steps...
     restoration_progress: float = 0.05  # ...infeasible once a step predicts less than this
@@ -352,8 +354,11 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     step_warm = _Warm.empty(n, ng)  # active set of the last step QP: DAQP's warm start
     rest_warm = _Warm.empty(n, ng)  # the same for restoration QPs
     # True while the last restoration QP could not zero the linearized violation: the
-    # hard QP would be infeasible as well, so skip it (saves a failed QP per step)
-    hopeless = False
+    # hard QP would be infeasible as well, so skip it (saves a failed QP per step). A
+    # start that is clearly infeasible begins with restoration: from the naive layout
+    # of a large structure the first hard QP is nearly always infeasible, and DAQP
+    # spends hundreds of active-set iterations proving it (5-11 ms at 60 objects)
+    hopeless = opt.restore_first and max(_viol(phi, masks)[1:]) > opt.restore_first_violation
     f_hist: list[float] = []  # f at the last consecutive feasible accepted steps
     def l1_merit(p: np.ndarray) -> float:
         """f + M (sum |h| + sum max(0, g)), with the current penalty M."""

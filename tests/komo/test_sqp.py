@@ -187,3 +187,15 @@ def test_constraint_curvature_is_used_and_reaches_the_optimum_sooner():
         np.testing.assert_allclose(res.x, curved_nlp.target, atol=1e-5)
     # the Lagrangian's Hessian makes the steps along the rim Newton steps
     assert curved.iterations < plain.iterations
+
+
+@pytest.mark.parametrize("first", [True, False])
+def test_a_clearly_infeasible_start_takes_a_restoration_step_first(first):
+    # min |x - (2, 2)|^2  s.t.  x0 + x1 <= 1 from (3, 3), violated by 5: the optimum is
+    # (0.5, 0.5) either way; restore_first only changes how the first step is found
+    nlp = FnNLP(lambda x: np.concatenate([x - 2.0, [x[0] + x[1] - 1.0]]),
+                lambda x: np.vstack([np.eye(2), [[1.0, 1.0]]]), [SOS, SOS, INEQ], [3.0, 3.0])
+    res = solve_sqp(nlp, options=SQPOptions(restore_first=first, trust=1.0))
+    assert res.feasible
+    np.testing.assert_allclose(res.x, [0.5, 0.5], atol=1e-5)
+    assert res.history[0]["mode"] == ("restore" if first else "opt")
