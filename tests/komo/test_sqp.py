@@ -195,7 +195,7 @@ def test_a_clearly_infeasible_start_takes_a_restoration_step_first(first):
     # (0.5, 0.5) either way; restore_first only changes how the first step is found
     nlp = FnNLP(lambda x: np.concatenate([x - 2.0, [x[0] + x[1] - 1.0]]),
                 lambda x: np.vstack([np.eye(2), [[1.0, 1.0]]]), [SOS, SOS, INEQ], [3.0, 3.0])
-    res = solve_sqp(nlp, options=SQPOptions(restore_first=first, trust=1.0))
+    res = solve_sqp(nlp, options=SQPOptions(restore_first=first, trust=4.0))  # box holds a feasible step
     assert res.feasible
     np.testing.assert_allclose(res.x, [0.5, 0.5], atol=1e-5)
     assert res.history[0]["mode"] == ("restore" if first else "opt")
