@@ -211,61 +211,64 @@ class StabilityBlock(Block):
         self._eb = ((self.ent_obj == self.reg[eg, 1]) & ~rect_e).astype(float) if R else np.zeros(0)
         self._ec = np.minimum(self.ent_coord, 1)
         self._eyaw = self.ent_coord == 2
+        self._eflat = 2 * self.ent_row + self._ec  # entry -> slot of a (rows, 2) array
+        # evaluate()'s index sets: round groups (one row each) and rectangle rows
+        rnd = np.flatnonzero(self.kind != RECT)
+        self._gR, self._rowR = rnd, starts[rnd]
+        self._aR, self._bR, self._rhoR = self.reg[rnd, 0], self.reg[rnd, 1], self.rho[rnd]
+        rx = np.flatnonzero(self.kind[self.row_group] == RECT)
+        gx, sub = self.row_group[rx], self.row_sub[rx]
+        self._rowX, self._gX, self._cX = rx, gx, self.reg[gx, 0]
+        self._useuX = sub < 2
+        self._sgnX = np.where(sub % 2 == 0, 1.0, -1.0)
+        self._halfX = np.where(sub < 2, self.hx[gx], self.hy[gx])
 
     def evaluate(self, P: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rows of round (disc, capsule) and rectangle groups computed apart over
+        index arrays fixed at construction (no masks over all groups), products
+        written out where einsum served (the same sums, bit for bit), and the
+        per-row derivatives read at each entry through flat indices."""
         R = self.row_group.size
         if R == 0:
             return np.zeros(0), np.zeros(0)
         com = self.W @ P[:, :2]  # (G, 2)
-        a = P[self.reg[:, 0], :2]
-        b = P[self.reg[:, 1], :2]
-        phi_g = np.zeros(self.G)
-        dcom = np.zeros((self.G, 2))  # d phi / d com (per group, disc & capsule)
-        da = np.zeros((self.G, 2))
-        db = np.zeros((self.G, 2))
-        # discs and capsules: distance to the segment a-b (a == b for a disc)
-        e = b - a
-        ee = np.einsum("ij,ij->i", e, e)
-        t = np.where(ee > 1e-12, np.einsum("ij,ij->i", com - a, e) / np.maximum(ee, 1e-12), 0.0)
-        t = np.clip(t, 0.0, 1.0)
-        q = a + t[:, None] * e
-        v = com - q
-        dist = np.sqrt(np.einsum("ij,ij->i", v, v) + EPS_LEN)
-        n = v / dist[:, None]
-        round_ = self.kind != RECT
-        phi_g[round_] = (dist - self.rho)[round_]
-        dcom[round_] = n[round_]
-        da[round_] = (-(1.0 - t)[:, None] * n)[round_]  # envelope theorem: t is optimal
-        db[round_] = (-t[:, None] * n)[round_]
-        # per row: d phi / d com (RC), / d region object a (RA) and b (RB), / d yaw (RY)
-        g = self.row_group
-        phi = phi_g[g].copy()
-        gr = round_[g]
-        RC = dcom[g]
-        RA = da[g]
-        RB = db[g]
-        RY = np.zeros(R)
-        rect = ~gr
-        if rect.any():
-            gg = g[rect]
-            c = self.reg[gg, 0]
+        phi = np.empty(R)
+        RC = np.zeros((R, 2))  # per row: d phi / d com, / d region object a (RA) and b (RB)
+        RA = np.zeros((R, 2))
+        RB = np.zeros((R, 2))
+        RY = np.zeros(R)  # / d yaw of a rectangle's object
+        if self._rowR.size:  # discs and capsules: distance to the segment a-b (a == b for a disc)
+            cR = com[self._gR]
+            a = P[self._aR, :2]
+            e = P[self._bR, :2] - a
+            e0, e1 = e[:, 0], e[:, 1]
+            ee = e0 * e0 + e1 * e1
+            w = cR - a
+            t = np.where(ee > 1e-12, (w[:, 0] * e0 + w[:, 1] * e1) / np.maximum(ee, 1e-12), 0.0)
+            t = np.minimum(np.maximum(t, 0.0), 1.0)
+            v = cR - (a + t[:, None] * e)
+            v0, v1 = v[:, 0], v[:, 1]
+            dist = np.sqrt((v0 * v0 + v1 * v1) + EPS_LEN)
+            n = v / dist[:, None]
+            rows = self._rowR
+            phi[rows] = dist - self._rhoR
+            RC[rows] = n
+            RA[rows] = -(1.0 - t)[:, None] * n  # envelope theorem: t is optimal
+            RB[rows] = -t[:, None] * n
+        if self._rowX.size:  # rectangles: rows 0,1 along +-u, rows 2,3 along +-w
+            rows, c, useu, sgn = self._rowX, self._cX, self._useuX, self._sgnX
             th = yaw[c]
             cs, sn = np.cos(th), np.sin(th)
-            u = np.stack([cs, sn], axis=1)
-            w = np.stack([-sn, cs], axis=1)
-            sub = self.row_sub[rect]
-            axis = np.where(sub[:, None] < 2, u, w)  # rows 0,1: +-u; rows 2,3: +-w
-            dax = np.where(sub[:, None] < 2, w, -u)  # d axis / d theta
-            sgn = np.where(sub % 2 == 0, 1.0, -1.0)
-            half = np.where(sub < 2, self.hx[gg], self.hy[gg])
-            d = com[gg] - P[c, :2]
-            phi[rect] = sgn * np.einsum("ij,ij->i", axis, d) - half
-            gcom = sgn[:, None] * axis
-            RC[rect] = gcom
-            RA[rect] = -gcom
-            RB[rect] = 0.0
-            RY[rect] = sgn * np.einsum("ij,ij->i", dax, d)
-        r, cc = self.ent_row, self._ec
-        vals = self._ew * RC[r, cc] + self._ea * RA[r, cc] + self._eb * RB[r, cc]
-        vals = np.where(self._eyaw, RY[r], vals)
+            ax0, ax1 = np.where(useu, cs, -sn), np.where(useu, sn, cs)
+            dx0, dx1 = np.where(useu, -sn, -cs), np.where(useu, cs, -sn)  # d axis / d theta
+            d = com[self._gX] - P[c, :2]
+            d0, d1 = d[:, 0], d[:, 1]
+            phi[rows] = sgn * (ax0 * d0 + ax1 * d1) - self._halfX
+            g0, g1 = sgn * ax0, sgn * ax1
+            RC[rows, 0], RC[rows, 1] = g0, g1
+            RA[rows, 0], RA[rows, 1] = -g0, -g1
+            RY[rows] = sgn * (dx0 * d0 + dx1 * d1)
+        f = self._eflat
+        vals = self._ew * RC.ravel()[f] + self._ea * RA.ravel()[f] + self._eb * RB.ravel()[f]
+        vals = np.where(self._eyaw, RY[self.ent_row], vals)
         return self.scale * phi, self.scale * vals
