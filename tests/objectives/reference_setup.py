@@ -320,3 +320,56 @@ def packing_conflicts(space, tol: float = 1e-4) -> list[str]:
                 out.append(f"'{space.names[a]}' and '{space.names[b]}' cannot be {ra + rb:.3f} m apart "
                            f"within '{space.names[z]}' (at most {reach:.3f} m)")
     return out
+
+
+def stability_evaluate(blk, P: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """StabilityBlock.evaluate over all groups with masks and einsum."""
+    from hybrid.objectives.terms import EPS_LEN
+
+    R = blk.row_group.size
+    if R == 0:
+        return np.zeros(0), np.zeros(0)
+    com = blk.W @ P[:, :2]
+    a = P[blk.reg[:, 0], :2]
+    b = P[blk.reg[:, 1], :2]
+    phi_g = np.zeros(blk.G)
+    dcom = np.zeros((blk.G, 2))
+    da = np.zeros((blk.G, 2))
+    db = np.zeros((blk.G, 2))
+    e = b - a
+    ee = np.einsum("ij,ij->i", e, e)
+    t = np.where(ee > 1e-12, np.einsum("ij,ij->i", com - a, e) / np.maximum(ee, 1e-12), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    q = a + t[:, None] * e
+    v = com - q
+    dist = np.sqrt(np.einsum("ij,ij->i", v, v) + EPS_LEN)
+    n = v / dist[:, None]
+    round_ = blk.kind != RECT
+    phi_g[round_] = (dist - blk.rho)[round_]
+    dcom[round_] = n[round_]
+    da[round_] = (-(1.0 - t)[:, None] * n)[round_]
+    db[round_] = (-t[:, None] * n)[round_]
+    g = blk.row_group
+    phi = phi_g[g].copy()
+    RC, RA, RB, RY = dcom[g], da[g], db[g], np.zeros(R)
+    rect = ~round_[g]
+    if rect.any():
+        gg = g[rect]
+        c = blk.reg[gg, 0]
+        cs, sn = np.cos(yaw[c]), np.sin(yaw[c])
+        u = np.stack([cs, sn], axis=1)
+        w = np.stack([-sn, cs], axis=1)
+        sub = blk.row_sub[rect]
+        axis = np.where(sub[:, None] < 2, u, w)
+        dax = np.where(sub[:, None] < 2, w, -u)
+        sgn = np.where(sub % 2 == 0, 1.0, -1.0)
+        half = np.where(sub < 2, blk.hx[gg], blk.hy[gg])
+        d = com[gg] - P[c, :2]
+        phi[rect] = sgn * np.einsum("ij,ij->i", axis, d) - half
+        gcom = sgn[:, None] * axis
+        RC[rect], RA[rect], RB[rect] = gcom, -gcom, 0.0
+        RY[rect] = sgn * np.einsum("ij,ij->i", dax, d)
+    r, cc = blk.ent_row, np.minimum(blk.ent_coord, 1)
+    vals = blk._ew * RC[r, cc] + blk._ea * RA[r, cc] + blk._eb * RB[r, cc]
+    vals = np.where(blk.ent_coord == 2, RY[r], vals)
+    return blk.scale * phi, blk.scale * vals

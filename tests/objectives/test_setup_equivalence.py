@@ -251,3 +251,18 @@ def test_terms_from_the_recent_phi_equal_a_fresh_evaluation():
     phi, _ = nlp.evaluate(x)
     phi[:] = 1e9  # a caller scribbling on the returned phi does not reach the cache
     assert nlp.terms(x) == fresh
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_stability_evaluate_equals_the_masked_reference(seed):
+    rng = np.random.default_rng(seed)
+    sp = build_space(*random_tower(rng, 45))
+    blk = StabilityBlock(sp)
+    assert set(blk.kind.tolist()) == {0, 1, 2}
+    for _ in range(3):
+        P = sp.P0.copy()
+        P[:, :2] += rng.normal(0.0, 0.05, (sp.n, 2))
+        yaw = sp.yaw0 + rng.normal(0.0, 0.5, sp.n)
+        phi, vals = blk.evaluate(P, yaw)
+        phi_r, vals_r = ref.stability_evaluate(blk, P, yaw)
+        assert np.array_equal(phi, phi_r) and np.array_equal(vals, vals_r)
