@@ -207,6 +207,9 @@ _SIGNS = np.array([[a, b, c, d] for a in (1, -1) for b in (1, -1)
                    for c in (1, -1) for d in (1, -1)], float)
 _SEPARATION_PATTERNS = {(ia, ib): np.unique(_SIGNS * np.array([ia, ia, ib, ib], float), axis=0)
                         for ia in (0, 1) for ib in (0, 1)}
+_PATTERN_TABLE = np.zeros((4, 16, 4))  # [2 ia + ib, p]: the p-th pattern (zero rows after the last)
+for (_ia, _ib), _pat in _SEPARATION_PATTERNS.items():
+    _PATTERN_TABLE[2 * _ia + _ib, :len(_pat)] = _pat
 
 
 class SeparationBlock(Block):
@@ -242,11 +245,13 @@ class SeparationBlock(Block):
         self.r = half[:, 0] * (~box)
         self.any_box = bool(box.any())
         self.rsum = self.r[:m] + self.r[m:]
-        # pieces: pair q(p) and the signs of its box terms (0 for a disc: no term)
+        # pieces: pair q(p) and the signs of its box terms (0 for a disc: no term), the
+        # p-th piece of a pair taking row p of its kind's pattern table
         na, nb = box[:m].astype(int), box[m:].astype(int)
-        self.pair = np.repeat(np.arange(m), 4 ** (na + nb))
-        sg = (np.concatenate([_SEPARATION_PATTERNS[(ia, ib)] for ia, ib in zip(na.tolist(), nb.tolist())])
-              if m else np.zeros((0, 4)))
+        count = 4 ** (na + nb)
+        self.pair = np.repeat(np.arange(m), count)
+        within = np.arange(self.pair.size) - np.repeat(np.cumsum(count) - count, count)
+        sg = _PATTERN_TABLE[(2 * na + nb)[self.pair], within]
         self.hu_a = half[:m, 0][self.pair] * sg[:, 0]  # signed coefficients of n.u, n.v
         self.hv_a = half[:m, 1][self.pair] * sg[:, 1]
         self.hu_b = half[m:, 0][self.pair] * sg[:, 2]

@@ -266,3 +266,22 @@ def test_stability_evaluate_equals_the_masked_reference(seed):
         phi, vals = blk.evaluate(P, yaw)
         phi_r, vals_r = ref.stability_evaluate(blk, P, yaw)
         assert np.array_equal(phi, phi_r) and np.array_equal(vals, vals_r)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_separation_pieces_equal_the_per_pair_patterns(seed):
+    from hybrid.objectives.terms import _SEPARATION_PATTERNS, SeparationBlock
+
+    sp = build_space(*random_tower(np.random.default_rng(seed), 30))
+    blk = next(b for b in tower_blocks(sp, TowerParams()) if isinstance(b, SeparationBlock))
+    box = sp.code[blk.ab] == 0
+    kinds = list(zip(box[:blk.m].astype(int).tolist(), box[blk.m:].astype(int).tolist()))
+    assert len(set(kinds)) >= 3  # box-box, box-disc and disc-disc pairs all occur
+    sg = np.concatenate([_SEPARATION_PATTERNS[k] for k in kinds])
+    pair = np.repeat(np.arange(blk.m), [len(_SEPARATION_PATTERNS[k]) for k in kinds])
+    half = sp.half[blk.ab]
+    assert np.array_equal(blk.pair, pair)
+    assert np.array_equal(blk.hu_a, half[:blk.m, 0][pair] * sg[:, 0])
+    assert np.array_equal(blk.hv_a, half[:blk.m, 1][pair] * sg[:, 1])
+    assert np.array_equal(blk.hu_b, half[blk.m:, 0][pair] * sg[:, 2])
+    assert np.array_equal(blk.hv_b, half[blk.m:, 1][pair] * sg[:, 3])
