@@ -132,7 +132,8 @@ def naive_start(space: EndSpace) -> np.ndarray:
         if var[k] and sups[k]:
             sibs.setdefault(sups[k][0], []).append(k)
     box = (space.code == BOX).tolist()
-    half = space.half
+    half = space.half.tolist()
+    hmax = space.half.max(axis=1).tolist()
     slots: dict[int, np.ndarray] = {}
     for i in range(n):
         sup = sups[i]
@@ -148,15 +149,15 @@ def naive_start(space: EndSpace) -> np.ndarray:
             px[i], py[i] = sx / len(sup), sy / len(sup)
             if box[i]:  # diagonal along its first two posts
                 dx, dy = px[sup[1]] - px[sup[0]], py[sup[1]] - py[sup[0]]
-                r = float(half[sup[0]].max())
-                ax, ay = max(float(half[i, 0]) - r, 1e-3), max(float(half[i, 1]) - r, 1e-3)
+                r = hmax[sup[0]]
+                ax, ay = max(half[i][0] - r, 1e-3), max(half[i][1] - r, 1e-3)
                 yaw[i] = math.atan2(dy, dx) - math.atan2(ay, ax)
         f = sup[0]
         sib = sibs[f]
         if len(sib) > 1:
             if f not in slots:
-                r = max(float(half[k].max()) for k in sib)
-                ax, ay = half[f] - r
+                r = max([hmax[k] for k in sib])
+                ax, ay = half[f][0] - r, half[f][1] - r
                 loc = _grid(len(sib), 0.8 * ax, 0.8 * ay) @ _ROT_JITTER  # break symmetry
                 c, s_ = math.cos(yaw[f]), math.sin(yaw[f])
                 slots[f] = np.array([px[f], py[f]]) + loc @ np.array([[c, s_], [-s_, c]])

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Sequence
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -34,39 +35,58 @@ class PsiNLP:
             self.row_slices.setdefault(b.name, []).append((lo, hi))
         self.m = offs[-1]
         self._types = np.repeat(np.array([b.row_type for b in self.blocks], np.int8), n_rows)
-        if self.blocks:
-            rows = np.concatenate([b.ent_row + lo for b, lo in zip(self.blocks, offs[:-1])])
-            cols = np.concatenate([space.col[b.ent_obj, b.ent_coord] for b in self.blocks])
-        else:
-            rows = cols = np.zeros(0, np.int64)
+        self._offs = offs
+        self._x0 = space.to_x(space.P0, space.yaw0) if x0 is None else np.asarray(x0, float)
+        # phi at the last few points evaluated (bytes of x -> a copy of phi): level 1
+        # asks for terms(x) at the solver's answer, which it evaluated a few calls ago
+        self._recent: deque[tuple[bytes, np.ndarray]] = deque(maxlen=8)
+
+    # The Jacobian's storage maps, each built on first use: the dense solvers (level 1
+    # at <= 200 variables) only read _flat, the sparse ones only the CSR pattern, and
+    # building both up front was a third of the NLP's construction.
+
+    @cached_property
+    def _keys(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """(kept entries, their keys row * dim + col, number of entries): entries on
+        constants (no column) are dropped."""
+        if not self.blocks:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), 0
+        col = self.space.col.ravel()
+        rows = np.concatenate([b.ent_row + lo for b, lo in zip(self.blocks, self._offs[:-1])])
+        cols = np.concatenate([col[3 * b.ent_obj + b.ent_coord] for b in self.blocks])
         keep = np.flatnonzero(cols >= 0)
-        # unique (row, col) pairs in CSR order; target[e] = slot of entry e, and
-        # entries on constants go to one extra slot that is cut off. Entries come
-        # mostly in row order already, so a stable (merge) sort of the keys is
-        # near-linear, where np.unique's quicksort was most of this constructor.
+        return keep, rows[keep].astype(np.int64) * max(self._dim, 1) + cols[keep], rows.size
+
+    @cached_property
+    def _flat(self) -> np.ndarray:
+        """Entry -> flat dense slot (row * dim + col; constants: one slot past the end)."""
+        keep, key, n_ent = self._keys
+        flat = np.full(n_ent, self.m * self._dim, np.int64)
+        flat[keep] = key
+        return flat
+
+    @cached_property
+    def _pattern(self) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
+        """(target, nnz, indices, indptr): the unique (row, col) pairs in CSR order,
+        target[e] = slot of entry e (entries on constants go to one extra slot that
+        is cut off). Entries come mostly in row order already, so a stable (merge)
+        sort of the keys is near-linear, where np.unique's quicksort was not."""
+        keep, key, n_ent = self._keys
         dim1 = max(self._dim, 1)
-        key = rows[keep].astype(np.int64) * dim1 + cols[keep]
         order = np.argsort(key, kind="stable")
         skey = key[order]
         first = np.empty(skey.size, bool)
         first[:1] = True
         np.not_equal(skey[1:], skey[:-1], out=first[1:])
         uniq = skey[first]
-        target = np.empty(skey.size, np.int64)
-        target[order] = np.cumsum(first, dtype=np.int64) - 1
-        self._nnz = uniq.size
-        self._target = np.full(rows.size, self._nnz, np.int64)
-        self._target[keep] = target
-        urow = uniq // dim1
-        self._indices = (uniq % dim1).astype(np.int32)
-        self._indptr = np.searchsorted(urow, np.arange(self.m + 1)).astype(np.int32)
-        # entry -> flat dense slot (row * dim + col; constants: one slot past the end)
-        self._flat = np.full(rows.size, self.m * self._dim, np.int64)
-        self._flat[keep] = key
-        self._x0 = space.to_x(space.P0, space.yaw0) if x0 is None else np.asarray(x0, float)
-        # phi at the last few points evaluated (bytes of x -> a copy of phi): level 1
-        # asks for terms(x) at the solver's answer, which it evaluated a few calls ago
-        self._recent: deque[tuple[bytes, np.ndarray]] = deque(maxlen=8)
+        slot = np.empty(skey.size, np.int64)
+        slot[order] = np.cumsum(first, dtype=np.int64) - 1
+        nnz = uniq.size
+        target = np.full(n_ent, nnz, np.int64)
+        target[keep] = slot
+        indices = (uniq % dim1).astype(np.int32)
+        indptr = np.searchsorted(uniq // dim1, np.arange(self.m + 1)).astype(np.int32)
+        return target, nnz, indices, indptr
 
     @property
     def dim(self) -> int:
@@ -94,7 +114,8 @@ class PsiNLP:
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         phi, jacs = self.residuals(x)
         data = np.concatenate(jacs) if jacs else np.zeros(0)
-        vals = np.bincount(self._target, weights=data, minlength=self._nnz + 1)[: self._nnz]
+        target, nnz, _, _ = self._pattern
+        vals = np.bincount(target, weights=data, minlength=nnz + 1)[:nnz]
         return phi, self._csr(vals)
 
     def evaluate_dense(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -111,13 +132,13 @@ class PsiNLP:
         one-time check in :func:`_fast_csr_works` passes we set the arrays directly."""
         if _FAST_CSR:
             J = sp.csr_matrix.__new__(sp.csr_matrix)
-            J.data, J.indices, J.indptr = vals, self._indices, self._indptr
+            J.data, J.indices, J.indptr = vals, self._pattern[2], self._pattern[3]
             J._shape = (self.m, self._dim)
             J.maxprint = 50
             J.has_sorted_indices = True
             J._has_canonical_format = True
             return J
-        return sp.csr_matrix((vals, self._indices, self._indptr), shape=(self.m, self._dim))
+        return sp.csr_matrix((vals, self._pattern[2], self._pattern[3]), shape=(self.m, self._dim))
 
     def terms(self, x: np.ndarray) -> dict[str, float]:
         """Per block name: its sos cost, or its max constraint violation (phi taken

@@ -192,15 +192,16 @@ def _depths(build: set[str], supports: Mapping[str, tuple[str, ...]]) -> dict[st
         on_path = {root}
         while path:
             x = path[-1]
-            nxt = next((s for s in supports.get(x, ()) if s not in depth), None)
-            if nxt is not None:
-                if nxt in on_path:
-                    raise ValueError(f"support cycle through '{nxt}'")
-                path.append(nxt)
-                on_path.add(nxt)
-                continue
-            path.pop()
-            on_path.discard(x)
             ss = supports.get(x, ())
-            depth[x] = 1 + max(depth[s] for s in ss) if ss else 1
+            for s in ss:
+                if s not in depth:
+                    if s in on_path:
+                        raise ValueError(f"support cycle through '{s}'")
+                    path.append(s)
+                    on_path.add(s)
+                    break
+            else:
+                path.pop()
+                on_path.discard(x)
+                depth[x] = 1 + max([depth[s] for s in ss]) if ss else 1
     return depth

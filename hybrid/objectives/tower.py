@@ -165,19 +165,22 @@ def packing_conflicts(space: EndSpace, separation: bool = True, tol: float = 1e-
     if not separation:
         return []
     out: list[str] = []
-    a_idx, b_idx = sharing_pairs(space)
-    if not a_idx.size:
+    box = (space.code == BOX).tolist()
+    # the sharing pairs of two discs (boxes never conflict here), in sharing_pairs' order
+    pairs: set[tuple[int, int]] = set()
+    for kk in _kids(space):
+        discs = [k for k in kk if not box[k]]
+        if len(discs) > 1:
+            pairs.update(combinations(discs, 2))
+    if not pairs:
         return out
     inner, outer = support_pairs(space)
     confined: dict[int, set[int]] = {}
     for i, o in zip(inner.tolist(), outer.tolist()):
         confined.setdefault(i, set()).add(o)
-    box = (space.code == BOX).tolist()
     half = space.half.tolist()
     empty: set[int] = set()
-    for a, b in zip(a_idx.tolist(), b_idx.tolist()):
-        if box[a] or box[b]:
-            continue
+    for a, b in sorted(pairs):
         for z in confined.get(a, empty) & confined.get(b, empty):
             H = half[z]
             ra, rb = half[a][0], half[b][0]

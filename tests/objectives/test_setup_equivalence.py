@@ -205,8 +205,9 @@ def test_space_pairs_pattern_and_start_equal_the_reference(seed, n):
     assert np.array_equal(naive_start(sp), ref.naive_start(sp))
     nlp = TowerObjective().build(ks, geo, sp)
     target, indices, indptr = ref.csr_pattern(nlp)
-    assert np.array_equal(nlp._target, target)
-    assert np.array_equal(nlp._indices, indices) and np.array_equal(nlp._indptr, indptr)
+    got_target, nnz, got_indices, got_indptr = nlp._pattern
+    assert np.array_equal(got_target, target) and nnz == indices.size
+    assert np.array_equal(got_indices, indices) and np.array_equal(got_indptr, indptr)
 
 
 def test_packing_conflicts_and_mismatches_equal_the_reference():
