@@ -65,41 +65,23 @@ def exclusive_membership(sups: Sequence[tuple[int, ...]]) -> np.ndarray:
     return np.unpackbits(buf, axis=1, count=N, bitorder="little").astype(bool).T
 
 
-def _group_sums(vol: np.ndarray, M: np.ndarray, gi: np.ndarray, zi: np.ndarray) -> np.ndarray:
+def _group_sums(vol: np.ndarray, M: np.ndarray) -> np.ndarray:
     """Per row g of the mask ``M``: ``vol[members].sum()`` over its members in ascending
-    order, bit for bit as numpy sums them (so the mass weights equal those of the
-    one-group-at-a-time formula exactly), vectorized over the groups.
+    order, bit for bit, so the mass weights equal those of the one-group-at-a-time
+    formula exactly.
 
-    numpy's float sum of n <= 128 contiguous values: n < 8 sequentially; otherwise
-    eight running sums over the first n - n % 8 values combined as a fixed tree,
-    then the remaining values added one by one. Longer groups (over 128 members)
-    are summed by numpy itself, one at a time. tests/objectives checks this
-    against ``ndarray.sum`` for every length."""
-    G = M.shape[0]
+    numpy sums fewer than 8 values one by one, left to right; so does a cumulative
+    sum along a row of the masked volumes (the zeros of non-members add nothing,
+    exactly), whose last column therefore holds those groups' sums, all rows at
+    once. The few larger groups (the lower objects of tall towers), which numpy
+    sums pairwise, are summed by numpy, one at a time. tests/objectives checks this
+    against ``ndarray.sum``."""
+    if M.size == 0:
+        return np.zeros(M.shape[0])
+    out = np.cumsum(np.where(M, vol, 0.0), axis=1)[:, -1]
     n = M.sum(axis=1)
-    L = int(n.max(initial=0))
-    if G == 0 or L == 0:
-        return np.zeros(G)
-    V = np.zeros((G, L))  # members' volumes, left-aligned; zeros after (adding +0.0 is exact)
-    V[gi, np.arange(gi.size) - (np.cumsum(n) - n)[gi]] = vol[zi]
-    out = V[:, 0].copy()
-    for j in range(1, min(L, 7)):  # n < 8: one by one (the zeros add nothing)
-        out += V[:, j]
-    if L >= 8:
-        big = np.flatnonzero(n >= 8)
-        Vb, nb = V[big], n[big]
-        n8 = nb - nb % 8
-        R = Vb[:, :8].copy()
-        for j0 in range(8, L - L % 8, 8):
-            R += np.where((j0 < n8)[:, None], Vb[:, j0:j0 + 8], 0.0)
-        ob = ((R[:, 0] + R[:, 1]) + (R[:, 2] + R[:, 3])) + ((R[:, 4] + R[:, 5]) + (R[:, 6] + R[:, 7]))
-        rows = np.arange(big.size)
-        for j in range(int((nb - n8).max())):
-            k = n8 + j
-            ob = np.where(k < nb, ob + Vb[rows, np.minimum(k, L - 1)], ob)
-        out[big] = ob
-        for g in np.flatnonzero(n > 128):
-            out[g] = vol[zi[gi == g]].sum()
+    for g in np.flatnonzero(n >= 8).tolist():
+        out[g] = vol[M[g]].sum()
     return out
 
 
@@ -158,18 +140,16 @@ class StabilityBlock(Block):
         inner = np.where(area[ys_] <= area[a], ys_, a)
         rect = ~two & (space.code[inner] == BOX)
         kind = np.where(two, CAPSULE, np.where(rect, RECT, DISC)).astype(np.int64)
-        hi = space.half[inner]
-        rho = np.where(two, np.minimum(space.half[a].min(axis=1, initial=np.inf),
-                                       space.half[b].min(axis=1, initial=np.inf)) - margin,
-                       np.where(rect, 0.0, hi[:, 0] - margin))
-        hx = np.where(rect, hi[:, 0] - margin, 0.0)
-        hy = np.where(rect, hi[:, 1] - margin, 0.0)
-        reg = np.stack([np.where(two, a, inner), np.where(two, b, inner)], axis=1)
+        hi = space.half[inner] - margin
+        hmin = space.half.min(axis=1)  # a capsule's radius: the smaller supporter's
+        rho = np.where(two, np.minimum(hmin[a], hmin[b]) - margin, np.where(rect, 0.0, hi[:, 0]))
+        hx = np.where(rect, hi[:, 0], 0.0)
+        hy = np.where(rect, hi[:, 1], 0.0)
+        reg = np.empty((G, 2), np.int64)
+        reg[:, 0] = np.where(two, a, inner)
+        reg[:, 1] = np.where(two, b, inner)
         M = exclusive_membership(sup_index)[ys_] if G else np.zeros((0, N), bool)
-        W = np.zeros((G, N))
-        if G:
-            gi, zi = np.nonzero(M)  # members of each group, ascending
-            W[gi, zi] = vol[zi] / _group_sums(vol, M, gi, zi)[gi]
+        W = np.where(M, vol / _group_sums(vol, M)[:, None], 0.0) if G else np.zeros((0, N))
         self.G = G
         self.W = W
         self.kind = kind

@@ -78,15 +78,17 @@ class SupportBlock(Block):
         self.Hc = H - hi * (1.0 - ib)[:, None]  # H - E for round inners (constant part)
         self.Rc = np.abs(self.Hc)  # R when no inner is a box
         self.Rrow = self.Rc[:, self.SEL]
-        self.yaw_objs = np.stack([inner, outer], axis=1)
-        objs = np.stack([inner, inner, outer, outer, inner, outer], axis=1)  # (m, 6)
-        coords = np.array([0, 1, 0, 1, 2, 2])
-        rows = (4 * np.arange(m)[:, None, None] + np.arange(4)[None, :, None]) * np.ones((1, 1, 6), int)
+        self.yaw_objs = np.column_stack([inner, outer])
+        # entries: each of a pair's 4 rows on (inner x, y, outer x, y, inner yaw, outer yaw)
+        objs = np.empty((m, 4, 6), np.int64)
+        objs[:, :, [0, 1, 4]] = inner[:, None, None]
+        objs[:, :, [2, 3, 5]] = outer[:, None, None]
         super().__init__(
-            "support", 4 * m, INEQ, rows.ravel(),
-            np.repeat(objs[:, None, :], 4, axis=1).ravel(),
-            np.broadcast_to(coords, (m, 4, 6)).ravel(),
+            "support", 4 * m, INEQ, np.repeat(np.arange(4 * m), 6), objs.ravel(),
+            np.tile(self._COORDS, 4 * m),
         )
+
+    _COORDS = np.array([0, 1, 0, 1, 2, 2])
 
     # per row (4) x entry (6) patterns: J = k (c CC4 + s CS4 + ob*ry CRY + ob*rx CRX) + yaw part
     CC4 = SGN[:, None] * np.concatenate([CC[SEL], np.zeros((4, 2))], axis=1)

@@ -101,8 +101,7 @@ def test_group_sums_are_numpys_sums_bit_for_bit():
         M = np.zeros((40, L), bool)
         for g in range(40):
             M[g, rng.choice(L, n[g], replace=False)] = True
-        gi, zi = np.nonzero(M)
-        got = _group_sums(vol, M, gi, zi)
+        got = _group_sums(vol, M)
         want = np.array([vol[np.flatnonzero(M[g])].sum() for g in range(40)])
         assert np.array_equal(got, want), L
 
