@@ -100,14 +100,13 @@ _ROT_JITTER = np.array([[math.cos(0.15), math.sin(0.15)], [-math.sin(0.15), math
 
 
 def _grid(k: int, ax: float, ay: float) -> np.ndarray:
-    """k cell centres of a near-square grid over the rectangle [-ax, ax] x [-ay, ay]."""
+    """k cell centres of a near-square grid over the rectangle [-ax, ax] x [-ay, ay]
+    (Python floats for the few cells: the same operations as on numpy arrays)."""
     ax, ay = max(ax, 1e-3), max(ay, 1e-3)
     nx = max(1, math.ceil(math.sqrt(k * ax / ay)))
     ny = math.ceil(k / nx)
-    i = np.arange(k)
-    gx = -ax + 2 * ax * ((i % nx) + 0.5) / nx
-    gy = -ay + 2 * ay * ((i // nx) + 0.5) / ny
-    return np.stack([gx, gy], axis=1)
+    return np.array([(-ax + 2 * ax * ((i % nx) + 0.5) / nx, -ay + 2 * ay * ((i // nx) + 0.5) / ny)
+                     for i in range(k)], float).reshape(k, 2)
 
 
 def naive_start(space: EndSpace) -> np.ndarray:
@@ -134,7 +133,7 @@ def naive_start(space: EndSpace) -> np.ndarray:
     box = (space.code == BOX).tolist()
     half = space.half.tolist()
     hmax = space.half.max(axis=1).tolist()
-    slots: dict[int, np.ndarray] = {}
+    slots: dict[int, list[list[float]]] = {}
     for i in range(n):
         sup = sups[i]
         if not var[i] or not sup:
@@ -160,9 +159,9 @@ def naive_start(space: EndSpace) -> np.ndarray:
                 ax, ay = half[f][0] - r, half[f][1] - r
                 loc = _grid(len(sib), 0.8 * ax, 0.8 * ay) @ _ROT_JITTER  # break symmetry
                 c, s_ = math.cos(yaw[f]), math.sin(yaw[f])
-                slots[f] = np.array([px[f], py[f]]) + loc @ np.array([[c, s_], [-s_, c]])
+                slots[f] = (np.array([px[f], py[f]]) + loc @ np.array([[c, s_], [-s_, c]])).tolist()
             if len(sup) == 1:
-                px[i], py[i] = slots[f][sib.index(i)].tolist()
+                px[i], py[i] = slots[f][sib.index(i)]
     P = space.P0.copy()
     P[:, 0], P[:, 1] = px, py
     return space.to_x(P, np.array(yaw, float))

@@ -144,23 +144,24 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
     pos = [b.position for b in bodies]
     yaw0 = np.array([b.yaw for b in bodies], float)
     supports = {x: tuple(supports_of[x]) for x in names if supports_of.get(x)}
-    col = np.full((N, 3), -1, dtype=np.int64)
+    col = [[-1, -1, -1] for _ in range(N)]
     mismatch: list[str] = []
     variables: list[str] = []
     z = [float(p[2]) for p in pos]  # contact heights, on Python floats (per object: scalars)
-    box = code == BOX
+    box = (code == BOX).tolist()
     k = 0
     for i, x in enumerate(names):
         b = bodies[i]
         if x not in movable or b.fixed:
             continue
         variables.append(x)
-        col[i, 0], col[i, 1] = k, k + 1
+        ci = col[i]
+        ci[0], ci[1] = k, k + 1
         k += 2
         if box[i]:
-            col[i, 2] = k
+            ci[2] = k
             k += 1
-        sup = supports.get(x, ())
+        sup = supports.get(x)
         if sup:
             tops = [z[index[s]] + 0.5 * hl[index[s]] for s in sup]
             if max(tops) - min(tops) > HEIGHT_TOL:
@@ -171,6 +172,7 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
             z[i] = max(tops) + 0.5 * hl[i]
     P0 = np.array(pos, float).reshape(N, 3)
     P0[:, 2] = z
+    col = np.array(col, np.int64).reshape(N, 3)
     ignored = (held,) if held and held in structure.movable else ()
     return EndSpace(
         names=names, index=index, code=code, half=half, height=height, P0=P0, yaw0=yaw0,

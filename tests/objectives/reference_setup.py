@@ -261,7 +261,7 @@ def naive_start(space) -> np.ndarray:
     """hybrid.lgp.endstate.naive_start with numpy rows per object."""
     import math
 
-    from hybrid.lgp.endstate import _ROT_JITTER, _grid
+    from hybrid.lgp.endstate import _ROT_JITTER
 
     P = space.P0.copy()
     yaw = np.zeros(space.n)
@@ -373,3 +373,16 @@ def stability_evaluate(blk, P: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray,
     vals = blk._ew * RC[r, cc] + blk._ea * RA[r, cc] + blk._eb * RB[r, cc]
     vals = np.where(blk.ent_coord == 2, RY[r], vals)
     return blk.scale * phi, blk.scale * vals
+
+
+def _grid(k: int, ax: float, ay: float) -> np.ndarray:
+    """hybrid.lgp.endstate._grid on numpy arrays."""
+    import math
+
+    ax, ay = max(ax, 1e-3), max(ay, 1e-3)
+    nx = max(1, math.ceil(math.sqrt(k * ax / ay)))
+    ny = math.ceil(k / nx)
+    i = np.arange(k)
+    gx = -ax + 2 * ax * ((i % nx) + 0.5) / nx
+    gy = -ay + 2 * ay * ((i // nx) + 0.5) / ny
+    return np.stack([gx, gy], axis=1)

@@ -285,3 +285,12 @@ def test_separation_pieces_equal_the_per_pair_patterns(seed):
     assert np.array_equal(blk.hv_a, half[:blk.m, 1][pair] * sg[:, 1])
     assert np.array_equal(blk.hu_b, half[blk.m:, 0][pair] * sg[:, 2])
     assert np.array_equal(blk.hv_b, half[blk.m:, 1][pair] * sg[:, 3])
+
+
+def test_grid_equals_the_array_formula():
+    from hybrid.lgp.endstate import _grid
+
+    rng = np.random.default_rng(5)
+    for k in range(1, 30):
+        for ax, ay in rng.uniform(-0.01, 0.4, (5, 2)).tolist():
+            assert np.array_equal(_grid(k, ax, ay), ref._grid(k, np.float64(ax), np.float64(ay)))
