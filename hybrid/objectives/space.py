@@ -83,7 +83,7 @@ class EndSpace:
         sups: list[tuple[int, ...]] = [()] * self.n
         index = self.index
         for x, ss in self.supports.items():
-            sups[index[x]] = tuple(index[s] for s in ss)
+            sups[index[x]] = tuple([index[s] for s in ss])
         return tuple(sups)
 
     @cached_property
@@ -91,9 +91,9 @@ class EndSpace:
         """(supported, supporter) index arrays of every support: supported objects in
         index order, each one's supporters in ``supports`` order."""
         sups = self.sup_index
-        child = np.fromiter((z for z, ss in enumerate(sups) for _ in ss), np.int64)
-        sup = np.fromiter((s for ss in sups for s in ss), np.int64)
-        return child, sup
+        child = [z for z, ss in enumerate(sups) for _ in ss]
+        sup = [s for ss in sups for s in ss]
+        return np.array(child, np.int64), np.array(sup, np.int64)
 
     @cached_property
     def area(self) -> np.ndarray:
@@ -132,7 +132,7 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
         from hybrid.errors import SceneError
 
         raise SceneError(f"objects {missing} of the symbolic state have no geometry in the scene")
-    depth = _depths(build, supports_of)
+    depth = _depths(build, supports_of)  # the structure's own recursion is slow on tall towers
     names = tuple(sorted(build, key=lambda x: (depth[x], x)))
     index = {x: i for i, x in enumerate(names)}
     N = len(names)

@@ -261,9 +261,11 @@ class SeparationBlock(Block):
         self.rs_p = self.rsum[self.pair]
         k = self.pair.size
         self.k = k
-        objs = np.stack([a, a, b, b, a, b], axis=1)[self.pair]
-        coords = np.broadcast_to(np.array([0, 1, 0, 1, 2, 2]), (k, 6))
-        super().__init__("separation", k, INEQ, np.repeat(np.arange(k), 6), objs.ravel(), coords.ravel())
+        objs = np.empty((m, 6), np.int64)  # entries per row: a x, y, b x, y, a yaw, b yaw
+        objs[:, [0, 1, 4]] = a[:, None]
+        objs[:, [2, 3, 5]] = b[:, None]
+        super().__init__("separation", k, INEQ, np.repeat(np.arange(k), 6), objs[self.pair].ravel(),
+                         np.tile(SupportBlock._COORDS, k))
 
     def evaluate(self, P, yaw):
         m, q = self.m, self.pair
