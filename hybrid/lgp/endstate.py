@@ -78,19 +78,24 @@ def level1_solver_options(precision: str = "fast", method: str = "al") -> Any:
     per step, and the penalty starts at 100 (the warm start is nearly feasible).
     Measured on random full rollouts (10-100 objects): 2.5-4x faster than the
     solver's defaults, f above theirs by 0.004-0.011 on average.
-    ``'precise'``: the solver's own defaults."""
-    from hybrid.komo.solver import SolverOptions
-    from hybrid.komo.sqp import SQPOptions
+    ``'precise'``: the solver's own defaults.
 
+    Each method's module is imported only when asked for: importing the AL solver
+    (scipy.linalg and the linear-solver cache) took ~0.13 s on the first call, which
+    a profile over a few hundred end states showed as ~0.35 ms per SQP solve."""
     if precision not in ("fast", "precise"):
         raise ValueError(f"unknown level-1 precision '{precision}' (fast, precise)")
     if method == "sqp":
+        from hybrid.komo.sqp import SQPOptions
+
         if precision == "precise":
             return SQPOptions(max_iterations=300, step_tol=1e-8, rel_decrease_tol=1e-12,
                               good_enough_violation=0.0)
         return SQPOptions()
     if method != "al":
         raise ValueError(f"unknown level-1 method '{method}' (sqp, al)")
+    from hybrid.komo.solver import SolverOptions
+
     if precision == "precise":
         return SolverOptions()
     return SolverOptions(rel_decrease_tol=1e-5, step_control="lm", constraint_tol=1e-4, rho=100.0)

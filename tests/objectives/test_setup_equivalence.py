@@ -294,3 +294,16 @@ def test_grid_equals_the_array_formula():
     for k in range(1, 30):
         for ax, ay in rng.uniform(-0.01, 0.4, (5, 2)).tolist():
             assert np.array_equal(_grid(k, ax, ay), ref._grid(k, np.float64(ax), np.float64(ay)))
+
+
+def test_sqp_options_do_not_import_the_al_solver():
+    """The SQP's options come without importing the AL solver's module (scipy.linalg
+    and its linear-solver cache: ~0.13 s on the first level-1 call)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from hybrid.lgp.endstate import level1_solver_options as f; "
+            "o = f('fast', 'sqp'); p = f('precise', 'sqp'); "
+            "print(type(o).__name__, p.max_iterations, 'hybrid.komo.solver' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["SQPOptions", "300", "False"]
