@@ -121,16 +121,51 @@ class _Linearization:
         return A, bu, bl, sense
 
 
+class _QPCache:
+    """The last DAQP workspace of a solve, so that a QP with the same Hessian, linear
+    term and rows as the previous one (a second-order correction, or a rejected step's
+    smaller trust box at the same point) only updates its bounds: DAQP's setup (the
+    Cholesky factor of H and the rows in its metric) is ~70% of a QP here (measured
+    0.2 of 0.29 ms at 30 objects; an update and solve take ~0.06-0.1 ms)."""
+
+    def __init__(self) -> None:
+        self.model: Any = None
+        self.H: Any = None
+        self.f: Any = None
+        self.J: Any = None
+        self.rows = b""
+
+    def solve(self, H: np.ndarray, f: np.ndarray, J: Any, idx: np.ndarray, A: np.ndarray, bu: np.ndarray,
+              bl: np.ndarray, sense: np.ndarray) -> tuple[Any, int, dict]:
+        import daqp
+
+        rows = idx.tobytes()
+        if self.model is not None and self.H is H and self.f is f and self.J is J and self.rows == rows:
+            self.model.update(bupper=bu, blower=bl, sense=sense)
+        else:
+            self.model = daqp.Model()
+            self.model.setup(H, f, A, bu, bl, sense)
+            self.H, self.f, self.J, self.rows = H, f, J, rows
+        x, _, flag, info = self.model.solve()
+        return x, int(flag), info
+
+
 def _qp(H: np.ndarray, f: np.ndarray, A: Any, bu: np.ndarray, bl: np.ndarray,
-        sense: np.ndarray, retry: bool = False) -> tuple[np.ndarray, int, np.ndarray]:
+        sense: np.ndarray, retry: bool = False, cache: tuple[_QPCache, Any, np.ndarray] | None = None,
+        ) -> tuple[np.ndarray, int, np.ndarray]:
     """min 1/2 z'Hz + f'z with bl <= (z[:nb]; A z) <= bu, nb = len(bu) - rows(A), rows
     typed by DAQP's ``sense``. Returns (z, DAQP exit flag, multipliers); a sparse ``A``
-    goes to clarabel (same flags: 1 solved, 2 solved with soft rows, -1 infeasible)."""
+    goes to clarabel (same flags: 1 solved, 2 solved with soft rows, -1 infeasible).
+    ``cache = (workspace, J, idx)``: A is rows ``idx`` of the Jacobian ``J``, and the
+    workspace is reused when H, f, J and idx are those of its last QP."""
     if sp.issparse(A):
         return _qp_clarabel(H, f, A, bu, bl, sense)
     import daqp
 
-    x, _, flag, info = daqp.solve(H, f, A, bu, bl, sense)
+    if cache is not None:
+        x, flag, info = cache[0].solve(H, f, cache[1], cache[2], A, bu, bl, sense)
+    else:
+        x, _, flag, info = daqp.solve(H, f, A, bu, bl, sense)
     if flag < 0 and retry:  # DAQP reports nearly singular H (a free yaw) as infeasible: retry proximally
         x, _, flag2, info = daqp.solve(H, f, A, bu, bl, sense, eps_prox=1e-6)
         flag = flag2 if flag2 > 0 else flag
@@ -225,26 +260,27 @@ class _Warm:
         self.rows[idx] = _active_flags(lam[lam.size - idx.size:])
 
 
-def _hard_qp(lin: _Linearization, H: np.ndarray, fq: np.ndarray, warm: _Warm,
+def _hard_qp(lin: _Linearization, H: np.ndarray, fq: np.ndarray, cache: _QPCache | None, warm: _Warm,
              idx: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
     """The step's QP with INEQ rows ``idx``, warm-started from ``warm``."""
     n, ne = lin.dlo.size, lin.he.size
     A, bu, bl, sense = lin.qp_rows(idx)
     sense[:n] = warm.bounds
     sense[n + ne:] = warm.rows[idx]
-    return _qp(H, fq, A, bu, bl, sense)
+    return _qp(H, fq, A, bu, bl, sense, cache=None if cache is None else (cache, lin.Jg, idx))
 
 
-def _soft_qp(lin: _Linearization, warm: _Warm,
+def _soft_qp(lin: _Linearization, H: np.ndarray, f: np.ndarray, cache: _QPCache | None, warm: _Warm,
              idx: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
     """Restoration's QP: the least squared violation of the soft rows ``idx`` within the
-    box (the tiny H only regularizes the step), warm-started like the step's QP."""
+    box (``H``, tiny, only regularizes the step; ``f`` is zero), warm-started like the
+    step's QP."""
     n, ne = lin.dlo.size, lin.he.size
     A, bu, bl, sense = lin.qp_rows(idx)
     sense[:n] = warm.bounds
     sense[n:] = _SENSE_SOFT
     sense[n + ne:] |= warm.rows[idx]
-    return _qp(np.eye(n) * 1e-4, np.zeros(n), A, bu, bl, sense, retry=True)
+    return _qp(H, f, A, bu, bl, sense, retry=True, cache=None if cache is None else (cache, lin.Jg, idx))
 
 
 def _screened(solve_rows: Any, warm: _Warm, idx: np.ndarray, near: np.ndarray, gg: np.ndarray, Jg: Any,
@@ -351,6 +387,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     ng = int(g.sum())
     gi = np.flatnonzero(g)
     lam_rows = np.zeros(types.size)  # the last step QP's INEQ multipliers, per NLP row
+    qcache = None if large else _QPCache()  # DAQP's workspace, reused across same-data QPs
+    H_rest, f_rest = np.eye(n) * 1e-4, np.zeros(n)  # restoration's QP objective (fixed)
     step_warm = _Warm.empty(n, ng)  # active set of the last step QP: DAQP's warm start
     rest_warm = _Warm.empty(n, ng)  # the same for restoration QPs
     # True while the last restoration QP could not zero the linearized violation: the
@@ -393,7 +431,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         act = (np.flatnonzero(near & ((gg > -opt.screen) | (step_warm.rows != 0))) if opt.screen
                else np.flatnonzero(near))
         act, d, flag, lam, complete = _screened(
-            partial(_hard_qp, lin, H, fq), step_warm, act, near, gg, Jg, (1,), 0 if hopeless else 4)
+            partial(_hard_qp, lin, H, fq, qcache), step_warm, act, near, gg, Jg, (1,), 0 if hopeless else 4)
         if not complete:
             flag = -1  # still missing rows (or hopeless): treat like an infeasible linearization
         restoration = flag != 1
@@ -421,7 +459,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             # there are many: then screened like the hard QP
             many = int(near.sum()) > opt.restoration_screen_rows * n
             ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
-            _, d, flag, _, _ = _screened(partial(_soft_qp, lin), rest_warm, ract, near, gg, Jg,
+            _, d, flag, _, _ = _screened(partial(_soft_qp, lin, H_rest, f_rest, qcache), rest_warm, ract, near, gg, Jg,
                                          (1, 2), 4 if many else 1)
             if flag not in (1, 2):
                 status = f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
@@ -451,7 +489,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 # point, shifted back by the linear part, and try the corrected step
                 # (warm-started from the step's own active set)
                 lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi)
-                d2, flag2, _ = _hard_qp(lin2, H, fq, step_warm, act)
+                d2, flag2, _ = _hard_qp(lin2, H, fq, qcache, step_warm, act)
                 if flag2 == 1:
                     ev2 = evaluate(x + d2)
                     if ev2 is not None:
