@@ -3,8 +3,9 @@
 Why this shape: the sparsity pattern of psi's Jacobian depends only on the
 structure, so the map from every block's entries to CSR storage (including
 entries that hit the same (row, column) and must be summed, and entries on
-constants that are dropped) is computed once; ``evaluate`` is then a handful
-of numpy calls per block plus one ``bincount``.
+constants that are dropped) is computed once, on first use (a dense solver
+needs only the flat dense slots, a sparse one only the CSR pattern);
+``evaluate`` is then a handful of numpy calls per block plus one ``bincount``.
 """
 
 from __future__ import annotations

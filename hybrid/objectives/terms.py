@@ -107,7 +107,10 @@ class SupportBlock(Block):
         rx = c * d[:, 0] + s * d[:, 1]
         ry = c * d[:, 1] - s * d[:, 0]
         k = self.scale
-        coef = np.column_stack([c, s, self.ob * ry, self.ob * rx])
+        coef = np.empty((self.m, 4))  # (filled in place: np.column_stack costs as much as the rest)
+        coef[:, 0], coef[:, 1] = c, s
+        np.multiply(self.ob, ry, out=coef[:, 2])
+        np.multiply(self.ob, rx, out=coef[:, 3])
         J = (coef @ self.PAT).reshape(self.m, 4, 6)  # one matmul instead of 4 outer products
         if not self.any_box:
             phi = np.column_stack([rx, -rx, ry, -ry]) - self.Rrow
