@@ -59,6 +59,13 @@ class PsiNLP:
         return keep, rows[keep].astype(np.int64) * max(self._dim, 1) + cols[keep], rows.size
 
     @cached_property
+    def _curvature_blocks(self) -> list:
+        """(block, row offset, column per entry) of the blocks with ``curvature``."""
+        col = self.space.col.ravel()
+        return [(b, lo, col[3 * b.ent_obj + b.ent_coord]) for b, lo in zip(self.blocks, self._offs[:-1])
+                if callable(getattr(b, "curvature", None))]
+
+    @cached_property
     def _flat(self) -> np.ndarray:
         """Entry -> flat dense slot (row * dim + col; constants: one slot past the end)."""
         keep, key, n_ent = self._keys
@@ -126,6 +133,33 @@ class PsiNLP:
         data = np.concatenate(jacs) if jacs else np.zeros(0)
         J = np.bincount(self._flat, weights=data, minlength=self.m * self._dim + 1)
         return phi, J[: self.m * self._dim].reshape(self.m, self._dim)
+
+    def curvature(self, x: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """A PSD approximation of ``sum_i w_i Hess(phi_i)`` (dense, n x n) for
+        multipliers ``w >= 0`` (one per row), from the blocks that provide one
+        (``block.curvature(P, yaw, w_block) -> (u per entry, c per row)``, meaning
+        ``sum_r c_r u_r u_r^T``): the constraints' part of the SQP's Lagrangian
+        Hessian (see :mod:`hybrid.komo.sqp`)."""
+        n = self._dim
+        C = np.zeros((n, n))
+        P = yaw = None
+        for b, lo, cols in self._curvature_blocks:
+            wb = w[lo:lo + b.n_rows]
+            if not np.any(wb > 0.0):
+                continue
+            if P is None:
+                P, yaw = self.space.pose_arrays(np.asarray(x, float))
+            uvals, coef = b.curvature(P, yaw, wb)
+            rows = np.flatnonzero(coef > 0.0)
+            if not rows.size:
+                continue
+            pos = np.full(b.n_rows, -1)
+            pos[rows] = np.arange(rows.size)
+            keep = (cols >= 0) & (pos[b.ent_row] >= 0)
+            flat = pos[b.ent_row[keep]] * n + cols[keep]
+            U = np.bincount(flat, weights=uvals[keep], minlength=rows.size * n).reshape(rows.size, n)
+            C += U.T @ (coef[rows][:, None] * U)
+        return C
 
     def _csr(self, vals: np.ndarray) -> sp.csr_matrix:
         """CSR with our fixed, canonical pattern. scipy's constructor re-validates

@@ -252,3 +252,34 @@ class StabilityBlock(Block):
         vals = self._ew * RC.ravel()[f] + self._ea * RA.ravel()[f] + self._eb * RB.ravel()[f]
         vals = np.where(self._eyaw, RY[self.ent_row], vals)
         return self.scale * phi, self.scale * vals
+
+    def curvature(self, P: np.ndarray, yaw: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rows' curvature for the SQP (see :meth:`hybrid.objectives.psi.PsiNLP.curvature`):
+        a disc or capsule row is ``scale * |v|``, v = com - q linear in the positions
+        (q the closest point of the region's segment, held fixed), so its Hessian is
+        ``scale * G^T (I - n n^T) G / |v|`` and in the plane ``I - n n^T = t t^T``:
+        one rank-1 term per row, exact for discs. Why: a post's disc has a radius of
+        ~1.5 cm, and without its curvature every step along an active rim was
+        rejected (trust boxes of ~1e-3 m). Rectangle rows (bilinear in yaw) get none."""
+        coef = np.zeros(self.n_rows)
+        uvals = np.zeros(self.ent_row.size)
+        if not self._rowR.size:
+            return uvals, coef
+        com = self.W[self._gR] @ P[:, :2]
+        a = P[self._aR, :2]
+        e = P[self._bR, :2] - a
+        ee = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
+        t = np.where(ee > 1e-12, ((com - a) * e).sum(axis=1) / np.maximum(ee, 1e-12), 0.0)
+        t = np.minimum(np.maximum(t, 0.0), 1.0)
+        v = com - (a + t[:, None] * e)
+        dist = np.sqrt((v * v).sum(axis=1) + EPS_LEN)
+        rows = self._rowR
+        coef[rows] = np.maximum(w[rows], 0.0) * self.scale / dist
+        tang = np.zeros((self.n_rows, 2))
+        tang[rows, 0], tang[rows, 1] = -v[:, 1] / dist, v[:, 0] / dist
+        tr = np.zeros(self.n_rows)
+        tr[rows] = t
+        te = tr[self.ent_row]
+        k = self._ew - self._ea * (1.0 - te) - self._eb * te  # d v / d (entry's coordinate)
+        uvals = np.where(self._eyaw, 0.0, k * tang.ravel()[self._eflat])
+        return uvals, coef

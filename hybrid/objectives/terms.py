@@ -79,6 +79,7 @@ class SupportBlock(Block):
         self.Rc = np.abs(self.Hc)  # R when no inner is a box
         self.Rrow = self.Rc[:, self.SEL]
         self.yaw_objs = np.column_stack([inner, outer])
+        self.turns = ((space.col[outer, 2] >= 0) & (ob > 0) & (ib == 0)).astype(float)  # see curvature()
         # entries: each of a pair's 4 rows on (inner x, y, outer x, y, inner yaw, outer yaw)
         objs = np.empty((m, 4, 6), np.int64)
         objs[:, :, [0, 1, 4]] = inner[:, None, None]
@@ -138,6 +139,45 @@ class SupportBlock(Block):
         J[:, :, 4] += dR * self.ti[:, None]
         J[:, :, 5] += dR * self.to[:, None]
         return (k * phi).ravel(), (k * J).ravel()
+
+
+    def curvature(self, P: np.ndarray, yaw: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The PSD part of the rows' Hessians for the SQP (see
+        :meth:`hybrid.objectives.psi.PsiNLP.curvature`), for a round inner on a box
+        outer whose yaw is a variable: its offset is rotated into the outer's frame,
+        so a row ``sgn r_a - R`` is bilinear in the outer's yaw and the offset
+        ``d = p_i - p_o``. In the plane of (yaw, (b, -b)/sqrt 2) with
+        ``b = d^2 r_a / d yaw d d`` (a unit vector) its Hessian is
+        ``sgn [[-r_a, sqrt 2], [sqrt 2, 0]]`` and zero elsewhere; the positive
+        eigenpair is the term. Why: steps that turn a board over its posts were
+        the most rejected ones once the stability rows had their curvature. Box
+        inners (whose extent terms have kinks in the relative yaw) get none."""
+        uvals, coef = np.zeros(self.ent_row.size), np.zeros(self.n_rows)
+        wr = np.maximum(w, 0.0).reshape(self.m, 4)
+        p = np.flatnonzero((wr.max(axis=1) > 0.0) & (self.turns > 0.0))  # only these pairs
+        if not p.size:
+            return uvals, coef
+        i, o = self.inner[p], self.outer[p]
+        c, s = np.cos(yaw[o]), np.sin(yaw[o])
+        d = P[i, :2] - P[o, :2]
+        rx = c * d[:, 0] + s * d[:, 1]
+        ry = c * d[:, 1] - s * d[:, 0]
+        sg = self.SGN[None, :]
+        alpha = -sg * np.column_stack([rx, rx, ry, ry])
+        beta = np.sqrt(2.0) * sg
+        lam = 0.5 * (alpha + np.sqrt(alpha * alpha + 4.0 * beta * beta))  # the positive eigenvalue
+        ut, ub = beta, lam - alpha  # its eigenvector (yaw, offset) components
+        nrm = np.sqrt(ut * ut + ub * ub)
+        ut, ub = ut / nrm, ub / (nrm * np.sqrt(2.0))
+        bx = np.column_stack([-s, -s, -c, -c])
+        by = np.column_stack([c, c, -s, -s])
+        U = np.zeros((p.size, 4, 6))  # entries: inner x, y, outer x, y, inner yaw, outer yaw
+        U[:, :, 0], U[:, :, 1] = ub * bx, ub * by
+        U[:, :, 2], U[:, :, 3] = -ub * bx, -ub * by
+        U[:, :, 5] = ut
+        uvals[(24 * p[:, None] + np.arange(24)).ravel()] = U.ravel()
+        coef[(4 * p[:, None] + np.arange(4)).ravel()] = (wr[p] * self.scale * lam).ravel()
+        return uvals, coef
 
 
 class SpreadBlock(Block):
