@@ -13,10 +13,23 @@ Benchmarks measure; tests assert behaviour — never the other way round.
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import pkgutil
+from collections.abc import Iterable
 from types import ModuleType
-from typing import Any, Iterable
+from typing import Any
+
+
+def parse_args(module: ModuleType, argv: list[str] | None = None, **overrides: Any) -> argparse.Namespace:
+    """A benchmark's options as ``hybrid bench NAME`` would parse ``argv``, then
+    ``overrides`` set as attributes: how to call ``module.run`` from Python."""
+    parser = argparse.ArgumentParser(prog=f"hybrid bench {module.__name__.rsplit('.', 1)[-1]}")
+    module.add_arguments(parser)
+    ns = parser.parse_args(argv or [])
+    for key, value in overrides.items():
+        setattr(ns, key, value)
+    return ns
 
 
 def available() -> list[str]:

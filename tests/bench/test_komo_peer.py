@@ -7,27 +7,17 @@ back from rai's own frames, not just a number we copy.
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 import numpy as np
 import pytest
 
 from hybrid.bench import _komo_robotic as peer
-from hybrid.bench import komo
+from hybrid.bench import komo, parse_args
 from hybrid.cli import main
 from hybrid.errors import InputError
 
 CONTRACT = ("objects", "level", "steps", "time_s", "max_eq", "max_ineq", "feasible")
-
-
-def _args(**kw) -> argparse.Namespace:
-    p = argparse.ArgumentParser()
-    komo.add_arguments(p)
-    ns = p.parse_args([])
-    for k, v in kw.items():
-        setattr(ns, k, v)
-    return ns
 
 
 @pytest.fixture
@@ -42,7 +32,7 @@ def test_missing_robotic_is_reported_with_the_reason(no_robotic):
 
 
 def test_missing_robotic_skips_the_peer_and_keeps_the_table(no_robotic, capsys):
-    rows = komo.run(_args(objects=[1], repeats=1, levels=["keyframes"], peer="robotic"))
+    rows = komo.run(parse_args(komo, objects=[1], repeats=1, levels=["keyframes"], peer="robotic"))
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "peer robotic skipped" in err[0]
     assert "apt-get install liblapack3" in err[0] and "pip install robotic" in err[0]
@@ -61,14 +51,14 @@ def test_missing_robotic_cli_exits_0(no_robotic, capsys):
 
 
 def test_without_peer_option_the_peer_columns_are_none(capsys):
-    (r,) = komo.run(_args(objects=[1], repeats=1, levels=["keyframes"]))
+    (r,) = komo.run(parse_args(komo, objects=[1], repeats=1, levels=["keyframes"]))
     assert all(r[k] is None for k in peer.PEER_KEYS)
     assert capsys.readouterr().err == ""
 
 
 def test_bad_peer_repeats_is_an_input_error():
     with pytest.raises(InputError):
-        komo.run(_args(objects=[1], peer="robotic", peer_repeats=0))
+        komo.run(parse_args(komo, objects=[1], peer="robotic", peer_repeats=0))
 
 
 def test_a_rai_failure_costs_only_its_row():
@@ -111,7 +101,7 @@ def ry():
 
 
 def test_peer_columns_are_filled(ry):
-    rows = komo.run(_args(objects=[1], repeats=1, peer="robotic"))
+    rows = komo.run(parse_args(komo, objects=[1], repeats=1, peer="robotic"))
     assert [r["level"] for r in rows] == ["keyframes", "path"]
     for r in rows:
         assert r["peer_status"] == "ok"

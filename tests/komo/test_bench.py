@@ -2,25 +2,14 @@
 
 from __future__ import annotations
 
-import argparse
-
 import pytest
 
-from hybrid.bench import komo
+from hybrid.bench import komo, parse_args
 from hybrid.errors import InputError
 
 
-def _args(**kw) -> argparse.Namespace:
-    p = argparse.ArgumentParser()
-    komo.add_arguments(p)
-    ns = p.parse_args([])
-    for k, v in kw.items():
-        setattr(ns, k, v)
-    return ns
-
-
 def test_keyframes_row_has_the_contract_fields():
-    rows = komo.run(_args(objects=[1], repeats=1, levels=["keyframes"]))
+    rows = komo.run(parse_args(komo, objects=[1], repeats=1, levels=["keyframes"]))
     assert len(rows) == 1
     r = rows[0]
     for key in ("objects", "level", "steps", "time_s", "max_eq", "max_ineq", "feasible"):
@@ -32,6 +21,6 @@ def test_keyframes_row_has_the_contract_fields():
 
 def test_bad_arguments_are_input_errors():
     with pytest.raises(InputError):
-        komo.run(_args(objects=[0], repeats=1))
+        komo.run(parse_args(komo, objects=[0], repeats=1))
     with pytest.raises(InputError):
-        komo.run(_args(objects=[1], repeats=0))
+        komo.run(parse_args(komo, objects=[1], repeats=0))

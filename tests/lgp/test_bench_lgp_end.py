@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
-from hybrid.bench import lgp_end
+from hybrid.bench import lgp_end, parse_args
 
 
 def test_bench_rows_and_rollouts():
-    p = argparse.ArgumentParser()
-    lgp_end.add_arguments(p)
-    args = p.parse_args(["--objects", "6", "--end-states", "2", "--instances", "1"])
+    args = parse_args(lgp_end, ["--objects", "6", "--end-states", "2", "--instances", "1"])
     rows = lgp_end.run(args)
     assert [r["warm_start"] for r in rows] == ["qp", "naive", "random"]
     for r in rows:

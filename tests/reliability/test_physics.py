@@ -138,14 +138,11 @@ def test_cli_validate_physics(tower6, tmp_path, capsys):
 
 
 def test_bench_physics_rows():
-    import argparse
-
+    from hybrid.bench import parse_args
     from hybrid.bench import physics as bench
 
-    p = argparse.ArgumentParser()
-    bench.add_arguments(p)
-    rows = bench.run(p.parse_args(["--instances", "1", "--objects", "4", "--rollouts", "10",
-                                   "--duration", "0.5"]))
+    rows = bench.run(parse_args(bench, ["--instances", "1", "--objects", "4", "--rollouts", "10",
+                                        "--duration", "0.5"]))
     assert len(rows) == 2
     r, total = rows
     assert set(bench.COLUMNS) >= set(r) - {"instance"}

@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
-
-from hybrid.bench import load
+from hybrid.bench import load, parse_args
 
 
 def test_bench_sweep_rows():
     mod = load("sweep")
-    p = argparse.ArgumentParser()
-    mod.add_arguments(p)
-    args = p.parse_args(["--instances", "tower:4", "--count", "1", "--rollouts", "2",
-                         "--workers", "1", "--executors", "inline"])
+    args = parse_args(mod, ["--instances", "tower:4", "--count", "1", "--rollouts", "2",
+                            "--workers", "1", "--executors", "inline"])
     rows = mod.run(args)
     assert len(rows) == 1
     r = rows[0]

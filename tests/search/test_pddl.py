@@ -132,17 +132,13 @@ def test_unknown_action_name_is_an_input_error():
 
 
 def test_bench_search_pddl_rows(tmp_path):
-    import argparse
     import json
 
-    from hybrid.bench import load
+    from hybrid.bench import load, parse_args
     from hybrid.cli import main
 
     mod = load("search-pddl")
-    p = argparse.ArgumentParser()
-    mod.add_arguments(p)
-    args = p.parse_args(["--corpus", str(CORPUS), "--filter", "tmkit/sussman",
-                         "--time-limit", "30"])
+    args = parse_args(mod, ["--corpus", str(CORPUS), "--filter", "tmkit/sussman", "--time-limit", "30"])
     rows = mod.run(args)
     assert [r["strategy"] for r in rows] == ["best-first", "beam"]
     for r in rows:
