@@ -237,6 +237,8 @@ def test_depths_match_the_structure_and_cycles_are_refused():
     assert _depths({"x", "a", "b"}, sup) == {"b": 1, "a": 2, "x": 3}
     with pytest.raises(ValueError, match="cycle"):
         _depths({"p", "q"}, {"p": ("q",), "q": ("p",)})
+    with pytest.raises(ValueError, match="cycle"):
+        exclusive_membership([(2,), (0,), (1,)])
 
 
 def test_terms_from_the_recent_phi_equal_a_fresh_evaluation():
