@@ -14,6 +14,8 @@ end states rejected structurally (posts of unequal height under one board)
 cost ~0.1 ms and count as infeasible in ``feasible_frac``. ``best_frac`` is the
 share of end states where that start's feasible optimum was the best of the
 three (within 1e-4 in f): the answer to "does the warm start find better optima".
+Rows ``10-30`` and ``40-60`` pool the end states of the sizes in those bins (the
+bins in which issue #5 quotes the author's 2015 medians and sets its targets).
 """
 
 from __future__ import annotations
@@ -167,6 +169,7 @@ def run(args: argparse.Namespace) -> list[dict]:
     starts = [(f"{m}/{s[0]}" if len(methods) > 1 else s[0], s[1], s[2], m)
               for m in methods for s in STARTS if s[0] in args.starts]
     rows = []
+    pooled: dict[str, list] = {s[0]: [] for s in starts}  # (objects, result, wall, placed, best)
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.objects:
             k_total = args.end_states or (24 if n <= 30 else 12 if n <= 60 else 6)
@@ -198,23 +201,40 @@ def run(args: argparse.Namespace) -> list[dict]:
                 fs = [rec[s[0]][j][0].cost for s in starts if rec[s[0]][j][0].feasible]
                 best.append(min(fs) if fs else None)
             for name, _, _, method in starts:
-                items = rec[name]
-                opt = [(r, w) for r, w in items if not r.status.startswith("infeasible: height")]
-                times = np.array([w for _, w in opt]) if opt else np.array([np.nan])
-                feas = [r for r, _ in items if r.feasible]
-                wins = sum(1 for (r, _), b in zip(items, best)
-                           if b is not None and r.feasible and r.cost <= b + 1e-4)
-                n_best = sum(1 for b in best if b is not None)
-                rows.append({
-                    "objects": n, "end_states": len(items), "optimized": len(opt),
-                    "median_placed": float(np.median(placed)), "method": method,
-                    "warm_start": name.split("/")[-1],
-                    "median_time_s": float(np.median(times)),
-                    "p90_time_s": float(np.percentile(times, 90)),
-                    "feasible_frac": len(feas) / max(1, len(items)),
-                    "median_iterations": float(np.median([r.iterations for r, _ in opt])) if opt else None,
-                    "median_evaluations": float(np.median([r.evaluations for r, _ in opt])) if opt else None,
-                    "median_score": float(np.median([r.score for r in feas])) if feas else None,
-                    "best_frac": wins / n_best if n_best else None,
-                })
+                pooled[name] += [(n, r, w, k, b) for (r, w), k, b in zip(rec[name], placed, best)]
+                rows.append(_row(n, method, name, rec[name], placed, best))
+    # the issue's bins of the author's 2015 data (median up to 30 objects, at 40-60,
+    # near 100): the end states of every size in a bin pooled, when a bin holds several
+    for label, lo, hi in BINS:
+        for name, _, _, method in starts:
+            sel = [e for e in pooled[name] if lo <= e[0] <= hi]
+            if len({e[0] for e in sel}) > 1:
+                rows.append(_row(label, method, name, [(e[1], e[2]) for e in sel], [e[3] for e in sel],
+                                 [e[4] for e in sel]))
     return rows
+
+
+BINS = (("10-30", 10, 30), ("40-60", 40, 60), ("80-120", 80, 120))
+
+
+def _row(objects: int | str, method: str, name: str, items: list, placed: list, best: list) -> dict:
+    """One table row over end states ``items`` = [(EndStateResult, wall s)]."""
+    import numpy as np
+
+    opt = [(r, w) for r, w in items if not r.status.startswith("infeasible: height")]
+    times = np.array([w for _, w in opt]) if opt else np.array([np.nan])
+    feas = [r for r, _ in items if r.feasible]
+    wins = sum(1 for (r, _), b in zip(items, best) if b is not None and r.feasible and r.cost <= b + 1e-4)
+    n_best = sum(1 for b in best if b is not None)
+    return {
+        "objects": objects, "end_states": len(items), "optimized": len(opt),
+        "median_placed": float(np.median(placed)), "method": method,
+        "warm_start": name.split("/")[-1],
+        "median_time_s": float(np.median(times)),
+        "p90_time_s": float(np.percentile(times, 90)),
+        "feasible_frac": len(feas) / max(1, len(items)),
+        "median_iterations": float(np.median([r.iterations for r, _ in opt])) if opt else None,
+        "median_evaluations": float(np.median([r.evaluations for r, _ in opt])) if opt else None,
+        "median_score": float(np.median([r.score for r in feas])) if feas else None,
+        "best_frac": wins / n_best if n_best else None,
+    }

@@ -37,3 +37,14 @@ def test_full_rollout_places_every_piece_it_can():
         from hybrid.objectives import build_space
 
         assert build_space(ks, geo).mismatch == []
+
+
+def test_sizes_in_one_of_the_issues_bins_are_pooled():
+    rows = lgp_end.run(parse_args(lgp_end, ["--objects", "10", "11", "4", "--end-states", "1",
+                                            "--instances", "1", "--starts", "naive"]))
+    assert [r["objects"] for r in rows] == [10, 11, 4, "10-30"]  # 4 is in no bin
+    a, b, _, pool = rows
+    assert pool["end_states"] == 2 and pool["median_placed"] == np.median([a["median_placed"], b["median_placed"]])
+    # one end state per size: the pooled median is the mean of the two
+    assert pool["median_time_s"] == np.mean([a["median_time_s"], b["median_time_s"]])
+    assert pool["feasible_frac"] == np.mean([a["feasible_frac"], b["feasible_frac"]])
