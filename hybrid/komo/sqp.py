@@ -106,19 +106,60 @@ class _Linearization:
     Jg: np.ndarray
     dlo: np.ndarray  # step bounds: trust box intersected with the NLP's bounds
     dhi: np.ndarray
+    point: int  # which accepted point of the solve (the QP cache's key for the Jacobian)
 
-    def qp_rows(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """DAQP data (A, bu, bl, sense) for the box, every EQ row and INEQ rows ``idx``."""
+    def qp_rows(self, idx: np.ndarray, buf: _QPBuffers | None = None,
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """DAQP data (A, bu, bl, sense) for the box, every EQ row and INEQ rows ``idx``;
+        sense is 0 on the box and the INEQ rows (the callers set their warm start).
+        With ``buf`` (dense rows): written into its arrays and returned as their leading
+        parts, which are contiguous, so DAQP reads them without a copy."""
         n, ne = self.dlo.size, self.he.size
-        if sp.issparse(self.Jg):
-            A = sp.vstack([self.Je, self.Jg[idx]], format="csr") if ne else self.Jg[idx]
-        else:
-            A = np.vstack([self.Je, self.Jg[idx]]) if ne else self.Jg[idx]
-        bu = np.concatenate([self.dhi, -self.he, -self.gg[idx]])
-        bl = np.concatenate([self.dlo, -self.he, np.full(idx.size, -_INF)])
-        sense = np.zeros(bu.size, np.int32)
-        sense[n:n + ne] = _SENSE_EQ
+        if buf is None or sp.issparse(self.Jg):
+            if sp.issparse(self.Jg):
+                A = sp.vstack([self.Je, self.Jg[idx]], format="csr") if ne else self.Jg[idx]
+            else:
+                A = np.vstack([self.Je, self.Jg[idx]]) if ne else self.Jg[idx]
+            bu = np.concatenate([self.dhi, -self.he, -self.gg[idx]])
+            bl = np.concatenate([self.dlo, -self.he, np.full(idx.size, -_INF)])
+            sense = np.zeros(bu.size, np.int32)
+            sense[n:n + ne] = _SENSE_EQ
+            return A, bu, bl, sense
+        k, b = idx.size, n + ne
+        A, bu, bl, sense = buf.A[:ne + k], buf.bu[:b + k], buf.bl[:b + k], buf.sense[:b + k]
+        if ne:
+            A[:ne] = self.Je
+            np.negative(self.he, out=bu[n:b])
+            bl[n:b] = bu[n:b]
+        np.take(self.Jg, idx, axis=0, out=A[ne:], mode="clip")  # (idx is in range: 'clip' skips
+        np.take(self.gg, idx, out=bu[b:], mode="clip")  # the copy numpy makes to check bounds)
+        np.negative(bu[b:], out=bu[b:])
+        bu[:n] = self.dhi
+        bl[:n] = self.dlo  # (bl's INEQ part is -_INF from the start)
+        sense[:n] = 0
+        sense[n:b] = _SENSE_EQ
+        sense[b:] = 0
         return A, bu, bl, sense
+
+
+class _QPBuffers:
+    """DAQP's arrays for one solve, sized for the box, every EQ row and every INEQ row,
+    filled in place by :meth:`_Linearization.qp_rows` (measured at 30 objects: the
+    vstack, three concatenates and the sense array cost ~25 us per QP, 23 QPs a solve).
+
+    Why reuse is safe with :class:`_QPCache`: a DAQP model keeps pointers into the
+    arrays it was set up with, and the next QP is written into them before it is
+    solved; but a QP is only built right before it is solved, so the arrays hold the
+    cached model's data whenever it solves: its own (a new setup) or, on a cache hit,
+    the same rows of the same Jacobian (A unchanged) and bounds and sense that the
+    update passes anyway."""
+
+    def __init__(self, n: int, ne: int, ng: int) -> None:
+        self.A = np.empty((ne + ng, n))
+        self.bu = np.empty(n + ne + ng)
+        self.bl = np.empty(n + ne + ng)
+        self.bl[n + ne:] = -_INF
+        self.sense = np.empty(n + ne + ng, np.int32)
 
 
 class _QPCache:
@@ -126,38 +167,42 @@ class _QPCache:
     term and rows as the previous one (a second-order correction, or a rejected step's
     smaller trust box at the same point) only updates its bounds: DAQP's setup (the
     Cholesky factor of H and the rows in its metric) is ~70% of a QP here (measured
-    0.2 of 0.29 ms at 30 objects; an update and solve take ~0.06-0.1 ms)."""
+    0.2 of 0.29 ms at 30 objects; an update and solve take ~0.06-0.1 ms). The rows are
+    known by the linearization point's number and their indices: the Jacobian's rows
+    live in buffers reused from point to point, so the arrays' identity would not do."""
 
-    def __init__(self) -> None:
+    def __init__(self, n: int, ne: int, ng: int) -> None:
+        self.buf = _QPBuffers(n, ne, ng)  # the arrays its QPs are built in (see _QPBuffers)
         self.model: Any = None
         self.H: Any = None
         self.f: Any = None
-        self.J: Any = None
+        self.point = -1
         self.rows = b""
 
-    def solve(self, H: np.ndarray, f: np.ndarray, J: Any, idx: np.ndarray, A: np.ndarray, bu: np.ndarray,
+    def solve(self, H: np.ndarray, f: np.ndarray, point: int, idx: np.ndarray, A: np.ndarray, bu: np.ndarray,
               bl: np.ndarray, sense: np.ndarray) -> tuple[Any, int, dict]:
         import daqp
 
         rows = idx.tobytes()
-        if self.model is not None and self.H is H and self.f is f and self.J is J and self.rows == rows:
+        if self.model is not None and self.H is H and self.f is f and self.point == point and self.rows == rows:
             self.model.update(bupper=bu, blower=bl, sense=sense)
         else:
             self.model = daqp.Model()
             self.model.setup(H, f, A, bu, bl, sense)
-            self.H, self.f, self.J, self.rows = H, f, J, rows
+            self.H, self.f, self.point, self.rows = H, f, point, rows
         x, _, flag, info = self.model.solve()
         return x, int(flag), info
 
 
 def _qp(H: np.ndarray, f: np.ndarray, A: Any, bu: np.ndarray, bl: np.ndarray,
-        sense: np.ndarray, retry: bool = False, cache: tuple[_QPCache, Any, np.ndarray] | None = None,
+        sense: np.ndarray, retry: bool = False, cache: tuple[_QPCache, int, np.ndarray] | None = None,
         ) -> tuple[np.ndarray, int, np.ndarray]:
     """min 1/2 z'Hz + f'z with bl <= (z[:nb]; A z) <= bu, nb = len(bu) - rows(A), rows
     typed by DAQP's ``sense``. Returns (z, DAQP exit flag, multipliers); a sparse ``A``
     goes to clarabel (same flags: 1 solved, 2 solved with soft rows, -1 infeasible).
-    ``cache = (workspace, J, idx)``: A is rows ``idx`` of the Jacobian ``J``, and the
-    workspace is reused when H, f, J and idx are those of its last QP."""
+    ``cache = (workspace, point, idx)``: A is rows ``idx`` of the Jacobian at linearization
+    point number ``point``, and the workspace is reused when H, f, point and idx are
+    those of its last QP."""
     if sp.issparse(A):
         return _qp_clarabel(H, f, A, bu, bl, sense)
     import daqp
@@ -236,7 +281,10 @@ def _active_flags(lam: np.ndarray) -> np.ndarray:
     (lam > 0) or at the lower one (lam < 0, which needs DAQP's LOWER bit as well:
     without it a box face active at its lower side is started on the wrong side,
     and the warm start costs more active-set iterations than a cold one)."""
-    return np.where(lam > 0.0, _SENSE_ACTIVE, np.where(lam < 0.0, _SENSE_ACTIVE | _SENSE_LOWER, 0)).astype(np.int32)
+    flags = np.zeros(lam.size, np.int32)
+    flags[lam > 0.0] = _SENSE_ACTIVE
+    flags[lam < 0.0] = _SENSE_ACTIVE | _SENSE_LOWER
+    return flags
 
 
 @dataclass
@@ -254,20 +302,20 @@ class _Warm:
     def update(self, lam: np.ndarray, idx: np.ndarray) -> None:
         """Take the active set of a solved QP over INEQ rows ``idx`` (its EQ rows sit
         between the box and ``idx``); rows outside ``idx`` become inactive."""
-        n = self.bounds.size
-        self.bounds = _active_flags(lam[:n])
+        flags = _active_flags(lam)  # (one call: the EQ part between is not used)
+        self.bounds = flags[:self.bounds.size]
         self.rows[:] = 0
-        self.rows[idx] = _active_flags(lam[lam.size - idx.size:])
+        self.rows[idx] = flags[lam.size - idx.size:]
 
 
 def _hard_qp(lin: _Linearization, H: np.ndarray, fq: np.ndarray, cache: _QPCache | None, warm: _Warm,
              idx: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
     """The step's QP with INEQ rows ``idx``, warm-started from ``warm``."""
     n, ne = lin.dlo.size, lin.he.size
-    A, bu, bl, sense = lin.qp_rows(idx)
+    A, bu, bl, sense = lin.qp_rows(idx, None if cache is None else cache.buf)
     sense[:n] = warm.bounds
-    sense[n + ne:] = warm.rows[idx]
-    return _qp(H, fq, A, bu, bl, sense, cache=None if cache is None else (cache, lin.Jg, idx))
+    np.take(warm.rows, idx, out=sense[n + ne:], mode="clip")
+    return _qp(H, fq, A, bu, bl, sense, cache=None if cache is None else (cache, lin.point, idx))
 
 
 def _soft_qp(lin: _Linearization, H: np.ndarray, f: np.ndarray, cache: _QPCache | None, warm: _Warm,
@@ -276,33 +324,40 @@ def _soft_qp(lin: _Linearization, H: np.ndarray, f: np.ndarray, cache: _QPCache 
     box (``H``, tiny, only regularizes the step; ``f`` is zero), warm-started like the
     step's QP."""
     n, ne = lin.dlo.size, lin.he.size
-    A, bu, bl, sense = lin.qp_rows(idx)
+    A, bu, bl, sense = lin.qp_rows(idx, None if cache is None else cache.buf)
     sense[:n] = warm.bounds
-    sense[n:] = _SENSE_SOFT
-    sense[n + ne:] |= warm.rows[idx]
-    return _qp(H, f, A, bu, bl, sense, retry=True, cache=None if cache is None else (cache, lin.Jg, idx))
+    sense[n:n + ne] = _SENSE_SOFT
+    np.take(warm.rows, idx, out=sense[n + ne:], mode="clip")
+    sense[n + ne:] |= _SENSE_SOFT
+    return _qp(H, f, A, bu, bl, sense, retry=True, cache=None if cache is None else (cache, lin.point, idx))
 
 
 def _screened(solve_rows: Any, warm: _Warm, idx: np.ndarray, near: np.ndarray, gg: np.ndarray, Jg: Any,
-              ok: tuple[int, ...], rounds: int) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, bool]:
+              ok: tuple[int, ...], rounds: int,
+              ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, bool, np.ndarray | None]:
     """Solve with INEQ rows ``idx`` (``solve_rows(warm, idx) -> (d, flag, lam)``), adding
     the near rows whose linearization the step violates and re-solving, up to ``rounds``
     times; each solved round updates ``warm`` in place, so a re-solve starts from the
-    last solution's active set. Returns (rows, d, flag, lam, complete): complete is
-    False when rows were still missing after the last round (or no round ran)."""
+    last solution's active set. Returns (rows, d, flag, lam, complete, lg): complete is
+    False when rows were still missing after the last round (or no round ran); lg is
+    ``gg + Jg @ d``, every INEQ row linearized at the returned step (None when its QP
+    failed or no round ran), which the caller's model decrease needs as well."""
     d, flag, lam = np.zeros(0), -1, np.zeros(0)
     for k in range(rounds):
         d, flag, lam = solve_rows(warm, idx)
         if flag not in ok:
-            return idx, d, flag, lam, True
+            return idx, d, flag, lam, True, None
         warm.update(lam, idx)
-        missed = near & (gg + Jg @ d > 1e-9)
+        lg = gg + Jg @ d
+        missed = near & (lg > 1e-9)
         missed[idx] = False
         if not missed.any():
-            return idx, d, flag, lam, True
+            return idx, d, flag, lam, True, lg
         if k + 1 < rounds:  # idx stays the rows of the returned solution
             idx = np.union1d(idx, np.flatnonzero(missed))
-    return idx, d, flag, lam, False
+        else:
+            return idx, d, flag, lam, False, lg
+    return idx, d, flag, lam, False, None
 
 
 def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Tolerances(),  # noqa: B008
@@ -326,8 +381,10 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     types = np.asarray(nlp.types, np.int8)
     x = np.array(nlp.initial() if x0 is None else x0, dtype=float).ravel()
     n = x.size
-    s, e, g = types == SOS, types == EQ, types == INEQ
-    masks = (s, e, g)
+    # the rows of each type as slices where they are contiguous (views, no copies: psi's
+    # SOS rows are one run), else as index arrays (psi's INEQ rows are two runs)
+    s, e, g = rows = (_selector(types == SOS), _selector(types == EQ), _selector(types == INEQ))
+    ne, ng = int(np.count_nonzero(types == EQ)), int(np.count_nonzero(types == INEQ))
     bounds = getattr(nlp, "bounds", None)
     lo = np.broadcast_to(np.asarray(bounds[0], float), (n,)) if bounds is not None else np.full(n, -np.inf)
     hi = np.broadcast_to(np.asarray(bounds[1], float), (n,)) if bounds is not None else np.full(n, np.inf)
@@ -345,7 +402,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         evals += 1
         if has_dense and not large:  # small psi NLPs: skip the CSR round trip
             phi, Jd = nlp.evaluate_dense(z)
-            if not (np.isfinite(Jd).all() and np.isfinite(phi).all()):
+            if not (np.isfinite(phi).all() and np.isfinite(Jd).all()):
                 return None
             return np.asarray(phi, float), Jd
         phi, J = nlp.evaluate(z)
@@ -384,10 +441,9 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     its = 0
     restorations = 0
     trial_fault = False
-    ng = int(g.sum())
-    gi = np.flatnonzero(g)
+    gi = np.flatnonzero(types == INEQ)
     lam_rows = np.zeros(types.size)  # the last step QP's INEQ multipliers, per NLP row
-    qcache = None if large else _QPCache()  # DAQP's workspace, reused across same-data QPs
+    qcache = None if large else _QPCache(n, ne, ng)  # DAQP's workspace, reused across same-data QPs
     H_rest, f_rest = np.eye(n) * 1e-4, np.zeros(n)  # restoration's QP objective (fixed)
     step_warm = _Warm.empty(n, ng)  # active set of the last step QP: DAQP's warm start
     rest_warm = _Warm.empty(n, ng)  # the same for restoration QPs
@@ -396,41 +452,50 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     # start that is clearly infeasible begins with restoration: from the naive layout
     # of a large structure the first hard QP is nearly always infeasible, and DAQP
     # spends hundreds of active-set iterations proving it (5-11 ms at 60 objects)
-    hopeless = opt.restore_first and max(_viol(phi, masks)[1:]) > opt.restore_first_violation
+    hopeless = opt.restore_first and max(_viol(phi, rows)[1:]) > opt.restore_first_violation
     f_hist: list[float] = []  # f at the last consecutive feasible accepted steps
     def l1_merit(p: np.ndarray) -> float:
         """f + M (sum |h| + sum max(0, g)), with the current penalty M."""
         r_ = p[s]
-        return float(r_ @ r_) + M * (float(np.abs(p[e]).sum()) + float(np.maximum(p[g], 0.0).sum()))
+        return float(r_ @ r_) + M * ((float(np.abs(p[e]).sum()) if ne else 0.0)
+                                     + float(np.maximum(p[g], 0.0).sum()))
 
     def sq_violation(p: np.ndarray) -> float:
         """Restoration's merit: sum h^2 + sum max(0, g)^2."""
         h_, v_ = p[e], np.maximum(p[g], 0.0)
-        return float(h_ @ h_) + float(v_ @ v_)
+        return (float(h_ @ h_) if ne else 0.0) + float(v_ @ v_)
 
     point = None  # per accepted point: its rows split by type, |J_g|, the QP's H and f
+    npoints = 0
+    # |J_g| and (when the INEQ rows are not one run) J_g of the current point, written
+    # in place: fresh arrays of this size (1.6 MB each at 60 objects) cost page faults
+    # as well as the copy, ~0.3 ms per point measured there
+    gbuf = (None if large else np.empty((ng, n)), None if large or isinstance(g, slice) else np.empty((ng, n)))
     for its in range(1, opt.max_iterations + 1):
         if point is None or point[0] is not phi:  # a rejected step keeps the point's data
-            Js_, Jg_ = Jd[s], Jd[g]
-            H = 2.0 * (Js_.T @ Js_)
+            npoints += 1
+            Js_, Jg_, r_ = _take_rows(Jd, s), _take_rows(Jd, g, gbuf[1]), phi[s]
+            H = Js_.T @ Js_
+            H *= 2.0
             if large:  # clarabel takes it sparse
                 H = (H + sp.identity(n, format="csr") * (2.0 * opt.reg)).tocsr()
             else:
-                H[np.diag_indices(n)] += 2.0 * opt.reg
+                H.reshape(-1)[::n + 1] += 2.0 * opt.reg  # the diagonal, as a view
             C = nlp.curvature(x, lam_rows) if has_curv and lam_rows.any() else None
             if C is not None:
-                H = H + C
-            point = (phi, phi[s], Js_, phi[e], Jd[e], phi[g], Jg_, abs(Jg_), H,
-                     2.0 * np.asarray(Js_.T @ phi[s]).ravel())
+                H += C
+            point = (phi, r_, Js_, phi[e], _take_rows(Jd, e), phi[g], Jg_,
+                     abs(Jg_) if large else np.abs(Jg_, out=gbuf[0]), H, 2.0 * np.asarray(Js_.T @ r_).ravel())
         _, r, Js, he, Je, gg, Jg, absJg, H, fq = point
-        lin = _Linearization(r, Js, he, Je, gg, Jg, np.maximum(-delta, lo - x), np.minimum(delta, hi - x))
+        lin = _Linearization(r, Js, he, Je, gg, Jg, np.maximum(-delta, lo - x), np.minimum(delta, hi - x),
+                             npoints)
         reach = gg + absJg @ np.maximum(-lin.dlo, lin.dhi)
         near = reach > -opt.near_margin
         # screening: start with the rows close to active (or active before) and add any
         # other near row the step's linearization violates, re-solving (rarely needed)
         act = (np.flatnonzero(near & ((gg > -opt.screen) | (step_warm.rows != 0))) if opt.screen
                else np.flatnonzero(near))
-        act, d, flag, lam, complete = _screened(
+        act, d, flag, lam, complete, lin_g = _screened(
             partial(_hard_qp, lin, H, fq, qcache), step_warm, act, near, gg, Jg, (1,), 0 if hopeless else 4)
         if not complete:
             flag = -1  # still missing rows (or hopeless): treat like an infeasible linearization
@@ -446,10 +511,10 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             lr = r + Js @ d
             quad = 0.5 * float(d @ (C @ d)) if C is not None else 0.0
             pred = m0 - float(lr @ lr) - quad - M * (float(np.abs(he + Je @ d).sum())
-                                              + float(np.maximum(gg + Jg @ d, 0.0).sum()))
+                                              + float(np.maximum(lin_g, 0.0).sum()))
             if pred <= opt.rel_decrease_tol * (1.0 + abs(m0)):
                 status = "converged"
-                history.append(_entry(its, phi, masks, delta, "opt"))
+                history.append(_entry(its, _viol(phi, rows), delta, "opt"))
                 break
         else:
             # restoration: the least squared violation of the linearized rows within the
@@ -459,21 +524,21 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             # there are many: then screened like the hard QP
             many = int(near.sum()) > opt.restoration_screen_rows * n
             ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
-            _, d, flag, _, _ = _screened(partial(_soft_qp, lin, H_rest, f_rest, qcache), rest_warm, ract, near, gg, Jg,
-                                         (1, 2), 4 if many else 1)
+            _, d, flag, _, _, lin_g = _screened(partial(_soft_qp, lin, H_rest, f_rest, qcache), rest_warm, ract,
+                                                near, gg, Jg, (1, 2), 4 if many else 1)
             if flag not in (1, 2):
                 status = f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
                 break
             m0 = sq_violation(phi)
             le = he + Je @ d
-            lg = np.maximum(gg + Jg @ d, 0.0)
+            lg = np.maximum(lin_g, 0.0)
             left = float(le @ le) + float(lg @ lg)
             pred = m0 - left
             hopeless = left > 1e-3 * m0 + 1e-10  # the soft QP left (nearly) all of it
             if m0 <= 1e-16 or pred <= 1e-9 * m0 or (
                     restorations > opt.restoration_patience and pred < opt.restoration_progress * m0):
                 status = "infeasible (restoration stalled)"
-                history.append(_entry(its, phi, masks, delta, "restore"))
+                history.append(_entry(its, _viol(phi, rows), delta, "restore"))
                 break
         evn = evaluate(x + d)
         trial_fault = evn is None  # a NaN/Inf trial is rejected like a bad step
@@ -488,7 +553,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 # constraints' curvature, so re-solve with the rows' values at the trial
                 # point, shifted back by the linear part, and try the corrected step
                 # (warm-started from the step's own active set)
-                lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi)
+                lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi, npoints)
                 d2, flag2, _ = _hard_qp(lin2, H, fq, qcache, step_warm, act)
                 if flag2 == 1:
                     ev2 = evaluate(x + d2)
@@ -498,7 +563,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                             d, evn, mn, ratio = d2, ev2, m2, (m0 - m2) / pred
         dn = float(np.abs(d).max())
         accepted = ratio > opt.accept
-        f_prev = float(phi[s] @ phi[s])
+        f_prev = float(r @ r)  # (r: the SOS rows of phi, the point's)
         if accepted:
             x = x + d
             phi, Jd = evn  # type: ignore[misc]
@@ -506,7 +571,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 delta = min(2.0 * delta, opt.trust_max)
         if ratio < 0.25:
             delta = min(delta, opt.shrink * dn)
-        history.append(_entry(its, phi, masks, delta, "restore" if restoration else "opt"))
+        viol = _viol(phi, rows)
+        history.append(_entry(its, viol, delta, "restore" if restoration else "opt"))
         if accepted and not restoration and dn < opt.step_tol:
             status = "converged"
             break
@@ -514,8 +580,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             # feasible with margin and the cost settled: what remains is polishing the
             # last 1e-4 of violation, which shrinks ~2x per step (measured: a third of all
             # iterations on random tower rollouts) and moves f by less than f_tol
-            _, me, mi = _viol(phi, masks)
-            f_now = float(phi[s] @ phi[s])
+            f_now, me, mi = viol
             feasible_now = max(me, mi) <= opt.good_enough_violation
             if feasible_now:
                 f_hist.append(f_now)
@@ -535,15 +600,39 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     return result(phi, its, status)
 
 
-def _viol(phi: np.ndarray, rows: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[float, float, float]:
-    """:func:`hybrid.komo.nlp.violations` with the row masks computed once per solve."""
+def _viol(phi: np.ndarray, rows: tuple[Any, Any, Any]) -> tuple[float, float, float]:
+    """:func:`hybrid.komo.nlp.violations` with the rows of each type found once per solve
+    (:func:`_selector`)."""
     s, e, g = rows
     r, h, v = phi[s], phi[e], phi[g]
     return (float(r @ r), float(np.abs(h).max()) if h.size else 0.0,
             float(max(0.0, v.max())) if v.size else 0.0)
 
 
-def _entry(it: int, phi: np.ndarray, rows: tuple, delta: float, mode: str) -> dict:
-    sos, me, mi = _viol(phi, rows)
+def _entry(it: int, viol: tuple[float, float, float], delta: float, mode: str) -> dict:
+    sos, me, mi = viol
     return {"outer": it, "inner": 1, "sos": sos, "max_eq": me, "max_ineq": mi, "trust": delta,
             "mode": mode}
+
+
+def _selector(mask: np.ndarray) -> slice | np.ndarray:
+    """The rows of ``mask``: a slice when they are one contiguous run (then ``phi[sel]``
+    and ``J[sel]`` are views, no copy), else their indices (a copy in one gather, where a
+    boolean mask would first find the indices every time)."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return slice(0, 0)
+    if idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+def _take_rows(J: Any, sel: slice | np.ndarray, out: np.ndarray | None = None) -> Any:
+    """Rows ``sel`` (:func:`_selector`) of a dense or sparse Jacobian; dense rows by index
+    are written into ``out`` when given."""
+    if isinstance(sel, slice) or sp.issparse(J):
+        return J[sel]
+    if out is None:
+        return J.take(sel, axis=0)
+    return np.take(J, sel, axis=0, out=out, mode="clip")  # ('clip' skips numpy's bounds copy)
+

@@ -177,7 +177,7 @@ class CurvedNLP(FnNLP):
 
 
 def test_constraint_curvature_is_used_and_reaches_the_optimum_sooner():
-    opts = dict(step_tol=1e-9, rel_decrease_tol=1e-14, good_enough_violation=0.0, max_iterations=200)
+    opts = {"step_tol": 1e-9, "rel_decrease_tol": 1e-14, "good_enough_violation": 0.0, "max_iterations": 200}
     plain_nlp, curved_nlp = CurvedNLP(), CurvedNLP()
     plain = solve_sqp(plain_nlp, options=SQPOptions(curvature=False, **opts))
     curved = solve_sqp(curved_nlp, options=SQPOptions(**opts))
@@ -199,3 +199,80 @@ def test_a_clearly_infeasible_start_takes_a_restoration_step_first(first):
     assert res.feasible
     np.testing.assert_allclose(res.x, [0.5, 0.5], atol=1e-5)
     assert res.history[0]["mode"] == ("restore" if first else "opt")
+
+
+@PATHS
+@pytest.mark.parametrize("seed", [0, 1])
+def test_interleaved_row_types_match_slsqp(seed, dense_max):
+    # the problem of test_nonlinear_constrained_problem_matches_slsqp with its rows
+    # interleaved (SOS, INEQ, SOS, EQ, SOS, INEQ): no type is one contiguous run, so the
+    # solver gathers every type's rows by index instead of slicing them
+    def phi(x):
+        return np.array([10.0 * (x[1] - x[0] ** 2), x[0] ** 2 + x[1] ** 2 - 0.8, 1.0 - x[0],
+                         x[2] - x[0] * x[1], 0.5 * (x[2] - 0.3), x[0] - 0.9])
+
+    def jac(x):
+        return np.array([[-20.0 * x[0], 10.0, 0.0], [2 * x[0], 2 * x[1], 0.0], [-1.0, 0.0, 0.0],
+                         [-x[1], -x[0], 1.0], [0.0, 0.0, 0.5], [1.0, 0.0, 0.0]])
+
+    types = [SOS, INEQ, SOS, EQ, SOS, INEQ]
+    x0 = np.random.default_rng(seed).uniform(-0.5, 0.5, 3)
+    ours = solve_sqp(FnNLP(phi, jac, types, x0), options=SQPOptions(
+        step_tol=1e-9, rel_decrease_tol=1e-14, max_iterations=300, good_enough_violation=0.0,
+        dense_max_dim=dense_max))
+    ref = _slsqp(phi, jac, types, x0)
+    assert ref.success and ours.feasible
+    assert ours.sos == pytest.approx(ref.fun, abs=1e-6)
+    np.testing.assert_allclose(ours.x, ref.x, atol=1e-4)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_jacobian_entry_is_a_numerical_fault(bad):
+    # phi is finite: only the Jacobian's check can catch it
+    J = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    J[2, 1] = bad
+    nlp = FnNLP(lambda x: np.array([x[0], x[1], x[0] + x[1] - 1.0]), lambda x: J, [SOS, SOS, INEQ], [0.0, 0.0])
+    res = solve_sqp(nlp)
+    assert not res.feasible and res.status == "numerical-fault: NaN/Inf at the initial point"
+
+
+def test_row_selectors_slice_contiguous_rows_and_index_the_others():
+    from hybrid.komo.sqp import _selector, _take_rows
+
+    J = np.arange(24.0).reshape(6, 4)
+    for mask in ([0, 1, 1, 1, 0, 0], [1, 0, 1, 0, 0, 1], [0] * 6, [1] * 6):
+        mask = np.array(mask, bool)
+        sel = _selector(mask)
+        assert isinstance(sel, slice) == (mask.sum() == 0 or np.ptp(np.flatnonzero(mask)) + 1 == mask.sum())
+        np.testing.assert_array_equal(_take_rows(J, sel), J[mask])
+        np.testing.assert_array_equal(_take_rows(sp.csr_matrix(J), sel).toarray(), J[mask])
+        out = np.empty((int(mask.sum()), 4))
+        np.testing.assert_array_equal(_take_rows(J, sel, out), J[mask])
+
+
+def test_active_flags_mark_the_bound_each_multiplier_is_active_at():
+    from hybrid.komo.sqp import _SENSE_ACTIVE, _SENSE_LOWER, _active_flags
+
+    lam = np.array([0.5, -0.25, 0.0, -0.0, 1e-300, -1e-300, np.nan])
+    expected = [_SENSE_ACTIVE, _SENSE_ACTIVE | _SENSE_LOWER, 0, 0, _SENSE_ACTIVE, _SENSE_ACTIVE | _SENSE_LOWER, 0]
+    flags = _active_flags(lam)
+    assert flags.dtype == np.int32
+    np.testing.assert_array_equal(flags, expected)
+
+
+@pytest.mark.parametrize("ne", [0, 2])
+def test_qp_rows_in_buffers_equal_the_stacked_arrays(ne):
+    from hybrid.komo.sqp import _Linearization, _QPBuffers
+
+    rng = np.random.default_rng(ne)
+    n, ng = 3, 6
+    lin = _Linearization(rng.normal(size=2), rng.normal(size=(2, n)), rng.normal(size=ne), rng.normal(size=(ne, n)),
+                         rng.normal(size=ng), rng.normal(size=(ng, n)), -rng.uniform(size=n), rng.uniform(size=n), 1)
+    buf = _QPBuffers(n, ne, ng)
+    for idx in (np.array([0, 2, 5]), np.arange(ng), np.zeros(0, np.int64), np.array([4])):
+        ref = lin.qp_rows(idx)
+        got = lin.qp_rows(idx, buf)
+        for a, b in zip(ref, got):
+            assert a.shape == b.shape and a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
+        assert got[0].flags.c_contiguous and all(v.flags.c_contiguous for v in got[1:])
