@@ -195,6 +195,7 @@ class StabilityBlock(Block):
         # evaluate()'s index sets: round groups (one row each) and rectangle rows
         rnd = np.flatnonzero(self.kind != RECT)
         self._gR, self._rowR = rnd, starts[rnd]
+        self._WR = self.W[rnd]  # curvature()'s mass weights of the round groups
         self._aR, self._bR, self._rhoR = self.reg[rnd, 0], self.reg[rnd, 1], self.rho[rnd]
         rx = np.flatnonzero(self.kind[self.row_group] == RECT)
         gx, sub = self.row_group[rx], self.row_sub[rx]
@@ -263,18 +264,21 @@ class StabilityBlock(Block):
         rejected (trust boxes of ~1e-3 m). Rectangle rows (bilinear in yaw) get none."""
         coef = np.zeros(self.n_rows)
         uvals = np.zeros(self.ent_row.size)
-        if not self._rowR.size:
+        on = np.flatnonzero(w[self._rowR] > 0.0)  # the rows it gives a term (c > 0)
+        if not on.size:
             return uvals, coef
-        com = self.W[self._gR] @ P[:, :2]
-        a = P[self._aR, :2]
-        e = P[self._bR, :2] - a
+        # the centres of mass of every round group as evaluate() forms them (the same
+        # product, so the same bits), the rest only for the rows with weight
+        com = (self._WR @ P[:, :2])[on]
+        a = P[self._aR[on], :2]
+        e = P[self._bR[on], :2] - a
         ee = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
         t = np.where(ee > 1e-12, ((com - a) * e).sum(axis=1) / np.maximum(ee, 1e-12), 0.0)
         t = np.minimum(np.maximum(t, 0.0), 1.0)
         v = com - (a + t[:, None] * e)
         dist = np.sqrt((v * v).sum(axis=1) + EPS_LEN)
-        rows = self._rowR
-        coef[rows] = np.maximum(w[rows], 0.0) * self.scale / dist
+        rows = self._rowR[on]
+        coef[rows] = w[rows] * self.scale / dist
         tang = np.zeros((self.n_rows, 2))
         tang[rows, 0], tang[rows, 1] = -v[:, 1] / dist, v[:, 0] / dist
         tr = np.zeros(self.n_rows)
