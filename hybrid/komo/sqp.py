@@ -171,8 +171,10 @@ class _QPCache:
     known by the linearization point's number and their indices: the Jacobian's rows
     live in buffers reused from point to point, so the arrays' identity would not do."""
 
-    def __init__(self, n: int, ne: int, ng: int) -> None:
-        self.buf = _QPBuffers(n, ne, ng)  # the arrays its QPs are built in (see _QPBuffers)
+    def __init__(self, n: int, ne: int, ng: int, dense: bool = True) -> None:
+        # the arrays its QPs are built in (see _QPBuffers); none for clarabel's sparse QPs
+        self.buf = _QPBuffers(n, ne, ng) if dense else None
+        self._triu: list[tuple[Any, Any]] = []
         self.model: Any = None
         self.H: Any = None
         self.f: Any = None
@@ -193,6 +195,17 @@ class _QPCache:
         x, _, flag, info = self.model.solve()
         return x, int(flag), info
 
+    def triu(self, H: Any) -> Any:
+        """clarabel's upper triangle of ``H`` (COO), for the last two Hessians (restoration's
+        fixed one and the current point's): building it from restoration's dense H cost
+        ~0.6 ms per QP at 100 objects, 6% of a solve."""
+        for key, Pu in self._triu:
+            if key is H:
+                return Pu
+        Pu = sp.triu(H if sp.issparse(H) else sp.csr_matrix(H), format="coo")
+        self._triu = [(H, Pu), *self._triu[:1]]
+        return Pu
+
 
 def _qp(H: np.ndarray, f: np.ndarray, A: Any, bu: np.ndarray, bl: np.ndarray,
         sense: np.ndarray, retry: bool = False, cache: tuple[_QPCache, int, np.ndarray] | None = None,
@@ -204,7 +217,7 @@ def _qp(H: np.ndarray, f: np.ndarray, A: Any, bu: np.ndarray, bl: np.ndarray,
     point number ``point``, and the workspace is reused when H, f, point and idx are
     those of its last QP."""
     if sp.issparse(A):
-        return _qp_clarabel(H, f, A, bu, bl, sense)
+        return _qp_clarabel(H, f, A, bu, bl, sense, None if cache is None else cache[0])
     import daqp
 
     if cache is not None:
@@ -218,7 +231,7 @@ def _qp(H: np.ndarray, f: np.ndarray, A: Any, bu: np.ndarray, bl: np.ndarray,
 
 
 def _qp_clarabel(H: Any, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray, bl: np.ndarray,
-                 sense: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+                 sense: np.ndarray, cache: _QPCache | None = None) -> tuple[np.ndarray, int, np.ndarray]:
     import clarabel
 
     n, m = f.size, A.shape[0]
@@ -247,7 +260,7 @@ def _qp_clarabel(H: Any, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray, bl: np
         off += int(mask.sum())
     Acl = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                         shape=(off, n + k))
-    Pu = sp.triu(H if sp.issparse(H) else sp.csr_matrix(H), format="coo")
+    Pu = cache.triu(H) if cache is not None else sp.triu(H if sp.issparse(H) else sp.csr_matrix(H), format="coo")
     P = sp.csc_matrix((np.concatenate([Pu.data, np.ones(k)]),
                        (np.concatenate([Pu.row, n + np.arange(k)]), np.concatenate([Pu.col, n + np.arange(k)]))),
                       shape=(n + k, n + k))
@@ -443,7 +456,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     trial_fault = False
     gi = np.flatnonzero(types == INEQ)
     lam_rows = np.zeros(types.size)  # the last step QP's INEQ multipliers, per NLP row
-    qcache = None if large else _QPCache(n, ne, ng)  # DAQP's workspace, reused across same-data QPs
+    # DAQP's workspace, reused across same-data QPs (clarabel's path: the Hessians' triangles)
+    qcache = _QPCache(n, ne, ng, dense=not large)
     H_rest, f_rest = np.eye(n) * 1e-4, np.zeros(n)  # restoration's QP objective (fixed)
     step_warm = _Warm.empty(n, ng)  # active set of the last step QP: DAQP's warm start
     rest_warm = _Warm.empty(n, ng)  # the same for restoration QPs

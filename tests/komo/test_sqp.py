@@ -276,3 +276,19 @@ def test_qp_rows_in_buffers_equal_the_stacked_arrays(ne):
             assert a.shape == b.shape and a.dtype == b.dtype
             np.testing.assert_array_equal(a, b)
         assert got[0].flags.c_contiguous and all(v.flags.c_contiguous for v in got[1:])
+
+
+def test_clarabel_triangles_are_kept_for_the_last_two_hessians():
+    from hybrid.komo.sqp import _QPCache
+
+    cache = _QPCache(3, 0, 2, dense=False)
+    assert cache.buf is None
+    H1, H2, H3 = np.eye(3) * 1e-4, sp.csr_matrix(np.array([[2.0, 1.0, 0.0], [1.0, 3.0, 0.0], [0.0, 0.0, 1.0]])), np.eye(3)
+    P1 = cache.triu(H1)
+    np.testing.assert_array_equal(P1.toarray(), np.triu(H1))
+    P2 = cache.triu(H2)
+    np.testing.assert_array_equal(P2.toarray(), np.triu(H2.toarray()))
+    assert cache.triu(H1) is P1 and cache.triu(H2) is P2  # the same Hessian objects: kept
+    cache.triu(H3)
+    assert cache.triu(H2) is P2 and cache.triu(H1) is not P1  # only the last two
+    assert cache.triu(np.eye(3) * 1e-4) is not cache.triu(H1)  # equal values, another object: rebuilt
