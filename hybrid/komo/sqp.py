@@ -195,16 +195,16 @@ class _QPCache:
         x, _, flag, info = self.model.solve()
         return x, int(flag), info
 
-    def triu(self, H: Any) -> Any:
-        """clarabel's upper triangle of ``H`` (COO), for the last two Hessians (restoration's
-        fixed one and the current point's): building it from restoration's dense H cost
-        ~0.6 ms per QP at 100 objects, 6% of a solve."""
-        for key, Pu in self._triu:
+    def triu(self, H: Any) -> sp.csc_matrix:
+        """:func:`_triu_csc` of ``H``, kept for the last two Hessians (restoration's fixed
+        one and the current point's): building it from restoration's dense H cost ~0.6 ms
+        per QP at 100 objects, 6% of a solve."""
+        for key, Pc in self._triu:
             if key is H:
-                return Pu
-        Pu = sp.triu(H if sp.issparse(H) else sp.csr_matrix(H), format="coo")
-        self._triu = [(H, Pu), *self._triu[:1]]
-        return Pu
+                return Pc
+        Pc = _triu_csc(H)
+        self._triu = [(H, Pc), *self._triu[:1]]
+        return Pc
 
 
 def _qp(H: np.ndarray, f: np.ndarray, A: Any, bu: np.ndarray, bl: np.ndarray,
@@ -260,10 +260,11 @@ def _qp_clarabel(H: Any, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray, bl: np
         off += int(mask.sum())
     Acl = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                         shape=(off, n + k))
-    Pu = cache.triu(H) if cache is not None else sp.triu(H if sp.issparse(H) else sp.csr_matrix(H), format="coo")
-    P = sp.csc_matrix((np.concatenate([Pu.data, np.ones(k)]),
-                       (np.concatenate([Pu.row, n + np.arange(k)]), np.concatenate([Pu.col, n + np.arange(k)]))),
-                      shape=(n + k, n + k))
+    # P = [triu(H) 0; 0 I_k] in CSC, the slacks' columns appended to triu(H)'s (the arrays
+    # a COO -> CSC conversion of the stacked entries gives, without its sort)
+    Pc = cache.triu(H) if cache is not None else _triu_csc(H)
+    P = sp.csc_matrix((np.concatenate([Pc.data, np.ones(k)]), np.concatenate([Pc.indices, n + np.arange(k)]),
+                       np.concatenate([Pc.indptr, Pc.indptr[-1] + np.arange(1, k + 1)])), shape=(n + k, n + k))
     q = np.concatenate([f, np.zeros(k)]) if k else f
     ne_ = int(eq.sum())
     cones = [clarabel.ZeroConeT(ne_)] if ne_ else []
@@ -287,6 +288,11 @@ def _qp_clarabel(H: Any, f: np.ndarray, A: sp.csr_matrix, bu: np.ndarray, bl: np
     lam[lo] -= dual[ne_ + nu:]
     lam[np.abs(lam) < 1e-8] = 0.0  # interior point: tiny duals are inactive rows
     return z, (2 if k else 1), lam
+
+
+def _triu_csc(H: Any) -> sp.csc_matrix:
+    """The upper triangle of ``H`` (dense or sparse) as clarabel's P takes it."""
+    return sp.triu(H if sp.issparse(H) else sp.csr_matrix(H), format="coo").tocsc()
 
 
 def _active_flags(lam: np.ndarray) -> np.ndarray:

@@ -286,9 +286,32 @@ def test_clarabel_triangles_are_kept_for_the_last_two_hessians():
     H1, H2, H3 = np.eye(3) * 1e-4, sp.csr_matrix(np.array([[2.0, 1.0, 0.0], [1.0, 3.0, 0.0], [0.0, 0.0, 1.0]])), np.eye(3)
     P1 = cache.triu(H1)
     np.testing.assert_array_equal(P1.toarray(), np.triu(H1))
+    assert P1.format == "csc"
     P2 = cache.triu(H2)
     np.testing.assert_array_equal(P2.toarray(), np.triu(H2.toarray()))
     assert cache.triu(H1) is P1 and cache.triu(H2) is P2  # the same Hessian objects: kept
     cache.triu(H3)
     assert cache.triu(H2) is P2 and cache.triu(H1) is not P1  # only the last two
     assert cache.triu(np.eye(3) * 1e-4) is not cache.triu(H1)  # equal values, another object: rebuilt
+
+
+def test_clarabel_objective_matrix_equals_the_stacked_coo_conversion():
+    # P = [triu(H) 0; 0 I_k] from triu(H)'s CSC arrays with the slack columns appended: the
+    # arrays scipy's COO -> CSC conversion of the stacked entries gives (clarabel sees the same)
+    from hybrid.komo.sqp import _triu_csc
+
+    rng = np.random.default_rng(0)
+    for t in range(20):
+        n, k = int(rng.integers(1, 20)), int(rng.integers(0, 25))
+        A = sp.random(n + 5, n, density=0.3, random_state=t, format="csr")
+        H = (A.T @ A).tocsr() if t % 2 else (A.T @ A).toarray()
+        Pu = sp.triu(H if sp.issparse(H) else sp.csr_matrix(H), format="coo")
+        ar = n + np.arange(k)
+        ref = sp.csc_matrix((np.concatenate([Pu.data, np.ones(k)]), (np.concatenate([Pu.row, ar]),
+                             np.concatenate([Pu.col, ar]))), shape=(n + k, n + k))
+        Pc = _triu_csc(H)
+        got = sp.csc_matrix((np.concatenate([Pc.data, np.ones(k)]), np.concatenate([Pc.indices, ar]),
+                             np.concatenate([Pc.indptr, Pc.indptr[-1] + np.arange(1, k + 1)])), shape=(n + k, n + k))
+        assert got.data.tobytes() == ref.data.tobytes()
+        np.testing.assert_array_equal(got.indices, ref.indices)
+        np.testing.assert_array_equal(got.indptr, ref.indptr)
