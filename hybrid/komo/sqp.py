@@ -41,6 +41,7 @@ same strict per-constraint feasibility rule.
 
 from __future__ import annotations
 
+import inspect
 import time
 from dataclasses import dataclass
 from functools import partial
@@ -416,11 +417,17 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     has_dense = callable(getattr(type(nlp), "evaluate_dense", None))
     has_curv = opt.curvature and not large and callable(getattr(type(nlp), "curvature", None))
 
-    def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    # three Jacobian buffers when evaluate_dense takes out=: the current point's, a
+    # trial's and a second-order correction's (each call names its slot; accepting a
+    # trial makes its slot current), so no evaluation allocates a fresh dense J
+    jbufs = (None if not has_dense or large or "out" not in inspect.signature(nlp.evaluate_dense).parameters
+             else [np.zeros((types.size, n)) for _ in range(3)])
+
+    def evaluate(z: np.ndarray, slot: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
         nonlocal evals
         evals += 1
         if has_dense and not large:  # small psi NLPs: skip the CSR round trip
-            phi, Jd = nlp.evaluate_dense(z)
+            phi, Jd = (nlp.evaluate_dense(z) if jbufs is None else nlp.evaluate_dense(z, out=jbufs[slot]))
             if not (np.isfinite(phi).all() and np.isfinite(Jd).all()):
                 return None
             return np.asarray(phi, float), Jd
@@ -448,7 +455,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                            outer_iterations=its, evaluations=evals, time_s=time.perf_counter() - t0,
                            status=status, history=history)
 
-    ev = evaluate(x)
+    cur = 0  # the Jacobian buffer of the current point
+    ev = evaluate(x, cur)
     if ev is None:
         return result(None, 0, "numerical-fault: NaN/Inf at the initial point")
     phi, Jd = ev
@@ -560,7 +568,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 status = "infeasible (restoration stalled)"
                 history.append(_entry(its, _viol(phi, rows), delta, "restore"))
                 break
-        evn = evaluate(x + d)
+        evn_slot = (cur + 1) % 3
+        evn = evaluate(x + d, evn_slot)
         trial_fault = evn is None  # a NaN/Inf trial is rejected like a bad step
         if evn is None:
             ratio, mn = -1.0, np.inf
@@ -576,17 +585,19 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi, npoints)
                 d2, flag2, _ = _hard_qp(lin2, H, fq, qcache, step_warm, act)
                 if flag2 == 1:
-                    ev2 = evaluate(x + d2)
+                    ev2 = evaluate(x + d2, (cur + 2) % 3)
                     if ev2 is not None:
                         m2 = l1_merit(ev2[0])
                         if (m0 - m2) / pred > opt.accept:
                             d, evn, mn, ratio = d2, ev2, m2, (m0 - m2) / pred
+                            evn_slot = (cur + 2) % 3
         dn = float(np.abs(d).max())
         accepted = ratio > opt.accept
         f_prev = float(r @ r)  # (r: the SOS rows of phi, the point's)
         if accepted:
             x = x + d
             phi, Jd = evn  # type: ignore[misc]
+            cur = evn_slot
             if ratio > opt.expand and dn > 0.9 * delta:
                 delta = min(2.0 * delta, opt.trust_max)
         if ratio < 0.25:

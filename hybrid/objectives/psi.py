@@ -135,13 +135,35 @@ class PsiNLP:
         vals = np.bincount(target, weights=data, minlength=nnz + 1)[:nnz]
         return phi, self._csr(vals)
 
-    def evaluate_dense(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def evaluate_dense(self, x: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Residuals and the Jacobian as a dense array: one ``bincount`` over flat
-        (row, column) slots, for dense solvers on small NLPs (no CSR built and undone)."""
+        (row, column) slots, for dense solvers on small NLPs (no CSR built and undone).
+
+        ``out``: an (m, dim) array that is zero outside the Jacobian's pattern (zeros
+        at first, then only ever written by this method of this NLP): only the
+        pattern's slots are written, with the same sums. Why: a fresh dense Jacobian
+        per call (1.6 MB at 60 objects) cost more in page faults and zeroing than the
+        evaluation itself inside the SQP's loop (0.88 against 0.28 ms measured)."""
         phi, jacs = self.residuals(x)
         data = np.concatenate(jacs) if jacs else np.zeros(0)
-        J = np.bincount(self._flat, weights=data, minlength=self.m * self._dim + 1)
-        return phi, J[: self.m * self._dim].reshape(self.m, self._dim)
+        if out is None:
+            J = np.bincount(self._flat, weights=data, minlength=self.m * self._dim + 1)
+            return phi, J[: self.m * self._dim].reshape(self.m, self._dim)
+        slots, inverse = self._dense_slots
+        vals = np.bincount(inverse, weights=data, minlength=slots.size + 1)
+        out.reshape(-1)[slots] = vals[: slots.size]
+        return phi, out
+
+    @cached_property
+    def _dense_slots(self) -> tuple[np.ndarray, np.ndarray]:
+        """(the pattern's distinct flat slots, entry -> index among them; entries on
+        constants -> one past the end): the same per-slot sums as the bincount over
+        flat slots (a bin adds its entries in entry order either way)."""
+        end = self.m * self._dim
+        uniq, inverse = np.unique(self._flat, return_inverse=True)
+        slots = uniq[uniq < end]
+        inverse = np.where(uniq[inverse] < end, inverse, slots.size)
+        return slots, inverse.astype(np.int64).ravel()
 
     def curvature(self, x: np.ndarray, w: np.ndarray) -> np.ndarray:
         """A PSD approximation of ``sum_i w_i Hess(phi_i)`` (dense, n x n) for

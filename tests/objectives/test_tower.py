@@ -56,6 +56,7 @@ def test_jacobian_matches_central_differences(name):
     ks = structure(sup)
     nlp = TowerObjective().build(ks, geo)
     rng = np.random.default_rng(1)
+    buf = np.zeros((len(nlp.types), nlp.dim))
     for _ in range(4):
         x = random_start(nlp.space, rng)
         phi, J = nlp.evaluate(x)
@@ -64,6 +65,11 @@ def test_jacobian_matches_central_differences(name):
         phi_d, J_d = nlp.evaluate_dense(x)  # the dense path the SQP uses: the same numbers
         np.testing.assert_array_equal(phi_d, phi)
         np.testing.assert_allclose(J_d, J.toarray(), rtol=0, atol=1e-15)
+        # into a reused buffer (the SQP's): the same bits, and the buffer itself returned
+        phi_o, J_o = nlp.evaluate_dense(x, out=buf)
+        assert J_o is buf
+        np.testing.assert_array_equal(phi_o, phi_d)
+        np.testing.assert_array_equal(J_o, J_d)
     # every kind of term is present and typed
     assert set(nlp.row_slices) >= {"support", "spread", "center"} or name != "mixed"
     assert (nlp.types == INEQ).any() and (nlp.types == SOS).any() and not (nlp.types == EQ).any()
