@@ -13,8 +13,9 @@ Level 1 (end space), level 2 (keyframes) and level 3 (full path) all produce
 objects satisfying :class:`NLP`; :func:`hybrid.komo.solver.solve` solves any of them.
 
 Optional methods a solver uses when the NLP's class defines them (level 1's psi
-does; see :mod:`hybrid.komo.sqp`): ``evaluate_dense(x) -> (phi, J as a dense
-array)`` for small NLPs, and ``curvature(x, w) -> (dim, dim) PSD array``, an
+does; see :mod:`hybrid.komo.sqp`): ``evaluate_dense(x[, out]) -> (phi, J as a
+dense array)`` for small NLPs (``out``, when accepted, is a buffer reused across
+calls), and ``curvature(x, w) -> (dim, dim) PSD array``, an
 approximation of ``sum_i w_i Hess(phi_i)`` for multipliers ``w >= 0`` (the
 constraints' part of the Lagrangian's Hessian).
 """
