@@ -33,7 +33,15 @@ progress at a clearly positive violation, the problem is reported infeasible
 it can reach zero within the trust box (``g + |J| delta >= 0``), and the first QP
 of a step only with the rows close to active (others are added if the step
 violates them), which keeps the QPs small. Search needs f to ~1e-3, so a solve
-also ends once it is feasible with margin and f has settled.
+also ends once it is feasible with margin and f has settled. A clearly infeasible
+start begins with restoration (its hard QP is nearly always infeasible).
+
+What a solve reuses, since at these sizes allocation and setup cost as much as
+the arithmetic: DAQP's workspace when a QP repeats the previous one's data but
+for its bounds (a second-order correction, a rejected step), three dense
+Jacobian buffers in rotation (``evaluate_dense(x, out=)``), and the QP arrays.
+Where the remaining time goes, and which alternatives were measured and
+rejected: ``docs/level1.md``.
 
 Reports the same :class:`~hybrid.komo.nlp.SolveResult` as the AL solver, with the
 same strict per-constraint feasibility rule.
@@ -80,8 +88,8 @@ class SQPOptions:
     f_tol: float = 1e-4  # (0 disables the rule: polish to step_tol / rel_decrease_tol)
     f_window: int = 5  # ...or f fell by less than f_window_tol (relative) over this many
     f_window_tol: float = 1e-3  # feasible steps (a sub-tower sliding along a flat valley)
-    dense_max_dim: int = 200  # above: sparse Jacobians and clarabel for the QPs (DAQP's dense
-    # active set costs 80-300 ms per QP at 250 variables and 1-3k rows; clarabel 10-50 ms)
+    dense_max_dim: int = 200  # above: sparse Jacobians and clarabel for the QPs (measured at
+    # 100 objects, ~230 variables: DAQP, warm-started, 3x slower per end state than clarabel)
     shrink: float = 0.3  # a poor step (ratio < 0.25) shrinks the box to this times its length
     # (measured against 0.5: 15% fewer iterations on random rollouts, the same feasible set)
     curvature: bool = True  # add the NLP's constraint curvature (``nlp.curvature``) to the QP Hessian
