@@ -97,6 +97,15 @@ class SQPOptions:
     restore_first: bool = True  # a start violating a row by more than this...
     restore_first_violation: float = 5e-3  # ...takes a restoration step first
     restoration_screen_rows: float = 4.0  # restoration QPs screened above this many near rows per variable
+    newton_restoration_dim: int = 80  # above this many variables, restoration by semismooth Newton
+    # with the constraints' curvature (:func:`_newton_restoration`) instead of DAQP's soft QP.
+    # Measured on random full rollouts (min of 2 repeats per end state): 40 / 60 / 100 objects
+    # 36 -> 21, 116 -> 64, 246 -> 200 ms, iterations 202 -> 147, 166 -> 94, 80 -> 50; feasible
+    # structures on 32 fresh end states each at 35 / 40 / 50 objects: 15 / 12 / 7 against the
+    # soft QP's 14 / 11 / 6. Below ~80 variables (30 objects) the soft QP is faster, and the
+    # Newton steps found one feasible structure fewer there
+    newton_restoration_steps: int = 5  # Newton steps per restoration step (3 is faster but finds fewer
+    # feasible structures at 40-50 objects: 9 and 3 of 32 against 11 and 6; 5: 12 and 7; 10: slower)
     restoration_patience: int = 3  # after this many restoration steps...
     restoration_progress: float = 0.05  # ...infeasible once a step predicts less than this
     # fraction of decrease of the squared violation (measured: 2-3x fewer iterations on
@@ -360,6 +369,50 @@ def _soft_qp(lin: _Linearization, H: np.ndarray, f: np.ndarray, cache: _QPCache 
     return _qp(H, f, A, bu, bl, sense, retry=True, cache=None if cache is None else (cache, lin.point, idx))
 
 
+def _newton_restoration(H: np.ndarray, A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                        steps: int) -> np.ndarray:
+    """min 1/2 d'Hd + 1/2 sum (A d - b)_+^2 over lo <= d <= hi (H positive definite),
+    by semismooth Newton over the set V of positive rows: each step is the box QP of
+    V's least squares (DAQP with simple bounds only: no row enters its active set,
+    so a step costs ~one factorization), then a backtracking search on the true
+    objective; ``steps`` of them at most (restoration needs descent, not the exact
+    minimizer). Why not DAQP's soft constraints: they minimize the violation
+    lexicographically, so the constraints' curvature in H cannot enter, and at 60
+    objects each soft QP changed its active set 100-250 times (3-5 ms)."""
+    import daqp
+
+    n = H.shape[0]
+    d = np.zeros(n)
+
+    def objective(z: np.ndarray) -> float:
+        v = np.maximum(A @ z - b, 0.0)
+        return 0.5 * float(z @ (H @ z)) + 0.5 * float(v @ v)
+
+    q = objective(d)
+    V = b < 0.0  # rows positive at d = 0: the violated ones
+    none = np.zeros((0, n))
+    sense = np.zeros(n, np.int32)
+    for _ in range(steps):
+        AV = A[V]
+        x, _, flag, info = daqp.solve(H + AV.T @ AV, -(AV.T @ b[V]), none, hi.copy(), lo.copy(), sense)
+        if flag < 0:
+            break
+        sense = _active_flags(np.asarray(info["lam"], float))  # the next box QP's warm start
+        step = np.asarray(x, float) - d
+        t, qn = 1.0, objective(d + step)
+        while qn > q and t > 1e-6:
+            t *= 0.5
+            qn = objective(d + t * step)
+        if qn > q:
+            break
+        d, q = d + t * step, qn
+        Vn = A @ d - b > 0.0
+        if t == 1.0 and np.array_equal(Vn, V):
+            break  # d is this V's box minimizer and V is d's positive set: the minimizer
+        V = Vn
+    return d
+
+
 def _screened(solve_rows: Any, warm: _Warm, idx: np.ndarray, near: np.ndarray, gg: np.ndarray, Jg: Any,
               ok: tuple[int, ...], rounds: int,
               ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, bool, np.ndarray | None]:
@@ -424,6 +477,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     # inner NLP but overrides evaluate (fault injection, logging) must not be bypassed
     has_dense = callable(getattr(type(nlp), "evaluate_dense", None))
     has_curv = opt.curvature and not large and callable(getattr(type(nlp), "curvature", None))
+    curv_restore = opt.curvature and callable(getattr(type(nlp), "curvature", None))  # (dense C at any size)
 
     # three Jacobian buffers when evaluate_dense takes out=: the current point's, a
     # trial's and a second-order correction's (each call names its slot; accepting a
@@ -558,10 +612,26 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             restorations += 1
             # every near row, unscreened (one larger QP is cheaper than re-solves), unless
             # there are many: then screened like the hard QP
-            many = int(near.sum()) > opt.restoration_screen_rows * n
-            ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
-            _, d, flag, _, _, lin_g = _screened(partial(_soft_qp, lin, H_rest, f_rest, qcache), rest_warm, ract,
-                                                near, gg, Jg, (1, 2), 4 if many else 1)
+            Cr = None  # the curvature in the restoration model (Newton restoration)
+            if n > opt.newton_restoration_dim and ne == 0:
+                # the model of sum max(0, g)^2 / 2 with the rows' curvature weighted by
+                # their violation: min 1/2 d'(C + reg) d + 1/2 sum (g + J d)_+^2 in the box
+                ract = np.flatnonzero(near)
+                if curv_restore and (gg > 0.0).any():
+                    w = np.zeros(types.size)
+                    w[gi] = np.maximum(gg, 0.0)
+                    Cr = nlp.curvature(x, w)
+                Hr = (Cr.copy() if Cr is not None else np.zeros((n, n)))
+                Hr.reshape(-1)[::n + 1] += 1e-4
+                Ar = Jg[ract]
+                Ar = Ar.toarray() if sp.issparse(Ar) else Ar
+                d = _newton_restoration(Hr, Ar, -gg[ract], lin.dlo, lin.dhi, opt.newton_restoration_steps)
+                lin_g, flag = gg + np.asarray(Jg @ d).ravel(), 2
+            else:
+                many = int(near.sum()) > opt.restoration_screen_rows * n
+                ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
+                _, d, flag, _, _, lin_g = _screened(partial(_soft_qp, lin, H_rest, f_rest, qcache), rest_warm,
+                                                    ract, near, gg, Jg, (1, 2), 4 if many else 1)
             if flag not in (1, 2):
                 status = f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
                 break
@@ -569,7 +639,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             le = he + Je @ d
             lg = np.maximum(lin_g, 0.0)
             left = float(le @ le) + float(lg @ lg)
-            pred = m0 - left
+            # the model's decrease of sum max(0, g)^2 (with its curvature term, when used)
+            pred = m0 - left - (float(d @ (Cr @ d)) if Cr is not None else 0.0)
             hopeless = left > 1e-3 * m0 + 1e-10  # the soft QP left (nearly) all of it
             if m0 <= 1e-16 or pred <= 1e-9 * m0 or (
                     restorations > opt.restoration_patience and pred < opt.restoration_progress * m0):

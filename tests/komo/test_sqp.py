@@ -315,3 +315,63 @@ def test_clarabel_objective_matrix_equals_the_stacked_coo_conversion():
         assert got.data.tobytes() == ref.data.tobytes()
         np.testing.assert_array_equal(got.indices, ref.indices)
         np.testing.assert_array_equal(got.indptr, ref.indptr)
+
+
+# --- restoration by semismooth Newton (SQPOptions.newton_restoration_dim) -----------------
+
+def _exact_restoration(H, A, b, lo, hi):
+    """min 1/2 d'Hd + 1/2 |t|^2 s.t. A d - t <= b, lo <= d <= hi, by clarabel (the
+    slack form of the same problem)."""
+    import clarabel
+
+    n, m = H.shape[0], A.shape[0]
+    P = sp.block_diag([sp.csc_matrix(np.triu(H)), sp.eye(m)], format="csc")
+    G = sp.vstack([sp.hstack([sp.csr_matrix(A), -sp.eye(m)]), sp.hstack([sp.eye(n), sp.csr_matrix((n, m))]),
+                   sp.hstack([-sp.eye(n), sp.csr_matrix((n, m))])], format="csc")
+    st = clarabel.DefaultSettings()
+    st.verbose = False
+    sol = clarabel.DefaultSolver(P, np.zeros(n + m), G, np.concatenate([b, hi, -lo]),
+                                 [clarabel.NonnegativeConeT(m + 2 * n)], st).solve()
+    return np.asarray(sol.x)[:n]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_newton_restoration_reaches_the_minimizer_of_its_model(seed):
+    from hybrid.komo.sqp import _newton_restoration
+
+    rng = np.random.default_rng(seed)
+    n, m = 8, 20
+    B = rng.normal(size=(n, n))
+    H = 0.1 * B @ B.T + 1e-3 * np.eye(n)
+    A = rng.normal(size=(m, n))
+    b = rng.normal(size=m) - 1.0  # many rows violated at d = 0
+    lo, hi = -np.full(n, 0.3), np.full(n, 0.3)
+
+    def model(d):
+        v = np.maximum(A @ d - b, 0.0)
+        return 0.5 * d @ H @ d + 0.5 * v @ v
+
+    ref = _exact_restoration(H, A, b, lo, hi)
+    d = _newton_restoration(H, A, b, lo, hi, steps=50)
+    assert np.all(d >= lo - 1e-9) and np.all(d <= hi + 1e-9)
+    assert model(d) == pytest.approx(model(ref), rel=1e-6, abs=1e-9)
+    # a few steps already descend (what restoration needs)
+    d3 = _newton_restoration(H, A, b, lo, hi, steps=3)
+    assert model(d3) < model(np.zeros(n))
+
+
+@PATHS
+def test_newton_restoration_gives_the_same_verdicts_on_small_problems(dense_max):
+    # x <= -1 and x >= 1: infeasible; and a disc problem from outside the disc: feasible
+    bad = FnNLP(lambda x: np.array([x[0], x[0] + 1.0, 1.0 - x[0]]),
+                lambda x: np.array([[1.0], [1.0], [-1.0]]), [SOS, INEQ, INEQ], [0.3])
+    res = solve_sqp(bad, options=SQPOptions(newton_restoration_dim=0, dense_max_dim=dense_max))
+    assert not res.feasible and res.status.startswith("infeasible") and res.max_ineq >= 0.9
+    disc = CurvedNLP()
+    disc._x0 = np.array([2.0, 2.0])  # far outside the unit disc: restoration first
+    opts = SQPOptions(newton_restoration_dim=0, step_tol=1e-9, rel_decrease_tol=1e-14,
+                      good_enough_violation=0.0, max_iterations=200, dense_max_dim=dense_max)
+    res = solve_sqp(disc, options=opts)
+    assert res.history[0]["mode"] == "restore"
+    assert res.feasible
+    np.testing.assert_allclose(res.x, disc.target, atol=1e-5)
