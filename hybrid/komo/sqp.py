@@ -27,7 +27,9 @@ region (M grows to twice the largest QP multiplier, so a QP step is a descent
 direction of the merit); a step that fails on the constraints' curvature gets one
 second-order correction before it is rejected. When the linearized constraints
 have no solution in the trust box, a *restoration* step minimizes the model's
-squared violation instead (DAQP soft constraints); if restoration stops making
+squared violation instead (DAQP soft constraints; above ``newton_restoration_dim``
+variables a few semismooth Newton steps on the same model with the constraints'
+curvature, which halves the restoration steps there); if restoration stops making
 progress at a clearly positive violation, the problem is reported infeasible
 (locally: no proof, as with any local solver). A row is passed to the QP only if
 it can reach zero within the trust box (``g + |J| delta >= 0``), and the first QP
