@@ -371,6 +371,14 @@ def _soft_qp(lin: _Linearization, H: np.ndarray, f: np.ndarray, cache: _QPCache 
     return _qp(H, f, A, bu, bl, sense, retry=True, cache=None if cache is None else (cache, lin.point, idx))
 
 
+def _along(t: float, r: np.ndarray, As: np.ndarray, quad: tuple[float, float, float]) -> tuple[float, np.ndarray]:
+    """The restoration model at d + t s from A d - b (``r``), A s and (d'Hd, s'Hd, s'Hs):
+    (its value, A (d + t s) - b)."""
+    rt = r + t * As
+    v = np.maximum(rt, 0.0)
+    return 0.5 * (quad[0] + 2.0 * t * quad[1] + t * t * quad[2]) + 0.5 * float(v @ v), rt
+
+
 def _newton_restoration(H: np.ndarray, A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                         steps: int) -> np.ndarray:
     """min 1/2 d'Hd + 1/2 sum (A d - b)_+^2 over lo <= d <= hi (H positive definite),
@@ -385,13 +393,12 @@ def _newton_restoration(H: np.ndarray, A: np.ndarray, b: np.ndarray, lo: np.ndar
 
     n = H.shape[0]
     d = np.zeros(n)
-
-    def objective(z: np.ndarray) -> float:
-        v = np.maximum(A @ z - b, 0.0)
-        return 0.5 * float(z @ (H @ z)) + 0.5 * float(v @ v)
-
-    q = objective(d)
-    V = b < 0.0  # rows positive at d = 0: the violated ones
+    # along a step s the objective is a quadratic plus the rows' positive parts, so
+    # the backtracking search needs A s and H s once per step, not two products per trial
+    r = -b  # A d - b
+    dHd = 0.0
+    q = 0.5 * float(np.maximum(r, 0.0) @ np.maximum(r, 0.0))
+    V = r > 0.0  # rows positive at d = 0: the violated ones
     none = np.zeros((0, n))
     sense = np.zeros(n, np.int32)
     for _ in range(steps):
@@ -401,19 +408,22 @@ def _newton_restoration(H: np.ndarray, A: np.ndarray, b: np.ndarray, lo: np.ndar
             break
         sense = _active_flags(np.asarray(info["lam"], float))  # the next box QP's warm start
         step = np.asarray(x, float) - d
-        t, qn = 1.0, objective(d + step)
+        As, Hs = A @ step, H @ step
+        quad = (dHd, float(step @ (H @ d)), float(step @ Hs))  # d'Hd, s'Hd, s'Hs
+        t = 1.0
+        qn, rn = _along(t, r, As, quad)
         while qn > q and t > 1e-6:
             t *= 0.5
-            qn = objective(d + t * step)
+            qn, rn = _along(t, r, As, quad)
         if qn > q:
             break
-        d, q = d + t * step, qn
-        Vn = A @ d - b > 0.0
+        d, q, r = d + t * step, qn, rn
+        dHd = quad[0] + 2.0 * t * quad[1] + t * t * quad[2]
+        Vn = r > 0.0
         if t == 1.0 and np.array_equal(Vn, V):
             break  # d is this V's box minimizer and V is d's positive set: the minimizer
         V = Vn
     return d
-
 
 def _screened(solve_rows: Any, warm: _Warm, idx: np.ndarray, near: np.ndarray, gg: np.ndarray, Jg: Any,
               ok: tuple[int, ...], rounds: int,
