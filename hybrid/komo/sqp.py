@@ -102,7 +102,7 @@ class SQPOptions:
     newton_restoration_dim: int = 80  # above this many variables, restoration by semismooth Newton
     # with the constraints' curvature (:func:`_newton_restoration`) instead of DAQP's soft QP.
     # Measured on random full rollouts (min of 2 repeats per end state): 40 / 60 / 100 objects
-    # 36 -> 21, 116 -> 64, 246 -> 200 ms, iterations 202 -> 147, 166 -> 94, 80 -> 50; feasible
+    # 36 -> 18, 116 -> 52, 246 -> 156 ms, iterations 202 -> 147, 166 -> 94, 80 -> 50; feasible
     # structures on 32 fresh end states each at 35 / 40 / 50 objects: 15 / 12 / 7 against the
     # soft QP's 14 / 11 / 6. Below ~80 variables (30 objects) the soft QP is faster, and the
     # Newton steps found one feasible structure fewer there
