@@ -625,7 +625,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             # every near row, unscreened (one larger QP is cheaper than re-solves), unless
             # there are many: then screened like the hard QP
             Cr = None  # the curvature in the restoration model (Newton restoration)
-            if n > opt.newton_restoration_dim and ne == 0:
+            if n > opt.newton_restoration_dim and ne == 0:  # (its model has no EQ rows: those keep the soft QP)
                 # the model of sum max(0, g)^2 / 2 with the rows' curvature weighted by
                 # their violation: min 1/2 d'(C + reg) d + 1/2 sum (g + J d)_+^2 in the box
                 ract = np.flatnonzero(near)

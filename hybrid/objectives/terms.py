@@ -24,12 +24,6 @@ EPS_ABS = 1e-3  # smoothing of |t| as sqrt(t^2 + eps^2): keeps box extents C^1 i
 EPS_LEN = 1e-9
 
 
-def _sabs(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Smooth |t| and its derivative."""
-    v = np.sqrt(t * t + EPS_ABS * EPS_ABS)
-    return v, t / v
-
-
 @dataclass
 class Block:
     """Common layout: ``n_rows`` rows of one type, entries (row, obj, coord)."""

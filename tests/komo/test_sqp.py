@@ -83,6 +83,17 @@ def _slsqp(phi, jac, types, x0):
                     options={"maxiter": 500, "ftol": 1e-12})
 
 
+def _assert_matches_slsqp(phi, jac, types, x0, dense_max):
+    """Our SQP, polished to tight tolerances, against SLSQP from the same start."""
+    ours = solve_sqp(FnNLP(phi, jac, types, x0), options=SQPOptions(
+        step_tol=1e-9, rel_decrease_tol=1e-14, max_iterations=300, good_enough_violation=0.0,
+        dense_max_dim=dense_max))
+    ref = _slsqp(phi, jac, types, x0)
+    assert ref.success and ours.feasible
+    assert ours.sos == pytest.approx(ref.fun, abs=1e-6)
+    np.testing.assert_allclose(ours.x, ref.x, atol=1e-4)
+
+
 @PATHS
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_nonlinear_constrained_problem_matches_slsqp(seed, dense_max):
@@ -97,14 +108,7 @@ def test_nonlinear_constrained_problem_matches_slsqp(seed, dense_max):
                          [2 * x[0], 2 * x[1], 0.0], [-x[1], -x[0], 1.0]])
 
     types = [SOS, SOS, SOS, INEQ, EQ]
-    x0 = np.random.default_rng(seed).uniform(-0.5, 0.5, 3)
-    ours = solve_sqp(FnNLP(phi, jac, types, x0), options=SQPOptions(
-        step_tol=1e-9, rel_decrease_tol=1e-14, max_iterations=300, good_enough_violation=0.0,
-        dense_max_dim=dense_max))
-    ref = _slsqp(phi, jac, types, x0)
-    assert ref.success and ours.feasible
-    assert ours.sos == pytest.approx(ref.fun, abs=1e-6)
-    np.testing.assert_allclose(ours.x, ref.x, atol=1e-4)
+    _assert_matches_slsqp(phi, jac, types, np.random.default_rng(seed).uniform(-0.5, 0.5, 3), dense_max)
 
 
 @PATHS
@@ -216,14 +220,7 @@ def test_interleaved_row_types_match_slsqp(seed, dense_max):
                          [-x[1], -x[0], 1.0], [0.0, 0.0, 0.5], [1.0, 0.0, 0.0]])
 
     types = [SOS, INEQ, SOS, EQ, SOS, INEQ]
-    x0 = np.random.default_rng(seed).uniform(-0.5, 0.5, 3)
-    ours = solve_sqp(FnNLP(phi, jac, types, x0), options=SQPOptions(
-        step_tol=1e-9, rel_decrease_tol=1e-14, max_iterations=300, good_enough_violation=0.0,
-        dense_max_dim=dense_max))
-    ref = _slsqp(phi, jac, types, x0)
-    assert ref.success and ours.feasible
-    assert ours.sos == pytest.approx(ref.fun, abs=1e-6)
-    np.testing.assert_allclose(ours.x, ref.x, atol=1e-4)
+    _assert_matches_slsqp(phi, jac, types, np.random.default_rng(seed).uniform(-0.5, 0.5, 3), dense_max)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])

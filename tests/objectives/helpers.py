@@ -113,3 +113,14 @@ def check_poses(ks: KinematicStructure, geo: dict[str, Body], poses: dict[str, n
                 if d < -tol:
                     bad.append(f"{a} and {b} overlap (distance {d:.4f})")
     return bad
+
+
+def fd_jacobian(nlp, x: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """Central differences of the residuals, column by column: the reference the
+    analytic Jacobians are checked against."""
+    J = np.zeros((len(nlp.types), nlp.dim))
+    for k in range(nlp.dim):
+        e = np.zeros(nlp.dim)
+        e[k] = eps
+        J[:, k] = (nlp.evaluate(x + e)[0] - nlp.evaluate(x - e)[0]) / (2 * eps)
+    return J

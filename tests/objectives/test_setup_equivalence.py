@@ -17,7 +17,7 @@ from hybrid.objectives.terms import OffsetBlock, SpreadBlock
 from hybrid.objectives.tower import TowerObjective, TowerParams, tower_blocks
 
 from . import reference_setup as ref
-from .helpers import side_position, structure, table
+from .helpers import fd_jacobian, side_position, structure, table
 
 
 def random_tower(rng: np.random.Generator, n: int, held: bool = False):
@@ -145,15 +145,6 @@ def test_spread_and_offset_blocks_equal_the_reference(seed, n):
             assert "center" not in blocks
 
 
-def _fd(nlp, x, eps=1e-6):
-    J = np.zeros((len(nlp.types), nlp.dim))
-    for k in range(nlp.dim):
-        e = np.zeros(nlp.dim)
-        e[k] = eps
-        J[:, k] = (nlp.evaluate(x + e)[0] - nlp.evaluate(x - e)[0]) / (2 * eps)
-    return J
-
-
 @pytest.mark.parametrize("seed", range(4))
 def test_random_structures_jacobian_matches_central_differences(seed):
     rng = np.random.default_rng(100 + seed)
@@ -165,7 +156,7 @@ def test_random_structures_jacobian_matches_central_differences(seed):
         phi, J = nlp.evaluate(x)
         phid, Jd = nlp.evaluate_dense(x)
         assert np.array_equal(phi, phid) and np.array_equal(J.toarray(), Jd)
-        np.testing.assert_allclose(Jd, _fd(nlp, x), atol=2e-5, rtol=1e-4)
+        np.testing.assert_allclose(Jd, fd_jacobian(nlp, x), atol=2e-5, rtol=1e-4)
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -13,7 +13,7 @@ from hybrid.objectives.stability import StabilityBlock
 from hybrid.objectives.tower import TowerObjective
 from hybrid.validation import check_configuration
 
-from .helpers import board, cyl, structure, table
+from .helpers import board, cyl, fd_jacobian, structure, table
 
 # a tall tower on single posts, a shared board, and posts on a wide board:
 # every region kind (disc, capsule, rectangle) appears
@@ -28,15 +28,6 @@ def _geo():
     return {b.name: b for b in bodies}
 
 
-def _fd(nlp, x, eps=1e-6):
-    J = np.zeros((len(nlp.types), nlp.dim))
-    for k in range(nlp.dim):
-        e = np.zeros(nlp.dim)
-        e[k] = eps
-        J[:, k] = (nlp.evaluate(x + e)[0] - nlp.evaluate(x - e)[0]) / (2 * eps)
-    return J
-
-
 def test_all_region_kinds_present_and_jacobian_matches_fd():
     nlp = TowerObjective().build(structure(TALL), _geo())
     blk = [b for b in nlp.blocks if isinstance(b, StabilityBlock)]
@@ -44,7 +35,7 @@ def test_all_region_kinds_present_and_jacobian_matches_fd():
     rng = np.random.default_rng(4)
     for _ in range(4):
         x = random_start(nlp.space, rng)
-        np.testing.assert_allclose(nlp.evaluate(x)[1].toarray(), _fd(nlp, x), atol=3e-6, rtol=1e-5)
+        np.testing.assert_allclose(nlp.evaluate(x)[1].toarray(), fd_jacobian(nlp, x), atol=3e-6, rtol=1e-5)
 
 
 ROOT = Path(__file__).resolve().parents[2]

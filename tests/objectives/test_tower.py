@@ -12,7 +12,7 @@ from hybrid.lgp.endstate import Level1Options, naive_start, random_start, solve_
 from hybrid.objectives import build_space, get_objective
 from hybrid.objectives.tower import TowerObjective, tower_reward
 
-from .helpers import board, check_poses, cyl, structure, table
+from .helpers import board, check_poses, cyl, fd_jacobian, structure, table
 
 
 def _geo(*bodies):
@@ -41,15 +41,6 @@ STRUCTS = {
 }
 
 
-def _fd(nlp, x, eps=1e-6):
-    J = np.zeros((len(nlp.types), nlp.dim))
-    for k in range(nlp.dim):
-        e = np.zeros(nlp.dim)
-        e[k] = eps
-        J[:, k] = (nlp.evaluate(x + e)[0] - nlp.evaluate(x - e)[0]) / (2 * eps)
-    return J
-
-
 @pytest.mark.parametrize("name", sorted(STRUCTS))
 def test_jacobian_matches_central_differences(name):
     sup, geo = STRUCTS[name]
@@ -61,7 +52,7 @@ def test_jacobian_matches_central_differences(name):
         x = random_start(nlp.space, rng)
         phi, J = nlp.evaluate(x)
         assert phi.shape == (len(nlp.types),) and J.shape == (len(nlp.types), nlp.dim)
-        np.testing.assert_allclose(J.toarray(), _fd(nlp, x), atol=2e-6, rtol=1e-5)
+        np.testing.assert_allclose(J.toarray(), fd_jacobian(nlp, x), atol=2e-6, rtol=1e-5)
         phi_d, J_d = nlp.evaluate_dense(x)  # the dense path the SQP uses: the same numbers
         np.testing.assert_array_equal(phi_d, phi)
         np.testing.assert_allclose(J_d, J.toarray(), rtol=0, atol=1e-15)
