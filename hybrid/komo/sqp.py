@@ -569,6 +569,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
 
     point = None  # per accepted point: its rows split by type, |J_g|, the QP's H and f
     npoints = 0
+    rest_model = None  # (point, C, H) of the Newton restoration's model
     # |J_g| and (when the INEQ rows are not one run) J_g of the current point, written
     # in place: fresh arrays of this size (1.6 MB each at 60 objects) cost page faults
     # as well as the copy, ~0.3 ms per point measured there
@@ -629,12 +630,16 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 # the model of sum max(0, g)^2 / 2 with the rows' curvature weighted by
                 # their violation: min 1/2 d'(C + reg) d + 1/2 sum (g + J d)_+^2 in the box
                 ract = np.flatnonzero(near)
-                if curv_restore and (gg > 0.0).any():
-                    w = np.zeros(types.size)
-                    w[gi] = np.maximum(gg, 0.0)
-                    Cr = nlp.curvature(x, w)
-                Hr = (Cr.copy() if Cr is not None else np.zeros((n, n)))
-                Hr.reshape(-1)[::n + 1] += 1e-4
+                if rest_model is None or rest_model[0] != npoints:  # once per point: a rejected
+                    Cr = None  # step retries at the same x with a smaller box only
+                    if curv_restore and (gg > 0.0).any():
+                        w = np.zeros(types.size)
+                        w[gi] = np.maximum(gg, 0.0)
+                        Cr = nlp.curvature(x, w)
+                    Hr = (Cr.copy() if Cr is not None else np.zeros((n, n)))
+                    Hr.reshape(-1)[::n + 1] += 1e-4
+                    rest_model = (npoints, Cr, Hr)
+                _, Cr, Hr = rest_model
                 Ar = Jg[ract]
                 Ar = Ar.toarray() if sp.issparse(Ar) else Ar
                 d = _newton_restoration(Hr, Ar, -gg[ract], lin.dlo, lin.dhi, opt.newton_restoration_steps)
