@@ -59,7 +59,9 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import blas
 
+from hybrid.komo.boxqp import box_qp
 from hybrid.komo.nlp import EQ, INEQ, SOS, SolveResult, Tolerances, violations
 
 _INF = 1e30
@@ -383,14 +385,12 @@ def _newton_restoration(H: np.ndarray, A: np.ndarray, b: np.ndarray, lo: np.ndar
                         steps: int) -> np.ndarray:
     """min 1/2 d'Hd + 1/2 sum (A d - b)_+^2 over lo <= d <= hi (H positive definite),
     by semismooth Newton over the set V of positive rows: each step is the box QP of
-    V's least squares (DAQP with simple bounds only: no row enters its active set,
+    V's least squares (:func:`hybrid.komo.boxqp.box_qp`: no row enters its active set,
     so a step costs ~one factorization), then a backtracking search on the true
     objective; ``steps`` of them at most (restoration needs descent, not the exact
     minimizer). Why not DAQP's soft constraints: they minimize the violation
     lexicographically, so the constraints' curvature in H cannot enter, and at 60
     objects each soft QP changed its active set 100-250 times (3-5 ms)."""
-    import daqp
-
     n = H.shape[0]
     d = np.zeros(n)
     # along a step s the objective is a quadratic plus the rows' positive parts, so
@@ -399,15 +399,16 @@ def _newton_restoration(H: np.ndarray, A: np.ndarray, b: np.ndarray, lo: np.ndar
     dHd = 0.0
     q = 0.5 * float(np.maximum(r, 0.0) @ np.maximum(r, 0.0))
     V = r > 0.0  # rows positive at d = 0: the violated ones
-    none = np.zeros((0, n))
     sense = np.zeros(n, np.int32)
     for _ in range(steps):
         AV = A[V]
-        x, _, flag, info = daqp.solve(H + AV.T @ AV, -(AV.T @ b[V]), none, hi.copy(), lo.copy(), sense)
+        # H + AV'AV, its lower triangle only (what box_qp reads): BLAS's syrk, half a product
+        Q = blas.dsyrk(1.0, AV.T, beta=1.0, c=H.T, lower=1)
+        x, flag, lam = box_qp(Q, -(AV.T @ b[V]), lo, hi, sense)
         if flag < 0:
             break
-        sense = _active_flags(np.asarray(info["lam"], float))  # the next box QP's warm start
-        step = np.asarray(x, float) - d
+        sense = _active_flags(lam)  # the next box QP's warm start (when it goes to DAQP)
+        step = x - d
         As, Hs = A @ step, H @ step
         quad = (dHd, float(step @ (H @ d)), float(step @ Hs))  # d'Hd, s'Hd, s'Hs
         t = 1.0
