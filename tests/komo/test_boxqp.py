@@ -89,6 +89,6 @@ def test_a_matrix_lapack_cannot_factor_goes_to_daqp():
     Q = np.diag([1.0, 2.0, 3.0, 1.0, 1.0, 0.0])
     c = np.array([1.0, -1.0, 0.5, 0.0, 2.0, -1.0])
     lo, hi = -0.2 * np.ones(n), 0.3 * np.ones(n)
-    x, flag, lam = box_qp(Q, c, lo, hi, np.zeros(n, np.int32))
+    x, flag, _ = box_qp(Q, c, lo, hi, np.zeros(n, np.int32))
     assert flag == 1
     np.testing.assert_allclose(x, np.clip(-c / np.maximum(np.diag(Q), 1e-300), lo, hi), atol=1e-5)
