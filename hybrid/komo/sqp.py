@@ -569,6 +569,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         return (float(h_ @ h_) if ne else 0.0) + float(v_ @ v_)
 
     point = None  # per accepted point: its rows split by type, |J_g|, the QP's H and f
+    rows_at: list[tuple[int, Any]] = [(-1, None), (-1, None)]  # (point, INEQ rows) of the last step / soft QP
     npoints = 0
     rest_model = None  # (point, C, H) of the Newton restoration's model
     # |J_g| and (when the INEQ rows are not one run) J_g of the current point, written
@@ -597,10 +598,18 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         near = reach > -opt.near_margin
         # screening: start with the rows close to active (or active before) and add any
         # other near row the step's linearization violates, re-solving (rarely needed)
-        act = (np.flatnonzero(near & ((gg > -opt.screen) | (step_warm.rows != 0))) if opt.screen
-               else np.flatnonzero(near))
+        # (after a rejected step, at the same point in a smaller box: the last QP's rows,
+        # a superset of the near ones, since no row can reach zero in the smaller box that
+        # could not in the larger; the extra rows are inactive, and DAQP's workspace is
+        # reused with new bounds only, ~0.06 instead of ~0.3 ms a QP at 30 objects)
+        if rows_at[0][0] == npoints:
+            act = rows_at[0][1]
+        else:
+            act = (np.flatnonzero(near & ((gg > -opt.screen) | (step_warm.rows != 0))) if opt.screen
+                   else np.flatnonzero(near))
         act, d, flag, lam, complete, lin_g = _screened(
             partial(_hard_qp, lin, H, fq, qcache), step_warm, act, near, gg, Jg, (1,), 0 if hopeless else 4)
+        rows_at[0] = (npoints, act)
         if not complete:
             flag = -1  # still missing rows (or hopeless): treat like an infeasible linearization
         restoration = flag != 1
@@ -647,9 +656,13 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 lin_g, flag = gg + np.asarray(Jg @ d).ravel(), 2
             else:
                 many = int(near.sum()) > opt.restoration_screen_rows * n
-                ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
-                _, d, flag, _, _, lin_g = _screened(partial(_soft_qp, lin, H_rest, f_rest, qcache), rest_warm,
-                                                    ract, near, gg, Jg, (1, 2), 4 if many else 1)
+                if rows_at[1][0] == npoints:  # a rejected step: the last QP's rows (see above)
+                    ract = rows_at[1][1]
+                else:
+                    ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
+                ract, d, flag, _, _, lin_g = _screened(partial(_soft_qp, lin, H_rest, f_rest, qcache), rest_warm,
+                                                       ract, near, gg, Jg, (1, 2), 4 if many else 1)
+                rows_at[1] = (npoints, ract)
             if flag not in (1, 2):
                 status = f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
                 break

@@ -3,6 +3,8 @@ infeasibility, bounds, equalities and numerical faults."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -191,6 +193,50 @@ def test_constraint_curvature_is_used_and_reaches_the_optimum_sooner():
         np.testing.assert_allclose(res.x, curved_nlp.target, atol=1e-5)
     # the Lagrangian's Hessian makes the steps along the rim Newton steps
     assert curved.iterations < plain.iterations
+
+
+def test_a_rejected_step_reuses_the_qp_workspace_and_changes_nothing(monkeypatch):
+    """After a rejected step the QP at the same point in the smaller box keeps the last
+    QP's rows (a superset of the near rows there), so DAQP's workspace is reused with
+    new bounds: at one point and Hessian a new setup only ever adds rows (screening),
+    never drops them. The iterates are those of a fresh setup for every QP."""
+    import hybrid.komo.sqp as sqp_mod
+    from hybrid.lgp.endstate import Level1Options, solve_end_state
+    from hybrid.objectives.tower import TowerObjective
+    from tests.objectives.helpers import structure
+    from tests.objectives.test_tower import STRUCTS
+
+    sup, geo = STRUCTS["boards-on-table-and-board"]  # rejected steps with rows leaving the near set
+    real = sqp_mod._QPCache.solve
+    setups: dict[tuple[int, int], list[set[int]]] = {}
+    hits = []
+
+    def counting(self, H, f, point, idx, *rest):
+        hit = (self.model is not None and self.H is H and self.f is f and self.point == point
+               and self.rows == idx.tobytes())
+        hits.append(hit)
+        if not hit:
+            setups.setdefault((point, id(H)), []).append(set(idx.tolist()))
+        return real(self, H, f, point, idx, *rest)
+
+    def solve(qp_solve):
+        monkeypatch.setattr(sqp_mod._QPCache, "solve", qp_solve)
+        return solve_end_state(structure(sup), geo, TowerObjective(), Level1Options())
+
+    reused = solve(counting)
+    assert any(hits)
+    for rows in setups.values():
+        assert all(a < b for a, b in itertools.pairwise(rows))
+
+    def fresh(self, *args):
+        self.model = None  # a new setup for every QP
+        return real(self, *args)
+
+    cold = solve(fresh)
+    assert reused.iterations == cold.iterations
+    assert reused.poses.keys() == cold.poses.keys()
+    for name, pose in reused.poses.items():
+        np.testing.assert_allclose(pose, cold.poses[name], atol=1e-9)
 
 
 @pytest.mark.parametrize("first", [True, False])
