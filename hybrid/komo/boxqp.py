@@ -55,53 +55,53 @@ def _active_set(L: np.ndarray, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     """Primal active set from x = 0 with Q = L L' and x0 = -Q^{-1}c: (x, lam), or None
     after ``changes`` changes of the working set without reaching the optimum."""
     n = x0.size
+    if (x0 >= lo).all() and (x0 <= hi).all():  # the unconstrained minimizer is inside
+        return x0, np.zeros(n)
     x = np.zeros(n)
     W: list[int] = []  # the working set: bounds held fixed, in the order they entered
     side: list[float] = []  # +1 at hi, -1 at lo
     Z = np.empty((n, changes))  # Q^{-1} e_j for the bounds in W (W's columns of Q^{-1})
-    free = np.ones(n, bool)
     e = np.zeros(n)
-    for _ in range(changes + 1):
-        k = len(W)
-        if k:
-            sg = np.asarray(side)
-            bw = np.where(sg > 0.0, hi[W], lo[W])
-            mu = np.linalg.solve(Z[W, :k], bw - x0[W])  # Q x + c = E mu on the working set
-            xw = x0 + Z[:, :k] @ mu
-        else:
-            sg = mu = np.zeros(0)
-            xw = x0.copy()
-        p = xw - x
-        p[~free] = 0.0
-        # the longest feasible step towards xw, over the free variables
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(p > 0.0, (hi - x) / p, (lo - x) / p)
-        t[p == 0.0] = np.inf
-        j = int(np.argmin(t))
-        if t[j] < 1.0:  # a bound blocks: step to it and fix it
-            if k == changes:
-                return None
-            x += t[j] * p
-            up = p[j] > 0.0
-            x[j] = hi[j] if up else lo[j]
-            e[j] = 1.0
-            Z[:, k] = lapack.dpotrs(L, e, lower=1)[0]
-            e[j] = 0.0
-            W.append(j)
-            side.append(1.0 if up else -1.0)
-            free[j] = False
-            continue
-        x = xw
-        # optimality: mu >= 0 at a lower bound, <= 0 at an upper one; else free the worst
-        wrong = mu * sg
-        if k and wrong.max() > 1e-12:
-            q = int(np.argmax(wrong))
-            free[W[q]] = True
-            del W[q], side[q]
-            Z[:, q:k - 1] = Z[:, q + 1:k].copy()
-            continue
-        lam = np.zeros(n)
-        if k:
-            lam[W] = -mu  # DAQP's sign: Q x + c + lam = 0
-        return x, lam
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(changes + 1):
+            k = len(W)
+            if k:
+                sg = np.asarray(side)
+                bw = np.where(sg > 0.0, hi[W], lo[W]) - x0[W]
+                S = Z[W, :k]  # Q x + c = E mu on the working set: S mu = b_W - x0_W
+                mu = bw / S[0, 0] if k == 1 else np.linalg.solve(S, bw)
+                xw = x0 + Z[:, :k] @ mu
+            else:
+                sg = mu = np.zeros(0)
+                xw = x0
+            p = xw - x
+            p[W] = 0.0  # (the working set's bounds hold: only the free variables move)
+            # the longest feasible step towards xw (a zero p gives inf or nan: never blocks)
+            t = (np.where(p > 0.0, hi, lo) - x) / p
+            t[p == 0.0] = np.inf
+            j = int(np.argmin(t))
+            if t[j] < 1.0:  # a bound blocks: step to it and fix it
+                if k == changes:
+                    return None
+                x += t[j] * p
+                up = bool(p[j] > 0.0)
+                x[j] = hi[j] if up else lo[j]
+                e[j] = 1.0
+                Z[:, k] = lapack.dpotrs(L, e, lower=1)[0]
+                e[j] = 0.0
+                W.append(j)
+                side.append(1.0 if up else -1.0)
+                continue
+            x = xw.copy() if k == 0 else xw
+            # optimality: mu >= 0 at a lower bound, <= 0 at an upper one; else free the worst
+            wrong = mu * sg
+            if k and wrong.max() > 1e-12:
+                q = int(np.argmax(wrong))
+                del W[q], side[q]
+                Z[:, q:k - 1] = Z[:, q + 1:k].copy()
+                continue
+            lam = np.zeros(n)
+            if k:
+                lam[W] = -mu  # DAQP's sign: Q x + c + lam = 0
+            return x, lam
     return None
