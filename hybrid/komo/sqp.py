@@ -29,7 +29,8 @@ second-order correction before it is rejected. When the linearized constraints
 have no solution in the trust box, a *restoration* step minimizes the model's
 squared violation instead (DAQP soft constraints; above ``newton_restoration_dim``
 variables a few semismooth Newton steps on the same model with the constraints'
-curvature, which halves the restoration steps there); if restoration stops making
+curvature, which halves the restoration steps there, with bound-constrained QPs
+from :mod:`hybrid.komo.boxqp`); if restoration stops making
 progress at a clearly positive violation, the problem is reported infeasible
 (locally: no proof, as with any local solver). A row is passed to the QP only if
 it can reach zero within the trust box (``g + |J| delta >= 0``), and the first QP
@@ -101,13 +102,20 @@ class SQPOptions:
     restore_first: bool = True  # a start violating a row by more than this...
     restore_first_violation: float = 5e-3  # ...takes a restoration step first
     restoration_screen_rows: float = 4.0  # restoration QPs screened above this many near rows per variable
-    newton_restoration_dim: int = 80  # above this many variables, restoration by semismooth Newton
+    newton_restoration_dim: int = 60  # above this many variables, restoration by semismooth Newton
     # with the constraints' curvature (:func:`_newton_restoration`) instead of DAQP's soft QP.
     # Measured on random full rollouts (min of 2 repeats per end state): 40 / 60 / 100 objects
     # 36 -> 18, 116 -> 52, 246 -> 156 ms, iterations 202 -> 147, 166 -> 94, 80 -> 50; feasible
     # structures on 32 fresh end states each at 35 / 40 / 50 objects: 15 / 12 / 7 against the
-    # soft QP's 14 / 11 / 6. Below ~80 variables (30 objects) the soft QP is faster, and the
-    # Newton steps found one feasible structure fewer there
+    # soft QP's 14 / 11 / 6. From 60 variables (25-30 objects) with ``newton_switch``: restoration
+    # iterations at 30 objects 366 -> 258, time -11% (interleaved, min of 3), feasible structures
+    # on 32 fresh end states at 25 / 30 objects 22 / 18 against 21 / 18; below, the soft QP is
+    # as fast (the Newton steps' box QPs cost more than the iterations they save)
+    newton_switch: float = 0.05  # after a Newton restoration step, try the step's QP again once
+    # the linearized violation left is below this fraction of the violation (the soft QP's test,
+    # 1e-3, waits there until the point is feasible: the curvature term keeps the linear residual
+    # of the Newton step positive, and restoration overshot into costly points; measured with
+    # 0.05: feasible structures on 32 fresh end states at 35 objects 17 against 15, f lower)
     newton_restoration_steps: int = 5  # Newton steps per restoration step (3 is faster but finds fewer
     # feasible structures at 40-50 objects: 9 and 3 of 32 against 11 and 6; 5: 12 and 7; 10: slower)
     restoration_patience: int = 3  # after this many restoration steps...
@@ -672,7 +680,9 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             left = float(le @ le) + float(lg @ lg)
             # the model's decrease of sum max(0, g)^2 (with its curvature term, when used)
             pred = m0 - left - (float(d @ (Cr @ d)) if Cr is not None else 0.0)
-            hopeless = left > 1e-3 * m0 + 1e-10  # the soft QP left (nearly) all of it
+            # the restoration QP could not zero the linearized violation (the soft QP exactly;
+            # the Newton steps, whose curvature term keeps a residual, within newton_switch)
+            hopeless = left > (opt.newton_switch if Cr is not None else 1e-3) * m0 + 1e-10
             if m0 <= 1e-16 or pred <= 1e-9 * m0 or (
                     restorations > opt.restoration_patience and pred < opt.restoration_progress * m0):
                 status = "infeasible (restoration stalled)"

@@ -418,3 +418,31 @@ def test_newton_restoration_gives_the_same_verdicts_on_small_problems(dense_max)
     assert res.history[0]["mode"] == "restore"
     assert res.feasible
     np.testing.assert_allclose(res.x, disc.target, atol=1e-5)
+
+
+class TwoDiscs(FnNLP):
+    """min |x - (3, 0.5)|^2 within two overlapping unit discs (centres 0 and (0.5, 0)),
+    with the discs' exact curvature: from outside both, restoration comes first."""
+
+    def __init__(self, x0):
+        c, o = np.array([3.0, 0.5]), np.array([0.5, 0.0])
+        super().__init__(lambda x: np.concatenate([x - c, [x @ x - 1.0, (x - o) @ (x - o) - 1.0]]),
+                         lambda x: np.vstack([np.eye(2), 2.0 * x[None, :], 2.0 * (x - o)[None, :]]),
+                         [SOS, SOS, INEQ, INEQ], x0)
+
+    def curvature(self, x, w):
+        return 2.0 * (w[2] + w[3]) * np.eye(2)
+
+
+@pytest.mark.parametrize("x0", [[0.0, 3.0], [-2.0, 2.5], [1.0, -3.0]])
+def test_newton_restoration_hands_over_to_the_step_qp_before_it_is_feasible(x0):
+    # the Newton steps' curvature term keeps a linear residual, so the soft QP's test
+    # (1e-3 of the violation left) would restore all the way; newton_switch hands over
+    # sooner, and the optimum is the same
+    opts = {"newton_restoration_dim": 0, "good_enough_violation": 0.0, "step_tol": 1e-9,
+            "rel_decrease_tol": 1e-14}
+    runs = {sw: solve_sqp(TwoDiscs(x0), options=SQPOptions(newton_switch=sw, **opts)) for sw in (0.05, 1e-3)}
+    restorations = {sw: sum(h["mode"] == "restore" for h in r.history) for sw, r in runs.items()}
+    assert restorations[0.05] < restorations[1e-3]
+    assert runs[0.05].feasible and runs[1e-3].feasible
+    np.testing.assert_allclose(runs[0.05].x, runs[1e-3].x, atol=1e-6)
