@@ -326,7 +326,8 @@ class SeparationBlock(Block):
     def evaluate(self, P, yaw):
         m, q = self.m, self.pair
         d = P[self.b, :2] - P[self.a, :2]
-        L = np.sqrt(np.einsum("ij,ij->i", d, d) + EPS_LEN)
+        d0, d1 = d[:, 0], d[:, 1]
+        L = np.sqrt((d0 * d0 + d1 * d1) + EPS_LEN)  # (einsum's per-call cost was ~15 us here)
         n = d / L[:, None]
         if not self.any_box:  # discs only: one row per pair, h = r, no yaw
             J = np.zeros((m, 6))
