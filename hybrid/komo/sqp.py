@@ -587,7 +587,15 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     for its in range(1, opt.max_iterations + 1):
         if point is None or point[0] is not phi:  # a rejected step keeps the point's data
             npoints += 1
-            Js_, Jg_, r_ = _take_rows(Jd, s), _take_rows(Jd, g, gbuf[1]), phi[s]
+            Js_, Jg_ = _take_rows(Jd, s), _take_rows(Jd, g, gbuf[1])
+            point = (phi, phi[s], Js_, phi[e], _take_rows(Jd, e), phi[g], Jg_,
+                     abs(Jg_) if large else np.abs(Jg_, out=gbuf[0]), None, None)
+            C = None
+        if point[8] is None and not hopeless:
+            # the step QP's H and f (with the curvature), built only when that QP is solved:
+            # a point restoration leaves without a step QP never needs them (measured at 30
+            # objects, most restoration points; the curvature alone is ~0.1 ms)
+            Js_, r_ = point[2], point[1]
             H = Js_.T @ Js_
             H *= 2.0
             if large:  # clarabel takes it sparse
@@ -597,8 +605,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             C = nlp.curvature(x, lam_rows) if has_curv and lam_rows.any() else None
             if C is not None:
                 H += C
-            point = (phi, r_, Js_, phi[e], _take_rows(Jd, e), phi[g], Jg_,
-                     abs(Jg_) if large else np.abs(Jg_, out=gbuf[0]), H, 2.0 * np.asarray(Js_.T @ r_).ravel())
+            point = (*point[:8], H, 2.0 * np.asarray(Js_.T @ r_).ravel())
         _, r, Js, he, Je, gg, Jg, absJg, H, fq = point
         lin = _Linearization(r, Js, he, Je, gg, Jg, np.maximum(-delta, lo - x), np.minimum(delta, hi - x),
                              npoints)

@@ -109,7 +109,11 @@ class SupportBlock(Block):
         np.multiply(self.ob, rx, out=coef[:, 3])
         J = (coef @ self.PAT).reshape(self.m, 4, 6)  # one matmul instead of 4 outer products
         if not self.any_box:
-            phi = np.column_stack([rx, -rx, ry, -ry]) - self.Rrow
+            phi = np.empty((self.m, 4))  # (in place, as coef: half of column_stack's cost)
+            phi[:, 0], phi[:, 2] = rx, ry
+            np.negative(rx, out=phi[:, 1])
+            np.negative(ry, out=phi[:, 3])
+            phi -= self.Rrow
             return (k * phi).ravel(), (k * J).ravel()
         phi = np.empty((self.m, 4))
         D = self.Hc.copy()  # H - E
