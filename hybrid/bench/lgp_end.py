@@ -14,7 +14,8 @@ end states rejected structurally (posts of unequal height under one board)
 cost ~0.1 ms and count as infeasible in ``feasible_frac``. ``best_frac`` is the
 share of end states where that start's feasible optimum was the best of the
 three (within 1e-4 in f): the answer to "does the warm start find better optima".
-Rows ``10-30`` and ``40-60`` pool the end states of the sizes in those bins (the
+``--repeats R`` times each solve by the fastest of R (the results are the same
+each time). Rows ``10-30`` and ``40-60`` pool the end states of the sizes in those bins (the
 bins in which issue #5 quotes the author's 2015 medians and sets its targets).
 """
 
@@ -48,6 +49,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="level-1 solver(s): trust-region SQP (default) and/or the augmented Lagrangian")
     parser.add_argument("--starts", nargs="+", default=[s[0] for s in STARTS],
                         choices=[s[0] for s in STARTS], help="which starts to compare")
+    parser.add_argument("--repeats", type=int, default=1, metavar="R",
+                        help="solve each end state R times and time it by the fastest (the same "
+                             "result each time: on a shared machine the minimum filters out the "
+                             "interruptions, as timeit does; default 1)")
 
 
 def _tops(task, state, geo) -> dict[str, float]:
@@ -163,6 +168,8 @@ def run(args: argparse.Namespace) -> list[dict]:
 
     if any(n < 1 for n in args.objects) or args.instances < 1:
         raise InputError("--objects and --instances must be positive", field="--objects")
+    if args.repeats < 1:
+        raise InputError("--repeats must be at least 1", field="--repeats")
     domain = Path(__file__).resolve().parents[2] / "pddl" / "tower" / "domain.pddl"
     objective = get_objective("tower")
     methods = getattr(args, "method", ["sqp"])
@@ -189,12 +196,13 @@ def run(args: argparse.Namespace) -> list[dict]:
                     ks = task.kinematics(rollout_state(task, plan))
                     placed.append(len(ks.movable))
                     for name, ws, start, method in starts:
-                        t0 = time.perf_counter()
-                        res = solve_end_state(ks, geo, objective,
-                                              Level1Options(method=method, warm_start=ws, start=start,
-                                                            precision=args.precision,
-                                                            seed=int(start_rng.integers(1 << 30))))
-                        wall = time.perf_counter() - t0
+                        options = Level1Options(method=method, warm_start=ws, start=start,
+                                                precision=args.precision, seed=int(start_rng.integers(1 << 30)))
+                        wall = np.inf
+                        for _ in range(args.repeats):
+                            t0 = time.perf_counter()
+                            res = solve_end_state(ks, geo, objective, options)
+                            wall = min(wall, time.perf_counter() - t0)
                         rec[name].append((res, wall))
             best = []
             for j in range(len(placed)):

@@ -48,3 +48,17 @@ def test_sizes_in_one_of_the_issues_bins_are_pooled():
     # one end state per size: the pooled median is the mean of the two
     assert pool["median_time_s"] == np.mean([a["median_time_s"], b["median_time_s"]])
     assert pool["feasible_frac"] == np.mean([a["feasible_frac"], b["feasible_frac"]])
+
+
+def test_repeats_time_the_same_solves_by_the_fastest():
+    import pytest
+
+    from hybrid.errors import InputError
+
+    argv = ["--objects", "6", "--end-states", "2", "--instances", "1", "--starts", "naive", "random"]
+    one = lgp_end.run(parse_args(lgp_end, argv))
+    three = lgp_end.run(parse_args(lgp_end, [*argv, "--repeats", "3"]))
+    for a, b in zip(one, three):  # the same solves: only the times differ
+        assert {k: v for k, v in a.items() if "time" not in k} == {k: v for k, v in b.items() if "time" not in k}
+    with pytest.raises(InputError, match="--repeats"):
+        lgp_end.run(parse_args(lgp_end, [*argv, "--repeats", "0"]))
