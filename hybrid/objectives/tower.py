@@ -23,8 +23,9 @@ Where the code and the paper's prose differ, the code wins: "above" means
 directly on top (not transitively), and single-support centring only applies
 when the aligned object (the upper in 2, the lower in 3) is a box
 (``align_single_all=true`` applies 2 to every shape, as the prose reads). The rows
-are grouped by kind (all supports, then spreads, centrings, separations):
-ordering does not change the NLP.
+are grouped by kind, the cost terms first (spreads, centrings, then supports,
+separations, stability), so that each row type is one contiguous run; ordering
+does not change the NLP.
 
 Reward r = 10 h + S: h the depth of the highest piece (table = 1, each
 placement one deeper), S = sum of 0.2 n^2 over placed objects with n supporters.
@@ -118,7 +119,7 @@ def tower_blocks(space: EndSpace, p: TowerParams) -> list:
     plain index tuples (the blocks vectorize over them), built in one pass over the
     support edges."""
     inner, outer = support_pairs(space)
-    blocks: list = [SupportBlock(inner, outer, space, p.support_scale)]
+    blocks: list = []
     s_groups: list[tuple[int, ...]] = []
     s_w: list[float] = []
     anchors: list[int] = []
@@ -145,6 +146,10 @@ def tower_blocks(space: EndSpace, p: TowerParams) -> list:
         blocks.append(SpreadBlock(s_groups, np.array(s_w), space))
     if anchors:
         blocks.append(OffsetBlock(np.array(anchors, np.int64), o_groups, np.array(o_w), space))
+    # the inequality blocks after the cost terms: each row type one contiguous run, which
+    # the SQP takes as views instead of copying the INEQ rows' Jacobian at every point
+    # (~0.25 ms a point at 60 objects)
+    blocks.append(SupportBlock(inner, outer, space, p.support_scale))
     if p.separation:
         a, b = level_pairs(space)
         if a.size:
