@@ -55,7 +55,7 @@ from __future__ import annotations
 import inspect
 import time
 from dataclasses import dataclass
-from functools import partial
+from functools import lru_cache, partial
 from typing import Any
 
 import numpy as np
@@ -503,7 +503,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     # three Jacobian buffers when evaluate_dense takes out=: the current point's, a
     # trial's and a second-order correction's (each call names its slot; accepting a
     # trial makes its slot current), so no evaluation allocates a fresh dense J
-    jbufs = (None if not has_dense or large or "out" not in inspect.signature(nlp.evaluate_dense).parameters
+    jbufs = (None if not has_dense or large or not _takes_out(type(nlp))
              else [np.zeros((types.size, n)) for _ in range(3)])
 
     def evaluate(z: np.ndarray, slot: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
@@ -756,6 +756,13 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         # the last trial step hit NaN/Inf: whatever stopped the solve, the fault did
         status = "numerical-fault: NaN/Inf in phi along every step"
     return result(phi, its, status)
+
+
+@lru_cache(maxsize=64)
+def _takes_out(cls: type) -> bool:
+    """Whether ``cls.evaluate_dense`` takes ``out=``, once per NLP class (inspect.signature
+    cost ~0.15 ms, as much as an evaluation, in every solve)."""
+    return "out" in inspect.signature(cls.evaluate_dense).parameters
 
 
 def _viol(phi: np.ndarray, rows: tuple[Any, Any, Any]) -> tuple[float, float, float]:
