@@ -593,8 +593,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             C = None
         if point[8] is None and not hopeless:
             # the step QP's H and f (with the curvature), built only when that QP is solved:
-            # a point restoration leaves without a step QP never needs them (measured at 30
-            # objects, most restoration points; the curvature alone is ~0.1 ms)
+            # a point that restoration reaches and leaves again without a step QP never needs
+            # them (most restoration points at 30 objects; the curvature alone is ~0.1 ms)
             Js_, r_ = point[2], point[1]
             H = Js_.T @ Js_
             H *= 2.0
@@ -761,7 +761,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
 @lru_cache(maxsize=64)
 def _takes_out(cls: type) -> bool:
     """Whether ``cls.evaluate_dense`` takes ``out=``, once per NLP class (inspect.signature
-    cost ~0.15 ms, as much as an evaluation, in every solve)."""
+    costs ~15 us, a tenth of an evaluation, and level 1 runs thousands of solves)."""
     return "out" in inspect.signature(cls.evaluate_dense).parameters
 
 
