@@ -9,7 +9,8 @@ active-set method on top of one factorization needs only a triangular solve per
 bound that enters: each working set's solution comes from the Schur complement
 ``S = E'Q^{-1}E`` of its k bounds (x = x0 + Q^{-1}E mu, S mu = b - x0[W]), so no
 refactorization. It is capped at a few active-set changes; a QP that needs more
-goes to DAQP (warm-started), since each change here costs a few numpy calls.
+goes to DAQP (warm-started) on the least-distance form with our factor, since each
+change here costs a few numpy calls.
 """
 
 from __future__ import annotations
@@ -25,10 +26,12 @@ _PAS_CHANGES = 3  # active-set changes before handing over to DAQP: measured at 
 def box_qp(Q: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray, sense: np.ndarray,
            changes: int = _PAS_CHANGES) -> tuple[np.ndarray, int, np.ndarray]:
     """Solve the box QP (``Q`` symmetric positive definite, of which only the lower
-    triangle is read; ``lo <= 0 <= hi``, so that x = 0 is a feasible start). Returns (x, flag, lam) in DAQP's conventions: flag 1
-    solved (negative: failed), lam the bounds' multipliers, > 0 at an upper bound and
-    < 0 at a lower one. ``sense`` (DAQP's warm-start flags per bound) is only used by
-    the DAQP fallback; it may be modified."""
+    triangle is read; ``lo <= 0 <= hi``, so that x = 0 is a feasible start).
+
+    Returns (x, flag, lam) in DAQP's conventions: flag 1 solved (negative: failed),
+    lam the bounds' multipliers, > 0 at an upper bound and < 0 at a lower one.
+    ``sense`` (DAQP's warm-start flags per bound) is only used by the DAQP fallback;
+    it may be modified."""
     import daqp
 
     n = c.size
