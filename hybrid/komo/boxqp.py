@@ -41,7 +41,8 @@ def box_qp(Q: np.ndarray, c: np.ndarray, lo: np.ndarray, hi: np.ndarray, sense: 
         x, _, flag, dinfo = daqp.solve(Q, c, np.zeros((0, n)), hi.copy(), lo.copy(), sense)
         return np.asarray(x, float), int(flag), np.asarray(dinfo["lam"], float)
     x0 = lapack.dpotrs(L, -c, lower=1)[0]  # the unconstrained minimizer
-    found = _active_set(L, x0, lo, hi, changes)
+    # (the active set starts at x = 0: a box that excludes it goes to DAQP directly)
+    found = _active_set(L, x0, lo, hi, changes) if (lo <= 0.0).all() and (hi >= 0.0).all() else None
     if found is not None:
         return found[0], 1, found[1]
     # many bounds active: DAQP on the same QP as a least-distance problem in u = L'(x - x0),

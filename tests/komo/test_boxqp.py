@@ -92,3 +92,12 @@ def test_a_matrix_lapack_cannot_factor_goes_to_daqp():
     x, flag, _ = box_qp(Q, c, lo, hi, np.zeros(n, np.int32))
     assert flag == 1
     np.testing.assert_allclose(x, np.clip(-c / np.maximum(np.diag(Q), 1e-300), lo, hi), atol=1e-5)
+
+
+def test_a_box_that_excludes_the_origin_is_still_solved():
+    Q, c, _, _ = _problem(4, 12, 1.0)
+    lo, hi = np.full(12, 0.1), np.full(12, 0.5)  # x = 0 infeasible: no active-set start
+    x, flag, lam = box_qp(Q, c, lo, hi, np.zeros(12, np.int32))
+    assert flag == 1
+    _assert_kkt(Q, c, lo, hi, x, lam)
+    np.testing.assert_allclose(x, _daqp(Q, c, lo, hi)[0], atol=1e-6)
