@@ -73,7 +73,8 @@ def _active_set(L: np.ndarray, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 sg = np.asarray(side)
                 bw = np.where(sg > 0.0, hi[W], lo[W]) - x0[W]
                 S = Z[W, :k]  # Q x + c = E mu on the working set: S mu = b_W - x0_W
-                mu = bw / S[0, 0] if k == 1 else np.linalg.solve(S, bw)
+                # (LAPACK's LU directly, as numpy's solve calls it: ~1 instead of ~7 us at k <= 3)
+                mu = bw / S[0, 0] if k == 1 else lapack.dgesv(S, bw)[2]
                 xw = x0 + Z[:, :k] @ mu
             else:
                 sg = mu = np.zeros(0)
