@@ -84,7 +84,7 @@ def _active_set(L: np.ndarray, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
             # the longest feasible step towards xw (a zero p gives inf or nan: never blocks)
             t = (np.where(p > 0.0, hi, lo) - x) / p
             t[p == 0.0] = np.inf
-            j = int(np.argmin(t))
+            j = int(t.argmin())
             if t[j] < 1.0:  # a bound blocks: step to it and fix it
                 if k == changes:
                     return None
@@ -101,7 +101,7 @@ def _active_set(L: np.ndarray, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
             # optimality: mu >= 0 at a lower bound, <= 0 at an upper one; else free the worst
             wrong = mu * sg
             if k and wrong.max() > 1e-12:
-                q = int(np.argmax(wrong))
+                q = int(wrong.argmax())
                 del W[q], side[q]
                 Z[:, q:k - 1] = Z[:, q + 1:k].copy()
                 continue

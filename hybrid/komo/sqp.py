@@ -161,8 +161,8 @@ class _Linearization:
             A[:ne] = self.Je
             np.negative(self.he, out=bu[n:b])
             bl[n:b] = bu[n:b]
-        np.take(self.Jg, idx, axis=0, out=A[ne:], mode="clip")  # (idx is in range: 'clip' skips
-        np.take(self.gg, idx, out=bu[b:], mode="clip")  # the copy numpy makes to check bounds)
+        self.Jg.take(idx, axis=0, out=A[ne:], mode="clip")  # (idx is in range: 'clip' skips
+        self.gg.take(idx, out=bu[b:], mode="clip")  # the copy numpy makes to check bounds)
         np.negative(bu[b:], out=bu[b:])
         bu[:n] = self.dhi
         bl[:n] = self.dlo  # (bl's INEQ part is -_INF from the start)
@@ -363,7 +363,7 @@ def _hard_qp(lin: _Linearization, H: np.ndarray, fq: np.ndarray, cache: _QPCache
     n, ne = lin.dlo.size, lin.he.size
     A, bu, bl, sense = lin.qp_rows(idx, None if cache is None else cache.buf)
     sense[:n] = warm.bounds
-    np.take(warm.rows, idx, out=sense[n + ne:], mode="clip")
+    warm.rows.take(idx, out=sense[n + ne:], mode="clip")
     return _qp(H, fq, A, bu, bl, sense, cache=None if cache is None else (cache, lin.point, idx))
 
 
@@ -376,7 +376,7 @@ def _soft_qp(lin: _Linearization, H: np.ndarray, f: np.ndarray, cache: _QPCache 
     A, bu, bl, sense = lin.qp_rows(idx, None if cache is None else cache.buf)
     sense[:n] = warm.bounds
     sense[n:n + ne] = _SENSE_SOFT
-    np.take(warm.rows, idx, out=sense[n + ne:], mode="clip")
+    warm.rows.take(idx, out=sense[n + ne:], mode="clip")
     sense[n + ne:] |= _SENSE_SOFT
     return _qp(H, f, A, bu, bl, sense, retry=True, cache=None if cache is None else (cache, lin.point, idx))
 
@@ -620,8 +620,8 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         if rows_at[0][0] == npoints:
             act = rows_at[0][1]
         else:
-            act = (np.flatnonzero(near & ((gg > -opt.screen) | (step_warm.rows != 0))) if opt.screen
-                   else np.flatnonzero(near))
+            act = ((near & ((gg > -opt.screen) | (step_warm.rows != 0))).nonzero()[0] if opt.screen
+                   else near.nonzero()[0])
         act, d, flag, lam, complete, lin_g = _screened(
             partial(_hard_qp, lin, H, fq, qcache), step_warm, act, near, gg, Jg, (1,), 0 if hopeless else 4)
         rows_at[0] = (npoints, act)
@@ -654,7 +654,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             if n > opt.newton_restoration_dim and ne == 0:  # (its model has no EQ rows: those keep the soft QP)
                 # the model of sum max(0, g)^2 / 2 with the rows' curvature weighted by
                 # their violation: min 1/2 d'(C + reg) d + 1/2 sum (g + J d)_+^2 in the box
-                ract = np.flatnonzero(near)
+                ract = near.nonzero()[0]
                 if rest_model is None or rest_model[0] != npoints:  # once per point: a rejected
                     Cr = None  # step retries at the same x with a smaller box only
                     if curv_restore and (gg > 0.0).any():
@@ -674,7 +674,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 if rows_at[1][0] == npoints:  # a rejected step: the last QP's rows (see above)
                     ract = rows_at[1][1]
                 else:
-                    ract = np.flatnonzero(near & (gg > -opt.screen)) if many else np.flatnonzero(near)
+                    ract = (near & (gg > -opt.screen)).nonzero()[0] if many else near.nonzero()[0]
                 ract, d, flag, _, _, lin_g = _screened(partial(_soft_qp, lin, H_rest, f_rest, qcache), rest_warm,
                                                        ract, near, gg, Jg, (1, 2), 4 if many else 1)
                 rows_at[1] = (npoints, ract)
@@ -799,5 +799,5 @@ def _take_rows(J: Any, sel: slice | np.ndarray, out: np.ndarray | None = None) -
         return J[sel]
     if out is None:
         return J.take(sel, axis=0)
-    return np.take(J, sel, axis=0, out=out, mode="clip")  # ('clip' skips numpy's bounds copy)
+    return J.take(sel, axis=0, out=out, mode="clip")  # ('clip' skips numpy's bounds copy)
 

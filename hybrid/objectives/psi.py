@@ -188,7 +188,7 @@ class PsiNLP:
             if P is None:
                 P, yaw = self.space.pose_arrays(np.asarray(x, float))
             uvals, coef = b.curvature(P, yaw, wb)
-            rows = np.flatnonzero(coef > 0.0)
+            rows = (coef > 0.0).nonzero()[0]
             if not rows.size:
                 continue
             U = np.bincount(slots, weights=uvals if keep is None else uvals[keep],
