@@ -9,7 +9,8 @@ Three tables in one (column ``part``):
   within ``--tol``; the ``summary`` rows give the fraction per strategy.
 - ``paper``: the paper's distribution (10 + rnd(20) objects), MCTS with a budget
   of rollouts (one level-1 call per rollout, ``prefixes=last`` as in the paper):
-  best score, search time, level-1 time per end state.
+  best score, search time, level-1 time per end state; each instance with our
+  psi and with the paper's (:data:`PAPER_PSI`), whose scores the paper reports.
 - ``path``: the best tower of one instance through levels 2 and 3, then
   ``hybrid validate`` (fcl at 5x the path's time resolution, stability).
 
@@ -28,6 +29,11 @@ DESCRIPTION = "LGP end to end: optimality vs exhaustive, the paper's distributio
 COLUMNS = ["part", "instance", "objects", "strategy", "score", "optimum", "optimal", "time_s",
            "end_states", "level1_mean_s", "feasible", "valid", "detail"]
 ROOT = Path(__file__).resolve().parents[2]
+# the paper part runs each instance with our psi and with the paper's (no separation, no
+# stability: appendix A as published), since the paper's scores (63 at 11 objects to 178 at
+# 100) come from the latter: with separation most random full rollouts of 20+ objects are
+# infeasible, and the best of 100 is then often a short one
+PAPER_PSI = (("ours", None), ("paper's", {"separation": False, "stability": False}))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -122,20 +128,22 @@ def run(args: argparse.Namespace) -> list[dict]:
         if "paper" in args.parts:
             for seed in range(args.paper_instances):
                 name, p, s, k = _instance(tmp, None, 1000 + seed)
-                pr = hybrid.load(domain, p, scene=s)
-                be = pr.backend()
-                t0 = time.perf_counter()
-                sol = hybrid.plan(pr, search="mcts", levels="end", seed=seed, backend=be,
-                                  search_options=[f"rollouts={args.rollouts}", "prefixes=last"])
-                st = be.stats()
-                solves = max(1, st.get("end_state_solves", 1))
-                rows.append({"part": "paper", "instance": name, "objects": k, "strategy": "mcts",
-                             "score": None if sol.end is None else _rf(sol.end),
-                             "time_s": time.perf_counter() - t0,
-                             "end_states": st.get("end_state_calls"),
-                             "level1_mean_s": st.get("end_state_time_s", 0.0) / solves,
-                             "feasible": sol.feasible,
-                             "detail": f"{args.rollouts} rollouts, {st.get('cache_hits', 0)} cache hits"})
+                for psi, options in PAPER_PSI:
+                    pr = hybrid.load(domain, p, scene=s, objective_options=options)
+                    be = pr.backend()
+                    t0 = time.perf_counter()
+                    sol = hybrid.plan(pr, search="mcts", levels="end", seed=seed, backend=be,
+                                      search_options=[f"rollouts={args.rollouts}", "prefixes=last"])
+                    st = be.stats()
+                    solves = max(1, st.get("end_state_solves", 1))
+                    rows.append({"part": "paper", "instance": name, "objects": k, "strategy": "mcts",
+                                 "score": None if sol.end is None else _rf(sol.end),
+                                 "time_s": time.perf_counter() - t0,
+                                 "end_states": st.get("end_state_calls"),
+                                 "level1_mean_s": st.get("end_state_time_s", 0.0) / solves,
+                                 "feasible": sol.feasible,
+                                 "detail": f"psi {psi}: {args.rollouts} rollouts, plan of {len(sol.plan or [])} "
+                                           f"actions, {st.get('cache_hits', 0)} cache hits"})
         if "path" in args.parts:
             p = ROOT / "pddl/tower" / f"{args.path_instance}.pddl"
             s = ROOT / "geometry" / f"{args.path_instance}.yaml"
