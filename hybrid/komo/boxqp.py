@@ -97,7 +97,7 @@ def _active_set(L: np.ndarray, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 W.append(j)
                 side.append(1.0 if up else -1.0)
                 continue
-            x = xw.copy() if k == 0 else xw
+            x = xw  # (k >= 1 here: with W empty the step towards x0, outside the box, blocks)
             # optimality: mu >= 0 at a lower bound, <= 0 at an upper one; else free the worst
             wrong = mu * sg
             if k and wrong.max() > 1e-12:
