@@ -90,14 +90,7 @@ class PsiNLP:
         sort of the keys is near-linear, where np.unique's quicksort was not."""
         keep, key, n_ent = self._keys
         dim1 = max(self._dim, 1)
-        order = np.argsort(key, kind="stable")
-        skey = key[order]
-        first = np.empty(skey.size, bool)
-        first[:1] = True
-        np.not_equal(skey[1:], skey[:-1], out=first[1:])
-        uniq = skey[first]
-        slot = np.empty(skey.size, np.int64)
-        slot[order] = np.cumsum(first, dtype=np.int64) - 1
+        uniq, slot = _unique_inverse(key)
         nnz = uniq.size
         target = np.full(n_ent, nnz, np.int64)
         target[keep] = slot
@@ -160,10 +153,10 @@ class PsiNLP:
         constants -> one past the end): the same per-slot sums as the bincount over
         flat slots (a bin adds its entries in entry order either way)."""
         end = self.m * self._dim
-        uniq, inverse = np.unique(self._flat, return_inverse=True)
+        uniq, inverse = _unique_inverse(self._flat)
         slots = uniq[uniq < end]
         inverse = np.where(uniq[inverse] < end, inverse, slots.size)
-        return slots, inverse.astype(np.int64).ravel()
+        return slots, inverse
 
     def curvature(self, x: np.ndarray, w: np.ndarray) -> np.ndarray:
         """A PSD approximation of ``sum_i w_i Hess(phi_i)`` (dense, n x n) for
@@ -229,6 +222,21 @@ class PsiNLP:
                 out[name + "_max_ineq"] = float(max(0.0, seg.max()))
         out["f"] = violations(phi, self._types)[0]
         return out
+
+
+def _unique_inverse(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(key, return_inverse=True)`` for keys that come mostly in ascending
+    order (entries by row): a stable (merge) sort is near-linear on them, where
+    np.unique's quicksort was not (~90 of the ~120 us the dense slots took at 30
+    objects)."""
+    order = np.argsort(key, kind="stable")
+    skey = key[order]
+    first = np.empty(skey.size, bool)
+    first[:1] = True
+    np.not_equal(skey[1:], skey[:-1], out=first[1:])
+    inverse = np.empty(skey.size, np.int64)
+    inverse[order] = np.cumsum(first, dtype=np.int64) - 1
+    return skey[first], inverse
 
 
 def _fast_csr_works() -> bool:
