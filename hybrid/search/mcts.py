@@ -58,7 +58,8 @@ class MCTSOptions:
     fail_value: float = field(default=0.0, metadata={
         "help": "value of an infeasible rollout when normalize=none"})
     backup: Literal["mean", "max"] = field(default="mean", metadata={
-        "help": "node value: mean (UCT) or max of its rollouts"})
+        "help": "node value: mean (UCT, the paper's) or max of its rollouts (with c=0.3: "
+                "taller towers at 17-27 objects in 10 s, see the README)"})
     prefixes: Literal["node", "last", "all"] = field(default="node", metadata={
         "help": "score the new tree node and the rollout's last stop (node), only the "
                 "last stop (last, the paper's), or every stop (all); value: the best"})
