@@ -7,10 +7,11 @@ Three tables in one (column ``part``):
   exhaustive enumeration of every reachable end state (breadth-first over
   symbolic states, level 1 on each distinct structure). ``optimal`` is true
   within ``--tol``; the ``summary`` rows give the fraction per strategy.
-- ``paper``: the paper's distribution (10 + rnd(20) objects), MCTS with a budget
-  of rollouts (one level-1 call per rollout, ``prefixes=last`` as in the paper):
-  best score, search time, level-1 time per end state; each instance with our
-  psi and with the paper's (:data:`PAPER_PSI`), whose scores the paper reports.
+- ``paper``: the paper's distribution (10 + rnd(20) objects), the paper's plain
+  UCT (mean backup, c = 1.4) with a budget of rollouts (one level-1 call per
+  rollout, ``prefixes=last``): best score, search time, level-1 time per end
+  state; each instance with our psi and with the paper's (:data:`PAPER_PSI`),
+  whose scores the paper reports.
 - ``path``: the best tower of one instance through levels 2 and 3, then
   ``hybrid validate`` (fcl at 5x the path's time resolution, stability).
 
@@ -133,7 +134,8 @@ def run(args: argparse.Namespace) -> list[dict]:
                     be = pr.backend()
                     t0 = time.perf_counter()
                     sol = hybrid.plan(pr, search="mcts", levels="end", seed=seed, backend=be,
-                                      search_options=[f"rollouts={args.rollouts}", "prefixes=last"])
+                                      search_options=[f"rollouts={args.rollouts}", "prefixes=last",
+                                                      "backup=mean", "c=1.4"])  # the paper's UCT
                     st = be.stats()
                     solves = max(1, st.get("end_state_solves", 1))
                     rows.append({"part": "paper", "instance": name, "objects": k, "strategy": "mcts",

@@ -16,6 +16,14 @@ rollout. ``prefixes=last`` is the paper's variant (one call per rollout: the
 last stop, e.g. the rollout cut back to its last goal state); ``prefixes=all``
 scores every stop along the rollout (one call per stop; exact, costly).
 
+Why the defaults are a max backup with c = 0.3, not the paper's UCT (mean,
+c = 1.4): the search wants the single best end state, not the best average
+branch, and the mean penalizes a branch for its many infeasible rollouts. Measured
+on 8 random towers of 17-27 objects, 10 s each, 2 seeds: a median r - f of 124
+against 110, better on all 8 (README); on the 12 instances of 3-6 objects of
+``hybrid bench lgp``, the optimum on 12 against 11. ``backup=mean c=1.4`` gives the
+paper's variant (the bench's paper part runs it).
+
 Values are normalized to [0, 1] by the running min and max of the feasible
 scores seen (affine, so means stay exact as the range grows); infeasible
 rollouts count 0. Memory is bounded by ``node_cap``: at the cap the tree stops
@@ -48,7 +56,7 @@ from hybrid.search.strategy import Strategy
 class MCTSOptions:
     rollouts: int | None = field(default=100, metadata={
         "help": "iterations (one rollout each); none: until the time/evaluation limit"})
-    c: float = field(default=1.4, metadata={"help": "UCT exploration constant"})
+    c: float = field(default=0.3, metadata={"help": "UCT exploration constant (the paper's UCT: 1.4)"})
     max_depth: int | None = field(default=None, metadata={
         "help": "rollout depth limit (default: the problem's max depth)"})
     node_cap: int = field(default=100_000, metadata={
@@ -57,9 +65,8 @@ class MCTSOptions:
         "help": "minmax: scale values to [0,1] by the scores seen; none: raw scores"})
     fail_value: float = field(default=0.0, metadata={
         "help": "value of an infeasible rollout when normalize=none"})
-    backup: Literal["mean", "max"] = field(default="mean", metadata={
-        "help": "node value: mean (UCT, the paper's) or max of its rollouts (with c=0.3: "
-                "taller towers at 17-27 objects in 10 s, see the README)"})
+    backup: Literal["mean", "max"] = field(default="max", metadata={
+        "help": "node value: max of its rollouts, or their mean (the paper's UCT, with c=1.4)"})
     prefixes: Literal["node", "last", "all"] = field(default="node", metadata={
         "help": "score the new tree node and the rollout's last stop (node), only the "
                 "last stop (last, the paper's), or every stop (all); value: the best"})
