@@ -18,11 +18,12 @@ scores every stop along the rollout (one call per stop; exact, costly).
 
 Why the defaults are a max backup with c = 0.3, not the paper's UCT (mean,
 c = 1.4): the search wants the single best end state, not the best average
-branch, and the mean penalizes a branch for its many infeasible rollouts. Measured
-on 8 random towers of 17-27 objects, 10 s each, 2 seeds: a median r - f of 124
-against 110, better on all 8 (README); on the 12 instances of 3-6 objects of
-``hybrid bench lgp``, the optimum on 12 against 11. ``backup=mean c=1.4`` gives the
-paper's variant (the bench's paper part runs it).
+branch, and the mean penalizes a branch for its many infeasible rollouts.
+Measured on 8 random towers of 17-27 objects, 10 s each, 2 seeds: a median
+r - f of 124 against 110, better on all 8 (README); on 8 fresh ones of 12-24
+objects (instance seeds 200-207), better on 7 and tied on one; on the 12
+instances of 3-6 objects of ``hybrid bench lgp``, the optimum on 12 against 11.
+``backup=mean c=1.4`` gives the paper's variant (the bench's paper part runs it).
 
 Values are normalized to [0, 1] by the running min and max of the feasible
 scores seen (affine, so means stay exact as the range grows); infeasible
