@@ -500,11 +500,15 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     has_curv = opt.curvature and not large and callable(getattr(type(nlp), "curvature", None))
     curv_restore = opt.curvature and callable(getattr(type(nlp), "curvature", None))  # (dense C at any size)
 
-    # three Jacobian buffers when evaluate_dense takes out=: the current point's, a
-    # trial's and a second-order correction's (each call names its slot; accepting a
-    # trial makes its slot current), so no evaluation allocates a fresh dense J
+    # two Jacobian buffers when evaluate_dense takes out=: the current point's and a
+    # trial's (each call names its slot; accepting a trial makes its slot current), so
+    # no evaluation allocates a fresh dense J. A second-order correction reuses the
+    # trial's slot: it is only tried once the trial has failed, whose J is then never
+    # read. (A third slot for it made every evaluation write into the least recently
+    # used buffer, 0.4 MB more to keep in cache at 30 objects; measured: the same
+    # results, 1-3% faster at 40-60 objects)
     jbufs = (None if not has_dense or large or not _takes_out(type(nlp))
-             else [np.zeros((types.size, n)) for _ in range(3)])
+             else [np.zeros((types.size, n)) for _ in range(2)])
 
     def evaluate(z: np.ndarray, slot: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
         nonlocal evals
@@ -695,7 +699,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 status = "infeasible (restoration stalled)"
                 history.append(_entry(its, _viol(phi, rows), delta, "restore"))
                 break
-        evn_slot = (cur + 1) % 3
+        evn_slot = 1 - cur
         evn = evaluate(x + d, evn_slot)
         trial_fault = evn is None  # a NaN/Inf trial is rejected like a bad step
         if evn is None:
@@ -712,12 +716,11 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
                 lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi, npoints)
                 d2, flag2, _ = _hard_qp(lin2, H, fq, qcache, step_warm, act)
                 if flag2 == 1:
-                    ev2 = evaluate(x + d2, (cur + 2) % 3)
+                    ev2 = evaluate(x + d2, evn_slot)  # (the failed trial's J is not read again)
                     if ev2 is not None:
                         m2 = l1_merit(ev2[0])
                         if (m0 - m2) / pred > opt.accept:
                             d, evn, mn, ratio = d2, ev2, m2, (m0 - m2) / pred
-                            evn_slot = (cur + 2) % 3
         dn = float(np.abs(d).max())
         accepted = ratio > opt.accept
         f_prev = float(r @ r)  # (r: the SOS rows of phi, the point's)
