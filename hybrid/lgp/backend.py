@@ -45,6 +45,9 @@ class EndStateResult(LevelResult):
     poses: dict[str, np.ndarray] = field(default_factory=dict)
     terms: dict[str, float] = field(default_factory=dict)  # objective terms, for reports
     cached: bool = False
+    # equal for end states that are one geometry up to exchanging identical objects
+    # (KinematicStructure.shape_key): search keeps one candidate per key; None: per state
+    shape_key: Any = None
 
 
 @dataclass

@@ -47,6 +47,16 @@ def _komo_level(name: str) -> Callable[..., Any]:
     return fn
 
 
+def shape_classes(geometry: Any, task: Any = None) -> dict[str, tuple]:
+    """Movable objects by what makes them interchangeable in an end geometry: shape,
+    extents and PDDL type (fixed objects, such as tables, are only themselves).
+    :meth:`hybrid.symbolic.kinematics.KinematicStructure.shape_key` reads these."""
+    g = getattr(task, "grounding", None)
+    types = dict(zip(g.objects, g.obj_type)) if g is not None else {}
+    return {name: ("body", b.shape, round(b.hx, 9), round(b.hy, 9), round(b.height, 9), types.get(name))
+            for name, b in geometry.items() if not b.fixed}
+
+
 class DefaultBackend:
     """Levels 1-3: end state (cached), keyframes, path."""
 
@@ -71,6 +81,7 @@ class DefaultBackend:
         self.cache_size = int(cache_size)  # level-1 results kept (~9 KB each)
         self._keyframes_fn, self._path_fn = keyframes_fn, path_fn
         self._cache: dict[tuple, EndStateResult] = {}
+        self._classes = shape_classes(self.geometry, task)
         self._stats = {"end_state_calls": 0, "end_state_solves": 0, "cache_hits": 0,
                        "end_state_time_s": 0.0, "keyframes_calls": 0, "keyframes_time_s": 0.0,
                        "path_calls": 0, "path_time_s": 0.0}
@@ -89,6 +100,7 @@ class DefaultBackend:
             self._stats["end_state_time_s"] += time.perf_counter() - t0
             return self._charge(replace(hit, cached=True), skeleton)
         res = solve_end_state(ks, self.geometry, self.objective, self.level1)
+        res.shape_key = ks.shape_key(self._classes)
         self._cache[key] = res
         if len(self._cache) > self.cache_size:  # bounded memory on long runs: drop the oldest
             del self._cache[next(iter(self._cache))]

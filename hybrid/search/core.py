@@ -288,36 +288,47 @@ class SearchNode:
 
 class _TopK:
     """The k best feasible candidates, one per end state, ranked by
-    (-score, skeleton length, discovery order): deterministic and O(k) per insert."""
+    (-score, skeleton length, discovery order): deterministic and O(k) per insert.
+
+    One per end *geometry* where the backend gives a ``shape_key``: relabellings of
+    one structure (identical posts exchanged) would otherwise fill the list, and
+    levels 2/3 would retry one geometry instead of falling back on another."""
 
     def __init__(self, k: int) -> None:
         self.k = k
         self.items: list[tuple[tuple[float, int, int], Candidate]] = []
-        self.by_state: dict[Hashable, tuple[tuple[float, int, int], Candidate]] = {}
+        self.by_id: dict[Hashable, tuple[tuple[float, int, int], Candidate]] = {}
 
     def offer(self, cand: Candidate, seq: int) -> bool:
         """Insert; True when it became the new best."""
         key = (-cand.score, len(cand.skeleton), seq)
-        old = self.by_state.get(cand.state)
+        ident = _identity(cand)
+        old = self.by_id.get(ident)
         if old is not None:
             if key >= old[0]:
                 return False
             i = bisect.bisect_left(self.items, old[0], key=lambda e: e[0])
             del self.items[i]
-            del self.by_state[cand.state]
+            del self.by_id[ident]
         elif len(self.items) >= self.k and key >= self.items[-1][0]:
             return False
         entry = (key, cand)
         i = bisect.bisect_left(self.items, key, key=lambda e: e[0])
         self.items.insert(i, entry)
-        self.by_state[cand.state] = entry
+        self.by_id[ident] = entry
         if len(self.items) > self.k:
             dropped = self.items.pop()
-            del self.by_state[dropped[1].state]
+            del self.by_id[_identity(dropped[1])]
         return i == 0
 
     def ranked(self) -> list[Candidate]:
         return [c for _, c in self.items]
+
+
+def _identity(cand: Candidate) -> Hashable:
+    """What makes two candidates the same for :class:`_TopK`."""
+    k = getattr(cand.end, "shape_key", None)
+    return cand.state if k is None else ("shape", k)
 
 
 class SearchContext:

@@ -9,7 +9,7 @@ computes it from a state (``Task.kinematics(state)``).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Hashable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -84,3 +84,32 @@ class KinematicStructure:
             self.held,
             tuple(sorted(self.movable)),
         )
+
+    def shape_key(self, classes: Mapping[str, Hashable]) -> tuple:
+        """A key equal for structures that are the same up to exchanging objects of
+        one class (``classes[x]``; an object without a class is only itself).
+
+        Why: six identical posts on one board are 6! structures to :meth:`key`, one
+        end geometry. Search's best candidates were often such relabellings of one
+        structure, so levels 2 and 3 tried one geometry five times and, when it
+        failed there, had nothing else to fall back on.
+
+        The key is the multiset of each object's two unfolded trees (its class with
+        its supporters' trees below it, and with its children's trees above it) plus
+        the held object's class: canonical for support trees (the children-side
+        tree of a root is the AHU encoding), and for the boards on several posts
+        of tower structures; relabelled structures always get equal keys."""
+        def cls(x: str) -> str:  # (strings, so that any two keys sort)
+            c = classes.get(x)
+            return "o:" + x if c is None else "c:" + repr(c)
+
+        order = self.order
+        up: dict[str, tuple] = {}
+        for x in order:  # supporters first
+            up[x] = (cls(x), tuple(sorted(up[y] for y in self.supports.get(x, ()))))
+        down: dict[str, tuple] = {}
+        kids = self.children
+        for x in reversed(order):
+            down[x] = (cls(x), tuple(sorted(down[y] for y in kids.get(x, ()))))
+        return (tuple(sorted((up[x], down[x]) for x in order)),
+                None if self.held is None else cls(self.held))

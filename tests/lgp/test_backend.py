@@ -149,3 +149,29 @@ def test_level1_cache_is_bounded():
         be.end_state(ro.actions)
         keys.add(be.structure(ro.actions).key())
     assert len(keys) > 2 and be.stats()["cache_size"] <= 2
+
+
+def test_shape_key_equal_for_exchanged_identical_posts_and_one_candidate_per_geometry():
+    """tower-3's two posts are identical: the board on c1 or on c2 is one geometry, so
+    search keeps one candidate for both (levels 2/3 then fall back on other geometries)."""
+    from hybrid.search.core import Candidate, _TopK
+
+    task, scene = _tower("tower-3")
+    be = DefaultBackend(task, scene, get_objective("tower"))
+    g = be.geometry
+    assert (g["c1"].shape, g["c1"].hx, g["c1"].height) == (g["c2"].shape, g["c2"].hx, g["c2"].height)
+    on1 = _act(task, "(pick c1 side)", "(place-post-on-table c1 target)",
+               "(pick b1 side)", "(place-board-on-post b1 c1)")
+    on2 = _act(task, "(pick c2 side)", "(place-post-on-table c2 target)",
+               "(pick b1 side)", "(place-board-on-post b1 c2)")
+    only_post = on1[:2]
+    r1, r2, r3 = be.end_state(on1), be.end_state(on2), be.end_state(only_post)
+    assert not r2.cached  # another structure for level 1...
+    assert r1.shape_key == r2.shape_key != r3.shape_key  # ...but one geometry
+    assert r1.score == pytest.approx(r2.score, abs=1e-6)
+    top = _TopK(3)
+    for i, (sk, r) in enumerate(((on1, r1), (on2, r2), (only_post, r3))):
+        top.offer(Candidate(tuple(sk), r, ("state", i), i), i)
+    ranked = top.ranked()
+    assert len(ranked) == 2
+    assert {c.end.shape_key for c in ranked} == {r1.shape_key, r3.shape_key}

@@ -140,3 +140,44 @@ def test_grasp_may_be_binary(tmp_path):
     task = load_task(d, BLOCKS[1])
     assert task.extension.grasp == ("in-hand",)
     assert task.kinematics(task.init).held is None
+
+
+def _ks(supports, held=None):
+    from hybrid.symbolic.kinematics import KinematicStructure
+
+    names = set(supports) | {y for ys in supports.values() for y in ys} | ({held} if held else set())
+    return KinematicStructure(supports={k: tuple(sorted(v)) for k, v in supports.items()}, held=held,
+                              movable=frozenset(n for n in names if n != "table"),
+                              fixed=frozenset({"table"}), objects=tuple(sorted(names)))
+
+
+# posts p*, boards A* (one size) and a board B of another size
+_CLS = {**{f"p{i}": "post" for i in range(1, 7)}, "A1": "boardA", "A2": "boardA", "B": "boardB"}
+
+
+def test_shape_key_equates_relabellings_of_identical_objects():
+    one = _ks({"p1": ["table"], "p2": ["table"], "A1": ["p1", "p2"], "p3": ["A1"], "B": ["p3"]})
+    swap = _ks({"p2": ["table"], "p3": ["table"], "A2": ["p2", "p3"], "p1": ["A2"], "B": ["p1"]})
+    assert one.key() != swap.key()
+    assert one.shape_key(_CLS) == swap.shape_key(_CLS)
+    # the same relabelling with a board of the other size on top is another geometry
+    other = _ks({"p1": ["table"], "p2": ["table"], "B": ["p1", "p2"], "p3": ["B"], "A1": ["p3"]})
+    assert one.shape_key(_CLS) != other.shape_key(_CLS)
+    # without classes every object is only itself
+    assert one.shape_key({}) != swap.shape_key({})
+    # the held object counts by its class
+    assert (_ks({"p1": ["table"]}, held="p2").shape_key(_CLS)
+            == _ks({"p2": ["table"]}, held="p1").shape_key(_CLS)
+            != _ks({"p1": ["table"]}, held="A1").shape_key(_CLS))
+
+
+def test_shape_key_tells_apart_structures_with_the_same_paths_from_the_table():
+    # two boards with one post each, or one board with both posts: every object has the
+    # same chain of classes down to the table, so only the trees above tell them apart
+    a = _ks({"A1": ["table"], "A2": ["table"], "p1": ["A1"], "p2": ["A2"]})
+    b = _ks({"A1": ["table"], "A2": ["table"], "p1": ["A1"], "p2": ["A1"]})
+    assert a.shape_key(_CLS) != b.shape_key(_CLS)
+    # a board on two posts against two boards sharing a post
+    c = _ks({"p1": ["table"], "p2": ["table"], "p3": ["table"], "A1": ["p1", "p2"], "A2": ["p2", "p3"]})
+    d = _ks({"p1": ["table"], "p2": ["table"], "p3": ["table"], "A1": ["p1", "p2"], "A2": ["p1", "p2"]})
+    assert c.shape_key(_CLS) != d.shape_key(_CLS)
