@@ -31,7 +31,7 @@ import signal
 import threading
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
@@ -209,12 +209,18 @@ def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float |
             observers: Sequence[Callable[[Any], None]], sol: Solution, st: _Progress) -> None:
     """Levels 2/3 for the ranked candidates: ``st.chosen`` becomes the first that
     passes every level run, else the best partial one."""
+    order = getattr(be, "build_order", None)
     for cand in result.candidates:
         if not cand.end.feasible:
             continue
         if deadline is not None and time.perf_counter() > deadline and st.chosen is not None:
             break
         entry: dict[str, Any] = {"plan_length": len(cand.skeleton), "score": cand.score}
+        if order is not None and ("keyframes" in run_levels or "path" in run_levels):
+            skel = tuple(order(cand.skeleton, cand.end))
+            if skel != tuple(cand.skeleton):  # the same end state, built bottom-up
+                cand = replace(cand, skeleton=skel)
+                entry["reordered"] = True
         st.entry = entry
         kf = pth = None
         if "keyframes" in run_levels:

@@ -185,7 +185,7 @@ def add_vertical_approach(mp: Any, m: SkeletonMotion, steps: int,
         o = names[op.obj]
         Rg, pg = sched.R[tg - 1 + sched.k, o], sched.p[tg - 1 + sched.k, o]  # where it was grasped
         for R, p, t, row in ((Rg, pg, tg + j, tg - 1 + sched.k), (op.R, np.asarray(op.p, float), tp - j, tp + sched.k)):
-            lift = _clearance(sched.p[row], half, rad, o, p, clearance)
+            lift = _clearance(sched.p[row], sched.R[row], half, rad, o, p, clearance)
             times.append(t)
             pos.append(p[None] + np.outer(lift * j / J, [0.0, 0.0, 1.0]))
             axes.append(np.repeat(np.r_[R[:, 0], R[:, 2]][None], J, axis=0))
@@ -203,20 +203,34 @@ def add_vertical_approach(mp: Any, m: SkeletonMotion, steps: int,
     P.add(FrameOrientation(m.chain, MANIP), t, EQ, target=np.concatenate(axes), name="upright-approach")
 
 
-def _clearance(P: np.ndarray, half: np.ndarray, rad: np.ndarray, o: int, p: np.ndarray,
-               minimum: float, margin: float = 0.03) -> float:
-    """How high to lift object ``o`` at ``p`` so its underside clears every neighbour's top.
+def _clearance(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, o: int, p: np.ndarray,
+               minimum: float, margin: float = 0.03, headroom: float = 0.01) -> float:
+    """How high to lift object ``o`` at ``p`` so its underside clears every neighbour's top,
+    but never into an object that overhangs ``o`` there.
 
     Neighbours are objects whose footprint circle comes within 0.1 m of ``o``'s
     (they could be swept through by a sideways move right after the lift).
-    Fixed tables are below by construction and never count.
+    Fixed tables are below by construction and never count. An overhang is an
+    object wholly above ``o`` whose footprint (its own rectangle, in its frame
+    ``R``) comes within ``o``'s radius of ``p``: a post placed on a low board under
+    a higher board of the tower. There no straight descent from above exists, so
+    the lift stops ``headroom`` below the overhang and the motion before it comes
+    in sideways. (Clearing every neighbour's top made that lift run through the
+    board: 3 of 6 failed paths on generated 12-object towers.)
     """
-    bottom = p[2] - half[o, 2]
+    bottom, top_o = p[2] - half[o, 2], p[2] + half[o, 2]
     d = np.linalg.norm(P[:, :2] - p[:2], axis=1) - rad - rad[o]
     top = P[:, 2] + half[:, 2]
-    near = (d < 0.1) & (top > bottom + 1e-6) & (np.arange(len(P)) != o)
+    low = P[:, 2] - half[:, 2]
+    others = np.arange(len(P)) != o
+    # the offset of p in each object's frame, against its half extents
+    rel = np.einsum("nji,nj->ni", R[:, :2, :2], p[:2] - P[:, :2])
+    gap = np.linalg.norm(np.maximum(np.abs(rel) - half[:, :2], 0.0), axis=1)
+    over = others & (low >= top_o - 1e-6) & (gap < rad[o])
+    ceiling = float(low[over].min()) - top_o - headroom if over.any() else np.inf
+    near = (d < 0.1) & (top > bottom + 1e-6) & others & ~over
     need = float((top[near] - bottom).max()) + margin if near.any() else 0.0
-    return max(minimum, need)
+    return max(0.0, min(max(minimum, need), ceiling))
 
 
 def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:

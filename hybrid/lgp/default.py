@@ -117,6 +117,15 @@ class DefaultBackend:
         pen = self.action_cost_weight * cost
         return replace(res, score=res.score - pen, terms={**res.terms, "action_cost": pen})
 
+    def build_order(self, skeleton: Sequence[int], end: EndStateResult) -> tuple[int, ...]:
+        """The skeleton that levels 2/3 should run: the same end state, its placements
+        bottom-up (:func:`hybrid.lgp.order.bottom_up`; unchanged when it cannot be
+        reordered). Optional for backends: search results are refined as found
+        when a backend has no ``build_order``."""
+        from hybrid.lgp.order import bottom_up
+
+        return bottom_up(self.task, skeleton, end.poses)
+
     def keyframes(self, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
         fn = self._keyframes_fn or _komo_level("keyframes")
         t0 = time.perf_counter()

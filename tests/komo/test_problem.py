@@ -123,3 +123,27 @@ def test_bad_terms_rejected():
         P.add(JointState([0]), [5])
     with pytest.raises(ValueError):
         P.add(JointState([0]), [0], order=2)
+
+
+def test_vertical_approach_clearance_stops_below_an_overhang():
+    """The lift before a place clears the neighbours' tops, but not into a board that
+    overhangs the place: a post going onto a low board under a higher one."""
+    from hybrid.komo.skeleton import _clearance
+
+    # bodies: 0 the post being placed (r 0.05, h 0.2) at z 0.92; 1 a neighbour post
+    # beside it (top 1.02); 2 a board above the place (underside 1.24) rotated 90 deg
+    half = np.array([[0.05, 0.05, 0.1], [0.05, 0.05, 0.1], [0.3, 0.05, 0.01]])
+    rad = np.linalg.norm(half[:, :2], axis=1)
+    P = np.array([[0.0, 0.0, 0.92], [0.15, 0.0, 0.92], [0.0, 0.0, 1.25]])
+    rz = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    R = np.stack([np.eye(3), np.eye(3), rz])
+    p = P[0]
+    free = _clearance(P[:2], R[:2], half[:2], rad[:2], 0, p, 0.05)
+    assert free == pytest.approx(1.02 - 0.82 + 0.03)  # the neighbour's top, plus margin
+    capped = _clearance(P, R, half, rad, 0, p, 0.05)
+    assert capped == pytest.approx(1.24 - 1.02 - 0.01)  # up to 1 cm under the board
+    # the same board turned along x and moved 0.2 m in y no longer covers the place
+    P2 = P.copy()
+    P2[2, 1] = 0.2
+    assert _clearance(P2, np.stack([np.eye(3)] * 3), half, rad, 0, p, 0.05) == pytest.approx(
+        1.24 + 0.02 - 0.82 + 0.03)  # a near neighbour then: its top is cleared
