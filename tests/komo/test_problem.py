@@ -147,3 +147,29 @@ def test_vertical_approach_clearance_stops_below_an_overhang():
     P2[2, 1] = 0.2
     assert _clearance(P2, np.stack([np.eye(3)] * 3), half, rad, 0, p, 0.05) == pytest.approx(
         1.24 + 0.02 - 0.82 + 0.03)  # a near neighbour then: its top is cleared
+
+
+def test_schedule_lets_an_arriving_object_touch_its_end_neighbours_only():
+    """Level 1 packs posts side by side with no gap: while the second post arrives it may
+    touch the first (margin 0, as a supporter), but not before its arrival, and a post
+    farther away keeps the collision margin."""
+    from hybrid.komo.collisions import Body
+    from hybrid.komo.manip import PickPlace, build_schedule
+
+    eye = np.eye(3)
+    bodies = [Body("side", "box", (1.0, 1.0, 0.04), eye, np.array([-1.0, 0.0, 0.58]), fixed=True),
+              Body("target", "box", (1.0, 1.0, 0.04), eye, np.array([1.0, 0.0, 0.58]), fixed=True),
+              Body("c1", "cylinder", (0.05, 0.2), eye, np.array([-1.0, 0.2, 0.7])),
+              Body("c2", "cylinder", (0.05, 0.2), eye, np.array([-1.0, -0.2, 0.7])),
+              Body("c3", "cylinder", (0.05, 0.2), eye, np.array([-1.0, 0.0, 0.7]))]
+    ops = [PickPlace("c1", "side", "target", eye, np.array([1.0, 0.0, 0.7])),
+           PickPlace("c3", "side", "target", eye, np.array([1.4, 0.0, 0.7])),  # far from c1
+           PickPlace("c2", "side", "target", eye, np.array([1.1, 0.0, 0.7]))]  # touching c1
+    steps, k = 8, 2
+    S = build_schedule(bodies, ops, 6 * steps, k, steps)
+    c1, c2, c3 = 2, 3, 4
+    tp = 6 * steps - 1 + k  # c2's release slice (row)
+    arrive = np.flatnonzero(S.contact[:, c1])
+    assert arrive.min() == tp - steps // 4 and arrive.max() == tp
+    assert not S.contact[:, c3].any()  # 0.3 m from c1 and c2: never in contact
+    assert S.contact[tp, 1]  # (the supporter, as before)
