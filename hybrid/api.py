@@ -281,7 +281,14 @@ def _hard_deadline(deadline: float | None):
         yield
         return
 
+    active = [True]
+
     def _alarm(signum: int, frame: Any) -> None:
+        if not active[0]:
+            return
+        # again soon, should this one be swallowed: a signal handler's exception can land
+        # in a destructor (seen: pyparsing's Forward.__del__), where Python only prints it
+        signal.setitimer(signal.ITIMER_REAL, _REARM_S)
         raise _TimeUp()
 
     old = signal.signal(signal.SIGALRM, _alarm)
@@ -289,8 +296,12 @@ def _hard_deadline(deadline: float | None):
         signal.setitimer(signal.ITIMER_REAL, max(1e-3, deadline - time.perf_counter()))
         yield
     finally:
+        active[0] = False  # (first: an alarm from here on is ignored)
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+
+
+_REARM_S = 0.05  # s: the hard deadline's repeat while its exception has not got through
 
 
 class _BestSoFar:

@@ -167,7 +167,7 @@ def test_schedule_lets_an_arriving_object_touch_its_end_neighbours_only():
            PickPlace("c2", "side", "target", eye, np.array([1.1, 0.0, 0.7]))]  # touching c1
     steps, k = 8, 2
     S = build_schedule(bodies, ops, 6 * steps, k, steps)
-    c1, c2, c3 = 2, 3, 4
+    c1, c3 = 2, 4
     tp = 6 * steps - 1 + k  # c2's release slice (row)
     arrive = np.flatnonzero(S.contact[:, c1])
     assert arrive.min() == tp - steps // 4 and arrive.max() == tp

@@ -143,3 +143,26 @@ def test_bad_time_limit_is_input_error(bad, tower6_problem):
 
     with pytest.raises(InputError, match="time limit"):
         hybrid.plan(tower6_problem, time_limit=bad)
+
+
+@pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX interval timers")
+def test_hard_deadline_comes_again_when_its_exception_is_swallowed():
+    """A signal handler's exception can land in a destructor, where Python prints and
+    drops it: the deadline must then fire again, and never after its block is left."""
+    from hybrid.api import _hard_deadline, _TimeUp
+
+    swallowed = False
+    t0 = time.perf_counter()
+    with pytest.raises(_TimeUp), _hard_deadline(time.perf_counter() + 0.05):
+        try:
+            while time.perf_counter() - t0 < 2.0:
+                pass
+        except _TimeUp:
+            swallowed = True  # as a __del__ would
+        while time.perf_counter() - t0 < 2.0:
+            time.sleep(0.001)
+    assert swallowed and time.perf_counter() - t0 < 1.0
+    # left normally: no alarm afterwards
+    with _hard_deadline(time.perf_counter() + 0.02):
+        pass
+    time.sleep(0.15)
