@@ -216,7 +216,7 @@ def _clearance(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, 
     a higher board of the tower. There no straight descent from above exists, so
     the lift stops ``headroom`` below the overhang and the motion before it comes
     in sideways. (Clearing every neighbour's top made that lift run through the
-    board: 3 of 6 failed paths on generated 12-object towers.)
+    board: 3.8 cm of violation in the path of tower-12-s0's 92.2 tower as found.)
     """
     bottom, top_o = p[2] - half[o, 2], p[2] + half[o, 2]
     d = np.linalg.norm(P[:, :2] - p[:2], axis=1) - rad - rad[o]

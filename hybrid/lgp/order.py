@@ -4,9 +4,9 @@ Why: search finds a *set* of placements; the order it happened to find them in
 is arbitrary (a post may go onto a low board after a higher board of the tower
 already overhangs that spot). A robot that grasps from above cannot descend
 into the space under an overhang, so levels 2/3 then fail on an end state
-that another order builds easily: on generated 12-object towers this was the
-commonest reason the best candidates had no path. Placing objects in order of
-their final height leaves nothing above a placement when it is made.
+that another order builds easily (seen: the 92.2 tower MCTS finds on
+tower-12-s0 had no path as found, and has one bottom-up). Placing objects in
+order of their final height leaves nothing above a placement when it is made.
 
 Only plans that move each object once, as consecutive grasp-to-release runs
 of actions, are reordered; the result is checked to be applicable and to reach

@@ -89,16 +89,18 @@ class KinematicStructure:
         """A key equal for structures that are the same up to exchanging objects of
         one class (``classes[x]``; an object without a class is only itself).
 
-        Why: six identical posts on one board are 6! structures to :meth:`key`, one
-        end geometry. Search's best candidates were often such relabellings of one
-        structure, so levels 2 and 3 tried one geometry five times and, when it
-        failed there, had nothing else to fall back on.
+        Why: six identical posts spread over a tower are up to 6! structures to
+        :meth:`key`, one end geometry. Search's best candidates were often such
+        relabellings of one structure, so levels 2 and 3 tried one geometry five
+        times and, when it failed there, had nothing else to fall back on.
 
         The key is the multiset of each object's two unfolded trees (its class with
         its supporters' trees below it, and with its children's trees above it) plus
-        the held object's class: canonical for support trees (the children-side
-        tree of a root is the AHU encoding), and for the boards on several posts
-        of tower structures; relabelled structures always get equal keys."""
+        the held object's class. Relabelled structures always get equal keys. It is
+        exact for support trees (the children-side tree of a root is their AHU
+        encoding); with boards on several posts it is an invariant, which tells
+        apart every pair the tests build. A false match could only drop a candidate
+        from search's top-k list, never change a plan's result."""
         def cls(x: str) -> str:  # (strings, so that any two keys sort)
             c = classes.get(x)
             return "o:" + x if c is None else "c:" + repr(c)
