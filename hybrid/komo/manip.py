@@ -102,6 +102,8 @@ def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, ste
     p = np.broadcast_to(np.array([b.p for b in bodies]), (Tk, O, 3)).copy()
     contact = np.zeros((Tk, O), dtype=bool)
     touch = np.zeros((Tk, O), dtype=bool)
+    half = np.array([b.half for b in bodies])
+    rad = np.linalg.norm(half[:, :2], axis=1)
     for i, op in enumerate(ops):
         o = names[op.obj]
         tg, tp = (2 * i + 1) * steps - 1 + k, (2 * i + 2) * steps - 1 + k
@@ -114,16 +116,11 @@ def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, ste
         touch[tg - 1, o] = True  # the gripper is at the object one slice before the grasp...
         if tp + 1 < Tk:
             touch[tp + 1, o] = True  # ...and one slice after the release
-    # while an object arrives (the last quarter of its carry), it may touch the objects
-    # it rests against in the end configuration: level 1 packs posts side by side with
-    # no gap, and the collision margin there made such a place infeasible by exactly
-    # the margin
-    half = np.array([b.half for b in bodies])
-    rad = np.linalg.norm(half[:, :2], axis=1)
-    for i, op in enumerate(ops):
-        o = names[op.obj]
-        tp = (2 * i + 2) * steps - 1 + k
-        end = (p[tp + 1] if tp + 1 < Tk else p[tp]).copy()
+        # while it arrives (the last quarter of its carry), it may touch the objects it
+        # rests against in the end configuration: level 1 packs posts side by side with
+        # no gap, and the collision margin there made such a place infeasible by exactly
+        # the margin (p[tp] holds every earlier placement, this one is at op.p)
+        end = p[tp].copy()
         end[o] = op.p
         d = np.linalg.norm(end[:, :2] - end[o, :2], axis=1) - rad - rad[o]
         level = np.abs(end[:, 2] - end[o, 2]) < half[:, 2] + half[o, 2] - 1e-6

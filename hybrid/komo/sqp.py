@@ -41,8 +41,9 @@ start begins with restoration (its hard QP is nearly always infeasible).
 
 What a solve reuses, since at these sizes allocation and setup cost as much as
 the arithmetic: DAQP's workspace when a QP repeats the previous one's data but
-for its bounds (a second-order correction, a rejected step), three dense
-Jacobian buffers in rotation (``evaluate_dense(x, out=)``), and the QP arrays.
+for its bounds (a second-order correction, a rejected step), two dense
+Jacobian buffers, the current point's and a trial's (``evaluate_dense(x, out=)``),
+and the QP arrays.
 Where the remaining time goes, and which alternatives were measured and
 rejected: ``docs/level1.md``.
 

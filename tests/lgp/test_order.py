@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import pytest
-
 from hybrid.lgp import DefaultBackend
 from hybrid.lgp.default import rollout_state
 from hybrid.lgp.order import bottom_up
 from hybrid.objectives import get_objective
-from tests.lgp.test_backend import _act, _tower
+from tests.lgp.test_backend import ROOT, _act, _tower
 
 
 def _heights_of_placements(task, skel, poses):
@@ -77,9 +75,8 @@ def test_bottom_up_leaves_plans_it_cannot_reorder():
 def test_plan_reports_the_reordered_skeleton_that_levels_2_3_ran():
     import hybrid
 
-    root = pytest.importorskip("tests.lgp.test_backend").ROOT
-    pr = hybrid.load(root / "pddl/tower/domain.pddl", root / "pddl/tower/tower-3.pddl",
-                     scene=root / "geometry/tower-3.yaml")
+    pr = hybrid.load(ROOT / "pddl/tower/domain.pddl", ROOT / "pddl/tower/tower-3.pddl",
+                     scene=ROOT / "geometry/tower-3.yaml")
     sol = hybrid.plan(pr, search="best-first", seed=0, levels="keyframes")
     assert sol.feasible
     h = _heights_of_placements(pr.task, sol.skeleton, sol.end.poses)
