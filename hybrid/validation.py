@@ -364,10 +364,18 @@ def validate(domain: str | Path, problem: str | Path, report: str | Path | Mappi
             out.checks["final"] = info
             out.reasons += [f"final configuration: {m}" for m in r]
         path = doc.get("path") or {}
-        if path.get("poses"):
+        if path.get("poses") and path.get("q") is not None:
+            from hybrid.validation_robot import check_robot_path
+
+            r, info = check_robot_path(sc, np.asarray(path["q"], float), path["poses"],
+                                       held=path.get("held"), resolution=resolution)
+            out.checks["path"] = info
+            out.reasons += r
+        elif path.get("poses"):
             r, info = check_path(sc, path["poses"], resolution=resolution)
             out.checks["path"] = info
             out.reasons += r
+        if path.get("poses"):
             last = path["poses"][-1]
             dev = max((float(np.abs(np.asarray(last[k])[:3] - np.asarray(v)[:3]).max())
                        for k, v in final.items() if k in last), default=0.0)

@@ -20,6 +20,10 @@
 # and visual shapes (box: full sizes, cylinder: radius, height) in the frame.
 name: default
 gripper: gripper
+# The hand: a pad under the wrist whose face is the gripper frame's origin. A grasp
+# holds an object by its top face against the pad (the gripper frame on the top
+# face, z pointing into the object); only the pad may touch the held object.
+grasp_contact: [gripper]
 joints:
   - name: base
     type: planar
@@ -64,3 +68,5 @@ joints:
     type: fixed
     parent: wrist
     origin: {xyz: [0.15, 0, 0], rpy: [0, 1.5707963267948966, 0]}
+    shapes:
+      - {shape: box, size: [0.06, 0.06, 0.05], origin: {xyz: [0, 0, -0.025]}, color: [0.2, 0.2, 0.25]}

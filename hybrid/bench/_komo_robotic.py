@@ -4,7 +4,7 @@
 measures us against. It is optional (extra ``peer``): this module imports it only through
 :func:`load_robotic`, which returns the reason instead of raising when it is absent.
 
-The rai problem mirrors :func:`hybrid.komo.tower_scene.tower_task` (same tables, cube sizes,
+The rai problem mirrors :func:`hybrid.bench._tower_scene.tower_task` (same tables, cube sizes,
 start grid and tower poses, same phase layout: manipulation i grasps at phase 2i+1 and places
 at phase 2i+2), with a *floating gripper* instead of our default robot (as the issue's rai
 figures were measured): a free 6-DoF frame starting at the default robot's home hand position,
@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from hybrid.komo.tower_scene import tower_task
+from hybrid.bench._tower_scene import tower_task
 
 INSTALL_HINT = "apt-get install liblapack3 && pip install robotic"
 #: The default robot's home hand position (geometry/robots/default.yaml: 0.3 m above table

@@ -97,9 +97,9 @@ def _solve_peer(tower, steps: int, order: int, repeats: int, waypoints=None):
 def run(args: argparse.Namespace) -> list[dict]:
     from hybrid.errors import InputError
     from hybrid.komo.kin import default_chain
-    from hybrid.komo.manip import KOMO_OPTIONS, build, interpolate_keyframes, keyframe_guess
+    from hybrid.motion.manip import KOMO_OPTIONS, build, interpolate_keyframes, keyframe_guess
     from hybrid.komo.solver import solve
-    from hybrid.komo.tower_scene import tower_task
+    from hybrid.bench._tower_scene import tower_task
 
     objects = args.objects or (QUICK_OBJECTS if args.quick else DEFAULT_OBJECTS)
     repeats = 1 if args.quick else args.repeats

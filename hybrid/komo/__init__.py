@@ -8,7 +8,6 @@
 - :mod:`hybrid.komo.features`, :mod:`hybrid.komo.world_features`,
   :mod:`hybrid.komo.collisions`: joint, kinematic and collision features;
 - :mod:`hybrid.komo.kin`: batched FK with the virtual 6-DoF manipulation frame;
-- :mod:`hybrid.komo.manip`: pick-and-place sequences across kinematic switches.
 
 Nothing is imported eagerly: ``import hybrid.komo`` stays cheap (fcl loads on first use).
 """

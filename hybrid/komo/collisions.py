@@ -23,6 +23,15 @@ contact that the place equality enforces. The same holds between the robot and
 the object it is about to grasp (the slice before) or has just released (the
 slice after), marked in ``Schedule.touch``.
 
+Robot links are also kept clear of the object the gripper holds (kind 2) and of
+each other (kind 3, pairs of non-adjacent links: neither frame is the nearest
+shaped ancestor of the other), since a link through the held object or through
+another link is as unexecutable as one through the tower. Only the links of the
+``contact_frames`` (the robot file's declared grasp contact, by default the
+gripper frame) may touch the held object, and the object about to be grasped or
+just released; both shapes of those pairs move, so their gradient has both
+frames' Jacobians.
+
 Cost: pairs are culled by a bounding-sphere test and then by a separating-axis
 lower bound on oriented boxes (exact lower bounds of the distance, so a culled
 pair truly contributes 0); only separated survivors go to fcl (~18 us per query
@@ -151,6 +160,9 @@ class Collisions:
     contact_margin: float = -5e-4  # for supporter pairs: up to 0.5 mm of overlap is contact, not collision
     stats: dict = field(default_factory=lambda: {"candidates": 0, "fcl": 0})
     broadphase_slack: float = 0.05  # m of extra reach of the reused broadphase (0: recompute always)
+    self_margin: float = 0.01  # m between non-adjacent links
+    # frames whose shapes make the grasp (may touch the held object); None: the chain's
+    contact_frames: tuple[str, ...] | None = None
     _cache: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -169,6 +181,28 @@ class Collisions:
         self.obj_obj = [fcl.CollisionObject(fcl_geometry(b.shape, b.size), fcl.Transform()) for b in self.bodies]
         self._rL = np.linalg.norm(self.link_half, axis=1)
         self._rO = np.linalg.norm(self.obj_half, axis=1)
+        cf = self.contact_frames if self.contact_frames is not None else getattr(
+            self.chain, "contact_frames", (self.chain.gripper,))
+        cfi = {self.chain.index[f] for f in cf if f in self.chain.index}
+        self.link_grasp = np.array([f in cfi for f in self.link_frame], bool)
+        # non-adjacent link pairs (adjacent: one frame is the nearest shaped ancestor of the other)
+        shaped = sorted(set(int(f) for f in self.link_frame))
+        parent = {i: j.parent for i, j in enumerate(self.chain.joints)}
+        near_anc = {}
+        for f in shaped:
+            a = parent[f]
+            while a >= 0 and a not in shaped:
+                a = parent[a]
+            near_anc[f] = a
+        pa, pb = [], []
+        for a in range(len(links)):
+            for b in range(a + 1, len(links)):
+                fa, fb = int(self.link_frame[a]), int(self.link_frame[b])
+                if fa == fb or near_anc[fa] == fb or near_anc[fb] == fa:
+                    continue
+                pa.append(a)
+                pb.append(b)
+        self.self_pairs = (np.array(pa, np.int64), np.array(pb, np.int64))
 
     # -- geometry at a batch of slices ------------------------------------------------
     def poses(self, X: np.ndarray, t: np.ndarray, K: KinState | None = None):
@@ -262,7 +296,7 @@ class Collisions:
             b, i, o = b[keep], i[keep], o[keep]
             lm = np.full(b.size, self.margin)
             if S.touch is not None:
-                lm[S.touch[rows[b], o]] = self.contact_margin
+                lm[S.touch[rows[b], o] & self.link_grasp[i]] = self.contact_margin
             out.append((b, np.zeros_like(b), i, o, lm, lb[keep]))
         # held object x other objects
         hb = np.flatnonzero(h >= 0)
@@ -279,6 +313,32 @@ class Collisions:
             lb = _sat_lower_bound(RO[bb, hj], cO[bb, hj], self.obj_half[hj], RO[bb, o], cO[bb, o], self.obj_half[o])
             keep = lb < mj + margin_extra
             out.append((bb[keep], np.ones(int(keep.sum()), np.int64), hj[keep], o[keep], mj[keep], lb[keep]))
+        # robot links x the held object (not the grasp links), and non-adjacent link pairs
+        if hb.size:
+            hh = h[hb]
+            dv = cL[hb] - cO[hb, hh][:, None, :]
+            lim = rL[None, :] + rO[hh][:, None] + self.margin + margin_extra
+            ok = (np.einsum("blc,blc->bl", dv, dv) < lim**2) & ~self.link_grasp[None, :]
+            j2, i2 = np.nonzero(ok)
+            if j2.size:
+                bb, oo = hb[j2], hh[j2]
+                lb = _sat_lower_bound(RL[bb, i2], cL[bb, i2], self.link_half[i2], RO[bb, oo], cO[bb, oo],
+                                      self.obj_half[oo])
+                keep = lb < self.margin + margin_extra
+                out.append((bb[keep], np.full(int(keep.sum()), 2, np.int64), i2[keep], oo[keep],
+                            np.full(int(keep.sum()), self.margin), lb[keep]))
+        la, lc = self.self_pairs
+        if la.size:
+            dv = cL[:, la] - cL[:, lc]
+            lim = rL[la] + rL[lc] + self.self_margin + margin_extra
+            bb, pp = np.nonzero(np.einsum("bpc,bpc->bp", dv, dv) < lim[None] ** 2)
+            if bb.size:
+                ia, ic = la[pp], lc[pp]
+                lb = _sat_lower_bound(RL[bb, ia], cL[bb, ia], self.link_half[ia], RL[bb, ic], cL[bb, ic],
+                                      self.link_half[ic])
+                keep = lb < self.self_margin + margin_extra
+                out.append((bb[keep], np.full(int(keep.sum()), 3, np.int64), ia[keep], ic[keep],
+                            np.full(int(keep.sum()), self.self_margin), lb[keep]))
         if not out:
             e = np.zeros(0, np.int64)
             res = (e, e, e, e, np.zeros(0), np.zeros(0))
@@ -288,14 +348,18 @@ class Collisions:
 
     def distance(self, kind, i, o, RL, cL, RO, cO, b):
         """fcl signed distance and witness points of one candidate pair."""
-        if kind == 0:
+        if kind in (0, 2, 3):
             o1 = self.link_obj[i]
             o1.setTransform(fcl.Transform(RL[b, i], cL[b, i]))
         else:
             o1 = self.obj_obj[i]
             o1.setTransform(fcl.Transform(RO[b, i], cO[b, i]))
-        o2 = self.obj_obj[o]
-        o2.setTransform(fcl.Transform(RO[b, o], cO[b, o]))
+        if kind == 3:
+            o2 = self.link_obj[o]
+            o2.setTransform(fcl.Transform(RL[b, o], cL[b, o]))
+        else:
+            o2 = self.obj_obj[o]
+            o2.setTransform(fcl.Transform(RO[b, o], cO[b, o]))
         return pair_distance(o1, o2)
 
     def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -312,31 +376,50 @@ class Collisions:
             return y, J
         M = b.size
         R1, c1, h1 = self._shape1(kind, i, b, RL, cL, RO, cO)
-        frame1 = np.where(kind == 0, self.link_frame[np.where(kind == 0, i, 0)], self.fm)
+        R2, c2, h2 = self._shape2(kind, o, b, RL, cL, RO, cO)
+        link1 = kind != 1
+        frame1 = np.where(link1, self.link_frame[np.where(link1, i, 0)], self.fm)
+        # the second shape moves for kinds 2 (the held object) and 3 (a link)
+        frame2 = np.where(kind == 2, self.fm, np.where(kind == 3, self.link_frame[np.where(kind == 3, o, 0)], -1))
         val = np.empty(M)
         G = np.empty((M, n))
         near = np.flatnonzero(gap <= self.contact_tol)  # touching or overlapping: SAT estimate
-        if near.size:  # d(margin - gap)/dx = -(gw^T J_ang + gc^T J_pos(c1))
-            bn, on = b[near], o[near]
-            _, gw, gc = _sat_gap_grad(R1[near], c1[near], h1[near], RO[bn, on], cO[bn, on], self.obj_half[on])
+        if near.size:  # d(margin - gap)/dx = -(gw^T J_ang + gc^T J_pos(c1)) (+ the same for shape 2)
+            bn = b[near]
+            _, gw, gc = _sat_gap_grad(R1[near], c1[near], h1[near], R2[near], c2[near], h2[near])
             Jp = self._point_jac(K, bn, frame1[near], c1[near])
             Jw = self._ang_jac(K, bn, frame1[near])
             val[near] = mar[near] - gap[near]
             G[near] = -np.einsum("mc,mcn->mn", gw, Jw) - np.einsum("mc,mcn->mn", gc, Jp)
+            mv = np.flatnonzero(frame2[near] >= 0)
+            if mv.size:  # a rigid motion of both shapes keeps the gap: g2c = -gc, g2w = -gw - (c1 - c2) x gc
+                m2 = near[mv]
+                g2c = -gc[mv]
+                g2w = -gw[mv] - cross(c1[m2] - c2[m2], gc[mv])
+                Jp2 = self._point_jac(K, b[m2], frame2[m2], c2[m2])
+                Jw2 = self._ang_jac(K, b[m2], frame2[m2])
+                G[m2] -= np.einsum("mc,mcn->mn", g2w, Jw2) + np.einsum("mc,mcn->mn", g2c, Jp2)
         far = np.flatnonzero(gap > self.contact_tol)  # separated: fcl distance (GJK, no EPA)
         if far.size:
             P1 = np.empty((far.size, 3))
+            P2 = np.empty((far.size, 3))
             N = np.empty((far.size, 3))
             for q, m in enumerate(far):
                 d, p1, p2 = self.distance(int(kind[m]), int(i[m]), int(o[m]), RL, cL, RO, cO, int(b[m]))
                 val[m] = mar[m] - d
                 P1[q] = p1
+                P2[q] = p2
                 dv = p2 - p1
                 nd = np.linalg.norm(dv)
-                N[q] = dv / nd if nd > 1e-12 else (cO[b[m], o[m]] - c1[m]) / max(np.linalg.norm(cO[b[m], o[m]] - c1[m]), 1e-12)
+                N[q] = dv / nd if nd > 1e-12 else (c2[m] - c1[m]) / max(np.linalg.norm(c2[m] - c1[m]), 1e-12)
             self.stats["fcl"] += int(far.size)
             Jp = self._point_jac(K, b[far], frame1[far], P1)
-            G[far] = np.einsum("mc,mcn->mn", N, Jp)  # d(margin - d)/dx = n^T J_p1
+            G[far] = np.einsum("mc,mcn->mn", N, Jp)  # d(margin - d)/dx = n^T (J_p1 - J_p2)
+            mv = np.flatnonzero(frame2[far] >= 0)
+            if mv.size:
+                m2 = far[mv]
+                Jp2 = self._point_jac(K, b[m2], frame2[m2], P2[mv])
+                G[m2] -= np.einsum("mc,mcn->mn", N[mv], Jp2)
         # slots: per slice the S largest values (order statistics stay continuous in x)
         order = np.lexsort((-val, b))
         bs = b[order]
@@ -349,9 +432,18 @@ class Collisions:
         self.stats["overflow"] = self.stats.get("overflow", 0) + int((~keep & (val[order] > 0)).sum())
         return y, J
 
+    def _shape2(self, kind, o, b, RL, cL, RO, cO):
+        """Pose and half extents of the second shape of each pair (an object, or a link for kind 3)."""
+        link = kind == 3
+        il, io = np.where(link, o, 0), np.where(link, 0, o)
+        R2 = np.where(link[:, None, None], RL[b, il], RO[b, io])
+        c2 = np.where(link[:, None], cL[b, il], cO[b, io])
+        h2 = np.where(link[:, None], self.link_half[il], self.obj_half[io])
+        return R2, c2, h2
+
     def _shape1(self, kind, i, b, RL, cL, RO, cO):
         """Pose and half extents of the moving shape of each pair (a link or the held object)."""
-        link = kind == 0
+        link = kind != 1
         il, io = np.where(link, i, 0), np.where(link, 0, i)
         R1 = np.where(link[:, None, None], RL[b, il], RO[b, io])
         c1 = np.where(link[:, None], cL[b, il], cO[b, io])
@@ -370,7 +462,8 @@ class Collisions:
         """One pair's signed distance as the feature sees it (fcl when separated, SAT when touching)."""
         kk, ii, bb = np.array([kind]), np.array([i]), np.array([b])
         R1, c1, h1 = self._shape1(kk, ii, bb, RL, cL, RO, cO)
-        gap = _sat_lower_bound(R1, c1, h1, RO[bb, o], cO[bb, o], self.obj_half[[o]])[0]
+        R2, c2, h2 = self._shape2(kk, np.array([o]), bb, RL, cL, RO, cO)
+        gap = _sat_lower_bound(R1, c1, h1, R2, c2, h2)[0]
         if gap <= self.contact_tol:
             return float(gap)
         return self.distance(kind, i, o, RL, cL, RO, cO, b)[0]
@@ -415,6 +508,7 @@ class Collisions:
             S = self.schedule
             if (kind[m] == 1 and S.contact[rows[b[m]], o[m]]) or (
                 kind[m] == 0 and S.touch is not None and S.touch[rows[b[m]], o[m]]
+                and self.link_grasp[i[m]]
             ):
                 cmin = min(cmin, d)
             else:

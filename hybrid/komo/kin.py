@@ -109,7 +109,8 @@ class Chain:
     """A kinematic tree of joints (one frame per joint), in topological order."""
 
     def __init__(self, joints: list[ChainJoint], names: list[str], shapes: dict[str, list] | None = None,
-                 limits: np.ndarray | None = None, home: np.ndarray | None = None, gripper: str = ""):
+                 limits: np.ndarray | None = None, home: np.ndarray | None = None, gripper: str = "",
+                 contact_frames: tuple[str, ...] = ()):
         self.joints = joints
         self.names = names
         self.index = {n: i for i, n in enumerate(names)}
@@ -118,6 +119,7 @@ class Chain:
         self.limits = limits if limits is not None else np.tile([[-np.inf, np.inf]], (self.n, 1))
         self.home = home if home is not None else np.zeros(self.n)
         self.gripper = gripper
+        self.contact_frames = tuple(contact_frames) or ((gripper,) if gripper else ())
         anc = np.zeros((len(joints), self.n), dtype=bool)
         rot = np.zeros(self.n, dtype=bool)
         for i, j in enumerate(joints):
@@ -152,7 +154,8 @@ class Chain:
             names.append(MANIP)
             lims.append(np.tile([[-np.inf, np.inf]], (6, 1)))
             home.append(np.zeros(6))
-        return Chain(joints, names, shapes, np.concatenate(lims), np.concatenate(home), spec.gripper)
+        return Chain(joints, names, shapes, np.concatenate(lims), np.concatenate(home), spec.gripper,
+                     tuple(getattr(spec, "contact_frames", ()) or ()))
 
     def manip_columns(self) -> np.ndarray:
         j = self.joints[self.index[MANIP]]

@@ -76,6 +76,27 @@ class FrameOrientation:
 
 
 @dataclass
+class FrameAxis:
+    """One axis of the frame (default z) in world coordinates (3 numbers): "the
+    gripper points down" is this feature of the gripper EQ (0, 0, -1)."""
+
+    chain: Chain
+    frame: str
+    axis: int = 2
+    dim: int = 3
+
+    def __post_init__(self) -> None:
+        self.columns = np.arange(self.chain.n)
+        self.f = self.chain.index[self.frame]
+
+    def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.evaluate_fk(self.chain.fk(X), X, t)
+
+    def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return _axis_rows(K.R[:, self.f], K.ang_jac(self.f), axes=(self.axis,))
+
+
+@dataclass
 class FramePose:
     """Position (3) and x/z axes (6) of a frame: the grasp and place equalities use it
     with the object's (or the placement's) pose as target, see :func:`pose_target`."""

@@ -6,7 +6,7 @@ Level 1 depends only on the symbolic end state's kinematic structure, so
 ``structure.key()``: two skeletons that reach the same structure (posts placed
 in another order) cost one optimization. Levels 2 and 3 are KOMO problems
 over the whole skeleton; they are built by :mod:`hybrid.komo` and called here
-through ``keyframes_fn`` / ``path_fn`` (resolved from ``hybrid.komo.skeleton``
+through ``keyframes_fn`` / ``path_fn`` (resolved from ``hybrid.motion.skeleton``
 when not given).
 """
 
@@ -36,14 +36,14 @@ def rollout_state(task: Any, skeleton: Sequence[int]):
 
 def _komo_level(name: str) -> Callable[..., Any]:
     try:
-        from hybrid.komo import skeleton as mod  # type: ignore[attr-defined]
+        from hybrid.motion import skeleton as mod  # type: ignore[attr-defined]
     except ImportError as exc:
         raise NotImplementedError(
-            f"level '{name}' needs hybrid.komo.skeleton.{name}(...), which is not available: {exc}"
+            f"level '{name}' needs hybrid.motion.skeleton.{name}(...), which is not available: {exc}"
         ) from None
     fn = getattr(mod, name, None)
     if fn is None:
-        raise NotImplementedError(f"hybrid.komo.skeleton has no '{name}' function")
+        raise NotImplementedError(f"hybrid.motion.skeleton has no '{name}' function")
     return fn
 
 

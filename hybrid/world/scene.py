@@ -129,6 +129,9 @@ class RobotModel(_Model):
     name: str = "robot"
     joints: list[JointModel]
     gripper: str
+    # the frames whose shapes may touch the object the gripper holds (the fingers or
+    # pad that make the grasp); every other link must stay clear of it
+    grasp_contact: list[str] | None = None
 
     @model_validator(mode="after")
     def _tree(self) -> "RobotModel":
@@ -143,6 +146,9 @@ class RobotModel(_Model):
             seen.add(j.name)
         if self.gripper not in seen - {"world"}:
             raise ValueError(f"gripper '{self.gripper}' is not one of the joints")
+        for f in self.grasp_contact or ():
+            if f not in seen - {"world"}:
+                raise ValueError(f"grasp_contact '{f}' is not one of the joints")
         return self
 
 
@@ -227,6 +233,11 @@ class RobotSpec:
     joints: tuple[JointSpec, ...]
     gripper: str
     path: Path | None = None
+    grasp_contact: tuple[str, ...] = ()  # frames that may touch the held object (default: the gripper)
+
+    @property
+    def contact_frames(self) -> tuple[str, ...]:
+        return self.grasp_contact or (self.gripper,)
 
     @property
     def n(self) -> int:
@@ -262,7 +273,7 @@ def _robot_from_model(m: RobotModel, path: Path | None) -> RobotSpec:
         joints.append(
             JointSpec(j.name, j.type, j.parent, axis / np.linalg.norm(axis), Origin.from_model(j.origin), lim, home, shapes)
         )
-    return RobotSpec(m.name, tuple(joints), m.gripper, path)
+    return RobotSpec(m.name, tuple(joints), m.gripper, path, tuple(m.grasp_contact or ()))
 
 
 def _rgba(c: tuple[float, ...] | None, default: tuple[float, ...]) -> tuple[float, ...]:

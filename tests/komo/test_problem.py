@@ -128,7 +128,7 @@ def test_bad_terms_rejected():
 def test_vertical_approach_clearance_stops_below_an_overhang():
     """The lift before a place clears the neighbours' tops, but not into a board that
     overhangs the place: a post going onto a low board under a higher one."""
-    from hybrid.komo.skeleton import _clearance
+    from hybrid.motion.skeleton import _clearance
 
     # bodies: 0 the post being placed (r 0.05, h 0.2) at z 0.92; 1 a neighbour post
     # beside it (top 1.02); 2 a board above the place (underside 1.24) rotated 90 deg
@@ -154,7 +154,7 @@ def test_schedule_lets_an_arriving_object_touch_its_end_neighbours_only():
     touch the first (margin 0, as a supporter), but not before its arrival, and a post
     farther away keeps the collision margin."""
     from hybrid.komo.collisions import Body
-    from hybrid.komo.manip import PickPlace, build_schedule
+    from hybrid.motion.manip import PickPlace, build_schedule
 
     eye = np.eye(3)
     bodies = [Body("side", "box", (1.0, 1.0, 0.04), eye, np.array([-1.0, 0.0, 0.58]), fixed=True),

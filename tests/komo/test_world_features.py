@@ -8,12 +8,12 @@ import pytest
 
 from hybrid.komo.collisions import Body, _sat_gap_grad, _sat_lower_bound
 from hybrid.komo.kin import MANIP, default_chain
-from hybrid.komo.manip import build, build_schedule, interpolate_keyframes, keyframe_guess
+from hybrid.motion.manip import build, build_schedule, interpolate_keyframes, keyframe_guess
 from hybrid.komo.nlp import EQ, INEQ, SOS
 from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.simple import central_differences
 from hybrid.komo.solver import solve
-from hybrid.komo.tower_scene import tower_task
+from hybrid.bench._tower_scene import tower_task
 from hybrid.komo.world_features import (
     FrameOrientation,
     FramePose,
@@ -176,7 +176,7 @@ def test_interpolate_keyframes_hits_every_keyframe():
 def test_one_object_pick_and_place_full_path(chain):
     bodies, ops = tower_task(1)
     start = chain.home.copy()
-    from hybrid.komo.manip import KOMO_OPTIONS
+    from hybrid.motion.manip import KOMO_OPTIONS
 
     opts = KOMO_OPTIONS
     kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
@@ -243,7 +243,7 @@ def test_komo_fk_matches_the_shared_world_kinematics(chain):
 
 
 def test_rest_at_switches_ends_each_phase_at_rest(chain):
-    from hybrid.komo.manip import KOMO_OPTIONS
+    from hybrid.motion.manip import KOMO_OPTIONS
 
     bodies, ops = tower_task(1)
     start = chain.home.copy()
@@ -308,7 +308,7 @@ def test_keyframe_options_match_the_line_search_optimum(chain):
     cost the tighter line-search settings reach."""
     import dataclasses
 
-    from hybrid.komo.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS
+    from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS
 
     bodies, ops = tower_task(6)
     start = chain.home.copy()

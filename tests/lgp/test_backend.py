@@ -129,7 +129,7 @@ def test_default_backend_runs_level2_through_komo_and_forwards_level3():
     be = DefaultBackend(task, scene, get_objective("tower"), path_fn=fake_path)
     a = _act(task, "(pick c1 side)", "(place-post-on-table c1 target)")
     end = be.end_state(a)
-    kf = be.keyframes(a, end)  # the real level 2 (hybrid.komo.skeleton.keyframes)
+    kf = be.keyframes(a, end)  # the real level 2 (hybrid.motion.skeleton.keyframes)
     assert kf.feasible, kf.status
     # one configuration per action (the contract's docstring says K+1 incl. x_0; KOMO gives K)
     assert kf.q.shape[0] in (len(a), len(a) + 1)

@@ -1,6 +1,6 @@
 """Levels 2 and 3 for a symbolic skeleton: keyframes and the full path (paper 4.2).
 
-The bridge between the symbolic side and :mod:`hybrid.komo.manip`: it reads
+The bridge between the symbolic side and :mod:`hybrid.motion.manip`: it reads
 the skeleton's pick-and-place structure from the *kinematic structures* of
 successive states (the movable/support extension), not from action names, so
 any domain that declares a grasp and a support relation works — a pick is the
@@ -23,7 +23,7 @@ import numpy as np
 
 from hybrid.komo.collisions import Body
 from hybrid.komo.kin import MANIP, Chain
-from hybrid.komo.manip import KOMO_OPTIONS, PickPlace, build, interpolate_keyframes, keyframe_guess
+from hybrid.motion.manip import KOMO_OPTIONS, PickPlace, build, interpolate_keyframes, keyframe_guess
 from hybrid.komo.nlp import EQ
 from hybrid.komo.solver import solve
 from hybrid.komo.world_features import FrameOrientation, FramePosition

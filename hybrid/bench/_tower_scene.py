@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from hybrid.komo.collisions import Body
-from hybrid.komo.manip import PickPlace
+from hybrid.motion.manip import PickPlace
 
 TABLE_TOP = 0.6
 SIDE = Body("side", "box", (1.7, 2.5, 0.04), np.eye(3), np.array([-1.15, 0.0, 0.58]), fixed=True)

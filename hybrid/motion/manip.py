@@ -30,7 +30,7 @@ from hybrid.komo.kin import Chain
 from hybrid.komo.nlp import EQ, INEQ, SOS
 from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.solver import SolverOptions
-from hybrid.komo.world_features import FramePose, pose_target
+from hybrid.komo.world_features import FrameAxis, FramePose, pose_target
 
 #: Keyframe settings (level 2), tuned on ``hybrid bench komo`` for N = 1..32: Levenberg-
 #: Marquardt (one evaluation per step) whose steps see the INEQ rows they would violate
@@ -181,10 +181,16 @@ def build(
     P.add(pose, tp, EQ, target=place_targets, name="place")
     held = np.concatenate([np.arange(a + 1, b + 1) for a, b in zip(tg, tp)])
     P.add(JointState(mcols), held, EQ, order=1, name="in-hand")
-    bound = np.array([0.5 * bodies[names[op.obj]].half.min() for op in ops])[:, None]
-    tcols = mcols[:3]
-    P.add(JointState(tcols), tg, INEQ, scale=1.0, target=np.repeat(bound, 3, axis=1), name="grasp-in-object+")
-    P.add(JointState(tcols), tg, INEQ, scale=-1.0, target=-np.repeat(bound, 3, axis=1), name="grasp-in-object-")
+    # a top grasp: the gripper frame on the object's top face, pointing down into it,
+    # within half the smaller half-width of the centre (in-hand keeps it so while held)
+    bound = np.array([0.5 * bodies[names[op.obj]].half[:2].min() for op in ops])[:, None]
+    tcols = mcols[:2]
+    P.add(JointState(tcols), tg, INEQ, scale=1.0, target=np.repeat(bound, 2, axis=1), name="grasp-in-object+")
+    P.add(JointState(tcols), tg, INEQ, scale=-1.0, target=-np.repeat(bound, 2, axis=1), name="grasp-in-object-")
+    P.add(JointState(mcols[2:3]), tg, EQ, target=np.array([[bodies[names[op.obj]].half[2]] for op in ops]),
+          name="grasp-on-top")
+    P.add(FrameAxis(chain, chain.gripper), tg, EQ, target=np.tile([0.0, 0.0, -1.0], (M, 1)),
+          name="grasp-from-above")
     if rest_at_switches and steps > 1:
         P.add(JointState(np.arange(n)), np.concatenate([tg, tp]), EQ, order=1, name="rest")
     coll = Collisions(chain, bodies, sched, margin=margin)
@@ -210,12 +216,12 @@ def interpolate_keyframes(keyframes: np.ndarray, start: np.ndarray, steps: int) 
 
 
 def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start: np.ndarray,
-                   grasp_offset: float = 0.01) -> np.ndarray:
+                   grasp_offset: float = 0.0) -> np.ndarray:
     """A collision-aware-enough initialization of the 2M keyframes, no optimization.
 
     For robots that start with a planar base and a vertical lift (the default
     robot): keep the arm in its home posture (which approaches from above),
-    drive the base so that the gripper sits ``grasp_offset`` above the object's
+    drive the base so that the gripper sits ``grasp_offset`` above the object's top face
     centre, and use one base heading per manipulation (pick -> place direction)
     so the in-hand grasp pose m can stay constant. Other robots get ``start``
     everywhere. Returns (2M, n).
@@ -243,7 +249,7 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
         h = float(np.arctan2(*(c - a)[::-1])) if np.linalg.norm(c - a) > 1e-9 else 0.0
         Rz = rot_z(h)
         for r, (R_o, p_o) in enumerate(((b.R, b.p), (op.R, op.p))):
-            tgt = np.asarray(p_o, float) + np.array([0.0, 0.0, grasp_offset])
+            tgt = np.asarray(p_o, float) + np.array([0.0, 0.0, b.half[2] + grasp_offset])
             x = X[2 * i + r]
             x[j0.offset: j0.offset + 2] = tgt[:2] - (Rz @ off)[:2]
             x[j0.offset + 2] = h
