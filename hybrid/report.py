@@ -90,7 +90,11 @@ class Solution:
             },
             "path": None if self.path is None else {
                 "q": np.asarray(self.path.q).tolist(),
+                "joint_names": list(self.path.joint_names),
                 "steps_per_phase": int(self.path.steps_per_phase),
+                "phase_steps": [int(v) for v in self.path.phase_steps],
+                "held": list(self.path.held),
+                "phases": list(self.path.phases),
                 "poses": [_poses_json(p) for p in self.path.poses],
             },
             "search": dict(self.search),

@@ -27,7 +27,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-MOVE_TOL = 1e-4  # m: a resting object whose pose changes by more than this moved
+MOVE_TOL = 1e-3  # m: a resting object whose pose changes by more than this moved (the place tolerance)
 SLIP_TOL = 1e-3  # m: a held object whose grasp changes by more than this slipped
 POSE_TOL = 1e-3  # m: reported link poses must agree with FK of q this well
 

@@ -52,19 +52,34 @@ class EndStateResult(LevelResult):
 
 @dataclass
 class KeyframesResult(LevelResult):
-    """Level 2: one configuration per kinematic switch (K+1 rows incl. x_0)."""
+    """Level 2: one configuration per kinematic switch (K+1 rows incl. x_0).
+
+    ``final_poses`` are the end state's object poses the keyframes were built for
+    (level 3's place targets); ``history`` the solver's outer iterations."""
 
     q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     poses: list[dict[str, np.ndarray]] = field(default_factory=list)
+    final_poses: dict[str, np.ndarray] = field(default_factory=dict)
+    history: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass
 class PathResult(LevelResult):
-    """Level 3: the full path, ``steps_per_phase`` configurations per action."""
+    """Level 3: the full path, ``steps_per_phase`` configurations per action.
+
+    ``q`` starts with the start configuration (row 0), then each phase's slices
+    (``phase_steps``; every phase ends at rest on its keyframe). ``held`` names the
+    object in the gripper per row (None: nothing), ``joint_names`` the columns of q.
+    ``phases`` says per phase how it was solved (the attempts tried)."""
 
     q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     steps_per_phase: int = 0
     poses: list[dict[str, np.ndarray]] = field(default_factory=list)
+    held: list[str | None] = field(default_factory=list)
+    joint_names: list[str] = field(default_factory=list)
+    phase_steps: list[int] = field(default_factory=list)
+    phases: list[dict[str, Any]] = field(default_factory=list)
+    history: list[dict[str, Any]] = field(default_factory=list)
 
 
 @runtime_checkable

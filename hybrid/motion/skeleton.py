@@ -243,55 +243,86 @@ def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResul
                x_init=keyframe_guess(m.chain, m.bodies, m.ops, m.start))
     res = solve(mp.problem.nlp(), options=OPTIONS)
     X = res.x.reshape(mp.problem.T, m.chain.n)
-    out = KeyframesResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
-                          time_s=time.perf_counter() - t0, iterations=res.iterations,
-                          evaluations=res.evaluations, status=res.status, q=X,
-                          poses=_poses(mp, m.chain, X, m.bodies))
-    out.final_poses = dict(end.poses)  # type: ignore[attr-defined]  # the path's place targets
-    out.history = list(res.history)  # type: ignore[attr-defined]  # for loggers
-    return out
+    return KeyframesResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
+                           time_s=time.perf_counter() - t0, iterations=res.iterations,
+                           evaluations=res.evaluations, status=res.status, q=X,
+                           poses=_poses(mp, m.chain, X, m.bodies), final_poses=dict(end.poses),
+                           history=list(res.history))
 
 
 def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
-         steps: int = PATH_STEPS) -> PathResult:
+         steps: int = PATH_STEPS, deadline: float | None = None,
+         solve_one: Any = None) -> PathResult:
+    """Level 3 per phase between the fixed keyframes (:mod:`hybrid.motion.phases`):
+    each phase solved and retried on its own; the path is feasible when every phase is."""
+    from hybrid.motion.phases import PhaseSettings, solve_phases
+
     t0 = time.perf_counter()
-    final = getattr(kf, "final_poses", None) or (kf.poses[-1] if kf.poses else {})
+    final = kf.final_poses or (kf.poses[-1] if kf.poses else {})
     m = _motion(task, scene, skeleton, final)
+    names = [j.name for j in m.chain.joints]
     if not m.ops:
         return PathResult(feasible=True, cost=0.0, q=m.start[None], steps_per_phase=steps,
-                          status="no manipulation", time_s=time.perf_counter() - t0)
-    x_init = interpolate_keyframes(np.asarray(kf.q), m.start, steps)
-    refinements = 0
-    best = None
-    while True:
-        mp = build(m.chain, m.bodies, m.ops, m.start, steps=steps, order=2, x_init=x_init,
-                   margin=PATH_MARGIN)
-        add_vertical_approach(mp, m, steps)
-        res = solve(mp.problem.nlp(), options=OPTIONS)
-        X = res.x.reshape(mp.problem.T, m.chain.n)
-        sweep = between_slices_clearance(mp, X, m.start)
-        if not res.feasible and best is not None:
-            res, X, mp, steps, sweep = best  # the refinement failed: keep the coarser path
-            break
-        if not res.feasible or sweep >= -SWEEP_TOL or 2 * steps > MAX_PATH_STEPS:
-            break
-        best = (res, X, mp, steps, sweep)
-        # a sweep between two slices cuts through something: halve the time step,
-        # starting from the current path (each slice split in two)
-        steps *= 2
-        refinements += 1
-        x_init = interpolate_keyframes(X, m.start, 2)
-    status = res.status
-    feasible = res.feasible
-    if feasible and sweep < -SWEEP_TOL:
-        feasible = False
-        status = f"collision between time slices ({-sweep * 1000:.1f} mm at {steps} steps per phase)"
-    out = PathResult(feasible=feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
-                     time_s=time.perf_counter() - t0, iterations=res.iterations,
-                     evaluations=res.evaluations, status=status + (f"; {refinements} time-grid refinement(s)"
-                                                                   if refinements else ""),
-                     q=X, steps_per_phase=steps, poses=_poses(mp, m.chain, X, m.bodies))
-    out.history = list(res.history)  # type: ignore[attr-defined]  # for loggers
+                          status="no manipulation", time_s=time.perf_counter() - t0,
+                          held=[None], joint_names=names, poses=_rest_poses(m))
+    K = np.asarray(kf.q, float)
+    settings = PhaseSettings(steps=steps, max_steps=MAX_PATH_STEPS, margin=PATH_MARGIN, clearance=CLEARANCE,
+                             options=OPTIONS)
+    res = solve_phases(m.chain, m.bodies, m.ops, K, m.start, settings, deadline=deadline, solve_one=solve_one)
+    start = m.start.copy()
+    mc = m.chain.manip_columns()
+    start[mc] = K[0, mc]
+    X = np.vstack([start[None]] + [r.q for r in res])
+    holder = np.concatenate([[-1]] + [r.holder for r in res])
+    Rr = np.concatenate([np.array([b.R for b in m.bodies])[None]] + [r.R for r in res])
+    pr = np.concatenate([np.array([b.p for b in m.bodies])[None]] + [r.p for r in res])
+    failed = [r for r in res if not r.feasible]
+    feasible = not failed
+    if feasible:
+        status = "feasible"
+        unsmoothed = sum(r.status.startswith("feasible (unsmoothed") for r in res)
+        retried = sum(len(r.attempts) > 1 for r in res)
+        if retried:
+            status += f"; {retried} phase(s) retried"
+        if unsmoothed:
+            status += f", {unsmoothed} unsmoothed"
+    else:
+        f = failed[0]
+        status = f"{len(failed)} of {len(res)} phases infeasible; first: phase {f.index} ({f.status})"
+    steps_list = [r.steps for r in res]
+    return PathResult(
+        feasible=feasible, cost=float(sum(r.sos for r in res)),
+        max_eq=float(max(r.max_eq for r in res)), max_ineq=float(max(r.max_ineq for r in res)),
+        time_s=time.perf_counter() - t0, iterations=int(sum(r.iterations for r in res)),
+        evaluations=int(sum(r.evaluations for r in res)), status=status, q=X,
+        steps_per_phase=max(steps_list), poses=_slice_poses(m, X, holder, Rr, pr),
+        held=[None if h < 0 else m.bodies[h].name for h in holder], joint_names=names,
+        phase_steps=steps_list,
+        phases=[{"phase": r.index, "feasible": r.feasible, "steps": r.steps, "attempts": list(r.attempts),
+                 "time_s": r.time_s} for r in res])
+
+
+def _rest_poses(m: SkeletonMotion) -> list[dict[str, np.ndarray]]:
+    return [{b.name: np.r_[b.p, matrix_to_quat(b.R)] for b in m.bodies}]
+
+
+def _slice_poses(m: SkeletonMotion, X: np.ndarray, holder: np.ndarray, R: np.ndarray,
+                 p: np.ndarray) -> list[dict[str, np.ndarray]]:
+    """World poses (x, y, z, qw, qx, qy, qz) of every object and robot frame per row."""
+    K = m.chain.fk(X)
+    f = m.chain.index[MANIP]
+    out = []
+    for t in range(X.shape[0]):
+        d: dict[str, np.ndarray] = {}
+        for j, name in enumerate(m.chain.names):
+            if name != MANIP:
+                d[f"robot/{name}"] = np.r_[K.p[t, j], matrix_to_quat(K.R[t, j])]
+        for o, b in enumerate(m.bodies):
+            if o == holder[t]:
+                d[b.name] = np.r_[K.p[t, f], matrix_to_quat(K.R[t, f])]
+            else:
+                d[b.name] = np.r_[p[t, o], matrix_to_quat(R[t, o])]
+        out.append(d)
     return out
 
 
