@@ -69,4 +69,4 @@ joints:
     parent: wrist
     origin: {xyz: [0.15, 0, 0], rpy: [0, 1.5707963267948966, 0]}
     shapes:
-      - {shape: box, size: [0.06, 0.06, 0.05], origin: {xyz: [0, 0, -0.025]}, color: [0.2, 0.2, 0.25]}
+      - {shape: box, size: [0.04, 0.04, 0.05], origin: {xyz: [0, 0, -0.025]}, color: [0.2, 0.2, 0.25]}

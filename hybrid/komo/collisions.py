@@ -161,6 +161,9 @@ class Collisions:
     stats: dict = field(default_factory=lambda: {"candidates": 0, "fcl": 0})
     broadphase_slack: float = 0.05  # m of extra reach of the reused broadphase (0: recompute always)
     self_margin: float = 0.01  # m between non-adjacent links
+    # m between the grasp links (the hand that comes straight down onto an object) and
+    # other objects: posts packed side by side leave the hand less than the margin
+    grasp_margin: float = 0.005
     # frames whose shapes make the grasp (may touch the held object); None: the chain's
     contact_frames: tuple[str, ...] | None = None
     _cache: tuple | None = field(default=None, init=False, repr=False, compare=False)
@@ -294,7 +297,7 @@ class Collisions:
             lb = _sat_lower_bound(RL[b, i], cL[b, i], self.link_half[i], RO[b, o], cO[b, o], self.obj_half[o])
             keep = lb < reach
             b, i, o = b[keep], i[keep], o[keep]
-            lm = np.full(b.size, self.margin)
+            lm = np.where(self.link_grasp[i], min(self.grasp_margin, self.margin), self.margin)
             if S.touch is not None:
                 lm[S.touch[rows[b], o] & self.link_grasp[i]] = self.contact_margin
             out.append((b, np.zeros_like(b), i, o, lm, lb[keep]))

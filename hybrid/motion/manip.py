@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hybrid.komo.collisions import Body, Collisions, Schedule
+from hybrid.komo.collisions import Body, Collisions, Schedule, _sat_lower_bound
 from hybrid.komo.features import JointLimits, JointState
 from hybrid.komo.kin import Chain
 from hybrid.komo.nlp import EQ, INEQ, SOS
@@ -91,7 +91,7 @@ class ManipulationProblem:
     robot_columns: np.ndarray
 
 
-ARRIVAL_TOUCH = 0.01  # m: footprint circles this close in the end configuration may touch on arrival
+ARRIVAL_TOUCH = 0.03  # m: objects this close to a placement (a lower bound) may touch it on arrival
 
 
 def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, steps: int) -> Schedule:
@@ -120,11 +120,16 @@ def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, ste
         # rests against in the end configuration: level 1 packs posts side by side with
         # no gap, and the collision margin there made such a place infeasible by exactly
         # the margin (p[tp] holds every earlier placement, this one is at op.p)
+        # (p[tp] holds every earlier placement, this one is at op.p). Which objects: those
+        # whose separating-axis lower bound to the placement is within ARRIVAL_TOUCH, i.e.
+        # where a collision margin could conflict with the place itself
         end = p[tp].copy()
         end[o] = op.p
-        d = np.linalg.norm(end[:, :2] - end[o, :2], axis=1) - rad - rad[o]
-        level = np.abs(end[:, 2] - end[o, 2]) < half[:, 2] + half[o, 2] - 1e-6
-        nbr = (d < ARRIVAL_TOUCH) & level
+        Rend = R[tp].copy()
+        Rend[o] = op.R
+        lb = _sat_lower_bound(np.broadcast_to(Rend[o], (O, 3, 3)), np.broadcast_to(end[o], (O, 3)),
+                              np.broadcast_to(half[o], (O, 3)), Rend, end, half)
+        nbr = lb < ARRIVAL_TOUCH
         nbr[o] = False
         contact[max(tp - max(1, steps // 4), 0): tp + 1, nbr] = True
     return Schedule(holder, R, p, contact, k, touch)
@@ -182,8 +187,8 @@ def build(
     held = np.concatenate([np.arange(a + 1, b + 1) for a, b in zip(tg, tp)])
     P.add(JointState(mcols), held, EQ, order=1, name="in-hand")
     # a top grasp: the gripper frame on the object's top face, pointing down into it,
-    # within half the smaller half-width of the centre (in-hand keeps it so while held)
-    bound = np.array([0.5 * bodies[names[op.obj]].half[:2].min() for op in ops])[:, None]
+    # within a quarter of the smaller half-width of the centre (in-hand keeps it so while held)
+    bound = np.array([0.25 * bodies[names[op.obj]].half[:2].min() for op in ops])[:, None]
     tcols = mcols[:2]
     P.add(JointState(tcols), tg, INEQ, scale=1.0, target=np.repeat(bound, 2, axis=1), name="grasp-in-object+")
     P.add(JointState(tcols), tg, INEQ, scale=-1.0, target=-np.repeat(bound, 2, axis=1), name="grasp-in-object-")

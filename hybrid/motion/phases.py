@@ -42,6 +42,9 @@ from hybrid.motion.manip import PickPlace, build_schedule
 ORDER = 2  # accelerations
 SWEEP_TOL = 2e-3  # m: allowed penetration between slices (the validator's tolerance)
 TRAVERSE_CLEARANCE = 0.08  # m: lowest robot / held point above the highest object top when traversing
+# m: the vertical lift / descent clears the tops of objects this close (footprint circles): a
+# smoothed path leaves the vertical there, and between slices it cut through nearer posts
+APPROACH_REACH = 0.3
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,7 @@ class PhaseResult:
     R: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3, 3)))  # resting poses per slice
     p: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
     time_s: float = 0.0
+    history: tuple[dict, ...] = ()  # the accepted solve's outer iterations
 
 
 @dataclass(frozen=True)
@@ -143,8 +147,8 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
         frame = MANIP if spec.carry else chain.gripper
         if spec.carry:  # lift from where it was grasped, descend onto the placement
             Rg, pg = Rr[o], Pr[o]
-            up = _clearance(Pr, Rr, half, rad, o, pg, clearance)
-            down = _clearance(Pl, Rl, half, rad, o, np.asarray(op.p, float), clearance)
+            up = _clearance(Pr, Rr, half, rad, o, pg, clearance, reach=APPROACH_REACH)
+            down = _clearance(Pl, Rl, half, rad, o, np.asarray(op.p, float), clearance, reach=APPROACH_REACH)
             starts = ((pg, up, np.arange(0, J)), (np.asarray(op.p, float), down, steps - 2 - np.arange(1, J + 1)))
             Rs = (Rg, np.asarray(op.R, float))
         else:  # the gripper leaves the object it released, and comes down onto the next one
@@ -153,9 +157,9 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
             starts, Rs = [], []
             if spec.op > 0:
                 prev = names[ops[spec.op - 1].obj]
-                up = _clearance(Pr, Rr, half, rad, prev, Pr[prev], clearance)
+                up = _clearance(Pr, Rr, half, rad, prev, Pr[prev], clearance, reach=APPROACH_REACH)
                 starts.append((Kf.p[0, g], up, np.arange(0, J)))
-            down = _clearance(Pl, Rl, half, rad, o, Pl[o], clearance)
+            down = _clearance(Pl, Rl, half, rad, o, Pl[o], clearance, reach=APPROACH_REACH)
             starts.append((Kf.p[1, g], down, steps - 2 - np.arange(1, J + 1)))
         for idx, (p0, lift, t) in enumerate(starts):
             ramp = _ramp_targets(p0, lift, J)
@@ -175,19 +179,37 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
         else:
             P.add(FrameAxis(chain, chain.gripper), tt, EQ, target=np.tile([0.0, 0.0, -1.0], (tt.size, 1)),
                   name="hand-down")
-        # the hand may touch the object it comes down onto or leaves while on the ramp
-        if not spec.carry and sched.touch is not None:
-            sched.touch[k + steps - J - 2:, o] = True
-            if spec.op > 0:
-                sched.touch[k: k + J, names[ops[spec.op - 1].obj]] = True
+        # the hand may touch the object it comes down onto or leaves, and that object's
+        # close neighbours (posts packed side by side), only while on the vertical ramp
+        if sched.touch is not None:
+            Pe, Re = Pl.copy(), Rl.copy()
+            Pe[o], Re[o] = (np.asarray(op.p, float), np.asarray(op.R, float)) if spec.carry else (Pl[o], Rl[o])
+            sched.touch[k + steps - J - 2:, _near(Pe, Re, half, o)] = True
+            if spec.carry:
+                sched.touch[k: k + J, _near(Pr, Rr, half, o)] = True
+            elif spec.op > 0:
+                prev = names[ops[spec.op - 1].obj]
+                sched.touch[k: k + J, _near(Pr, Rr, half, prev)] = True
         # the held object may touch its old and new supporters only while leaving and arriving
         if spec.carry:
             sups = op.place_support if isinstance(op.place_support, tuple) else (op.place_support,)
             cols = [names[x] for x in (op.pick_support, *sups) if x in names]
             sched.contact[k + J + 1: k + steps - J - 1, cols] = False
-    coll = Collisions(chain, bodies, sched, margin=margin)
+    coll = Collisions(chain, bodies, sched, margin=margin, grasp_margin=margin)
     P.add(coll, allt, INEQ, name="collisions")
     return PhaseProblem(P, coll, sched)
+
+
+def _near(P: np.ndarray, R: np.ndarray, half: np.ndarray, o: int, within: float = 0.03) -> np.ndarray:
+    """Object ``o`` and the objects within ``within`` of it (a separating-axis lower bound)."""
+    from hybrid.komo.collisions import _sat_lower_bound
+
+    O = P.shape[0]
+    lb = _sat_lower_bound(np.broadcast_to(R[o], (O, 3, 3)), np.broadcast_to(P[o], (O, 3)),
+                          np.broadcast_to(half[o], (O, 3)), R, P, half)
+    out = lb < within
+    out[o] = True
+    return out
 
 
 def _joint_of(chain: Chain, col: int) -> int:
@@ -308,16 +330,25 @@ class PhaseSettings:
 
 
 def _attempts(chain: Chain, settings: PhaseSettings) -> list[tuple[str, int, float]]:
-    """(initial path, steps, extra traverse height) in the order tried."""
+    """(initial path, steps, extra traverse height) in the order tried (a refinement
+    of a path that sweeps between its slices is inserted after the attempt)."""
     out = []
     if lift_column(chain) is not None:
         out += [("lift-traverse-lower", settings.steps, 0.0)]
     out += [("linear", settings.steps, 0.0)]
-    s = 2 * settings.steps
-    while s <= settings.max_steps:
-        if lift_column(chain) is not None:
-            out.append(("lift-traverse-lower", s, 0.1 * s / settings.steps))
-        s *= 2
+    if lift_column(chain) is not None and 2 * settings.steps <= settings.max_steps:
+        out.append(("lift-traverse-lower", 2 * settings.steps, 0.2))
+    return out
+
+
+def upsample(X: np.ndarray, start: np.ndarray, mcols: np.ndarray) -> np.ndarray:
+    """Each slice interval split in two (the midpoint, then the slice): a finer grid
+    started from the current path."""
+    prev = np.vstack([np.asarray(start, float)[None], X[:-1]])
+    prev[0, mcols] = X[0, mcols]
+    out = np.empty((2 * X.shape[0], X.shape[1]))
+    out[0::2] = 0.5 * (prev + X)
+    out[1::2] = X
     return out
 
 
@@ -325,7 +356,9 @@ def solve_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
                 settings: PhaseSettings, deadline: float | None = None,
                 attempts: Sequence[tuple[str, int, float]] | None = None) -> PhaseResult:
     """Try the attempts in order until one phase path is feasible (KOMO's tolerances)
-    and clear between its slices; an unsmoothed lift-traverse-lower path that is
+    and clear between its slices. A path that is feasible at its slices but sweeps
+    through something between them is refined on a grid twice as fine, started from
+    itself (up to ``max_steps``). An unsmoothed lift-traverse-lower path that is
     clear everywhere is the last resort (it is executable: straight segments
     between rests)."""
     from hybrid.motion.manip import KOMO_OPTIONS
@@ -334,14 +367,23 @@ def solve_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
     opts = settings.options or KOMO_OPTIONS
     tried: list[str] = []
     best: PhaseResult | None = None
+    raws: list[tuple[PhaseProblem, np.ndarray, int]] = []
     mcols = chain.manip_columns()
-    for init, steps, extra in (attempts if attempts is not None else _attempts(chain, settings)):
+    queue = list(attempts if attempts is not None else _attempts(chain, settings))
+    x_next: np.ndarray | None = None
+    while queue:
+        init, steps, extra = queue.pop(0)
         if deadline is not None and time.perf_counter() > deadline:
             tried.append("deadline")
             break
         probe = build_phase(chain, bodies, ops, spec, steps, None, settings.margin, settings.clearance)
-        X0 = (lift_traverse_lower(chain, probe.collisions, spec.a, spec.b, steps, extra)
-              if init == "lift-traverse-lower" else None)
+        X0 = None
+        if init == "refine" and x_next is not None:
+            X0 = x_next
+        elif init == "lift-traverse-lower":
+            X0 = lift_traverse_lower(chain, probe.collisions, spec.a, spec.b, steps, extra)
+            if X0 is not None:
+                raws.append((probe, X0, steps))
         if X0 is None:
             X0 = linear_init(spec.a, spec.b, steps, mcols)
         probe.problem.x_init = X0
@@ -354,18 +396,22 @@ def solve_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
         out = PhaseResult(spec.index, ok, X, steps, "feasible" if ok else tried[-1], tuple(tried), res.sos,
                           res.max_eq, res.max_ineq, sweep, res.iterations, res.evaluations,
                           probe.schedule.holder[ORDER:].copy(), probe.schedule.R[ORDER:].copy(),
-                          probe.schedule.p[ORDER:].copy(), time.perf_counter() - t0)
+                          probe.schedule.p[ORDER:].copy(), time.perf_counter() - t0, tuple(res.history))
         if ok:
             return out
         if best is None:
             best = out
-        if init == "lift-traverse-lower":  # the unsmoothed initial path, when clear everywhere
-            raw = _raw_if_clear(probe, chain, spec, X0)
-            if raw is not None:
-                tried.append(f"{init}@{steps} unsmoothed: ok")
-                return PhaseResult(spec.index, True, X0, steps, "feasible (unsmoothed initial path)",
-                                   tuple(tried), 0.0, raw[0], raw[1], raw[2], res.iterations, res.evaluations,
-                                   out.holder, out.R, out.p, time.perf_counter() - t0)
+        if res.feasible and 2 * steps <= settings.max_steps:  # clear at the slices only: refine it
+            x_next = upsample(X, spec.a, mcols)
+            queue.insert(0, ("refine", 2 * steps, 0.0))
+    for probe, X0, steps in raws:  # an unsmoothed initial path, when clear everywhere
+        chk = _raw_if_clear(probe, chain, spec, X0)
+        if chk is not None:
+            tried.append(f"lift-traverse-lower@{steps} unsmoothed: ok")
+            return PhaseResult(spec.index, True, X0, steps, "feasible (unsmoothed initial path)",
+                               tuple(tried), 0.0, chk[0], chk[1], chk[2], 0, 0,
+                               probe.schedule.holder[ORDER:].copy(), probe.schedule.R[ORDER:].copy(),
+                               probe.schedule.p[ORDER:].copy(), time.perf_counter() - t0)
     assert best is not None
     return PhaseResult(best.index, False, best.q, best.steps, "; ".join(tried), tuple(tried), best.sos,
                        best.max_eq, best.max_ineq, best.clearance, best.iterations, best.evaluations,

@@ -28,7 +28,7 @@ from hybrid.komo.nlp import EQ
 from hybrid.komo.solver import solve
 from hybrid.komo.world_features import FrameOrientation, FramePosition
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
-from hybrid.world.rotations import matrix_to_quat, quat_to_matrix
+from hybrid.world.rotations import matrices_to_quats, matrix_to_quat, quat_to_matrix
 
 PATH_STEPS = 20
 MAX_PATH_STEPS = 80  # refinement stops doubling the time grid here
@@ -204,11 +204,11 @@ def add_vertical_approach(mp: Any, m: SkeletonMotion, steps: int,
 
 
 def _clearance(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, o: int, p: np.ndarray,
-               minimum: float, margin: float = 0.03, headroom: float = 0.01) -> float:
+               minimum: float, margin: float = 0.03, headroom: float = 0.01, reach: float = 0.1) -> float:
     """How high to lift object ``o`` at ``p`` so its underside clears every neighbour's top,
     but never into an object that overhangs ``o`` there.
 
-    Neighbours are objects whose footprint circle comes within 0.1 m of ``o``'s
+    Neighbours are objects whose footprint circle comes within ``reach`` of ``o``'s
     (they could be swept through by a sideways move right after the lift).
     Fixed tables are below by construction and never count. An overhang is an
     object wholly above ``o`` whose footprint (its own rectangle, in its frame
@@ -228,7 +228,7 @@ def _clearance(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, 
     gap = np.linalg.norm(np.maximum(np.abs(rel) - half[:, :2], 0.0), axis=1)
     over = others & (low >= top_o - 1e-6) & (gap < rad[o])
     ceiling = float(low[over].min()) - top_o - headroom if over.any() else np.inf
-    near = (d < 0.1) & (top > bottom + 1e-6) & others & ~over
+    near = (d < reach) & (top > bottom + 1e-6) & others & ~over
     need = float((top[near] - bottom).max()) + margin if near.any() else 0.0
     return max(0.0, min(max(minimum, need), ceiling))
 
@@ -298,6 +298,7 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
         steps_per_phase=max(steps_list), poses=_slice_poses(m, X, holder, Rr, pr),
         held=[None if h < 0 else m.bodies[h].name for h in holder], joint_names=names,
         phase_steps=steps_list,
+        history=[{**h, "phase": r.index} for r in res for h in r.history],
         phases=[{"phase": r.index, "feasible": r.feasible, "steps": r.steps, "attempts": list(r.attempts),
                  "time_s": r.time_s} for r in res])
 
@@ -311,19 +312,16 @@ def _slice_poses(m: SkeletonMotion, X: np.ndarray, holder: np.ndarray, R: np.nda
     """World poses (x, y, z, qw, qx, qy, qz) of every object and robot frame per row."""
     K = m.chain.fk(X)
     f = m.chain.index[MANIP]
-    out = []
-    for t in range(X.shape[0]):
-        d: dict[str, np.ndarray] = {}
-        for j, name in enumerate(m.chain.names):
-            if name != MANIP:
-                d[f"robot/{name}"] = np.r_[K.p[t, j], matrix_to_quat(K.R[t, j])]
-        for o, b in enumerate(m.bodies):
-            if o == holder[t]:
-                d[b.name] = np.r_[K.p[t, f], matrix_to_quat(K.R[t, f])]
-            else:
-                d[b.name] = np.r_[p[t, o], matrix_to_quat(R[t, o])]
-        out.append(d)
-    return out
+    T = X.shape[0]
+    frames = [(j, name) for j, name in enumerate(m.chain.names) if name != MANIP]
+    idx = [j for j, _ in frames]
+    Pf = np.concatenate([K.p[:, idx], matrices_to_quats(K.R[:, idx])], axis=2)  # (T, F, 7)
+    Po = np.concatenate([p, matrices_to_quats(R)], axis=2)  # (T, O, 7)
+    hb = np.flatnonzero(holder >= 0)
+    Po[hb, holder[hb]] = np.concatenate([K.p[hb, f], matrices_to_quats(K.R[hb, f])], axis=1)
+    keys = [f"robot/{name}" for _, name in frames] + [b.name for b in m.bodies]
+    V = np.concatenate([Pf, Po], axis=1)
+    return [dict(zip(keys, V[t])) for t in range(T)]
 
 
 def between_slices_clearance(mp: Any, X: np.ndarray, start: np.ndarray, points: int = 4) -> float:

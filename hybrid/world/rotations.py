@@ -62,6 +62,42 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
     return q if q[0] >= 0 else -q
 
 
+def matrices_to_quats(R: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations -> (..., 4) unit quaternions (w, x, y, z), w >= 0: the
+    batched :func:`matrix_to_quat` (the same branch per matrix, so the same numbers)."""
+    R = np.asarray(R, dtype=float)
+    shape = R.shape[:-2]
+    R = R.reshape(-1, 3, 3)
+    r00, r11, r22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    tr = r00 + r11 + r22
+    c0 = tr > 0
+    c1 = ~c0 & (r00 > r11) & (r00 > r22)
+    c2 = ~c0 & ~c1 & (r11 > r22)
+    c3 = ~(c0 | c1 | c2)
+    q = np.empty((R.shape[0], 4))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for c, diag, idx in ((c0, tr + 1.0, 0), (c1, 1.0 + r00 - r11 - r22, 1),
+                             (c2, 1.0 + r11 - r00 - r22, 2), (c3, 1.0 + r22 - r00 - r11, 3)):
+            if not c.any():
+                continue
+            Rc = R[c]
+            sc = np.sqrt(diag[c]) * 2
+            a = np.stack([Rc[:, 2, 1] - Rc[:, 1, 2], Rc[:, 0, 2] - Rc[:, 2, 0], Rc[:, 1, 0] - Rc[:, 0, 1]], 1)
+            b = np.stack([Rc[:, 0, 1] + Rc[:, 1, 0], Rc[:, 0, 2] + Rc[:, 2, 0], Rc[:, 1, 2] + Rc[:, 2, 1]], 1)
+            if idx == 0:
+                v = np.c_[0.25 * sc, a / sc[:, None]]
+            elif idx == 1:
+                v = np.c_[a[:, 0] / sc, 0.25 * sc, b[:, 0] / sc, b[:, 1] / sc]
+            elif idx == 2:
+                v = np.c_[a[:, 1] / sc, b[:, 0] / sc, 0.25 * sc, b[:, 2] / sc]
+            else:
+                v = np.c_[a[:, 2] / sc, b[:, 1] / sc, b[:, 2] / sc, 0.25 * sc]
+            q[c] = v
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q *= np.where(q[:, :1] >= 0, 1.0, -1.0)
+    return q.reshape(*shape, 4)
+
+
 def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
     """Roll-pitch-yaw (URDF convention, R = Rz(yaw) Ry(pitch) Rx(roll))."""
     r, p, y = (float(v) for v in rpy)
