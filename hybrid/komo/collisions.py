@@ -88,6 +88,15 @@ class Schedule:
     # (Tk, O) bool: the robot may touch this object at this slice (the slice before a grasp
     # and after a release: the gripper is at the object though it is not held there)
     touch: np.ndarray | None = None
+    # (Tk, O): for contact pairs, a margin below ``Collisions.contact_margin`` where the end
+    # configuration itself comes closer by the feature's estimate (a cylinder beside a box
+    # is collided as its bounding box when touching); None: the contact margin everywhere
+    contact_floor: np.ndarray | None = None
+
+    def contact_margins(self, rows: np.ndarray, o: np.ndarray, contact_margin: float) -> np.ndarray:
+        if self.contact_floor is None:
+            return np.full(np.shape(o), contact_margin)
+        return np.minimum(contact_margin, self.contact_floor[rows, o])
 
 
 def _sat_lower_bound(R1, c1, h1, R2, c2, h2) -> np.ndarray:
@@ -248,7 +257,8 @@ class Collisions:
         if hb.size:
             hh = h[hb]
             dv = cO[hb, hh][:, None] - cO[hb]
-            mar = np.where(S.contact[rows[hb]], self.contact_margin, self.margin)
+            mar = np.where(S.contact[rows[hb]], S.contact_margins(rows[hb][:, None], np.arange(O)[None, :],
+                                                                   self.contact_margin), self.margin)
             lim = np.maximum(rO[hh][:, None] + rO[None, :] + mar + extra, 0.0)
             ok = (np.einsum("boc,boc->bo", dv, dv) < lim**2) & (np.arange(O)[None, :] != hh[:, None])
             held = np.stack(np.nonzero(ok))
@@ -307,7 +317,7 @@ class Collisions:
         if j.size:
             hh = h[hb]
             bb, hj = hb[j], hh[j]
-            mj = np.where(S.contact[rows[bb], o], self.contact_margin, self.margin)
+            mj = np.where(S.contact[rows[bb], o], S.contact_margins(rows[bb], o, self.contact_margin), self.margin)
             if cached and margin_extra == 0.0 and self.broadphase_slack > 0:
                 dv = cO[bb, hj] - cO[bb, o]
                 lim = np.maximum(rO[hj] + rO[o] + mj, 0.0)

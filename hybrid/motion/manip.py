@@ -102,6 +102,7 @@ def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, ste
     p = np.broadcast_to(np.array([b.p for b in bodies]), (Tk, O, 3)).copy()
     contact = np.zeros((Tk, O), dtype=bool)
     touch = np.zeros((Tk, O), dtype=bool)
+    floor = np.zeros((Tk, O))
     half = np.array([b.half for b in bodies])
     rad = np.linalg.norm(half[:, :2], axis=1)
     for i, op in enumerate(ops):
@@ -131,8 +132,11 @@ def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, ste
                               np.broadcast_to(half[o], (O, 3)), Rend, end, half)
         nbr = lb < ARRIVAL_TOUCH
         nbr[o] = False
-        contact[max(tp - max(1, steps // 4), 0): tp + 1, nbr] = True
-    return Schedule(holder, R, p, contact, k, touch)
+        arrive = slice(max(tp - max(1, steps // 4), 0), tp + 1)
+        contact[arrive, nbr] = True
+        # as close as level 1 put them, by the feature's own estimate, less 0.5 mm
+        floor[arrive, nbr] = np.minimum(floor[arrive, nbr], lb[nbr] - 5e-4)
+    return Schedule(holder, R, p, contact, k, touch, floor)
 
 
 def build(

@@ -98,7 +98,8 @@ def phase_schedule(bodies: list[Body], ops: Sequence[PickPlace], phase: int, ste
     r0, r1 = phase * steps, phase * steps + steps + ORDER
     return Schedule(full.holder[r0:r1].copy(), full.R[r0:r1].copy(), full.p[r0:r1].copy(),
                     full.contact[r0:r1].copy(), ORDER,
-                    None if full.touch is None else full.touch[r0:r1].copy())
+                    None if full.touch is None else full.touch[r0:r1].copy(),
+                    None if full.contact_floor is None else full.contact_floor[r0:r1].copy())
 
 
 def _ramp_targets(p0: np.ndarray, lift: float, J: int) -> np.ndarray:
