@@ -234,7 +234,20 @@ def _clearance(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, 
 
 
 def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
+    """Level 2, for an end state that stands: level 1's stability block models a
+    board on two posts as a capsule and leaves shared boards out, so a few of its
+    optima fail the static check of the whole stack that the validator makes; such
+    an end state is refused here (no motion is built for a tower that would fall)
+    and the next candidate is tried."""
+    from hybrid.validation import check_configuration
+
     t0 = time.perf_counter()
+    if end.poses:
+        why, _ = check_configuration(scene, end.poses)
+        if why:
+            return KeyframesResult(feasible=False, cost=float("inf"), time_s=time.perf_counter() - t0,
+                                   status=f"end state fails the static check: {why[0]}",
+                                   final_poses=dict(end.poses))
     m = _motion(task, scene, skeleton, end.poses)
     if not m.ops:
         return KeyframesResult(feasible=True, cost=0.0, q=m.start[None], status="no manipulation",

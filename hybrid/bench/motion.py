@@ -1,0 +1,178 @@
+"""Motion that executes: each instance planned with each strategy, each report validated.
+
+Every run is a fresh ``hybrid plan ... --levels path --time-limit S --json`` process
+(start-up, loading and writing included, as a user runs it), then ``hybrid.validate``
+on its report: the symbolic plan by unified-planning, the final configuration, and
+the path with every robot link, link pairs and the held object at 5x its time
+resolution. Rows: one per run. After them, a summary per strategy and size bin:
+the validated share, the median time to a validated path (the run's wall time when
+its path validated), the median r - f of the executed towers and how far it is
+from the best end state the same run's search found.
+
+Instances are generated fresh (``--instance-seed``): report the seeds you used and
+never tune on them. The paper reports r - f from 63 at 11 objects to 178 at 100
+with its psi (no separation, no stability terms, which ours adds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DESCRIPTION = "validated full paths on unseen towers, per strategy (subprocess runs, --time-limit each)"
+COLUMNS = ["instance", "objects", "strategy", "seed", "objective", "search_best", "path_feasible", "validated",
+           "time_to_path_s", "wall_s", "first_reason"]
+BINS = ((10, 14), (15, 19), (20, 24), (25, 29), (30, 1000))
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--instances", default="tower:10-29",
+                   help="instance spec as for `hybrid sweep` (default tower:10-29, the paper's distribution)")
+    p.add_argument("--count", type=int, default=30, help="instances (default 30)")
+    p.add_argument("--instance-seed", type=int, default=0, help="first generator seed (default 0)")
+    p.add_argument("--strategies", default="mcts,best-first,beam", help="comma-separated (default all three)")
+    p.add_argument("--seed", type=int, default=0, help="planner seed (default 0)")
+    p.add_argument("--time-limit", type=float, default=60.0, help="seconds per run (default 60)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="runs at once (default 1; each run is single-threaded)")
+    p.add_argument("--search-opt", action="append", default=[], metavar="K=V",
+                   help="passed to every run as --search-opt (repeatable)")
+    p.add_argument("--keep", metavar="DIR", help="keep the instances and reports in DIR")
+    p.add_argument("--cases", metavar="DIR",
+                   help="also run every DOMAIN/PROBLEM/SCENE triple found under DIR (e.g. ../shared/cases)")
+
+
+def _cases(root: Path) -> list[tuple[str, str, str, str]]:
+    """(name, domain, problem, scene) for every problem with a scene beside it."""
+    out = []
+    for scene in sorted(root.rglob("*.yaml")):
+        stem = scene.stem
+        prob = scene.with_suffix(".pddl")
+        if not prob.exists():  # a scene variant (sort-6-big.yaml) of a problem (sort-6.pddl)
+            cands = [p for p in scene.parent.glob("*.pddl") if stem.startswith(p.stem) and "domain" not in p.stem]
+            if not cands:
+                continue
+            prob = max(cands, key=lambda p: len(p.stem))
+        text = prob.read_text(errors="replace").lower()
+        doms = [d for d in sorted(scene.parent.glob("domain*.pddl"))
+                if _domain_name(d) and f"(:domain {_domain_name(d).lower()})" in text]
+        # several files declare the same domain: the one whose suffix names the problem
+        # (domain-colors.pddl for sort-6-colors), else the plain domain.pddl
+        named = [d for d in doms if d.stem != "domain" and d.stem.split("-", 1)[-1] in stem]
+        plain = [d for d in doms if d.stem == "domain"]
+        dom = next((d for d in dict.fromkeys(named + plain + doms) if _reads(d, prob)), None)
+        if dom is not None:
+            out.append((f"{scene.parent.name}/{stem}", str(dom), str(prob), str(scene)))
+    return out
+
+
+def _reads(domain: Path, problem: Path) -> bool:
+    from hybrid.errors import HybridError
+    from hybrid.symbolic import load_task
+
+    try:
+        load_task(domain, problem)
+    except HybridError:
+        return False
+    return True
+
+
+def _domain_name(p: Path) -> str | None:
+    import re
+
+    m = re.search(r"\(domain\s+([^\s)]+)\)", p.read_text(errors="replace"), re.I)
+    return m.group(1) if m else None
+
+
+def _run_one(unit: dict[str, Any], args: argparse.Namespace, out_dir: Path) -> dict[str, Any]:
+    from hybrid.validation import validate
+
+    report = out_dir / f"{unit['instance'].replace('/', '_')}-{unit['strategy']}.json"
+    cmd = [sys.executable, "-m", "hybrid", "plan", unit["domain"], unit["problem"], "--scene", unit["scene"],
+           "--search", unit["strategy"], "--levels", "path", "--time-limit", str(args.time_limit),
+           "--seed", str(args.seed), "--json", str(report), "--quiet"]
+    for opt in args.search_opt:
+        cmd += ["--search-opt", opt]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    wall = time.perf_counter() - t0
+    row: dict[str, Any] = {"instance": unit["instance"], "objects": unit["objects"], "strategy": unit["strategy"],
+                           "seed": args.seed, "wall_s": round(wall, 2), "rc": proc.returncode}
+    if not report.exists():
+        row.update(objective=None, path_feasible=False, validated=False, time_to_path_s=None,
+                   first_reason=(proc.stderr.strip().splitlines() or ["no report"])[-1][:120])
+        return row
+    doc = json.loads(report.read_text())
+    path = (doc.get("levels") or {}).get("path") or {}
+    check = validate(unit["domain"], unit["problem"], doc, scene=unit["scene"])
+    row.update(objective=doc.get("objective"), search_best=(doc.get("search") or {}).get("best_score"),
+               path_feasible=bool(path.get("feasible")), validated=bool(check.valid),
+               time_to_path_s=round(wall, 2) if check.valid else None,
+               first_reason="" if check.valid else (check.reasons[0][:120] if check.reasons else ""))
+    return row
+
+
+def _summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    out = []
+    strategies = sorted({r["strategy"] for r in rows})
+    for st in strategies:
+        for lo, hi in BINS:
+            rs = [r for r in rows if r["strategy"] == st and r["objects"] is not None and lo <= r["objects"] <= hi]
+            if not rs:
+                continue
+            ok = [r for r in rs if r["validated"]]
+            gap = [1.0 - r["objective"] / r["search_best"] for r in ok
+                   if r.get("search_best") and r["search_best"] > 0 and r["objective"] is not None]
+            out.append({"strategy": st, "objects": f"{lo}-{hi}" if hi < 1000 else f">={lo}",
+                        "runs": len(rs), "validated": len(ok), "share": round(len(ok) / len(rs), 3),
+                        "median_time_to_path_s": float(np.median([r["time_to_path_s"] for r in ok])) if ok else None,
+                        "median_executed_r_f": float(np.median([r["objective"] for r in ok])) if ok else None,
+                        "max_gap_to_search_best": round(max(gap), 4) if gap else None})
+        rs = [r for r in rows if r["strategy"] == st]
+        ok = [r for r in rs if r["validated"]]
+        out.append({"strategy": st, "objects": "all", "runs": len(rs), "validated": len(ok),
+                    "share": round(len(ok) / len(rs), 3) if rs else None,
+                    "median_time_to_path_s": float(np.median([r["time_to_path_s"] for r in ok])) if ok else None,
+                    "median_executed_r_f": float(np.median([r["objective"] for r in ok if r["objective"] is not None]))
+                    if ok else None, "max_gap_to_search_best": None})
+    return out
+
+
+def run(args: argparse.Namespace) -> list[dict[str, Any]]:
+    from hybrid.bench import format_table
+    from hybrid.scale.instances import parse_instances
+
+    strategies = [s.strip() for s in args.strategies.split(",") if s.strip()]
+    keep = Path(args.keep) if args.keep else None
+    with tempfile.TemporaryDirectory(prefix="hybrid-bench-motion-") as tmp:
+        out_dir = keep or Path(tmp)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        units = []
+        if args.count > 0 and args.instances:
+            for spec in parse_instances([args.instances], args.count, args.instance_seed):
+                dom, prob, scene = spec.materialize(out_dir)
+                for st in strategies:
+                    units.append({"instance": spec.name, "objects": spec.objects, "strategy": st,
+                                  "domain": dom, "problem": prob, "scene": scene})
+        if args.cases:
+            for name, dom, prob, scene in _cases(Path(args.cases)):
+                for st in strategies:
+                    units.append({"instance": name, "objects": None, "strategy": st,
+                                  "domain": dom, "problem": prob, "scene": scene})
+        with ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
+            rows = list(pool.map(lambda u: _run_one(u, args, out_dir), units))
+    summary = _summary([r for r in rows if r["objects"] is not None])
+    if summary:
+        print(format_table(summary))
+        print()
+    return rows
