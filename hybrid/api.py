@@ -209,7 +209,14 @@ def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float |
             observers: Sequence[Callable[[Any], None]], sol: Solution, st: _Progress) -> None:
     """Levels 2/3 for the ranked candidates: ``st.chosen`` becomes the first that
     passes every level run, else the best partial one."""
+    from hybrid.search.events import Refined
+
     order = getattr(be, "build_order", None)
+    refined = 0
+
+    def tell(cand: Any, outcome: str, status: str) -> None:
+        _emit(observers, Refined(tuple(cand.skeleton), float(cand.score), outcome, status, refined))
+
     for cand in result.candidates:
         if not cand.end.feasible:
             continue
@@ -222,6 +229,7 @@ def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float |
                 cand = replace(cand, skeleton=skel)
                 entry["reordered"] = True
         st.entry = entry
+        refined += 1
         kf = pth = None
         if "keyframes" in run_levels:
             st.stage = "keyframes"
@@ -230,7 +238,7 @@ def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float |
                                   "max_ineq": kf.max_ineq, "status": kf.status}
             if not kf.feasible:
                 entry["pruned"] = "keyframes infeasible"
-                _emit(observers, {"kind": "pruned", "reason": f"keyframes infeasible ({kf.status})"})
+                tell(cand, "keyframes infeasible", kf.status)
                 sol.tried.append(entry)
                 st.entry = None
                 if st.chosen is None:
@@ -246,6 +254,7 @@ def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float |
                              "max_ineq": pth.max_ineq, "status": pth.status}
             if not pth.feasible:
                 entry["pruned"] = "path infeasible"
+                tell(cand, "path infeasible", pth.status)
                 sol.tried.append(entry)
                 st.entry = None
                 ch = st.chosen
@@ -253,6 +262,7 @@ def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float |
                     st.chosen = (cand, kf, pth)
                 continue
         sol.tried.append(entry)
+        tell(cand, "feasible", "")
         st.entry = None
         st.chosen = (cand, kf, pth)
         return

@@ -110,10 +110,10 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True
         print("hybrid plan: interrupted; reporting the best found so far", file=sys.stderr)
     solution.command = ["hybrid", *sys.argv[1:]] if sys.argv and "hybrid" in sys.argv[0] else []
-    if logger is not None:
-        logger.log_solution(solution)
-        logger.close()
     doc = solution.to_json()
+    if logger is not None:
+        logger.log_solution(solution, _path_violations(doc, problem))
+        logger.close()
     if args.json:
         atomic_write_json(args.json, doc)
     if args.png:
@@ -124,6 +124,24 @@ def run(args: argparse.Namespace) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_OK if doc["feasible"] else EXIT_FAILED
+
+
+def _path_violations(doc: dict, problem) -> list[tuple[int, str]]:
+    """The validator's first violations along the path (for the recording): where a
+    path that is shown should not be trusted."""
+    import re
+
+    path = doc.get("path") or {}
+    if problem.scene is None or not path.get("q"):
+        return []
+    from hybrid.validation_robot import check_robot_path
+
+    reasons, _ = check_robot_path(problem.scene, path["q"], path["poses"], held=path.get("held"))
+    out = []
+    for r in reasons:
+        m = re.match(r"path step ([0-9.]+)", r)
+        out.append((int(float(m.group(1))) if m else 0, r))
+    return out
 
 
 class _named:

@@ -69,6 +69,20 @@ class Pruned(SearchEvent):
 
 
 @dataclass(frozen=True)
+class Refined(SearchEvent):
+    """A candidate after levels 2/3 (emitted by ``hybrid.api.plan``, not by search):
+    ``outcome`` is ``feasible``, ``keyframes infeasible`` or ``path infeasible``,
+    ``status`` the failing level's reason."""
+
+    kind: ClassVar[str] = "refined"
+    skeleton: Skeleton
+    score: float
+    outcome: str
+    status: str
+    index: int  # 1 for the first candidate refined
+
+
+@dataclass(frozen=True)
 class Finished(SearchEvent):
     kind: ClassVar[str] = "finished"
     strategy: str

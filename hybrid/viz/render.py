@@ -39,7 +39,8 @@ def _cylinder_faces(r, h, R, p, n: int = 24) -> list[np.ndarray]:
 
 
 def render_configuration(scene: Any, poses: Mapping[str, Any], path: str | Path,
-                         title: str = "", focus: str | None = "target") -> Path:
+                         title: str = "", focus: str | None = "target", stamp: str | None = None) -> Path:
+    """``stamp`` (e.g. "INFEASIBLE") is written across the picture in red."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -83,6 +84,9 @@ def render_configuration(scene: Any, poses: Mapping[str, Any], path: str | Path,
     ax.set_zlabel("z [m]")
     if title:
         ax.set_title(title)
+    if stamp:
+        fig.text(0.5, 0.5, stamp, ha="center", va="center", rotation=30, fontsize=48, color=(0.85, 0.1, 0.1),
+                 alpha=0.55, weight="bold")
     import io
 
     buf = io.BytesIO()
@@ -98,4 +102,9 @@ def render_report(doc: Mapping[str, Any], scene: Any, path: str | Path) -> Path:
         raise InputError("--png needs a scene (--scene FILE)", field="png")
     obj = doc.get("objective")
     title = f"{len(doc.get('plan', []))} actions" + (f", objective {obj:.2f}" if obj is not None else "")
-    return render_configuration(scene, doc.get("final_poses") or {}, path, title=title)
+    feasible = bool(doc.get("feasible"))
+    if not feasible:
+        failed = [lv for lv, r in (doc.get("levels") or {}).items() if r is not None and not r.get("feasible")]
+        title += f" - {failed[0]} infeasible" if failed else " - no feasible plan"
+    return render_configuration(scene, doc.get("final_poses") or {}, path, title=title,
+                                stamp=None if feasible else "INFEASIBLE")

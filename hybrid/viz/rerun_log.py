@@ -166,6 +166,14 @@ class RerunLogger:
             poses = getattr(result, "poses", None) if result is not None else None
             if poses:
                 self._log_poses(poses)
+        elif kind == "refined":  # a candidate after levels 2/3, with its outcome
+            self._time("search", self._candidates)
+            ok = get("outcome") == "feasible"
+            names = get("actions") or []
+            why = f" ({get('status')})" if get("status") else ""
+            self.rec.log("search/refined", rr.TextLog(
+                f"candidate {get('index')} score={float(get('score')):.4g}: {get('outcome')}{why}"
+                + (": " + " ".join(names) if names else ""), level="INFO" if ok else "WARN"))
         elif kind in ("pruned", "failed"):
             self._time("search", self._candidates)
             reason = get("reason", "")
@@ -184,7 +192,10 @@ class RerunLogger:
                     self.rec.log(f"solver/{level}/{key}", rr.Scalars(float(v)))
 
     # -- solution ---------------------------------------------------------------
-    def log_solution(self, solution: Any) -> None:
+    def log_solution(self, solution: Any, violations: list[tuple[int, str]] | None = None) -> None:
+        """The keyframes and path of ``solution``; ``violations`` (path step, text) from
+        the validator are marked on the path timeline where they happen."""
+        self._violations = list(violations or [])
         self._guard(self._log_solution, solution)
 
     def _log_solution(self, solution: Any) -> None:
@@ -204,7 +215,15 @@ class RerunLogger:
                 if g is not None:
                     grip.append(np.asarray(g)[:3])
             if grip:
-                self.rec.log("world/gripper_trace", rr.LineStrips3D([np.array(grip)]), static=True)
+                ok = bool(getattr(path, "feasible", True))
+                self.rec.log("world/gripper_trace", rr.LineStrips3D(
+                    [np.array(grip)], colors=[[60, 160, 60] if ok else [220, 40, 40]]), static=True)
+            if not getattr(path, "feasible", True):
+                self._time("path", 0)
+                self.rec.log("path/status", rr.TextLog(f"path INFEASIBLE: {path.status}", level="ERROR"))
+        for step, reason in getattr(self, "_violations", []):
+            self._time("path", int(step))
+            self.rec.log("path/violations", rr.TextLog(reason, level="ERROR"))
         for level in ("keyframes", "path"):  # solver cost and violations per outer iteration
             hist = getattr(getattr(solution, level, None), "history", None) or []
             for i, h in enumerate(hist):
