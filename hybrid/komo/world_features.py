@@ -76,6 +76,27 @@ class FrameOrientation:
 
 
 @dataclass
+class FrameHeight:
+    """World z of the frame's origin (1 number): "stay above h" is this feature as an
+    INEQ with scale -1 and target h."""
+
+    chain: Chain
+    frame: str
+    dim: int = 1
+
+    def __post_init__(self) -> None:
+        self.columns = np.arange(self.chain.n)
+        self.f = self.chain.index[self.frame]
+
+    def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.evaluate_fk(self.chain.fk(X), X, t)
+
+    def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = K.p[:, self.f]
+        return p[:, 2:3], K.pos_jac(self.f, p)[:, 2:3]
+
+
+@dataclass
 class FrameAxis:
     """One axis of the frame (default z) in world coordinates (3 numbers): "the
     gripper points down" is this feature of the gripper EQ (0, 0, -1)."""

@@ -36,7 +36,7 @@ from hybrid.komo.kin import MANIP, Chain
 from hybrid.komo.nlp import EQ, INEQ, SOS
 from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.solver import SolverOptions, solve
-from hybrid.komo.world_features import FrameAxis, FrameOrientation, FramePosition
+from hybrid.komo.world_features import FrameAxis, FrameHeight, FrameOrientation, FramePosition
 from hybrid.motion.manip import PickPlace, build_schedule
 
 ORDER = 2  # accelerations
@@ -175,6 +175,15 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
                 axes.append(np.repeat(np.r_[R[:, 0], R[:, 2]][None], J, axis=0))
         tt = np.concatenate(times)
         P.add(FramePosition(chain, frame), tt, EQ, target=np.concatenate(pos), name="vertical-approach")
+        # between the ramps, stay above the top of both: up first, across, then down (a
+        # smoothed path that cut the corner from the traverse to a ramp top swept a wide
+        # board through the post it was about to rest on)
+        tops = [float(x[-1, 2]) for x in pos]
+        first = J if any(t[0] == 0 for t in times) else 0
+        mid = np.arange(first, steps - 2 - J)
+        if mid.size:
+            P.add(FrameHeight(chain, frame), mid, INEQ, scale=-1.0, target=np.full((mid.size, 1), max(tops)),
+                  name="above-ramps")
         if spec.carry:
             P.add(FrameOrientation(chain, MANIP), tt, EQ, target=np.concatenate(axes), name="upright-approach")
         else:
@@ -429,7 +438,7 @@ def _raw_if_clear(pp: PhaseProblem, chain: Chain, spec: PhaseSpec, X0: np.ndarra
     types = nlp.types
     sl = nlp.term_slices()
     skip = np.zeros(phi.size, bool)
-    for name in ("vertical-approach", "upright-approach", "hand-down"):
+    for name in ("vertical-approach", "upright-approach", "hand-down", "above-ramps"):
         if name in sl:
             skip[sl[name]] = True
     eq = np.abs(phi[(types == EQ) & ~skip]).max(initial=0.0)
