@@ -22,8 +22,9 @@ through that FK, instead of being interpolated as a free body.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -110,8 +111,8 @@ def check_robot_path(scene: Any, q: np.ndarray, poses: Sequence[Mapping[str, Any
     q = np.asarray(q, float)
     reasons: list[str] = []
     if q.ndim != 2 or q.shape[0] != len(poses) or q.shape[1] < world.n:
-        return [f"path q must be T x (at least {world.n}) numbers with one row per pose slice, "
-                f"got {q.shape} for {len(poses)} slices"], {}
+        return [(f"path q must be T x (at least {world.n}) numbers with one row per pose slice, "
+                f"got {q.shape} for {len(poses)} slices")], {}
     if not np.all(np.isfinite(q)):
         return ["path q has non-finite numbers"], {}
     Q = q[:, :world.n]
@@ -184,7 +185,7 @@ def check_robot_path(scene: Any, q: np.ndarray, poses: Sequence[Mapping[str, Any
         OP[b, o] = Pgs + np.einsum("bij,bj->bi", Rgs, rel_t)
     # shapes
     shrink = tol / 2
-    shaped, adjacent = adjacent_frames(robot)
+    _shaped, adjacent = adjacent_frames(robot)
     links: list[tuple[str, int, Any, np.ndarray, np.ndarray, float]] = []
     for j in robot.joints:
         for k, sh in enumerate(j.shapes):

@@ -90,7 +90,7 @@ def _reads(domain: Path, problem: Path) -> bool:
 def _domain_name(p: Path) -> str | None:
     import re
 
-    m = re.search(r"\(domain\s+([^\s)]+)\)", p.read_text(errors="replace"), re.I)
+    m = re.search(r"\(domain\s+([^\s)]+)\)", p.read_text(errors="replace"), re.IGNORECASE)
     return m.group(1) if m else None
 
 

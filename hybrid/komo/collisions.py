@@ -198,7 +198,7 @@ class Collisions:
         cfi = {self.chain.index[f] for f in cf if f in self.chain.index}
         self.link_grasp = np.array([f in cfi for f in self.link_frame], bool)
         # non-adjacent link pairs (adjacent: one frame is the nearest shaped ancestor of the other)
-        shaped = sorted(set(int(f) for f in self.link_frame))
+        shaped = sorted({int(f) for f in self.link_frame})
         parent = {i: j.parent for i, j in enumerate(self.chain.joints)}
         near_anc = {}
         for f in shaped:

@@ -104,7 +104,6 @@ def build_schedule(bodies: list[Body], ops: list[PickPlace], T: int, k: int, ste
     touch = np.zeros((Tk, O), dtype=bool)
     floor = np.zeros((Tk, O))
     half = np.array([b.half for b in bodies])
-    rad = np.linalg.norm(half[:, :2], axis=1)
     for i, op in enumerate(ops):
         o = names[op.obj]
         tg, tp = (2 * i + 1) * steps - 1 + k, (2 * i + 2) * steps - 1 + k

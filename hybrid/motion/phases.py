@@ -24,9 +24,10 @@ continuous velocities, and the path can be time-parametrized per phase.
 
 from __future__ import annotations
 
+import itertools
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -253,7 +254,7 @@ def lift_column(chain: Chain) -> int | None:
 def lowest_point(coll: Collisions, X: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Per configuration, the lowest z of any robot link shape or of the held object
     (bounding spheres: a lower bound)."""
-    _, RL, cL, RO, cO, h, _ = coll.poses(X, t)
+    _, _RL, cL, _RO, cO, h, _ = coll.poses(X, t)
     low = (cL[..., 2] - coll._rL[None]).min(axis=1)
     hb = np.flatnonzero(h >= 0)
     if hb.size:
@@ -287,7 +288,7 @@ def lift_traverse_lower(chain: Chain, coll: Collisions, a: np.ndarray, b: np.nda
     pts = [a0, a1, b1, b.copy()]
     w = np.ones(chain.n)
     w[mcols] = 0.0
-    L = np.array([float(np.sqrt((w * (q1 - q0) ** 2).sum())) for q0, q1 in zip(pts[:-1], pts[1:])])
+    L = np.array([float(np.sqrt((w * (q1 - q0) ** 2).sum())) for q0, q1 in itertools.pairwise(pts)])
     if L.sum() < 1e-12:
         return linear_init(a, b, steps, mcols)
     # arc-length samples along the polyline, ending at rest at b (the last two slices)

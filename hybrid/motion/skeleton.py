@@ -9,31 +9,30 @@ and gains supporters. Each object's placement is the level-1 end pose when it
 is manipulated for the last time (the paper's place equality), else its pose
 before it was picked.
 
-``keyframes`` solves one slice per phase (order 1); ``path`` solves
-``steps`` slices per phase (order 2), initialized by interpolating the keyframes.
+``keyframes`` solves one slice per phase (order 1) for an end state that passes
+the static stability check; ``path`` solves each phase between two keyframes on its
+own (:mod:`hybrid.motion.phases`), ``steps`` slices each (order 2).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from hybrid.komo.collisions import Body
 from hybrid.komo.kin import MANIP, Chain
-from hybrid.motion.manip import KOMO_OPTIONS, PickPlace, build, interpolate_keyframes, keyframe_guess
-from hybrid.komo.nlp import EQ
 from hybrid.komo.solver import solve
-from hybrid.komo.world_features import FrameOrientation, FramePosition
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
+from hybrid.motion.manip import KOMO_OPTIONS, PickPlace, build, keyframe_guess
 from hybrid.world.rotations import matrices_to_quats, matrix_to_quat, quat_to_matrix
 
 PATH_STEPS = 20
 MAX_PATH_STEPS = 80  # refinement stops doubling the time grid here
 PATH_MARGIN = 0.02  # m: collision margin of the full path (0.04 made tower-12 infeasible)
-SWEEP_TOL = 2e-3  # m: allowed penetration between slices (the validator's tolerance)
 CLEARANCE = 0.05  # m: vertical lift after a grasp and descent before a place
 OPTIONS = KOMO_OPTIONS  # tuned for pick-and-place by the KOMO bench
 
@@ -157,50 +156,6 @@ def _poses(mp: Any, chain: Chain, X: np.ndarray, bodies: list[Body]) -> list[dic
                     d[b.name] = np.r_[sched.p[t + k, o], matrix_to_quat(sched.R[t + k, o])]
         out.append(d)
     return out
-
-
-def add_vertical_approach(mp: Any, m: SkeletonMotion, steps: int,
-                          clearance: float = CLEARANCE) -> None:
-    """Lift straight up after each grasp and descend straight down before each place,
-    high enough to clear the neighbours (:func:`_clearance`).
-
-    Why: collision terms hold at the time slices only; a held board that slides
-    sideways onto its post with millimetres of clearance passes the slices but
-    cuts through the post between them (our validator checks at 5x the time
-    resolution). Pinning the held object's xy and orientation over the last / first
-    ``steps // 4`` slices of a carry, with its height ramping by ``clearance``,
-    makes the motion between those slices vertical. Equalities, so the Jacobian
-    stays banded.
-    """
-    J = max(2, steps // 4)
-    if J >= steps:
-        return
-    j = np.arange(1, J + 1)
-    names = {b.name: i for i, b in enumerate(m.bodies)}
-    sched = mp.collisions.schedule
-    half = np.array([b.half for b in m.bodies])
-    rad = np.linalg.norm(half[:, :2], axis=1)
-    times, pos, axes = [], [], []
-    for op, tg, tp in zip(m.ops, mp.grasp_times, mp.place_times):
-        o = names[op.obj]
-        Rg, pg = sched.R[tg - 1 + sched.k, o], sched.p[tg - 1 + sched.k, o]  # where it was grasped
-        for R, p, t, row in ((Rg, pg, tg + j, tg - 1 + sched.k), (op.R, np.asarray(op.p, float), tp - j, tp + sched.k)):
-            lift = _clearance(sched.p[row], sched.R[row], half, rad, o, p, clearance)
-            times.append(t)
-            pos.append(p[None] + np.outer(lift * j / J, [0.0, 0.0, 1.0]))
-            axes.append(np.repeat(np.r_[R[:, 0], R[:, 2]][None], J, axis=0))
-    # the held object may touch its old and new supporters only while it leaves
-    # and while it arrives, not in mid-air: a carry that grazes a support with
-    # zero margin at the slices sweeps into it between them
-    C = sched.contact
-    for op, tg, tp in zip(m.ops, mp.grasp_times, mp.place_times):
-        sups = op.place_support if isinstance(op.place_support, tuple) else (op.place_support,)
-        cols = [names[x] for x in (op.pick_support, *sups) if x in names]
-        C[tg + J + 1 + sched.k: tp - J + sched.k, cols] = False
-    t = np.concatenate(times)
-    P = mp.problem
-    P.add(FramePosition(m.chain, MANIP), t, EQ, target=np.concatenate(pos), name="vertical-approach")
-    P.add(FrameOrientation(m.chain, MANIP), t, EQ, target=np.concatenate(axes), name="upright-approach")
 
 
 def _clearance(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, o: int, p: np.ndarray,
@@ -335,26 +290,3 @@ def _slice_poses(m: SkeletonMotion, X: np.ndarray, holder: np.ndarray, R: np.nda
     keys = [f"robot/{name}" for _, name in frames] + [b.name for b in m.bodies]
     V = np.concatenate([Pf, Po], axis=1)
     return [dict(zip(keys, V[t])) for t in range(T)]
-
-
-def between_slices_clearance(mp: Any, X: np.ndarray, start: np.ndarray, points: int = 4) -> float:
-    """Smallest signed distance at ``points`` configurations between consecutive slices
-    (linear in q), over the robot and held-object pairs KOMO constrains — contact pairs
-    included. Collision terms act on the slices only; this finds sweeps through objects."""
-    T = X.shape[0]
-    prev = np.vstack([np.asarray(start, float)[None], X[:-1]])
-    s = (np.arange(1, points + 1) / (points + 1))[:, None, None]
-    Xs = (prev[None] + s * (X - prev)[None]).reshape(-1, X.shape[1])
-    # Intervals that cross a switch (grasp or release) are skipped: the object rests
-    # at both ends, and the gripper is meant to reach into it there (the grasp point
-    # lies inside the object); the vertical approach terms keep those motions straight.
-    sched = mp.collisions.schedule
-    h = sched.holder[sched.k:]
-    hp = np.r_[sched.holder[sched.k - 1] if sched.k else -1, h[:-1]]
-    keep = hp == h
-    Xs = Xs.reshape(points, T, -1)[:, keep].reshape(-1, X.shape[1])
-    ts = np.tile(np.arange(T)[keep], points)
-    if ts.size == 0:
-        return float("inf")
-    dmin, cmin = mp.collisions.clearance(Xs, ts)
-    return float(min(dmin, cmin))

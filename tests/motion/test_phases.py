@@ -27,7 +27,7 @@ def planned():
 
 
 def _path(problem, sol, **kw):
-    be = problem.backend()
+    problem.backend()
     from hybrid.motion.skeleton import path
 
     return path(problem.task, problem.scene, sol.skeleton, sol.keyframes, **kw)

@@ -78,7 +78,7 @@ def test_a_link_link_collision_is_caught(tmp_path):
     folded = q.copy()
     folded[4:7] = [-0.4, 2.6, 1.8]  # the hand folded back into the lift's box (about 2 cm deep)
     poses = [{"far": _pose([5, 5, 0.05])}] * 2
-    shaped, adjacent = adjacent_frames(ROBOT)
+    _shaped, adjacent = adjacent_frames(ROBOT)
     assert frozenset(("lift", "gripper")) not in adjacent
     Q, _ = _slices(np.vstack([q, q]), poses)
     assert check_robot_path(scene, Q, poses, held=[None, None])[0] == []
