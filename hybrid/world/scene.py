@@ -18,18 +18,34 @@ Why pydantic plus a second YAML pass: pydantic gives precise field paths
 field, so every error names file, line and field. Physical checks (objects
 floating or interpenetrating at the start) run after the schema check because
 they need whole-scene geometry.
+
+Limits (a scene file is untrusted input that reaches C++ geometry code):
+
+- every number is strict (``true`` is not 1.0, ``'no'`` is not false) and finite,
+  and every length, coordinate and angle is within :data:`MAX_MAGNITUDE` (1e4 m):
+  fcl crashes the process (segmentation fault) on 1e200-sized shapes, and no
+  manipulation scene is 10 km across;
+- YAML aliases may expand to at most :data:`MAX_ALIAS_NODES` nodes (a 1.5 KB
+  "billion laughs" file would otherwise expand to billions) and nesting is at
+  most :data:`MAX_DEPTH` deep (the composer recurses once per level);
+- with a task, the cheap name checks (scene objects vs problem objects) run
+  before any geometry, and the support check is near-linear (an xy grid of
+  supporters, not all pairs), so a 100k-object scene is refused or checked in
+  seconds.
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Annotated, Any, Literal, Mapping
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, FiniteFloat, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictStr, ValidationError, model_validator
+from pydantic import Strict
 
 from hybrid.errors import SceneError
 from hybrid.world.rotations import quat_to_matrix, rpy_to_matrix
@@ -41,6 +57,15 @@ ROBOTS_DIR = Path(__file__).resolve().parents[2] / "geometry" / "robots"
 
 #: tolerance (m) for "rests on" and "interpenetrates" at load time
 CONTACT_TOL = 2e-3
+#: bound (m, rad) on every number of a scene or robot file: fcl segfaults on huge shapes
+MAX_MAGNITUDE = 1e4
+#: nodes that YAML aliases may add when expanded (the "billion laughs" guard)
+MAX_ALIAS_NODES = 100_000
+#: nesting depth of YAML collections (the composer recurses once per level)
+MAX_DEPTH = 64
+
+#: a strict (no bool, no string), finite, bounded number
+FiniteFloat = Annotated[float, Strict(), Field(allow_inf_nan=False, ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
 
 # ----------------------------------------------------------------------------- schema
 
@@ -95,9 +120,9 @@ class ShapeModel(_Model):
 
 
 class JointModel(_Model):
-    name: str
+    name: StrictStr
     type: Literal["fixed", "revolute", "prismatic", "planar", "free"]
-    parent: str = "world"
+    parent: StrictStr = "world"
     axis: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = (0.0, 0.0, 1.0)
     origin: OriginModel = OriginModel()
     limits: list[tuple[FiniteFloat, FiniteFloat]] | None = None
@@ -126,9 +151,9 @@ class JointModel(_Model):
 
 
 class RobotModel(_Model):
-    name: str = "robot"
+    name: StrictStr = "robot"
     joints: list[JointModel]
-    gripper: str
+    gripper: StrictStr
 
     @model_validator(mode="after")
     def _tree(self) -> "RobotModel":
@@ -152,7 +177,7 @@ class ObjectModel(_Model):
     position: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
     yaw: FiniteFloat | None = None
     quaternion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
-    fixed: bool = False
+    fixed: StrictBool = False
     color: tuple[FiniteFloat, ...] | None = None
 
     @model_validator(mode="after")
@@ -168,7 +193,7 @@ class ObjectModel(_Model):
 
 
 class SceneModel(_Model):
-    robot: str | dict[str, Any] = "default"  # a name/path, or an inline robot (validated apart)
+    robot: StrictStr | dict[str, Any] = "default"  # a name/path, or an inline robot (validated apart)
     objects: dict[str, ObjectModel]
 
 
@@ -350,39 +375,87 @@ class Scene:
 # ----------------------------------------------------------------------------- YAML
 
 
-def _line_map(text: str, path: Path | None = None) -> dict[tuple, int]:
+class _BoundedLoader(yaml.SafeLoader):
+    """SafeLoader whose composer refuses nesting deeper than :data:`MAX_DEPTH`.
+
+    Why here and not after: the composer recurses once per level, so 100k nested
+    ``[`` end in a RecursionError before any later check could run."""
+
+    def __init__(self, stream: str, path: Path | None) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._path = path
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D102
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise SceneError(f"YAML nested deeper than {MAX_DEPTH} levels",
+                                 file=self._path, line=mark.line + 1, column=mark.column + 1)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+# YAML 1.1 (PyYAML) reads 1e-3 and 1e300 as *strings* (it wants a dot); pydantic's lax
+# mode used to turn them back into numbers, strict numbers would refuse them. Read
+# them as the numbers every user means (YAML 1.2's float syntax).
+_BoundedLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _line_map(root: Any, path: Path | None = None) -> dict[tuple, int]:
     """Field path -> 1-based line of its value, from the composed YAML node tree.
 
     Also rejects duplicate keys, which ``yaml.safe_load`` would silently merge
-    (a second ``c1:`` would replace the first object without a word)."""
+    (a second ``c1:`` would replace the first object without a word), and alias
+    expansion beyond :data:`MAX_ALIAS_NODES` nodes: a node reached a second time
+    (through an alias) is walked again, since its fields have a line per use, but
+    each such visit is counted, so a "billion laughs" file stops after the budget
+    instead of growing without bound. Iterative (an explicit stack), so depth is
+    no recursion concern here."""
     out: dict[tuple, int] = {}
-    try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError:
+    if root is None:
         return out
-
-    def walk(node: Any, path_: tuple) -> None:
-        out[path_] = node.start_mark.line + 1
+    seen_nodes: set[int] = set()
+    expanded = 0
+    stack: list[tuple[Any, tuple, bool]] = [(root, (), False)]
+    while stack:
+        node, path_, aliased = stack.pop()
+        if aliased or id(node) in seen_nodes:
+            aliased = True
+            expanded += 1
+            if expanded > MAX_ALIAS_NODES:
+                raise SceneError(f"YAML aliases expand to more than {MAX_ALIAS_NODES} nodes "
+                                 "(an alias bomb?); write the values out instead",
+                                 file=path, line=node.start_mark.line + 1,
+                                 field=_field_name(path_) or None)
+        else:
+            seen_nodes.add(id(node))
+        out.setdefault(path_, node.start_mark.line + 1)
         if isinstance(node, yaml.MappingNode):
             seen: dict[Any, int] = {}
             for k, _ in node.value:
+                if not isinstance(k, yaml.ScalarNode):
+                    raise SceneError("a mapping key must be a plain name, not a collection",
+                                     file=path, line=k.start_mark.line + 1,
+                                     field=_field_name(path_) or None)
                 if k.value in seen:
                     raise SceneError(
                         f"duplicate key '{k.value}' (first on line {seen[k.value]})",
                         file=path, line=k.start_mark.line + 1, field=_field_name(path_ + (k.value,)),
                     )
                 seen[k.value] = k.start_mark.line + 1
-            for k, v in node.value:
-                key = k.value
-                out[path_ + (key,)] = k.start_mark.line + 1
-                walk(v, path_ + (key,))
-                out[path_ + (key,)] = k.start_mark.line + 1
+            for k, v in reversed(node.value):
+                out[path_ + (k.value,)] = k.start_mark.line + 1
+                stack.append((v, path_ + (k.value,), aliased))
         elif isinstance(node, yaml.SequenceNode):
-            for i, v in enumerate(node.value):
-                walk(v, path_ + (i,))
-
-    if root is not None:
-        walk(root, ())
+            for i, v in reversed(list(enumerate(node.value))):
+                stack.append((v, path_ + (i,), aliased))
     return out
 
 
@@ -405,15 +478,22 @@ def _read_yaml(path: Path) -> tuple[Any, dict[tuple, int]]:
         raise SceneError("scene path is a directory, expected a YAML file", file=path) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise SceneError(f"cannot read scene file: {exc}", file=path) from None
+    loader = _BoundedLoader(text, path)
     try:
-        data = yaml.safe_load(text)
+        root = loader.get_single_node()
+        lines = _line_map(root, path)  # (first: it bounds what construction expands)
+        data = loader.construct_document(root) if root is not None else None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = mark.line + 1 if mark is not None else None
         col = mark.column + 1 if mark is not None else None
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise SceneError(f"not valid YAML: {problem}", file=path, line=line, column=col) from None
-    return data, _line_map(text, path)
+    except RecursionError:  # (the depth bound should make this unreachable)
+        raise SceneError(f"YAML nested too deeply (more than {MAX_DEPTH} levels)", file=path) from None
+    finally:
+        loader.dispose()
+    return data, lines
 
 
 def _validation_error(exc: ValidationError, path: Path, lines: dict[tuple, int], prefix: tuple = ()) -> SceneError:
@@ -432,6 +512,11 @@ def _validation_error(exc: ValidationError, path: Path, lines: dict[tuple, int],
     elif err["type"] == "extra_forbidden":
         msg = "unknown field"
     elif err["type"] == "literal_error":
+        msg = f"{msg}, got {err.get('input')!r}"
+    elif err["type"] in ("less_than_equal", "greater_than_equal"):
+        msg = (f"{msg}, got {err.get('input')!r} (every length, coordinate and angle of a scene "
+               f"is within +-{MAX_MAGNITUDE:g}: hybrid.world.scene.MAX_MAGNITUDE)")
+    elif err["type"] in ("float_type", "bool_type", "string_type", "finite_number"):
         msg = f"{msg}, got {err.get('input')!r}"
     line = None
     full = prefix + loc
@@ -511,6 +596,8 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
             raise SceneError(f"object name '{name}' is taken by a robot frame (reserved: {', '.join(sorted(reserved))})",
                              file=path, line=lines.get(field_), field=_field_name(field_))
     scene = Scene(objects, robot, path)
+    if task is not None:  # names first: cheap, and the usual mistake
+        _check_names(scene, task)
     _check_physics(scene, lines)
     if task is not None:
         check_against_task(scene, task)
@@ -535,20 +622,81 @@ def rests_on(o: ObjectSpec, s: ObjectSpec, tol: float = CONTACT_TOL) -> bool:
     return abs(o.bottom_z - s.top_z) <= tol and _inside_support(o, s, tol, reach=o.radius)
 
 
-def _supporter(o: ObjectSpec, objects: Mapping[str, ObjectSpec], tol: float) -> str | None:
-    """What o rests on: prefer a supporter under its centre, then the highest."""
-    cands = [n for n, s in objects.items() if n != o.name and rests_on(o, s, tol)]
+def _supporter(o: ObjectSpec, objects: Mapping[str, ObjectSpec], tol: float,
+               candidates: Any = None) -> str | None:
+    """What o rests on: prefer a supporter under its centre, then the highest.
+    ``candidates`` (names) narrows the search (a :class:`_SupportGrid` query)."""
+    pool = objects if candidates is None else candidates
+    cands = [n for n in pool if n != o.name and rests_on(o, objects[n], tol)]
     if not cands:
         return None
     return max(cands, key=lambda n: (_inside_support(o, objects[n], tol), objects[n].top_z, n))
 
 
+class _SupportGrid:
+    """Supporters bucketed by the xy cells their footprint covers, so finding what
+    an object rests on looks at its neighbours, not at every object (all pairs took
+    hours on a 100k-object scene).
+
+    Why it finds every supporter :func:`rests_on` would: for a supporter turned
+    about z only, the points whose offset passes :func:`_inside_support` lie within
+    its bounding circle (``radius``) grown by sqrt(2) x (the resting object's reach,
+    its own ``radius``, + tol); the supporter is stored in every cell of its circle
+    grown by tol and an object queries every cell within 1.5 x (reach + tol). Tilted supporters (the
+    test is then a slanted prism) and ones covering too many cells go to a list
+    that every query includes."""
+
+    MAX_CELLS = 4096  # per object; bigger ones (a floor) are checked by every query
+
+    def __init__(self, objects: Mapping[str, ObjectSpec], tol: float) -> None:
+        radii = sorted(o.radius for o in objects.values()) or [1.0]
+        self.cell = max(4 * radii[len(radii) // 2], 1e-3)
+        self.tol = tol
+        self.always: list[str] = []
+        self.cells: dict[tuple[int, int], list[str]] = {}
+        for n, o in objects.items():
+            R = o.rotation
+            if abs(R[2, 2]) < 1 - 1e-9:  # not upright
+                self.always.append(n)
+                continue
+            box = self._range(o.position, o.radius + tol)
+            if (box[1] - box[0] + 1) * (box[3] - box[2] + 1) > self.MAX_CELLS:
+                self.always.append(n)
+                continue
+            for i in range(box[0], box[1] + 1):
+                for j in range(box[2], box[3] + 1):
+                    self.cells.setdefault((i, j), []).append(n)
+
+    def _range(self, c: np.ndarray, r: float) -> tuple[int, int, int, int]:
+        c0, c1 = float(c[0]), float(c[1])
+        return (math.floor((c0 - r) / self.cell), math.floor((c0 + r) / self.cell),
+                math.floor((c1 - r) / self.cell), math.floor((c1 + r) / self.cell))
+
+    def near(self, o: ObjectSpec) -> list[str]:
+        # a box supporter's area grown by a square reach: its corner is sqrt(2) x reach out
+        box = self._range(o.position, 1.5 * (o.radius + self.tol))
+        out: dict[str, None] = dict.fromkeys(self.always)
+        if (box[1] - box[0] + 1) * (box[3] - box[2] + 1) > self.MAX_CELLS:
+            return list(self.cells_all())
+        for i in range(box[0], box[1] + 1):
+            for j in range(box[2], box[3] + 1):
+                out.update(dict.fromkeys(self.cells.get((i, j), ())))
+        return list(out)
+
+    def cells_all(self) -> dict[str, None]:
+        out: dict[str, None] = dict.fromkeys(self.always)
+        for names in self.cells.values():
+            out.update(dict.fromkeys(names))
+        return out
+
+
 def _check_physics(scene: Scene, lines: dict[tuple, int]) -> None:
     objs = scene.objects
+    grid = _SupportGrid(objs, CONTACT_TOL)
     for name, o in objs.items():
         if o.fixed:
             continue
-        if _supporter(o, objs, CONTACT_TOL) is None:
+        if _supporter(o, objs, CONTACT_TOL, grid.near(o)) is None:
             below = [s for n, s in objs.items() if n != name and _inside_support(o, s, CONTACT_TOL, o.radius)
                      and s.top_z <= o.bottom_z + CONTACT_TOL]
             hint = f"; nearest top below is {max(below, key=lambda s: s.top_z).name} at z={max(s.top_z for s in below):.4g}" if below else ""
@@ -570,6 +718,25 @@ def _check_physics(scene: Scene, lines: dict[tuple, int]) -> None:
 def check_against_task(scene: Scene, task: Any) -> None:
     """Every geometric PDDL object has geometry; every scene object is a PDDL object;
     with a symbolic Task, every initial support fact holds in the geometry."""
+    _check_names(scene, task)
+    kinematics, init = getattr(task, "kinematics", None), getattr(task, "init", None)
+    if callable(kinematics) and init is not None:
+        ks = kinematics(init)
+        for x, ys in sorted(ks.supports.items()):
+            for y in ys:
+                if x in scene.objects and y in scene.objects and not rests_on(scene.objects[x], scene.objects[y]):
+                    o, s = scene.objects[x], scene.objects[y]
+                    raise SceneError(
+                        f"the problem says '{x}' is on '{y}', but in the scene its bottom is at "
+                        f"z={o.bottom_z:.4g} and the top of '{y}' at z={s.top_z:.4g}"
+                        + (" (not above it in x, y)" if abs(o.bottom_z - s.top_z) <= CONTACT_TOL else ""),
+                        file=scene.path, field=f"objects.{x}.position",
+                    )
+
+
+def _check_names(scene: Scene, task: Any) -> None:
+    """Scene objects vs problem objects, by name only: run before any geometry, so a
+    scene for the wrong problem is refused at once, however large."""
     objects = getattr(task, "objects", task)
     if not isinstance(objects, Mapping):
         objects = {str(o): None for o in objects}
@@ -587,16 +754,3 @@ def check_against_task(scene: Scene, task: Any) -> None:
             f"scene object(s) not in the PDDL problem: {', '.join(extra)}",
             file=scene.path, field=f"objects.{extra[0]}",
         )
-    kinematics, init = getattr(task, "kinematics", None), getattr(task, "init", None)
-    if callable(kinematics) and init is not None:
-        ks = kinematics(init)
-        for x, ys in sorted(ks.supports.items()):
-            for y in ys:
-                if x in scene.objects and y in scene.objects and not rests_on(scene.objects[x], scene.objects[y]):
-                    o, s = scene.objects[x], scene.objects[y]
-                    raise SceneError(
-                        f"the problem says '{x}' is on '{y}', but in the scene its bottom is at "
-                        f"z={o.bottom_z:.4g} and the top of '{y}' at z={s.top_z:.4g}"
-                        + (" (not above it in x, y)" if abs(o.bottom_z - s.top_z) <= CONTACT_TOL else ""),
-                        file=scene.path, field=f"objects.{x}.position",
-                    )
