@@ -304,6 +304,106 @@ def _hard_deadline(deadline: float | None):
 _REARM_S = 0.05  # s: the hard deadline's repeat while its exception has not got through
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what ``timeout``, systemd and batch schedulers send), raised where
+    Ctrl-C raises KeyboardInterrupt. A subclass of it, so every place that keeps the
+    best on Ctrl-C (search, levels 2/3, :func:`plan`) does the same on SIGTERM."""
+
+
+class StopSignals:
+    """SIGINT and SIGTERM for one command run, in two phases.
+
+    While computing (``with stops.raising():``) SIGINT raises KeyboardInterrupt and
+    SIGTERM :class:`Terminated`: search stops with its best, the remaining levels
+    are skipped. While writing (``with stops.deferred():``) a signal is only
+    recorded: the report was computed, and a second Ctrl-C (or the SIGTERM that
+    follows a SIGINT) must not lose it half-written. ``first`` is the first signal
+    received, ``exit_code`` the shell's convention for it (130, 143).
+
+    Handlers are process state: installed on entry, the previous ones restored on
+    exit; only in the main thread (elsewhere signals cannot be caught), and a SIGINT
+    the parent set to be ignored (a background job) stays ignored."""
+
+    def __init__(self) -> None:
+        self.first: int | None = None
+        self.received: list[int] = []
+
+    @property
+    def exit_code(self) -> int | None:
+        return None if self.first is None else 128 + int(self.first)
+
+    @property
+    def name(self) -> str | None:
+        return None if self.first is None else signal.Signals(self.first).name
+
+    def _record(self, signum: int) -> None:
+        self.received.append(signum)
+        if self.first is None:
+            self.first = signum
+
+    def _raise(self, signum: int, frame: Any) -> None:
+        self._record(signum)
+        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    def _defer(self, signum: int, frame: Any) -> None:
+        self._record(signum)
+
+    @contextmanager
+    def _handlers(self, handler: Callable[[int, Any], None]):
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        old = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            prev = signal.getsignal(sig)
+            if sig == signal.SIGINT and prev == signal.SIG_IGN:
+                continue
+            old[sig] = prev
+            signal.signal(sig, handler)
+        try:
+            yield self
+        finally:
+            for sig, prev in old.items():
+                signal.signal(sig, prev)
+
+    def raising(self):
+        """Signals interrupt (the computing phase)."""
+        return self._handlers(self._raise)
+
+    def deferred(self):
+        """Signals wait (the writing phase)."""
+        return self._handlers(self._defer)
+
+
+def process_start() -> float:
+    """The process's start on the ``time.perf_counter`` clock, so a budget can count
+    from it (what a user's ``timeout S`` or a scheduler counts). Linux: from
+    ``/proc/self/stat`` (10 ms ticks, since boot); elsewhere: now (the budget then
+    leaves out the interpreter's start and the imports so far)."""
+    now = time.perf_counter()
+    try:
+        import os
+
+        with open("/proc/self/stat", encoding="ascii") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        start_ticks = int(fields[19])  # field 22 of stat(5); two are before ")"
+        elapsed = time.clock_gettime(time.CLOCK_BOOTTIME) - start_ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return now
+    if not 0 <= elapsed < 3600 * 24 * 365:
+        return now
+    return now - elapsed
+
+
+def hard_deadline(deadline: float | None):
+    """:func:`_hard_deadline` for callers outside this module (the CLI bounds
+    loading with it); raises :class:`TimeUp` at ``deadline``."""
+    return _hard_deadline(deadline)
+
+
+TimeUp = _TimeUp
+
+
 class _BestSoFar:
     """Observer keeping the best feasible skeleton a search has scored (its
     ``new-best`` events) and the counts, so an interrupted search keeps its best."""

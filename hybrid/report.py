@@ -105,12 +105,30 @@ class Solution:
         return to_jsonable(doc)
 
 
+# module -> its distribution (what importlib.metadata knows it by)
+_DISTRIBUTIONS = {"numpy": "numpy", "scipy": "scipy", "unified_planning": "unified-planning",
+                  "cvxpy": "cvxpy", "clarabel": "clarabel", "fcl": "python-fcl",
+                  "rerun": "rerun-sdk"}
+
+
 def versions() -> dict[str, str]:
+    """Versions of the libraries that shape a result. From the installed metadata,
+    not by importing: importing rerun and cvxpy just for a version string cost 1.3 s
+    after a time-limited run, outside its budget."""
+    from importlib import metadata
+
     out = {"hybrid": __version__, "python": sys.version.split()[0], "platform": platform.platform()}
-    for mod in ("numpy", "scipy", "unified_planning", "cvxpy", "clarabel", "fcl", "rerun"):
+    for mod, dist in _DISTRIBUTIONS.items():
+        m = sys.modules.get(mod)
+        if m is not None and getattr(m, "__version__", None):
+            out[mod] = str(m.__version__)
+            continue
         try:
-            m = __import__(mod)
-            out[mod] = str(getattr(m, "__version__", "?"))
-        except Exception:  # pragma: no cover - optional at report time
-            out[mod] = "missing"
+            out[mod] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            alt = {"cvxpy": "cvxpy-base"}.get(mod)
+            try:
+                out[mod] = metadata.version(alt) if alt else "missing"
+            except metadata.PackageNotFoundError:
+                out[mod] = "missing"
     return out

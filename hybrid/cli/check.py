@@ -16,6 +16,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("domain", metavar="DOMAIN", help="PDDL domain file")
     p.add_argument("problem", metavar="PROBLEM", help="PDDL problem file")
     p.add_argument("--scene", metavar="FILE", help="also load a scene file against the problem")
+    p.add_argument("--max-objects", type=int, metavar="N",
+                   help="refuse problems with more objects, before parsing (default 1000, "
+                        "or $HYBRID_MAX_OBJECTS)")
     p.set_defaults(func=run)
 
 
@@ -60,8 +63,10 @@ def _support_tree(ks) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hybrid.io import check_problem_size
     from hybrid.symbolic import load_task
 
+    check_problem_size(args.problem, args.max_objects)
     task = load_task(args.domain, args.problem)
     out: list[str] = [f"domain  {args.domain}", f"problem {args.problem}", ""]
 

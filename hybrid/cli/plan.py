@@ -1,15 +1,32 @@
 """`hybrid plan DOMAIN PROBLEM [--scene FILE] ...`: search + levels 1-3, report.
 
 Exit codes: 0 a feasible plan; 1 no feasible plan within the budget (the report
-is still written, with what was tried); 2 bad input; 130 interrupted (Ctrl-C /
-SIGINT: the search stops with its best so far, the remaining levels are skipped,
-the report is written with ``stop_reason: interrupted``).
+is still written, with what was tried); 2 bad input, or an output that could not
+be written (the message says which and where); 130 / 143 interrupted by SIGINT
+(Ctrl-C) / SIGTERM (``timeout``, systemd, schedulers): the search stops with its
+best so far, the remaining levels are skipped, the report is written with
+``stop_reason: interrupted`` (and ``search.signal``); a signal while loading still
+writes a report, with ``search.interrupted_in: loading``; a second signal while
+the report is written waits for it.
+
+``--time-limit S`` counts from the process's start and covers loading and
+writing: planning gets what is left after loading, less a small reserve for the
+writing, so the whole process takes about S (``hybrid bench budget`` checks it).
+
+Outputs: ``--json``, ``--rerun`` and ``--png`` must differ from each other and
+from the inputs (checked before anything runs, exit 2); a value ending in ``/``
+is a directory that gets ``PROBLEM.json`` / ``.rrd`` / ``.png``; each is written
+to a temporary file and renamed, so an existing file is replaced only by a
+complete one.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
 
 EXAMPLES = """examples:
   hybrid plan pddl/tower/domain.pddl pddl/tower/tower-12-s0.pddl \\
@@ -51,6 +68,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="level-1 evaluations search may spend (default with a scene and no "
                         "time limit: 2000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--max-objects", type=int, metavar="N",
+                   help="refuse problems with more objects, before parsing (default 1000, "
+                        "or $HYBRID_MAX_OBJECTS)")
     p.add_argument("--json", metavar="OUT", help="write the JSON report here")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--rerun", metavar="OUT.rrd", help="write a rerun recording")
@@ -60,70 +80,186 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _reserve_s(args: argparse.Namespace) -> float:
+    """Seconds kept, at the end of ``--time-limit``, for what follows planning: the
+    report's serialization and write (tens of ms), a rerun recording's last data and
+    rename, a PNG (matplotlib's import alone is most of a second) and the
+    interpreter's exit. Measured on tower-25 and a 60-object tower (``hybrid bench
+    budget``); the 10% + 1 s slack of the budget check covers the estimate's error."""
+    s = 0.25 + 0.02 * args.time_limit
+    if args.rerun:
+        s += 0.3
+    if args.png:
+        s += 1.2
+    return s
+
+
 def run(args: argparse.Namespace) -> int:
-    from hybrid.api import load, plan
-    from hybrid.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
-    from hybrid.io import atomic_write_json, check_writable
+    """Check the outputs, load, plan, write: see the module docstring for the exit codes.
 
-    for opt in ("json", "rerun", "png"):
-        if getattr(args, opt):
-            check_writable(getattr(args, opt), f"--{opt}")
-    problem = load(args.domain, args.problem, scene=args.scene, objective=args.objective,
-                   objective_options=dict(args.objective_opt))
-    observers = []
+    Why the phases are arranged so: every output is checked before anything else (a
+    clash found after an hour of planning loses the hour); ``--time-limit`` counts
+    from the process's start and bounds loading as well (a report says when the
+    budget ran out while loading); SIGINT and SIGTERM stop the computing phases and
+    wait while the report is written; a write that fails after the run is one message
+    naming where the report could not go (exit 2), not a traceback."""
+    from hybrid.api import StopSignals, TimeUp, hard_deadline, load, plan, process_start
+    from hybrid.errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError
+    from hybrid.io import check_outputs, check_problem_size
+
+    started = process_start()
+    deadline = None
+    if args.time_limit is not None:
+        if not args.time_limit > 0:
+            raise InputError(f"--time-limit must be > 0 seconds, got {args.time_limit}",
+                             field="--time-limit")
+        deadline = started + args.time_limit - _reserve_s(args)
+    stem = Path(args.problem).stem
+    files = check_outputs({"--json": args.json, "--rerun": args.rerun, "--png": args.png},
+                          {"domain": args.domain, "problem": args.problem, "scene": args.scene},
+                          defaults={"--json": f"{stem}.json", "--rerun": f"{stem}.rrd",
+                                    "--png": f"{stem}.png"})
+    check_problem_size(args.problem, args.max_objects)
+
+    stops = StopSignals()
+    problem = None
     logger = None
-    backend = None
-    if args.rerun or args.rerun_spawn:
-        from hybrid.viz.rerun_log import RerunLogger
+    solution = None
+    cut: str | None = None  # why loading was cut ("interrupted", "time-limit")
+    with stops.raising(), _discard_on_error(lambda: logger):
+        try:
+            with hard_deadline(deadline):
+                problem = load(args.domain, args.problem, scene=args.scene,
+                               objective=args.objective, objective_options=dict(args.objective_opt))
+                observers, logger, backend = _observers(args, problem, files.get("--rerun"))
+        except KeyboardInterrupt:
+            cut = "interrupted"
+        except TimeUp:
+            cut = "time-limit"
+        progress = None
+        try:
+            if cut is None:
+                remaining = None if deadline is None else deadline - time.perf_counter()
+                if remaining is not None and remaining <= 0.05:
+                    cut = "time-limit"
+                else:
+                    if not args.quiet and sys.stderr.isatty():
+                        from hybrid.cli.progress import SearchProgress
 
-        logger = RerunLogger(args.rerun, spawn=args.rerun_spawn, recording_id=f"hybrid-seed{args.seed}")
+                        progress = SearchProgress(time_limit=remaining)
+                        observers.append(progress)
+                    solution = plan(problem, search=args.search, search_options=args.search_opt,
+                                    seed=args.seed, time_limit=remaining, levels=args.levels,
+                                    top_k=args.top_k, max_evaluations=args.max_evaluations,
+                                    observers=observers, backend=backend)
+                    if remaining is not None:
+                        solution.inputs["time_limit"] = args.time_limit
+                        solution.search["plan_time_limit"] = remaining
+        except KeyboardInterrupt:  # outside search and levels (plan() keeps the best there)
+            cut = cut or "interrupted"
+        finally:
+            if progress is not None:
+                progress.close()
+    with stops.deferred():  # from here on a signal waits for the report
+        if solution is None:
+            solution = _empty_solution(args, cut or "interrupted",
+                                       "loading" if problem is None else "search")
+        if stops.first is not None:
+            solution.stop_reason = "interrupted"
+            solution.search["signal"] = stops.name
+        interrupted = solution.stop_reason == "interrupted"
+        if interrupted:
+            print("hybrid plan: interrupted"
+                  + (f" by {stops.name}" if stops.name else "")
+                  + ("; reporting the best found so far" if problem is not None
+                     else " while loading; reporting that"), file=sys.stderr)
+        elif cut == "time-limit":
+            print("hybrid plan: the time limit ran out before planning started", file=sys.stderr)
+        solution.command = ["hybrid", *sys.argv[1:]] if sys.argv and "hybrid" in sys.argv[0] else []
+        doc, failed = _write_outputs(solution, problem, logger, files)
+        print(summary(doc))
+        if failed:
+            for opt, where, why in failed:
+                print(f"hybrid plan: error: the report was computed, but {opt} could not be "
+                      f"written to {where}: {why}", file=sys.stderr)
+            return EXIT_INPUT
+    if stops.exit_code is not None:
+        return stops.exit_code
+    if interrupted:
+        return EXIT_INTERRUPTED
+    return EXIT_OK if solution.feasible else EXIT_FAILED
+
+
+@contextmanager
+def _discard_on_error(get_logger):  # type: ignore[no-untyped-def]
+    """A run that fails (bad input found late) leaves no unfinished recording behind."""
+    try:
+        yield
+    except BaseException:
+        lg = get_logger()
+        if lg is not None:
+            lg.discard()
+        raise
+
+
+def _observers(args: argparse.Namespace, problem, rerun_path):  # type: ignore[no-untyped-def]
+    """The rerun logger (if asked for) as an observer and a backend wrapper."""
+    observers: list = []
+    logger = backend = None
+    if rerun_path is not None or args.rerun_spawn:
+        from hybrid.viz.rerun_log import ObservedBackend, RerunLogger
+
+        logger = RerunLogger(rerun_path, spawn=args.rerun_spawn, recording_id=f"hybrid-seed{args.seed}")
         if problem.scene is not None:
             logger.log_scene(problem.scene)
         observers.append(_named(logger, problem.task))
-        from hybrid.viz.rerun_log import ObservedBackend
-
         backend = ObservedBackend(problem.backend(), logger, problem.task)
-    progress = None
-    if not args.quiet and sys.stderr.isatty():
-        from hybrid.cli.progress import SearchProgress
+    return observers, logger, backend
 
-        progress = SearchProgress(time_limit=args.time_limit)
-        observers.append(progress)
-    interrupted = False
-    try:
-        solution = plan(problem, search=args.search, search_options=args.search_opt, seed=args.seed,
-                        time_limit=args.time_limit, levels=args.levels, top_k=args.top_k,
-                        max_evaluations=args.max_evaluations,
-                        observers=observers, backend=backend)
-    except KeyboardInterrupt:
-        interrupted = True
-        solution = None
-    finally:
-        if progress is not None:
-            progress.close()
-    if solution is None:  # interrupted outside search and levels (plan() keeps the best there)
-        from hybrid.report import Solution
 
-        solution = Solution(plan=[], skeleton=[], levels_run=(), seed=args.seed,
-                            stop_reason="interrupted")
-    if solution.stop_reason == "interrupted":
-        interrupted = True
-        print("hybrid plan: interrupted; reporting the best found so far", file=sys.stderr)
-    solution.command = ["hybrid", *sys.argv[1:]] if sys.argv and "hybrid" in sys.argv[0] else []
+def _empty_solution(args: argparse.Namespace, reason: str, stage: str):  # type: ignore[no-untyped-def]
+    """The report of a run cut before planning produced anything: what was asked,
+    and where it stopped."""
+    from hybrid.report import Solution
+
+    sol = Solution(plan=[], skeleton=[], levels_run=(), seed=args.seed, stop_reason=reason)
+    sol.search = {"strategy": args.search, "stop_reason": reason, "interrupted_in": stage}
+    sol.inputs = {"domain": str(args.domain), "problem": str(args.problem),
+                  "scene": None if args.scene is None else str(args.scene),
+                  "objective": args.objective, "objective_options": dict(args.objective_opt),
+                  "search": args.search, "search_options": list(args.search_opt),
+                  "levels": args.levels, "time_limit": args.time_limit, "top_k": args.top_k,
+                  "max_evaluations": args.max_evaluations}
+    return sol
+
+
+def _write_outputs(solution, problem, logger, files):  # type: ignore[no-untyped-def]
+    """Recording, report, picture -> (the report, failures). Each failure is
+    collected (option, path, why), so one output that cannot be written does not
+    stop the others."""
+    from hybrid.io import atomic_write_json
+
+    failed: list[tuple[str, Path, str]] = []
     if logger is not None:
-        logger.log_solution(solution)
-        logger.close()
+        try:
+            logger.log_solution(solution)
+            logger.close()
+        except OSError as exc:
+            failed.append(("--rerun", files.get("--rerun"), exc.strerror or str(exc)))
     doc = solution.to_json()
-    if args.json:
-        atomic_write_json(args.json, doc)
-    if args.png:
+    if "--json" in files:
+        try:
+            atomic_write_json(files["--json"], doc)
+        except OSError as exc:
+            failed.append(("--json", files["--json"], exc.strerror or str(exc)))
+    if "--png" in files and problem is not None:
         from hybrid.viz.render import render_report
 
-        render_report(doc, problem.scene, args.png)
-    print(summary(doc))
-    if interrupted:
-        return EXIT_INTERRUPTED
-    return EXIT_OK if doc["feasible"] else EXIT_FAILED
+        try:
+            render_report(doc, problem.scene, files["--png"])
+        except OSError as exc:
+            failed.append(("--png", files["--png"], exc.strerror or str(exc)))
+    return doc, failed
 
 
 class _named:

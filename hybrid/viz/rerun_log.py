@@ -58,7 +58,13 @@ class ObservedBackend:
 
 
 class RerunLogger:
-    """Write a .rrd file (``path``) or stream to a spawned viewer (``spawn=True``)."""
+    """Write a .rrd file (``path``) or stream to a spawned viewer (``spawn=True``).
+
+    The file is written to a temporary file beside ``path`` and renamed over it in
+    :meth:`close`, like the JSON report: an existing recording is replaced only by a
+    complete one (a kill used to leave a truncated file that fails ``rerun rrd
+    verify``), and a kill leaves only the temporary file, which the next run's
+    output check removes (:func:`hybrid.io.remove_stale_temps`)."""
 
     def __init__(self, path: str | Path | None = None, *, spawn: bool = False,
                  recording_id: str = "hybrid") -> None:
@@ -71,8 +77,15 @@ class RerunLogger:
         self._candidates = 0
         self._best = -np.inf
         self._solver_steps: dict[str, int] = {}
+        self._tmp: Path | None = None
         if self.path is not None:
-            self.rec.save(str(self.path))
+            import os
+
+            from hybrid.io import temp_beside
+
+            fd, self._tmp = temp_beside(self.path)
+            os.close(fd)
+            self.rec.save(str(self._tmp))
         elif spawn:
             self.rec.spawn()
 
@@ -218,12 +231,34 @@ class RerunLogger:
             self.rec.log("plan", rr.TextDocument("\n".join(plan)), static=True)
 
     def close(self) -> None:
+        """Finish the recording and (for a file) move it into place. Raises OSError
+        when the file cannot be put there (the caller reports where it could not go);
+        the temporary file is removed then."""
         if self._ok:
             try:
                 self.rec.flush()
                 self.rec.disconnect()  # finalizes the file (footer/manifest)
             except Exception:  # pragma: no cover
                 print("hybrid: warning: could not flush the rerun recording", file=sys.stderr)
+        tmp, self._tmp = self._tmp, None
+        if tmp is not None and self.path is not None:
+            from hybrid.io import commit_temp
+
+            try:
+                commit_temp(tmp, self.path)
+            except BaseException:
+                self.discard(tmp)
+                raise
+
+    def discard(self, tmp: Path | None = None) -> None:
+        """Remove the unfinished temporary file (a run that cannot write its outputs)."""
+        tmp = tmp or self._tmp
+        self._tmp = None
+        if tmp is not None:
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
 
 
 def read_back(path: str | Path) -> dict[str, set[str]]:
