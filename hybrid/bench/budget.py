@@ -1,12 +1,16 @@
 """`hybrid bench budget`: is ``--time-limit`` honored, and does a long MCTS run stay bounded?
 
-Rows of kind ``time-limit``: ``hybrid plan`` on the bundled 25-object tower
-(``pddl/tower/tower-25-s0.pddl``) with an unbounded rollout count, so only the
-time limit stops it, for each of ``--limits`` (default 5, 10, 20 s), all levels.
-``plan_s`` is the report's ``time_s`` (the ``hybrid.plan`` call, which the limit
-bounds); ``overrun_s`` = plan_s - limit; ``within`` says whether the overrun is at
-most 10% of the limit + 1 s. ``wall_s`` is the whole process (imports, parsing
-and scene loading included, which the limit does not cover).
+Rows of kind ``time-limit``: ``hybrid plan`` with an unbounded rollout count, so
+only the time limit stops it, all levels, for each of ``--limits`` (default 2, 5,
+15 s) on the bundled 25-object tower (``pddl/tower/tower-25-s0.pddl``) and for
+each of ``--big-limits`` (default 10 s) on a generated ``--big-objects``-piece
+tower (default 60: ``hybrid generate tower --objects 60`` with the first seed
+whose pieces fit the side table, 2 for 60: seeds 0 and 1 do not). The limit counts from the process's start
+and covers loading and writing, so the measure is ``wall_s``, the whole process
+as the user's shell sees it; ``overrun_s`` = wall_s - limit and ``within`` says
+whether the overrun is at most 10% of the limit + 1 s (``allowed_s``).
+``plan_s`` is the report's ``time_s`` (the ``hybrid.plan`` call alone: what was
+left of the budget after loading, less the reserve for writing).
 
 Row of kind ``long-mcts``: one MCTS run of ``--duration`` s (default 20; the
 issue's 10-minute figure is ``--duration 600``) at ``--levels end`` in a child
@@ -20,7 +24,7 @@ from __future__ import annotations
 import argparse
 
 DESCRIPTION = "time-limit overrun on tower-25 and peak memory of a long MCTS run"
-COLUMNS = ["kind", "time_limit_s", "plan_s", "overrun_s", "allowed_s", "within", "wall_s",
+COLUMNS = ["kind", "instance", "time_limit_s", "plan_s", "overrun_s", "allowed_s", "within", "wall_s",
            "stop_reason", "interrupted_in", "feasible", "objective", "evaluated",
            "generated", "node_cap", "rss_after_load_mb", "peak_rss_mb"]
 
@@ -42,14 +46,48 @@ print(json.dumps({"plan_s": sol.time_s, "stop_reason": sol.stop_reason, "feasibl
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--limits", type=float, nargs="*", default=[5.0, 10.0, 20.0], metavar="S",
-                   help="time limits to try on tower-25 (default 5 10 20; none to skip)")
+    p.add_argument("--limits", type=float, nargs="*", default=[2.0, 5.0, 15.0], metavar="S",
+                   help="time limits to try on --problem (default 2 5 15; none to skip)")
+    p.add_argument("--big-limits", type=float, nargs="*", default=[10.0], metavar="S",
+                   help="time limits to try on the generated big tower (default 10; none to skip)")
+    p.add_argument("--big-objects", type=int, default=60, metavar="N",
+                   help="pieces of the generated big tower (default 60)")
     p.add_argument("--duration", type=float, default=20.0, metavar="S",
                    help="length of the long MCTS run (default 20; 0 to skip)")
     p.add_argument("--node-cap", default="default", metavar="N",
                    help="MCTS node cap for the long run (default: the strategy's)")
     p.add_argument("--problem", default="tower-25-s0", metavar="NAME",
                    help="bundled instance (pddl/tower/NAME.pddl, geometry/NAME.yaml)")
+
+
+def _time_limit_row(name: str, dom, prob, scene, limit: float, tmp) -> dict:  # type: ignore[no-untyped-def]
+    """One ``hybrid plan --time-limit`` process, timed from before its start to its exit."""
+    import json
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    out = Path(tmp) / f"{name}-{limit:g}.json"
+    cmd = [sys.executable, "-m", "hybrid", "plan", str(dom), str(prob), "--scene", str(scene),
+           "--search-opt", "rollouts=1000000000", "--time-limit", f"{limit:g}",
+           "--json", str(out), "--quiet"]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, check=False, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    allowed = 0.1 * limit + 1.0
+    row = {"kind": "time-limit", "instance": name, "time_limit_s": limit, "wall_s": wall,
+           "allowed_s": allowed, "overrun_s": wall - limit, "within": wall - limit <= allowed}
+    if not out.exists():
+        row["stop_reason"] = f"no report (exit {r.returncode}): {r.stderr.strip()[-200:]}"
+        return row
+    doc = json.loads(out.read_text())
+    s = doc.get("search", {})
+    row.update(plan_s=doc["time_s"], stop_reason=doc["stop_reason"],
+               interrupted_in=s.get("interrupted_in"), feasible=doc["feasible"],
+               objective=doc["objective"], evaluated=s.get("evaluated"),
+               generated=s.get("generated"), node_cap=(s.get("options") or {}).get("node_cap"))
+    return row
 
 
 def run(args: argparse.Namespace) -> list[dict]:
@@ -68,40 +106,38 @@ def run(args: argparse.Namespace) -> list[dict]:
     scene = root / "geometry" / f"{args.problem}.yaml"
     if not prob.exists() or not scene.exists():
         raise InputError(f"no bundled instance '{args.problem}'", file=prob, field="--problem")
-    if any(not t > 0 for t in args.limits) or args.duration < 0:
+    if any(not t > 0 for t in [*args.limits, *args.big_limits]) or args.duration < 0:
         raise InputError("time limits must be > 0 and --duration >= 0", field="--limits")
     rows: list[dict] = []
     with tempfile.TemporaryDirectory(prefix="hybrid-bench-budget-") as tmp:
         for limit in args.limits:
-            out = Path(tmp) / f"r{limit:g}.json"
-            cmd = [sys.executable, "-m", "hybrid", "plan", str(dom), str(prob), "--scene", str(scene),
-                   "--search-opt", "rollouts=1000000000", "--time-limit", f"{limit:g}",
-                   "--json", str(out), "--quiet"]
-            t0 = time.perf_counter()
-            r = subprocess.run(cmd, check=False, capture_output=True, text=True)
-            wall = time.perf_counter() - t0
-            row = {"kind": "time-limit", "time_limit_s": limit, "wall_s": wall,
-                   "allowed_s": 0.1 * limit + 1.0}
-            if not out.exists():
-                row["stop_reason"] = f"no report (exit {r.returncode}): {r.stderr.strip()[-200:]}"
-                rows.append(row)
-                continue
-            doc = json.loads(out.read_text())
-            s = doc.get("search", {})
-            row.update(plan_s=doc["time_s"], overrun_s=doc["time_s"] - limit,
-                       within=doc["time_s"] - limit <= 0.1 * limit + 1.0,
-                       stop_reason=doc["stop_reason"], interrupted_in=s.get("interrupted_in"),
-                       feasible=doc["feasible"], objective=doc["objective"],
-                       evaluated=s.get("evaluated"), generated=s.get("generated"),
-                       node_cap=(s.get("options") or {}).get("node_cap"))
-            rows.append(row)
+            rows.append(_time_limit_row(args.problem, dom, prob, scene, limit, tmp))
+        if args.big_limits:
+            from hybrid.world.tower import generate_tower
+
+            inst = None
+            for seed in range(20):  # the first seed whose pieces fit the side table
+                try:
+                    inst = generate_tower(args.big_objects, seed, 0.0)
+                    break
+                except InputError:
+                    continue
+            if inst is None:
+                raise InputError(f"no seed in 0-19 lays out {args.big_objects} pieces",
+                                 field="--big-objects")
+            bp, bs = Path(tmp) / f"{inst.name}.pddl", Path(tmp) / f"{inst.name}.yaml"
+            bp.write_text(inst.pddl)
+            bs.write_text(inst.scene)
+            for limit in args.big_limits:
+                rows.append(_time_limit_row(inst.name, dom, bp, bs, limit, tmp))
     if args.duration > 0:
         t0 = time.perf_counter()
         r = subprocess.run([sys.executable, "-c", _LONG, str(dom), str(prob), str(scene),
                             f"{args.duration:g}", str(args.node_cap)],
                            check=False, capture_output=True, text=True)
         wall = time.perf_counter() - t0
-        row = {"kind": "long-mcts", "time_limit_s": args.duration, "wall_s": wall}
+        row = {"kind": "long-mcts", "instance": args.problem, "time_limit_s": args.duration,
+               "wall_s": wall}
         try:
             d = json.loads(r.stdout.strip().splitlines()[-1])
         except (IndexError, json.JSONDecodeError):
