@@ -1,7 +1,10 @@
 """`hybrid sweep`: instances x strategies x seeds on a process pool or Ray.
 
 Exit codes: 0 every row ok; 1 some rows failed (they are in the file, with the
-error); 2 bad input; 130 interrupted (finished rows are kept: rerun with --resume).
+error); 2 bad input, or another sweep holds --out (an exclusive lock for the whole
+sweep); 130 / 143 interrupted by SIGINT / SIGTERM (the workers are killed,
+finished rows are kept: rerun with --resume). Workers also die when the driver is
+killed outright (see :mod:`hybrid.scale.executor`).
 """
 
 from __future__ import annotations
@@ -116,7 +119,8 @@ def _split_options(strategies: list[str], opts: list[str]) -> tuple[tuple[str, .
 def run(args: argparse.Namespace) -> int:
     from hybrid.bench import format_table
     from hybrid.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, InputError
-    from hybrid.io import atomic_write_json, check_writable
+    from hybrid.api import StopSignals
+    from hybrid.io import atomic_write_json, check_outputs
     from hybrid.scale.executor import make_executor
     from hybrid.scale.instances import parse_instances
     from hybrid.scale.summary import COLUMNS, summarize
@@ -127,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     if args.time_limit is not None and not args.time_limit > 0:
         raise InputError(f"--time-limit must be > 0, got {args.time_limit}", field="--time-limit")
     if args.summary_json:
-        check_writable(args.summary_json, "--summary-json")
+        check_outputs({"--summary-json": args.summary_json}, {"--out": args.out})
     strategies = [s.strip() for s in args.strategies.split(",") if s.strip()]
     if not strategies:
         raise InputError("--strategies is empty", field="--strategies")
@@ -145,8 +149,9 @@ def run(args: argparse.Namespace) -> int:
     executor = make_executor(args.executor, args.workers, args.address, args.unit_timeout)
     interrupted = False
     result = None
+    stops = StopSignals()  # SIGTERM (timeout, schedulers) ends the sweep like Ctrl-C
     try:
-        with executor:
+        with stops.raising(), executor:
             result = run_sweep(units, executor, args.out, resume=args.resume,
                                overwrite=args.overwrite, retry_failed=args.retry_failed,
                                on_row=progress.row if progress else None,
@@ -159,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
     if interrupted or result is None:
         print(f"hybrid sweep: interrupted; finished rows are in {args.out} (rerun with --resume)",
               file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return stops.exit_code or EXIT_INTERRUPTED
     table = summarize(result.rows, args.bucket)
     print(format_table(table, COLUMNS))
     print(f"{result.computed} run, {result.skipped} skipped (already in {args.out}), "

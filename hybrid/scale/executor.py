@@ -17,6 +17,14 @@ suspect it is the culprit, with several each is re-run *alone* on a fresh pool
 use the ``spawn`` start method: no fork of a parent holding threads or locks,
 and the same behaviour on Linux and macOS.
 
+Workers die with the driver: a driver killed by SIGKILL (or anything it cannot
+clean up after) used to leave its workers and the resource tracker alive,
+blocked on a pipe, about 160 MB each. Each worker runs :func:`die_with_parent`
+first: on Linux the kernel sends it SIGKILL when the driver dies
+(``PR_SET_PDEATHSIG``), and everywhere a watch thread exits it when its parent
+changes. SIGTERM of the driver is handled like Ctrl-C by ``hybrid sweep``
+(the pool is killed, finished rows kept).
+
 ``timeout`` (seconds per unit, counted from its submission, so the first units
 of a fresh pool include the workers' start-up): a unit past it gets a failed
 row; its pool is killed (a process pool cannot stop one task) and the other
@@ -37,6 +45,38 @@ from hybrid.errors import InputError
 from hybrid.scale.units import execute, failed_row
 
 DIED = "worker process died"
+
+
+def die_with_parent(parent: int, kernel_signal: bool = True) -> None:
+    """Pool-worker initializer: end this process when ``parent`` (the driver) dies.
+
+    ``kernel_signal``: also ask Linux for SIGKILL at the parent's death (immediate,
+    even while a unit holds the GIL in C code). The kernel ties that to the parent
+    *thread* that started the worker, so the driver asks for it only when it starts
+    workers from its main thread, which lives as long as the driver. The watch
+    thread (twice a second: has the parent changed?) is the portable fallback."""
+    import os
+    import threading
+
+    if kernel_signal:
+        try:
+            import ctypes
+            import signal as _signal
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(_signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # not Linux
+            pass
+    if os.getppid() != parent:  # it died before we got here
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="hybrid-parent-watch", daemon=True).start()
 
 
 class Executor(Protocol):
@@ -75,7 +115,13 @@ class LocalExecutor:
     # --- pool lifetime -------------------------------------------------------------
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx)
+            import os
+            import threading
+
+            main = threading.current_thread() is threading.main_thread()
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
+                                             initializer=die_with_parent,
+                                             initargs=(os.getpid(), main))
         return self._pool
 
     def _restart(self) -> None:

@@ -8,6 +8,17 @@ CPU. Tasks are not retried (``max_retries=0``): a unit whose worker dies is
 reported as failed -- Ray names the task exactly, so no isolation re-runs are
 needed here -- and re-running it is the user's call (``--resume
 --retry-failed``).
+
+A local Ray (no ``address``) is private to this sweep. Ray has no authentication
+by default and its GCS, raylet and workers listen on all interfaces, so anyone
+who can reach the machine could run code in it. Ray 2.x gives no option to bind
+its gRPC servers to one address (``_node_ip_address="127.0.0.1"``, which we pass,
+only changes what it advertises; measured on Ray 2.61: the servers still listen
+on ``*``), so the local instance is started with Ray's token authentication
+(``RAY_AUTH_MODE=token``) and a random token in a private (0700) temporary
+directory, removed at the end: a connection without the token is refused. A
+``RAY_AUTH_MODE`` the user set is left alone; ``--address`` joins a cluster on its
+own terms.
 """
 
 from __future__ import annotations
@@ -62,8 +73,10 @@ class RayExecutor:
                 if self.address:
                     ray.init(address=self.address, **kw)
                 else:
-                    ray.init(num_cpus=self.workers, **kw)
+                    self._private_auth()
+                    ray.init(num_cpus=self.workers, _node_ip_address="127.0.0.1", **kw)
             except (ConnectionError, ValueError, RuntimeError) as exc:
+                self._drop_auth()
                 raise InputError(f"cannot start Ray ({self.address or 'local'}): {exc}",
                                  field="--address") from None
             self._own = True
@@ -76,6 +89,43 @@ class RayExecutor:
             self._ray.shutdown()
         self._own = False
         self._remote = None
+        self._drop_auth()
+
+    def _private_auth(self) -> None:
+        """Token authentication for the local instance (see the module docstring).
+        The environment is how Ray takes it (it refuses it in ``_system_config``);
+        the previous values are put back in :meth:`close`."""
+        import os
+        import secrets
+        import tempfile
+
+        if os.environ.get("RAY_AUTH_MODE"):
+            return
+        self._auth_dir = tempfile.mkdtemp(prefix="hybrid-ray-auth-")  # 0700
+        token = os.path.join(self._auth_dir, "token")
+        fd = os.open(token, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(secrets.token_hex(32))
+        self._saved_env = {k: os.environ.get(k) for k in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN_PATH")}
+        os.environ["RAY_AUTH_MODE"] = "token"
+        os.environ["RAY_AUTH_TOKEN_PATH"] = token
+
+    def _drop_auth(self) -> None:
+        import os
+        import shutil
+
+        saved = getattr(self, "_saved_env", None)
+        if saved is not None:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+            self._saved_env = None
+        d = getattr(self, "_auth_dir", None)
+        if d is not None:
+            shutil.rmtree(d, ignore_errors=True)
+            self._auth_dir = None
 
     def __enter__(self) -> Self:
         self.start()

@@ -135,6 +135,49 @@ def run_sweep(units: Iterable[Any], executor: Any, out: str | Path, *, resume: b
     written stay written whatever happens.
     """
     out = check_writable(out, "--out")
+    with _exclusive(out):
+        return _run_locked(units, executor, out, resume, overwrite, retry_failed, on_row, on_start)
+
+
+class _exclusive:
+    """An exclusive lock on the rows file for the whole sweep (``flock``: released
+    by the kernel when the process ends, however it ends). Two sweeps on one
+    ``--out`` (or a ``--resume`` beside a running sweep) used to both run every
+    unit and write duplicate rows; the second is now refused at once. A file this
+    lock created and nothing wrote to is removed again."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.fd = -1
+        self.created = False
+
+    def __enter__(self) -> "_exclusive":
+        import fcntl
+
+        self.created = not self.path.exists()
+        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(self.fd)
+            self.fd = -1
+            raise InputError("another sweep is writing this file (it holds its lock); wait for "
+                             "it to finish, or give another --out", file=self.path,
+                             field="--out") from None
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            if self.created and os.fstat(self.fd).st_size == 0:
+                self.path.unlink(missing_ok=True)
+        finally:
+            os.close(self.fd)  # (releases the lock)
+            self.fd = -1
+
+
+def _run_locked(units: Iterable[Any], executor: Any, out: Path, resume: bool, overwrite: bool,
+                retry_failed: bool, on_row: Callable[[dict[str, Any]], None] | None,
+                on_start: Callable[[int, int], None] | None) -> SweepResult:
     units = _dedupe(units)
     keys = {u.key for u in units}
     old_rows, good = read_rows(out)

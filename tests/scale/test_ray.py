@@ -56,3 +56,22 @@ def test_ray_task_past_the_timeout_is_cancelled_and_reported(ray_ex):
     assert rows[units[1].key]["value"] == 4
     assert rows[units[0].key]["status"] == "failed"
     assert "timed out after 3 s" in rows[units[0].key]["error"]
+
+
+def test_local_ray_refuses_connections_without_its_token(ray_ex):
+    # issue 19: a local Ray listened on all interfaces with no authentication
+    import os
+    import subprocess
+    import sys
+
+    import ray
+
+    assert os.environ.get("RAY_AUTH_MODE") == "token"
+    token = os.environ["RAY_AUTH_TOKEN_PATH"]
+    assert os.stat(token).st_mode & 0o077 == 0 and os.stat(os.path.dirname(token)).st_mode & 0o077 == 0
+    addr = ray._private.worker.global_worker.node.gcs_address
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    r = subprocess.run([sys.executable, "-c", f"import ray; ray.init(address={addr!r}); print('IN')"],
+                       env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode != 0 and "IN" not in r.stdout.split()
+    assert "AuthenticationError" in r.stderr or "token" in r.stderr.lower()
