@@ -26,7 +26,9 @@ repeat r is seeded with r + 1 (see :class:`PeerResult`).
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import statistics
 import tempfile
 import time
@@ -54,11 +56,14 @@ def load_robotic() -> tuple[ModuleType | None, str]:
     rai opens its log file ``z.log.global`` (and looks for ``rai.cfg``) in the current
     directory when the library loads, so the import runs with a private scratch directory
     as cwd: a benchmark run must not litter the user's directory. The cwd is restored at once.
+    The directory is a fresh ``mkdtemp`` (mode 0700, removed at exit), not a fixed
+    ``/tmp/hybrid-robotic``: any local user could create that one first and plant a
+    ``rai.cfg`` in it for rai to read.
     """
-    scratch = Path(tempfile.gettempdir()) / "hybrid-robotic"
     cwd = os.getcwd()
     try:
-        scratch.mkdir(exist_ok=True)
+        scratch = tempfile.mkdtemp(prefix="hybrid-robotic-")
+        atexit.register(shutil.rmtree, scratch, True)
         os.chdir(scratch)
         import robotic as ry
     except (ImportError, OSError, RuntimeError) as err:  # no liblapack3 -> ImportError

@@ -141,3 +141,27 @@ def test_rai_runs_are_reproducible_by_seed(ry):
     a, b = tower.solve(1, 1, 2), tower.solve(1, 1, 2)
     assert [(r.evals, r.max_eq) for r in a.runs] == [(r.evals, r.max_eq) for r in b.runs]
     assert [r.seed for r in a.runs] == [1, 2]
+
+
+def test_robotic_is_imported_from_a_private_fresh_directory(tmp_path, monkeypatch):
+    # issue 19: the import ran in a fixed /tmp/hybrid-robotic, where any local user
+    # could plant a rai.cfg first
+    import os
+    import stat
+    from pathlib import Path
+
+    fake = tmp_path / "fake"
+    fake.mkdir()
+    (fake / "robotic.py").write_text("import os\nCWD = os.getcwd()\n")
+    monkeypatch.syspath_prepend(str(fake))
+    monkeypatch.delitem(sys.modules, "robotic", raising=False)
+    before = os.getcwd()
+    mod, why = peer.load_robotic()
+    assert mod is not None, why
+    assert os.getcwd() == before
+    d = Path(mod.CWD)
+    assert d.name.startswith("hybrid-robotic-") and d != Path("/tmp/hybrid-robotic")
+    assert stat.S_IMODE(d.stat().st_mode) == 0o700
+    monkeypatch.delitem(sys.modules, "robotic", raising=False)
+    mod2, _ = peer.load_robotic()
+    assert Path(mod2.CWD) != d  # fresh each time
