@@ -7,8 +7,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import pytest
-
 from hybrid.cli import main
 from hybrid.io import MAX_OBJECTS, count_pddl_objects
 

@@ -117,9 +117,9 @@ def _split_options(strategies: list[str], opts: list[str]) -> tuple[tuple[str, .
 
 
 def run(args: argparse.Namespace) -> int:
+    from hybrid.api import StopSignals
     from hybrid.bench import format_table
     from hybrid.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, InputError
-    from hybrid.api import StopSignals
     from hybrid.io import atomic_write_json, check_outputs
     from hybrid.scale.executor import make_executor
     from hybrid.scale.instances import parse_instances

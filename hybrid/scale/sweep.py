@@ -151,7 +151,7 @@ class _exclusive:
         self.fd = -1
         self.created = False
 
-    def __enter__(self) -> "_exclusive":
+    def __enter__(self) -> Self:
         import fcntl
 
         self.created = not self.path.exists()

@@ -44,8 +44,16 @@ from typing import Annotated, Any, Literal, Mapping
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictStr, ValidationError, model_validator
-from pydantic import Strict
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    Strict,
+    StrictBool,
+    StrictStr,
+    ValidationError,
+    model_validator,
+)
 
 from hybrid.errors import SceneError
 from hybrid.world.rotations import quat_to_matrix, rpy_to_matrix
@@ -386,7 +394,7 @@ class _BoundedLoader(yaml.SafeLoader):
         self._depth = 0
         self._path = path
 
-    def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D102
+    def compose_node(self, parent: Any, index: Any) -> Any:
         self._depth += 1
         try:
             if self._depth > MAX_DEPTH:

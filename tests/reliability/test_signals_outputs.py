@@ -66,7 +66,7 @@ def test_timeout_command_leaves_a_report(tmp_path):
     out = tmp_path / "r.json"
     r = subprocess.run(["timeout", "8", sys.executable, "-m", "hybrid", "plan", str(TOWER), str(T25),
                         "--scene", str(S25), "--search-opt", "rollouts=1000000000", "--levels", "end",
-                        "--json", str(out), "--quiet"], capture_output=True, text=True, cwd=ROOT,
+                        "--json", str(out), "--quiet"], check=False, capture_output=True, text=True, cwd=ROOT,
                        timeout=120)
     assert r.returncode == 124, r.stderr  # timeout's own code for "it timed out"
     doc = json.loads(out.read_text())
@@ -129,7 +129,7 @@ def test_time_limit_counts_from_process_start(tmp_path):
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "hybrid", "plan", str(TOWER), str(T6), "--scene",
                         str(S6), "--search-opt", "rollouts=1000000000", "--time-limit", str(limit),
-                        "--json", str(out), "--quiet"], capture_output=True, text=True, cwd=ROOT,
+                        "--json", str(out), "--quiet"], check=False, capture_output=True, text=True, cwd=ROOT,
                        timeout=120)
     wall = time.perf_counter() - t0
     assert r.returncode in (0, 1), r.stderr
@@ -143,7 +143,7 @@ def test_time_limit_shorter_than_loading_still_reports(tmp_path):
     out = tmp_path / "r.json"
     r = subprocess.run([sys.executable, "-m", "hybrid", "plan", str(TOWER), str(T6), "--scene",
                         str(S6), "--time-limit", "0.3", "--json", str(out), "--quiet"],
-                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+                       check=False, capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
     doc = json.loads(out.read_text())

@@ -72,6 +72,6 @@ def test_local_ray_refuses_connections_without_its_token(ray_ex):
     addr = ray._private.worker.global_worker.node.gcs_address
     env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
     r = subprocess.run([sys.executable, "-c", f"import ray; ray.init(address={addr!r}); print('IN')"],
-                       env=env, capture_output=True, text=True, timeout=300)
+                       env=env, check=False, capture_output=True, text=True, timeout=300)
     assert r.returncode != 0 and "IN" not in r.stdout.split()
     assert "AuthenticationError" in r.stderr or "token" in r.stderr.lower()

@@ -13,7 +13,6 @@ from pathlib import Path
 import pytest
 
 import hybrid.world.scene as scene_mod
-from hybrid.cli import main
 from hybrid.errors import SceneError
 from hybrid.world import load_scene
 
@@ -46,10 +45,10 @@ def test_huge_magnitudes_are_refused_before_fcl(tmp_path, value):
 
 def test_huge_size_is_refused_in_the_cli(tmp_path, capsys):
     p = _scene(tmp_path, "  c1: {shape: cylinder, size: [1e300, 0.2], position: [0, 0, 0.7]}\n")
-    r = subprocess.run([sys.executable, "-c", "import sys; from hybrid.cli import main; "
-                        "sys.exit(main(sys.argv[1:]))", "check", str(REPO / "pddl/tower/domain.pddl"),
+    r = subprocess.run([sys.executable, "-c", ("import sys; from hybrid.cli import main; "
+                                               "sys.exit(main(sys.argv[1:]))"), "check", str(REPO / "pddl/tower/domain.pddl"),
                         str(REPO / "pddl/tower/tower-3.pddl"), "--scene", str(p)],
-                       capture_output=True, text=True, timeout=300)
+                       check=False, capture_output=True, text=True, timeout=300)
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and "objects.c1.size" in r.stderr
 
@@ -107,7 +106,7 @@ def test_alias_bomb_is_refused_under_a_memory_limit(tmp_path, in_field):
     p.write_text(_bomb(in_field=in_field))
     assert p.stat().st_size < 2000
     t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-c", _BOMB, str(p)], capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-c", _BOMB, str(p)], check=False, capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "SceneError:" in r.stdout and "aliases expand to more than" in r.stdout, r.stdout
