@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
             cut = "time-limit"
         progress = None
         try:
-            if cut is None:
+            if cut is None and problem is not None:
                 remaining = None if deadline is None else deadline - time.perf_counter()
                 if remaining is not None and remaining <= 0.05:
                     cut = "time-limit"

@@ -59,6 +59,8 @@ class RayExecutor:
         self._own = False
         self._remote: Any = None
         self.startup_s = 0.0
+        self._auth_dir: str | None = None  # the local instance's private token directory
+        self._saved_env: dict[str, str | None] | None = None
 
     def start(self) -> RayExecutor:
         """Start (or join) Ray once; ``startup_s`` is what that cost."""
@@ -114,7 +116,7 @@ class RayExecutor:
         import os
         import shutil
 
-        saved = getattr(self, "_saved_env", None)
+        saved = self._saved_env
         if saved is not None:
             for k, v in saved.items():
                 if v is None:
@@ -122,7 +124,7 @@ class RayExecutor:
                 else:
                     os.environ[k] = v
             self._saved_env = None
-        d = getattr(self, "_auth_dir", None)
+        d = self._auth_dir
         if d is not None:
             shutil.rmtree(d, ignore_errors=True)
             self._auth_dir = None
