@@ -31,11 +31,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hybrid.io import atomic_write_json, check_writable
+    from hybrid.io import atomic_write_json, check_outputs
     from hybrid.validation import load_report, validate
 
-    if args.json:
-        check_writable(args.json, "--json")
+    if args.json:  # never over an input (`--json REPORT` replaced the report with the verdict)
+        check_outputs({"--json": args.json}, {"domain": args.domain, "problem": args.problem,
+                                              "report": args.report, "scene": args.scene})
     doc = load_report(args.report)
     scene = args.scene or (doc.get("inputs") or {}).get("scene")
     res = validate(args.domain, args.problem, doc, scene=scene, resolution=args.resolution)

@@ -210,3 +210,12 @@ def test_stale_temporary_files_are_removed(tmp_path):
     mine.write_text("{")
     assert main(["plan", str(BW), str(B4), "--quiet", "--json", str(tmp_path / "r.json")]) == 0
     assert not stale.exists() and mine.exists()
+
+
+def test_validate_json_must_not_be_the_report(tmp_path, capsys):
+    report = tmp_path / "r.json"
+    assert main(["plan", str(BW), str(B4), "--quiet", "--json", str(report)]) == 0
+    before = report.read_bytes()
+    assert main(["validate", str(BW), str(B4), str(report), "--json", str(report)]) == 2
+    assert "would overwrite the report file" in capsys.readouterr().err
+    assert report.read_bytes() == before
