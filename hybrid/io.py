@@ -163,7 +163,8 @@ def check_outputs(outputs: Mapping[str, str | Path | None], inputs: Mapping[str,
     gave is overwritten and no computed result is lost to a clash found late:
 
     - each output is writable (:func:`check_writable`), a trailing ``/`` meaning a
-      directory (:func:`output_path`, with ``defaults[option]`` as the file name);
+      directory (:func:`output_path`, with ``defaults[option]`` as the file name;
+      refused for an option without a default name);
     - no two outputs are the same file, and no output is an input (resolved paths,
       and the same inode for hard links): ``--json X --rerun X`` used to keep only
       one, ``--json PROBLEM`` replaced the user's problem with the report;
@@ -176,7 +177,8 @@ def check_outputs(outputs: Mapping[str, str | Path | None], inputs: Mapping[str,
     for opt, value in outputs.items():
         if value is None or value == "":
             continue
-        p = output_path(value, defaults.get(opt, opt.lstrip("-")))
+        # (an option without a default file name keeps its '/', which check_writable refuses)
+        p = output_path(value, defaults[opt]) if opt in defaults else value
         files[opt] = check_writable(p, opt)
     seen: dict[tuple[Any, ...], str] = {}
     for opt, value in inputs.items():
