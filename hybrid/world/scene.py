@@ -25,6 +25,9 @@ Limits (a scene file is untrusted input that reaches C++ geometry code):
   and every length, coordinate and angle is within :data:`MAX_MAGNITUDE` (1e4 m):
   fcl crashes the process (segmentation fault) on 1e200-sized shapes, and no
   manipulation scene is 10 km across;
+- a scene file is at most :data:`MAX_SCENE_BYTES` (4 MiB), and with a problem at
+  most 1 MiB + 2 KiB per problem object (:func:`scene_byte_limit`): PyYAML is slow
+  (an 8 MB file takes 90 s), and a scene holds at most the problem's objects;
 - YAML aliases may expand to at most :data:`MAX_ALIAS_NODES` nodes (a 1.5 KB
   "billion laughs" file would otherwise expand to billions) and nesting is at
   most :data:`MAX_DEPTH` deep (the composer recurses once per level);
@@ -71,6 +74,10 @@ MAX_MAGNITUDE = 1e4
 MAX_ALIAS_NODES = 100_000
 #: nesting depth of YAML collections (the composer recurses once per level)
 MAX_DEPTH = 64
+#: bytes of a scene file (see :func:`scene_byte_limit`: less with a small problem)
+MAX_SCENE_BYTES = 4 * 2**20
+SCENE_BYTES_BASE = 2**20
+SCENE_BYTES_PER_OBJECT = 2048
 
 #: a strict (no bool, no string), finite, bounded number
 FiniteFloat = Annotated[float, Strict(), Field(allow_inf_nan=False, ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
@@ -477,8 +484,30 @@ def _field_name(loc: tuple) -> str:
     return s
 
 
-def _read_yaml(path: Path) -> tuple[Any, dict[tuple, int]]:
+def scene_byte_limit(task: Any = None) -> int:
+    """The largest scene file read: :data:`MAX_SCENE_BYTES`, and with a task
+    :data:`SCENE_BYTES_BASE` + :data:`SCENE_BYTES_PER_OBJECT` per problem object if
+    that is less. Why: PyYAML reads about 0.1 MB/s here, so an 8 MB scene of 100k
+    objects took 90 s to be told that it does not match a 6-object problem; a scene
+    holds at most the problem's objects, at about 0.1 KB each."""
+    if task is None:
+        return MAX_SCENE_BYTES
+    objects = getattr(task, "objects", task)
     try:
+        n = len(objects)
+    except TypeError:
+        return MAX_SCENE_BYTES
+    return min(MAX_SCENE_BYTES, SCENE_BYTES_BASE + SCENE_BYTES_PER_OBJECT * n)
+
+
+def _read_yaml(path: Path, limit: int = 0) -> tuple[Any, dict[tuple, int]]:
+    limit = limit or MAX_SCENE_BYTES
+    try:
+        size = path.stat().st_size
+        if size > limit and path.is_file():
+            raise SceneError(f"file is {size / 2**20:.2f} MiB; scene and robot files over "
+                             f"{limit / 2**20:.2f} MiB are refused here (about 0.1 KB per object "
+                             "is typical; the limit grows with the problem's objects)", file=path)
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise SceneError("scene file not found", file=path) from None
@@ -568,7 +597,7 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
     be a task object. Raises :class:`SceneError` with file, line and field.
     """
     path = Path(path)
-    data, lines = _read_yaml(path)
+    data, lines = _read_yaml(path, scene_byte_limit(task))
     if not isinstance(data, dict):
         raise SceneError("a scene file is a YAML mapping with 'objects' (and optionally 'robot')", file=path, line=1)
     try:

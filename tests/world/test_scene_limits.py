@@ -163,3 +163,16 @@ def test_support_grid_finds_what_all_pairs_finds(tmp_path):
         fast = scene_mod._supporter(o, s.objects, scene_mod.CONTACT_TOL, grid.near(o))
         assert full == fast, name
     assert s.supporter_of("c") == "y" and s.supporter_of("b") in ("p1", "p2")
+
+
+def test_a_scene_far_larger_than_its_problem_is_refused_before_parsing(tmp_path):
+    # a 100k-object scene for a 6-object problem took 15+ minutes, then 90 s
+    p = tmp_path / "big.yaml"
+    p.write_text("robot: default\nobjects:\n" + TABLE + "".join(
+        f"  c{i}: {{shape: cylinder, size: [0.0005, 0.2], position: [0, 0, 0.7]}}\n"
+        for i in range(20_000)))  # ~1.4 MB
+    t0 = time.monotonic()
+    e = _err(p, task={f"c{i}": "piece" for i in range(6)})
+    assert time.monotonic() - t0 < 1.0
+    assert "MiB are refused" in e.message
+    assert scene_mod.scene_byte_limit({f"c{i}": "piece" for i in range(1000)}) > 2 * 2**20
