@@ -50,3 +50,16 @@ def test_cap_by_option_and_environment(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("HYBRID_MAX_OBJECTS", "lots")
     assert main(["check", str(DOMAIN), str(p)]) == 2
     assert "HYBRID_MAX_OBJECTS='lots'" in capsys.readouterr().err
+
+
+def test_sweep_units_honour_the_cap(tmp_path, monkeypatch):
+    from hybrid.scale.executor import InlineExecutor
+    from hybrid.scale.instances import parse_instances
+    from hybrid.scale.sweep import SweepConfig, build_units, run_sweep
+
+    monkeypatch.setenv("HYBRID_MAX_OBJECTS", "3")
+    units = build_units(SweepConfig(instances=parse_instances(["tower:3"], 1, 0, None, None),
+                                    strategies=["mcts"], seeds=[0]))
+    res = run_sweep(units, InlineExecutor(), tmp_path / "rows.jsonl")
+    assert res.failed == 1
+    assert "HYBRID_MAX_OBJECTS" in res.rows[0]["error"]

@@ -95,6 +95,9 @@ class PlanUnit:
         t0 = time.perf_counter()
         with scratch_dir() as tmp:
             domain, problem_path, scene = self.instance.materialize(tmp)
+            from hybrid.io import check_problem_size
+
+            check_problem_size(problem_path)  # the object cap (HYBRID_MAX_OBJECTS), as in `plan`
             problem = hybrid.load(domain, problem_path, scene=scene, objective=self.objective)
         t1 = time.perf_counter()
         sol = hybrid.plan(problem, search=self.strategy, search_options=list(self.options),
