@@ -22,7 +22,11 @@ during levels 2/3 it stops the level running. Either way the remaining levels
 are *skipped*, the levels that finished are kept, and the returned Solution has
 ``stop_reason`` ``"interrupted"`` (or ``"time-limit"`` when the timer cut it)
 with ``search["interrupted_in"]`` naming the stage; ``hybrid plan`` then writes
-the report and exits 130. A cut candidate is never called feasible.
+the report and exits 130. SIGTERM does the same under :class:`StopSignals`
+(``hybrid plan`` and ``hybrid sweep`` install it; exit 143): it is raised as
+:class:`Terminated`, a KeyboardInterrupt. A cut candidate is never called feasible.
+Here ``time_limit`` counts from the call; ``hybrid plan --time-limit`` counts from
+the process's start and passes what is left after loading.
 """
 
 from __future__ import annotations
@@ -373,26 +377,6 @@ class StopSignals:
     def deferred(self):
         """Signals wait (the writing phase)."""
         return self._handlers(self._defer)
-
-
-def process_start() -> float:
-    """The process's start on the ``time.perf_counter`` clock, so a budget can count
-    from it (what a user's ``timeout S`` or a scheduler counts). Linux: from
-    ``/proc/self/stat`` (10 ms ticks, since boot); elsewhere: now (the budget then
-    leaves out the interpreter's start and the imports so far)."""
-    now = time.perf_counter()
-    try:
-        import os
-
-        with open("/proc/self/stat", encoding="ascii") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        start_ticks = int(fields[19])  # field 22 of stat(5); two are before ")"
-        elapsed = time.clock_gettime(time.CLOCK_BOOTTIME) - start_ticks / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError, AttributeError):
-        return now
-    if not 0 <= elapsed < 3600 * 24 * 365:
-        return now
-    return now - elapsed
 
 
 def hard_deadline(deadline: float | None):

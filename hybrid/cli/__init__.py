@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+import time
 
 from hybrid import __version__
 from hybrid.errors import EXIT_INPUT, EXIT_INTERRUPTED, HybridError
@@ -45,9 +47,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def process_start() -> float:
+    """The process's start on the ``time.perf_counter`` clock, so a budget can count
+    from it (what a user's ``timeout S`` or a scheduler counts). Linux: from
+    ``/proc/self/stat`` (10 ms ticks, since boot); elsewhere: now (the budget then
+    leaves out the interpreter's start and the imports so far)."""
+    now = time.perf_counter()
+    try:
+        with open("/proc/self/stat", encoding="ascii") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        start_ticks = int(fields[19])  # field 22 of stat(5); two are before ")"
+        elapsed = time.clock_gettime(time.CLOCK_BOOTTIME) - start_ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, AttributeError):
+        return now
+    if not 0 <= elapsed < 3600 * 24 * 365:
+        return now
+    return now - elapsed
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command. ``args.started`` is when the budget of ``--time-limit``
+    begins: the process's start for a real command line (``argv`` None), the call
+    itself for an in-process call with an ``argv`` list (a test, a notebook), where
+    the process may have started long before."""
+    started = process_start() if argv is None else time.perf_counter()
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.started = started
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_INPUT

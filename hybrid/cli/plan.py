@@ -103,11 +103,12 @@ def run(args: argparse.Namespace) -> int:
     budget ran out while loading); SIGINT and SIGTERM stop the computing phases and
     wait while the report is written; a write that fails after the run is one message
     naming where the report could not go (exit 2), not a traceback."""
-    from hybrid.api import StopSignals, TimeUp, hard_deadline, load, plan, process_start
+    from hybrid.api import StopSignals, TimeUp, hard_deadline, load, plan
+    from hybrid.cli import process_start
     from hybrid.errors import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK, InputError
     from hybrid.io import check_outputs, check_problem_size
 
-    started = process_start()
+    started = getattr(args, "started", None) or process_start()
     deadline = None
     if args.time_limit is not None:
         if not args.time_limit > 0:

@@ -125,7 +125,7 @@ def test_kill_during_the_recording_keeps_the_old_one(tmp_path):
 
 def test_time_limit_counts_from_process_start(tmp_path):
     out = tmp_path / "r.json"
-    limit = 3.0
+    limit = 6.0  # (loading takes 2-4 s on a busy 2-core machine)
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-m", "hybrid", "plan", str(TOWER), str(T6), "--scene",
                         str(S6), "--search-opt", "rollouts=1000000000", "--time-limit", str(limit),
@@ -219,3 +219,16 @@ def test_validate_json_must_not_be_the_report(tmp_path, capsys):
     assert main(["validate", str(BW), str(B4), str(report), "--json", str(report)]) == 2
     assert "would overwrite the report file" in capsys.readouterr().err
     assert report.read_bytes() == before
+
+
+def test_an_in_process_call_counts_its_budget_from_the_call(tmp_path):
+    # main(argv) in a long-lived process (a notebook, a test): not from the process start
+    from hybrid.cli import process_start
+
+    age = time.perf_counter() - process_start()
+    if age < 3.0:
+        time.sleep(3.0 - age)
+    out = tmp_path / "r.json"
+    assert main(["plan", str(BW), str(B4), "--quiet", "--time-limit", "2", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["plan"] and doc["search"].get("interrupted_in") is None
