@@ -12,9 +12,9 @@ needed here -- and re-running it is the user's call (``--resume
 A local Ray (no ``address``) is private to this sweep. Ray has no authentication
 by default and its GCS, raylet and workers listen on all interfaces, so anyone
 who can reach the machine could run code in it. Ray 2.x gives no option to bind
-its gRPC servers to one address (``_node_ip_address="127.0.0.1"``, which we pass,
-only changes what it advertises; measured on Ray 2.61: the servers still listen
-on ``*``), so the local instance is started with Ray's token authentication
+its gRPC servers to one address (we pass ``_node_ip_address="127.0.0.1"``, but
+measured on Ray 2.61 the GCS, raylet and workers still listen on ``::``, all
+interfaces), so the local instance is started with Ray's token authentication
 (``RAY_AUTH_MODE=token``) and a random token in a private (0700) temporary
 directory, removed at the end: a connection without the token is refused. A
 ``RAY_AUTH_MODE`` the user set is left alone; ``--address`` joins a cluster on its
