@@ -22,7 +22,11 @@ during levels 2/3 it stops the level running. Either way the remaining levels
 are *skipped*, the levels that finished are kept, and the returned Solution has
 ``stop_reason`` ``"interrupted"`` (or ``"time-limit"`` when the timer cut it)
 with ``search["interrupted_in"]`` naming the stage; ``hybrid plan`` then writes
-the report and exits 130. A cut candidate is never called feasible.
+the report and exits 130. SIGTERM does the same under :class:`StopSignals`
+(``hybrid plan`` and ``hybrid sweep`` install it; exit 143): it is raised as
+:class:`Terminated`, a KeyboardInterrupt. A cut candidate is never called feasible.
+Here ``time_limit`` counts from the call; ``hybrid plan --time-limit`` counts from
+the process's start and passes what is left after loading.
 """
 
 from __future__ import annotations
@@ -312,6 +316,86 @@ def _hard_deadline(deadline: float | None):
 
 
 _REARM_S = 0.05  # s: the hard deadline's repeat while its exception has not got through
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what ``timeout``, systemd and batch schedulers send), raised where
+    Ctrl-C raises KeyboardInterrupt. A subclass of it, so every place that keeps the
+    best on Ctrl-C (search, levels 2/3, :func:`plan`) does the same on SIGTERM."""
+
+
+class StopSignals:
+    """SIGINT and SIGTERM for one command run, in two phases.
+
+    While computing (``with stops.raising():``) SIGINT raises KeyboardInterrupt and
+    SIGTERM :class:`Terminated`: search stops with its best, the remaining levels
+    are skipped. While writing (``with stops.deferred():``) a signal is only
+    recorded: the report was computed, and a second Ctrl-C (or the SIGTERM that
+    follows a SIGINT) must not lose it half-written. ``first`` is the first signal
+    received, ``exit_code`` the shell's convention for it (130, 143).
+
+    Handlers are process state: installed on entry, the previous ones restored on
+    exit; only in the main thread (elsewhere signals cannot be caught), and a SIGINT
+    the parent set to be ignored (a background job) stays ignored."""
+
+    def __init__(self) -> None:
+        self.first: int | None = None
+        self.received: list[int] = []
+
+    @property
+    def exit_code(self) -> int | None:
+        return None if self.first is None else 128 + int(self.first)
+
+    @property
+    def name(self) -> str | None:
+        return None if self.first is None else signal.Signals(self.first).name
+
+    def _record(self, signum: int) -> None:
+        self.received.append(signum)
+        if self.first is None:
+            self.first = signum
+
+    def _raise(self, signum: int, frame: Any) -> None:
+        self._record(signum)
+        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    def _defer(self, signum: int, frame: Any) -> None:
+        self._record(signum)
+
+    @contextmanager
+    def _handlers(self, handler: Callable[[int, Any], None]):
+        if threading.current_thread() is not threading.main_thread():
+            yield self
+            return
+        old = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            prev = signal.getsignal(sig)
+            if sig == signal.SIGINT and prev == signal.SIG_IGN:
+                continue
+            old[sig] = prev
+            signal.signal(sig, handler)
+        try:
+            yield self
+        finally:
+            for sig, prev in old.items():
+                signal.signal(sig, prev)
+
+    def raising(self):
+        """Signals interrupt (the computing phase)."""
+        return self._handlers(self._raise)
+
+    def deferred(self):
+        """Signals wait (the writing phase)."""
+        return self._handlers(self._defer)
+
+
+def hard_deadline(deadline: float | None):
+    """:func:`_hard_deadline` for callers outside this module (the CLI bounds
+    loading with it); raises :class:`TimeUp` at ``deadline``."""
+    return _hard_deadline(deadline)
+
+
+TimeUp = _TimeUp
 
 
 class _BestSoFar:
