@@ -20,12 +20,16 @@ function of the parameters). Anything else raises a PDDLError naming the action.
 
 from __future__ import annotations
 
+import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from hybrid.errors import PDDLError
+from hybrid.symbolic.adl import FromSExpr, FromUP, Instantiator, Unsupported
+from hybrid.symbolic.adl import conjuncts, dnf, is_literal, keys_in, preds_in, split_literals, to_ids
 from hybrid.symbolic.reader import SourceText
 
 # Rows of one schema's partial join before static filtering; beyond this the
@@ -56,6 +60,8 @@ class Schema:
     dels: list[Lit] = field(default_factory=list)
     cost: list[Any] | None = None  # the increase (total-cost) FNodes, or None
     never: bool = False  # a precondition is the constant false
+    complex: list[Any] = field(default_factory=list)  # ADL precondition parts (lifted formulas)
+    ceffs: list[Any] = field(default_factory=list)  # (forall vars, condition, Lit, is_add)
     args: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     # (K, arity) object ids, rows sorted lexicographically; keys: (K,) row keys for name -> index
     keys: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
@@ -92,6 +98,14 @@ class Grounding:
     radix: int
     max_arity: int
     has_costs: bool
+    # ADL and derived predicates (empty for STRIPS: the bitset fast path alone)
+    pre_formula: dict[int, Any] = field(default_factory=dict)  # action -> residual condition
+    cond_effects: dict[int, list[Any]] = field(default_factory=dict)  # action -> [CondEffect]
+    goal_formula: Any = None  # residual goal condition (atom ids) or None
+    derived: list[Any] = field(default_factory=list)  # strata of DerivedLayer, lowest first
+    derived_atoms: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    is_derived: list[bool] = field(default_factory=list)  # per predicate
+    features: tuple[str, ...] = ()  # what beyond STRIPS the task uses, for reports
 
     @property
     def num_atoms(self) -> int:
@@ -110,12 +124,37 @@ class Grounding:
         return k
 
 
-class _Unsupported(Exception):
-    pass
+@dataclass
+class CondEffect:
+    """One conditional effect of a ground action: when the condition holds in the state
+    the action is applied in, ``add``/``dele`` apply too (atom ids)."""
+
+    pos: np.ndarray
+    neg: np.ndarray
+    rest: Any  # residual ground formula (atom ids) or None
+    add: np.ndarray
+    dele: np.ndarray
 
 
-def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Grounding:
-    """Ground every action of a unified-planning Problem once."""
+@dataclass
+class DerivedLayer:
+    """The ground rules of one stratum: head <- all(pos) and none(neg) [and rest]."""
+
+    head: np.ndarray  # (R,)
+    pos: np.ndarray  # (R, wp) padded with F (always true)
+    neg: np.ndarray  # (R, wn) padded with F+1 (always false)
+    other: list[tuple[int, Any]]  # (head id, ground formula) for rules kept as formulas
+
+
+_Unsupported = Unsupported
+
+
+def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
+           derived: Sequence[Any] = ()) -> Grounding:
+    """Ground every action of a unified-planning Problem once.
+
+    ``derived``: the ``(:derived ...)`` rules read beside unified-planning
+    (:class:`hybrid.symbolic.sexpr.DerivedRule`)."""
     pr = up_problem
     objs = list(pr.all_objects)
     names = [o.name for o in objs]
@@ -144,37 +183,37 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
     if (len(preds) + 1) * float(radix) ** max_arity >= 2.0**62:
         raise PDDLError(f"problem too large for the grounder: {n_obj} objects and predicates of "
                         f"arity {max_arity}", file=dom.path)
+    features: set[str] = set()
 
     def action_loc(name: str) -> tuple[int, int] | None:
-        return dom.find(r"\(\s*:action\s+" + name.replace("-", r"\-") + r"(?![\w\-])")
+        return dom.find(r"\(\s*:action\s+" + re.escape(name) + r"(?![\w\-])")
 
-    def arg_of(node, pidx: dict[str, int]) -> Arg:
-        if node.is_parameter_exp():
-            return ("p", pidx[node.parameter().name])
-        if node.is_object_exp():
-            return ("c", oid[node.object().name])
-        raise _Unsupported(f"argument '{node}'")
+    up_conv = FromUP(pid, oid, set(num_fl))
 
-    def literal(node, pidx, positive=True):
-        if node.is_not():
-            return literal(node.arg(0), pidx, not positive)
-        if node.is_fluent_exp():
-            f = node.fluent()
-            if f.name not in pid:
-                raise _Unsupported(f"numeric fluent '{f.name}' in a condition")
-            return Lit(pid[f.name], tuple(arg_of(a, pidx) for a in node.args), positive)
-        if node.is_equals():
-            return (arg_of(node.arg(0), pidx), arg_of(node.arg(1), pidx), positive)
-        if node.is_bool_constant():
-            return bool(node.bool_constant_value()) == positive
-        raise _Unsupported(f"condition '{node}' (only conjunctions of literals and equalities)")
+    def lit_of(f) -> Any:
+        """A literal lifted formula as the join's Lit / eq tuple / bool."""
+        if f[0] == "lit":
+            return Lit(f[1], f[2], f[3])
+        if f[0] == "eq":
+            return (f[1], f[2], f[3])
+        return f[0] == "T"
 
-    def conjunction(node, pidx):
-        if node.is_and():
-            for a in node.args:
-                yield from conjunction(a, pidx)
-        else:
-            yield literal(node, pidx)
+    # ---- costs from the metric (unified-planning moved them there from the effects)
+    metric_costs: dict[str, Any] | None = None
+    for qm in pr.quality_metrics:
+        if qm.is_minimize_action_costs():
+            metric_costs = {a.name: c for a, c in qm.costs.items()}
+            if qm.default is not None and not (qm.default.is_int_constant()
+                                               and qm.default.constant_value() == 0):
+                metric_costs["\0default"] = qm.default
+        elif qm.is_minimize_sequential_plan_length():
+            metric_costs = {a.name: None for a in pr.actions}  # every cost is 1
+            metric_costs["\0unit"] = True
+        elif qm.is_maximize_expression_on_final_state():
+            loc = prob.find(r"\(\s*:metric\b") if prob is not None else None
+            raise PDDLError("(:metric maximize ...) is not supported: hybrid minimizes action "
+                            "costs", file=prob.path if prob else None,
+                            line=loc[0] if loc else None, column=loc[1] if loc else None)
 
     # ---- schemas
     schemas: list[Schema] = []
@@ -182,14 +221,21 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
     cost_fluents: set[str] = set()
     for act in pr.actions:
         if not hasattr(act, "preconditions") or not hasattr(act, "effects"):
-            raise PDDLError(f"action '{act.name}': only instantaneous actions are supported",
-                            file=dom.path, line=(action_loc(act.name) or (None, None))[0])
+            loc = dom.find(r"\(\s*:durative-action\s+" + re.escape(act.name)) or action_loc(act.name)
+            raise PDDLError(f"action '{act.name}': unsupported PDDL feature: durative actions "
+                            "(only instantaneous actions are supported)", file=dom.path,
+                            line=loc[0] if loc else None, column=loc[1] if loc else None)
         pidx = {p.name: i for i, p in enumerate(act.parameters)}
         sc = Schema(act.name, tuple(p.name for p in act.parameters),
                     tuple(p.type.name for p in act.parameters))
+        nvar = [len(pidx)]
         try:
             for pre in act.preconditions:
-                for lit in conjunction(pre, pidx):
+                for f in conjuncts(up_conv.formula(pre, pidx, nvar)):
+                    if not is_literal(f):
+                        sc.complex.append(f)
+                        continue
+                    lit = lit_of(f)
                     if isinstance(lit, bool):
                         sc.never |= not lit
                     elif isinstance(lit, tuple):
@@ -198,23 +244,47 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
                         sc.pre.append(lit)
             cost_terms = []
             for e in act.effects:
-                if e.is_conditional() or e.is_forall():
-                    raise _Unsupported("conditional or universal effects")
                 fe = e.fluent
-                if e.is_increase() and fe.fluent().name in num_fl and fe.fluent().arity == 0:
+                if e.is_increase() and fe.fluent().name in num_fl and fe.fluent().arity == 0 \
+                        and fe.fluent().name.lower() == "total-cost" and not e.is_conditional() \
+                        and not e.is_forall():
                     cost_fluents.add(fe.fluent().name)
                     cost_terms.append(e.value)
                     continue
                 if not e.is_assignment() or fe.fluent().name not in pid:
-                    raise _Unsupported(f"numeric effect on '{fe}'")
-                lit = Lit(pid[fe.fluent().name], tuple(arg_of(a, pidx) for a in fe.args), True)
+                    raise _Unsupported(f"PDDL feature: numeric effect on '{fe}' "
+                                       "(only (increase (total-cost) ...) is read)")
+                if not (e.value.is_true() or e.value.is_false()):
+                    raise _Unsupported(f"effect value '{e.value}'")
+                if e.is_conditional() or e.is_forall():
+                    var = dict(pidx)
+                    vs = []
+                    for v in (e.forall if e.is_forall() else ()):
+                        var[v.name] = nvar[0]
+                        vs.append((nvar[0], v.type.name))
+                        nvar[0] += 1
+                    cond = up_conv.formula(e.condition, var, nvar) if e.is_conditional() \
+                        else ("T",)
+                    lit = Lit(pid[fe.fluent().name],
+                              tuple(up_conv.arg(a, var) for a in fe.args), True)
+                    effect_preds.add(lit.pred)
+                    sc.ceffs.append((tuple(vs), cond, lit, bool(e.value.is_true())))
+                    features.add("conditional effects" if e.is_conditional() else
+                                 "universal effects")
+                    continue
+                lit = Lit(pid[fe.fluent().name], tuple(up_conv.arg(a, pidx) for a in fe.args), True)
                 effect_preds.add(lit.pred)
                 if e.value.is_true():
                     sc.adds.append(lit)
-                elif e.value.is_false():
-                    sc.dels.append(lit)
                 else:
-                    raise _Unsupported(f"effect value '{e.value}'")
+                    sc.dels.append(lit)
+            if metric_costs is not None and not cost_terms:
+                if "\0unit" in metric_costs:
+                    cost_terms = [1]
+                elif act.name in metric_costs:
+                    cost_terms = [metric_costs[act.name]]
+                elif "\0default" in metric_costs:
+                    cost_terms = [metric_costs["\0default"]]
             sc.cost = cost_terms or None
         except _Unsupported as exc:
             loc = action_loc(act.name)
@@ -224,13 +294,22 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
             loc = action_loc(act.name)
             raise PDDLError(f"action '{act.name}': unknown name {exc}", file=dom.path,
                             line=loc[0] if loc else None) from None
+        if sc.complex:
+            features.add("ADL preconditions")
         schemas.append(sc)
-    for name in cost_fluents:
-        if any(e.fluent.fluent().name == name and not e.is_increase()
-               for a in pr.actions for e in a.effects):
-            raise PDDLError(f"numeric fluent '{name}' is assigned, only increase is supported",
-                            file=dom.path)
-    static = [i not in effect_preds for i in range(len(preds))]
+    derived_preds = {pid[r.pred] for r in derived if r.pred in pid}
+    for r in derived:
+        if r.pred not in pid:
+            raise PDDLError(f"derived predicate '{r.pred}' is not declared in (:predicates ...)",
+                            file=dom.path, line=r.line, column=r.column)
+        if pid[r.pred] in effect_preds:
+            raise PDDLError(f"derived predicate '{r.pred}' is changed by an action effect "
+                            "(derived predicates may only be derived)", file=dom.path,
+                            line=r.line, column=r.column)
+    if derived:
+        features.add("derived predicates")
+    static = [i not in effect_preds and i not in derived_preds for i in range(len(preds))]
+    has_costs = bool(cost_fluents) or metric_costs is not None
 
     # ---- initial state: true atoms of every predicate, numeric values of static functions
     pow_r = radix ** np.arange(max_arity, -1, -1, dtype=np.int64)  # weights for (pred, a0..)
@@ -247,12 +326,13 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
         f = fexp.fluent()
         args = tuple(oid[a.object().name] for a in fexp.args)
         if f.name in pid:
-            if val.is_true():
+            if val.is_true() and pid[f.name] not in derived_preds:
                 true_keys[pid[f.name]].append(key_py(pid[f.name], args))
         else:
             num_vals[f.name][args] = float(val.constant_value())
     static_keys = {i: np.unique(np.array(true_keys[i], dtype=np.int64))
                    for i in range(len(preds)) if static[i]}
+    inst = Instantiator(dom_of, static, static_keys, key_py)
 
     def keys_for(lit: Lit, T: np.ndarray) -> np.ndarray:
         k = np.full(len(T), lit.pred * pow_r[0], dtype=np.int64)
@@ -270,49 +350,43 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
         pos[pos == len(sk)] = 0
         return sk[pos] == k
 
-    def max_param(args) -> int:
-        return max((v for kind, v in args if kind == "p"), default=-1)
+    tables: dict[int, np.ndarray] = {}
+
+    def table(p: int) -> np.ndarray:
+        """(n, arity) object ids of the true tuples of a static predicate."""
+        t = tables.get(p)
+        if t is None:
+            sk = static_keys[p]
+            t = np.stack([(sk // pow_r[j + 1]) % radix for j in range(arity[p])], axis=1) \
+                if arity[p] else np.zeros((len(sk), 0), np.int64)
+            tables[p] = t
+        return t
+
+    def join(name: str, ptypes: Sequence[str], pre: list[Lit], eqs: list, never: bool,
+             loc: tuple[int, int] | None) -> np.ndarray:
+        return _join(name, ptypes, [l for l in pre if static[l.pred]], eqs, never, dom_of, table,
+                     static_holds, radix, dom, loc)
 
     # ---- the join, schema by schema
     for sc in schemas:
+        sc.args = join(sc.name, sc.param_types, sc.pre, sc.eqs, sc.never, action_loc(sc.name))
+
+    # ---- ADL schemas: per ground action, the residual conditions and effects
+    extra: dict[int, dict[str, list]] = {}  # schema -> per-row lists
+    for s, sc in enumerate(schemas):
+        if not sc.complex and not sc.ceffs:
+            continue
+        try:
+            extra[s] = _ground_adl(sc, inst, key_py)
+        except _Unsupported as exc:
+            loc = action_loc(sc.name)
+            raise PDDLError(f"action '{sc.name}': unsupported {exc.args[0]}", file=dom.path,
+                            line=loc[0] if loc else None) from None
+        keep = extra[s].pop("keep")
+        sc.args = sc.args[keep]
+    for sc in schemas:
         ar = len(sc.params)
-        pending: list[tuple[int, str, Any]] = []
-        for lit in sc.pre:
-            if static[lit.pred]:
-                pending.append((max_param(lit.args), "s", lit))
-        for a, b, pos in sc.eqs:
-            pending.append((max(max_param([a]), max_param([b])), "e", (a, b, pos)))
-        T = np.zeros((1, 0), dtype=np.int64)
-        if sc.never:
-            T = np.zeros((0, ar), dtype=np.int64)
-        for j in range(-1, ar):
-            if j >= 0:
-                d = dom_of.get(sc.param_types[j])
-                if d is None:
-                    raise PDDLError(f"action '{sc.name}': unknown type '{sc.param_types[j]}'",
-                                    file=dom.path)
-                K = len(T)
-                if K * len(d) > MAX_JOIN_ROWS:
-                    loc = action_loc(sc.name)
-                    raise PDDLError(
-                        f"action '{sc.name}' has {K * len(d):,} candidate groundings after "
-                        f"{j + 1} of its {ar} parameters (limit {MAX_JOIN_ROWS:,}); add static "
-                        "preconditions or types that restrict its parameters",
-                        file=dom.path, line=loc[0] if loc else None)
-                T = np.hstack([np.repeat(T, len(d), axis=0), np.tile(d, K)[:, None]])
-            for mp, kind, c in pending:
-                if mp != j or len(T) == 0:
-                    continue
-                if kind == "s":
-                    m = static_holds(c, T)
-                    T = T[m if c.positive else ~m]
-                else:
-                    a, b, pos = c
-                    va = T[:, a[1]] if a[0] == "p" else np.full(len(T), a[1])
-                    vb = T[:, b[1]] if b[0] == "p" else np.full(len(T), b[1])
-                    T = T[(va == vb) == pos]
-        sc.args = T.reshape(len(T), ar)
-        rk = np.zeros(len(T), dtype=np.int64)
+        rk = np.zeros(len(sc.args), dtype=np.int64)
         for j in range(ar):
             rk = rk * radix + sc.args[:, j]
         sc.keys = rk
@@ -326,19 +400,35 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
         return [keys_for(l, sc.args) for l in lits if not static[l.pred]]
 
     parts_pos, parts_neg, parts_add, parts_del = [], [], [], []
-    for sc in schemas:
-        parts_pos.append(lit_keys(sc, [l for l in sc.pre if l.positive]))
-        parts_neg.append(lit_keys(sc, [l for l in sc.pre if not l.positive]))
-        parts_add.append(lit_keys(sc, sc.adds))
-        parts_del.append(lit_keys(sc, sc.dels))
+    for s, sc in enumerate(schemas):
+        ex = extra.get(s)
+        parts_pos.append((lit_keys(sc, [l for l in sc.pre if l.positive]), ex and ex["pos"]))
+        parts_neg.append((lit_keys(sc, [l for l in sc.pre if not l.positive]), ex and ex["neg"]))
+        parts_add.append((lit_keys(sc, sc.adds), ex and ex["add"]))
+        parts_del.append((lit_keys(sc, sc.dels), ex and ex["del"]))
 
     # goal
     goal_pos_k: list[int] = []
     goal_neg_k: list[int] = []
     goal_false, n_goal = False, 0
+    goal_rest: list[Any] = []
     try:
         for g in pr.goals:
-            for lit in conjunction(g, {}):
+            for f in conjuncts(up_conv.formula(g, {}, [0])):
+                if not is_literal(f):
+                    n_goal += 1
+                    gg = inst.ground(f, {})
+                    if gg is False:
+                        goal_false = True
+                        continue
+                    p_, n_, rest = split_literals(gg)
+                    goal_pos_k.extend(p_)
+                    goal_neg_k.extend(n_)
+                    if rest is not None:
+                        goal_rest.append(rest)
+                    features.add("ADL goal")
+                    continue
+                lit = lit_of(f)
                 if isinstance(lit, bool):
                     goal_false |= not lit
                     n_goal += 0 if lit else 1
@@ -361,24 +451,64 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
         raise PDDLError(f"goal: unsupported {exc.args[0]}", file=prob.path if prob else None,
                         line=loc[0] if loc else None, column=loc[1] if loc else None) from None
 
+    # ---- derived predicates: ground rules, stratified
+    rules = _ground_derived(derived, pid, arity, oid, set(dom_of), dom, static, inst, key_py,
+                            keys_for, join) if derived else []
+
     init_fl = [k for i in range(len(preds)) if not static[i] for k in true_keys[i]]
     allk = [np.array(init_fl, dtype=np.int64), np.array(goal_pos_k + goal_neg_k, dtype=np.int64)]
     for group in (parts_pos, parts_neg, parts_add, parts_del):
-        for lst in group:
-            allk.extend(lst)
+        for cols, ex in group:
+            allk.extend(cols)
+            if ex:
+                allk.append(np.array([k for row in ex for k in row], dtype=np.int64))
+    formula_keys: list[int] = []
+    for ex in extra.values():
+        for g in ex["rest"]:
+            keys_in(g, formula_keys)
+        for conds in ex["cond"]:
+            for cg, adds, dels in conds:
+                keys_in(cg, formula_keys)
+                formula_keys.extend(adds)
+                formula_keys.extend(dels)
+    for g in goal_rest:
+        keys_in(g, formula_keys)
+    for _, head, pos, neg, other in rules:
+        allk.extend([head, pos.ravel(), neg.ravel()])
+        for h, g in other:
+            formula_keys.append(h)
+            keys_in(g, formula_keys)
+    allk.append(np.array(formula_keys, dtype=np.int64))
+    allk = [k[k >= 0] for k in allk]
     atom_keys = np.unique(np.concatenate(allk)) if allk else np.zeros(0, np.int64)
     F = len(atom_keys)
 
     def ids(k: np.ndarray) -> np.ndarray:
         return np.searchsorted(atom_keys, k)
 
+    def id1(k: int) -> int:
+        return int(np.searchsorted(atom_keys, k))
+
+    def matrix(cols: list[np.ndarray], ex: list[list[int]] | None, n: int) -> np.ndarray:
+        """(n, w) atom keys of one schema's rows, -1 where a row has fewer."""
+        w_ex = max((len(r) for r in ex), default=0) if ex else 0
+        m = np.full((n, len(cols) + w_ex), -1, dtype=np.int64)
+        for j, k in enumerate(cols):
+            m[:, j] = k
+        if w_ex:
+            for r, row in enumerate(ex):
+                m[r, len(cols):len(cols) + len(row)] = row
+        return m
+
     def padded(group, pad: int) -> np.ndarray:
-        width = max((len(lst) for lst in group), default=0)
+        mats = [matrix(cols, ex, int(offsets[s + 1] - offsets[s]))
+                for s, (cols, ex) in enumerate(group)]
+        width = max((m.shape[1] for m in mats), default=0)
         out = np.full((A, max(width, 1)), pad, dtype=np.int64)
-        for s, lst in enumerate(group):
+        for s, m in enumerate(mats):
             lo, hi = offsets[s], offsets[s + 1]
-            for j, k in enumerate(lst):
-                out[lo:hi, j] = ids(k)
+            if hi > lo and m.shape[1]:
+                out[lo:hi, :m.shape[1]] = np.where(m >= 0, ids(m), pad)
         out.sort(axis=1)
         if out.shape[1] > 1:  # a repeated atom in one row (x = y) counts once
             dup = np.zeros(out.shape, dtype=bool)
@@ -390,21 +520,19 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
     def csr(group) -> tuple[np.ndarray, np.ndarray]:
         counts = np.zeros(A, dtype=np.int64)
         blocks = []
-        for s, lst in enumerate(group):
+        for s, (cols, ex) in enumerate(group):
             lo, hi = offsets[s], offsets[s + 1]
             if hi == lo:
                 continue
-            m = np.stack([ids(k) for k in lst], axis=1) if lst else np.zeros((hi - lo, 0), np.int64)
+            mk = matrix(cols, ex, int(hi - lo))
+            m = np.where(mk >= 0, ids(mk), -1)
             m.sort(axis=1)
             # drop duplicate atoms within a row (e.g. (clear ?x) (clear ?y) with x = y)
+            drop = m < 0
             if m.shape[1] > 1:
-                dup = np.zeros_like(m, dtype=bool)
-                dup[:, 1:] = m[:, 1:] == m[:, :-1]
-                counts[lo:hi] = (~dup).sum(axis=1)
-                blocks.append(m[~dup])
-            else:
-                counts[lo:hi] = m.shape[1]
-                blocks.append(m.ravel())
+                drop[:, 1:] |= m[:, 1:] == m[:, :-1]
+            counts[lo:hi] = (~drop).sum(axis=1)
+            blocks.append(m[~drop])
         ptr = np.zeros(A + 1, dtype=np.int64)
         ptr[1:] = np.cumsum(counts)
         idx = np.concatenate(blocks) if blocks else np.zeros(0, np.int64)
@@ -415,8 +543,33 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
     add_ptr, add_idx = csr(parts_add)
     del_ptr, del_idx = csr(parts_del)
 
+    pre_formula: dict[int, Any] = {}
+    cond_effects: dict[int, list[CondEffect]] = {}
+    for s, ex in extra.items():
+        lo = int(offsets[s])
+        for r, g in enumerate(ex["rest"]):
+            if g is not None:
+                pre_formula[lo + r] = to_ids(g, id1)
+        for r, conds in enumerate(ex["cond"]):
+            if conds:
+                lst = []
+                for cg, adds, dels in conds:
+                    p_, n_, rest = split_literals(cg)
+                    lst.append(CondEffect(ids(np.array(p_, np.int64)), ids(np.array(n_, np.int64)),
+                                          to_ids(rest, id1), ids(np.array(adds, np.int64)),
+                                          ids(np.array(dels, np.int64))))
+                cond_effects[lo + r] = lst
+    layers: list[DerivedLayer] = []
+    for _, head, pos, neg, other in rules:
+        layers.append(DerivedLayer(
+            ids(head), np.where(pos >= 0, ids(pos), F), np.where(neg >= 0, ids(neg), F + 1),
+            [(id1(h), to_ids(g, id1)) for h, g in other]))
+    goal_formula = None
+    if goal_rest:
+        goal_formula = to_ids(goal_rest[0] if len(goal_rest) == 1 else ("and", tuple(goal_rest)),
+                              id1)
+
     # ---- costs
-    has_costs = bool(cost_fluents)
     cost = np.ones(A, dtype=float) if not has_costs else np.zeros(A, dtype=float)
     if has_costs:
         for s, sc in enumerate(schemas):
@@ -427,12 +580,20 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
             try:
                 tot = np.zeros(hi - lo)
                 for term in sc.cost:
-                    tot = tot + _eval_num(term, sc.args, pidx, oid, num_vals)
+                    tot = tot + (np.full(hi - lo, float(term)) if isinstance(term, int | float)
+                                 else _eval_num(term, sc.args, pidx, oid, num_vals, radix))
             except _Unsupported as exc:
                 loc = action_loc(sc.name)
                 raise PDDLError(f"action '{sc.name}': unsupported cost {exc.args[0]}",
                                 file=dom.path, line=loc[0] if loc else None) from None
             cost[lo:hi] = tot
+        if (cost < 0).any():
+            a = int(np.flatnonzero(cost < 0)[0])
+            s = int(np.searchsorted(offsets, a, side="right") - 1)
+            loc = action_loc(schemas[s].name)
+            raise PDDLError(f"action '{schemas[s].name}' has a negative cost ({cost[a]:g})",
+                            file=dom.path, line=loc[0] if loc else None)
+        features.add("action costs")
 
     init = np.zeros(F, dtype=bool)
     if init_fl:
@@ -444,6 +605,11 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
     ar_of = np.array(arity + [0], dtype=np.int64)[atom_pred] if F else np.zeros(0, np.int64)
     for j in range(max_arity):
         atom_args[ar_of <= j, j] = -1
+    is_derived = [i in derived_preds for i in range(len(preds))]
+    der_atoms = np.flatnonzero(np.array(is_derived + [False], dtype=bool)[atom_pred]) if F \
+        else np.zeros(0, np.int64)
+    if any(not lit.positive for sc in schemas for lit in sc.pre) or goal_neg_k:
+        features.add("negative preconditions")
 
     return Grounding(
         objects=names, obj_type=[o.type.name for o in objs], types=types, preds=preds,
@@ -453,24 +619,392 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None) -> Groun
         init=init, goal_pos=ids(np.array(goal_pos_k, dtype=np.int64)),
         goal_neg=ids(np.array(goal_neg_k, dtype=np.int64)), goal_false=goal_false,
         has_goal=n_goal > 0, static_keys=static_keys, radix=radix, max_arity=max_arity,
-        has_costs=has_costs,
+        has_costs=has_costs, pre_formula=pre_formula, cond_effects=cond_effects,
+        goal_formula=goal_formula, derived=layers, derived_atoms=der_atoms,
+        is_derived=is_derived, features=tuple(sorted(features)),
     )
 
 
-def _eval_num(node, T: np.ndarray, pidx, oid, num_vals) -> np.ndarray:
+def _join(name: str, ptypes: Sequence[str], pre: list[Lit], eqs: list, never: bool, dom_of,
+          table, static_holds, radix: int, dom: SourceText,
+          loc: tuple[int, int] | None) -> np.ndarray:
+    """The ground argument rows of one schema: rows sorted lexicographically.
+
+    The join order: each step binds the parameter that keeps the fewest rows,
+    estimated from the static relations: a parameter that a positive static
+    literal links to already-bound ones is generated from that relation (a
+    sort-merge join: only the tuples that exist), any other is crossed with its
+    type's objects (narrowed first to the values the static literals allow).
+    Every static literal and (in)equality filters as soon as its parameters
+    are bound."""
+    ar = len(ptypes)
+    if never:
+        return np.zeros((0, ar), dtype=np.int64)
+    D: list[np.ndarray] = []
+    for j, t in enumerate(ptypes):
+        d = dom_of.get(t)
+        if d is None:
+            raise PDDLError(f"action '{name}': unknown type '{t}'", file=dom.path)
+        D.append(d)
+
+    def rows_of(lit: Lit) -> np.ndarray:
+        """The static tuples consistent with the literal's constants and repeated params."""
+        t = table(lit.pred)
+        keep = np.ones(len(t), dtype=bool)
+        first: dict[int, int] = {}
+        for i, (kind, v) in enumerate(lit.args):
+            if kind == "c":
+                keep &= t[:, i] == v
+            elif v in first:
+                keep &= t[:, i] == t[:, first[v]]
+            else:
+                first[v] = i
+        return t[keep]
+
+    pos_lits = [l for l in pre if l.positive]
+    rows = {id(l): rows_of(l) for l in pos_lits}
+    for l in pos_lits:  # narrow each parameter to the values its static literals allow
+        r = rows[id(l)]
+        for i, (kind, v) in enumerate(l.args):
+            if kind == "p":
+                D[v] = D[v][np.isin(D[v], r[:, i])]
+    pending: list[tuple[set[int], str, Any]] = []
+    for l in pre:
+        pending.append(({v for k, v in l.args if k == "p"}, "s", l))
+    for a, b, pos in eqs:
+        pending.append(({v for k, v in (a, b) if k == "p"}, "e", (a, b, pos)))
+
+    def apply(T: np.ndarray, col: dict[int, int], bound: set[int]) -> np.ndarray:
+        nonlocal pending
+        rest = []
+        for need, kind, c in pending:
+            if not need <= bound:
+                rest.append((need, kind, c))
+                continue
+            if len(T) == 0:
+                continue
+            if kind == "s":
+                lit = Lit(c.pred, tuple((k, col[v]) if k == "p" else (k, v) for k, v in c.args),
+                          c.positive)
+                m = static_holds(lit, T)
+                T = T[m if c.positive else ~m]
+            else:
+                a, b, pos = c
+                va = T[:, col[a[1]]] if a[0] == "p" else np.full(len(T), a[1])
+                vb = T[:, col[b[1]]] if b[0] == "p" else np.full(len(T), b[1])
+                T = T[(va == vb) == pos]
+        pending = rest
+        return T
+
+    T = np.zeros((1, 0), dtype=np.int64)
+    col: dict[int, int] = {}
+    bound: set[int] = set()
+    T = apply(T, col, bound)  # constant-only literals
+    while len(bound) < ar:
+        K = len(T)
+        best: tuple[float, int, Any] | None = None
+        for j in range(ar):
+            if j in bound:
+                continue
+            cand: tuple[float, int, Any] = (float(K) * len(D[j]), j, None)
+            for l in pos_lits:
+                ps = [v for k, v in l.args if k == "p"]
+                if j not in ps or not set(ps) - {j} <= bound:
+                    continue
+                r = rows[id(l)]
+                bp = [i for i, (k, v) in enumerate(l.args) if k == "p" and v != j]
+                if bp:
+                    nk = len(np.unique(_row_keys(r[:, bp], radix))) if len(r) else 1
+                    est = K * len(r) / max(nk, 1)
+                else:
+                    est = float(K) * len(r)
+                if est < cand[0]:
+                    cand = (est, j, l)
+            if best is None or cand[0] < best[0]:
+                best = cand
+        assert best is not None
+        _, j, via = best
+        n = len(bound)
+        if via is None:
+            d = D[j]
+            if K * len(d) > MAX_JOIN_ROWS:
+                raise _too_many(name, K * len(d), n + 1, ar, dom, loc)
+            T = np.hstack([np.repeat(T, len(d), axis=0), np.tile(d, K)[:, None]])
+        else:
+            r = rows[id(via)]
+            jpos = next(i for i, (k, v) in enumerate(via.args) if k == "p" and v == j)
+            r = r[np.isin(r[:, jpos], D[j])]
+            bp = [i for i, (k, v) in enumerate(via.args) if k == "p" and v != j]
+            # distinct (bound values, j value) pairs of the relation
+            proj = np.unique(r[:, bp + [jpos]], axis=0) if len(r) else r[:, bp + [jpos]]
+            rk = _row_keys(proj[:, :-1], radix)
+            order = np.argsort(rk, kind="stable")
+            rk, proj = rk[order], proj[order]
+            tk = _row_keys(T[:, [col[via.args[i][1]] for i in bp]], radix) if bp \
+                else np.zeros(K, np.int64)
+            lo = np.searchsorted(rk, tk, side="left")
+            cnt = np.searchsorted(rk, tk, side="right") - lo
+            total = int(cnt.sum())
+            if total > MAX_JOIN_ROWS:
+                raise _too_many(name, total, n + 1, ar, dom, loc)
+            take = np.repeat(lo - cnt.cumsum() + cnt, cnt) + np.arange(total)
+            T = np.hstack([np.repeat(T, cnt, axis=0), proj[take, -1][:, None]])
+        col[j] = n
+        bound.add(j)
+        T = apply(T, col, bound)
+    T = T.reshape(len(T), len(bound))
+    out = T[:, [col[j] for j in range(ar)]] if ar else T
+    if len(out) > 1 and ar:
+        out = out[np.lexsort(out.T[::-1])]
+    return np.ascontiguousarray(out)
+
+
+def _row_keys(M: np.ndarray, radix: int) -> np.ndarray:
+    k = np.zeros(len(M), dtype=np.int64)
+    for j in range(M.shape[1]):
+        k = k * radix + M[:, j]
+    return k
+
+
+def _too_many(name, n, j, ar, dom, loc) -> PDDLError:
+    return PDDLError(
+        f"action '{name}' has {n:,} candidate groundings after {j} of its {ar} parameters "
+        f"(limit {MAX_JOIN_ROWS:,}); add static preconditions or types that restrict its "
+        "parameters", file=dom.path, line=loc[0] if loc else None)
+
+
+def _ground_adl(sc: Schema, inst: Instantiator, key_py) -> dict[str, list]:
+    """Per ground action of an ADL schema: residual precondition, effects.
+
+    Quantifiers are expanded over objects and static atoms evaluated here, so
+    what remains is a formula over fluent atoms (often just more literals, which
+    join the bitset arrays)."""
+    import itertools
+
+    K = len(sc.args)
+    keep = np.ones(K, dtype=bool)
+    out: dict[str, list] = {"pos": [], "neg": [], "rest": [], "add": [], "del": [], "cond": []}
+    pre = ("and", tuple(sc.complex)) if sc.complex else None
+    doms = [[inst.dom[t] if t in inst.dom else None for _, t in vs] for vs, _, _, _ in sc.ceffs]
+    for vs_d in doms:
+        if any(d is None for d in vs_d):
+            raise _Unsupported("unknown type in a forall effect")
+    rows = sc.args.tolist()
+    for r, row in enumerate(rows):
+        env = dict(enumerate(row))
+        pos: list[int] = []
+        neg: list[int] = []
+        rest = None
+        if pre is not None:
+            g = inst.ground(pre, env)
+            if g is False:
+                keep[r] = False
+                continue
+            pos, neg, rest = split_literals(g)
+        adds: list[int] = []
+        dels: list[int] = []
+        conds: dict[Any, tuple[list[int], list[int]]] = {}
+        for (vs, cond, lit, is_add), vs_d in zip(sc.ceffs, doms):
+            for combo in itertools.product(*vs_d):
+                e = env
+                if vs:
+                    e = dict(env)
+                    for (v, _), o in zip(vs, combo):
+                        e[v] = o
+                cg = inst.ground(cond, e)
+                if cg is False:
+                    continue
+                k = key_py(lit.pred, tuple(e[v] if kind == "p" else v for kind, v in lit.args))
+                if cg is True:
+                    (adds if is_add else dels).append(k)
+                else:
+                    a_, d_ = conds.setdefault(cg, ([], []))
+                    (a_ if is_add else d_).append(k)
+        out["pos"].append(pos)
+        out["neg"].append(neg)
+        out["rest"].append(rest)
+        out["add"].append(adds)
+        out["del"].append(dels)
+        out["cond"].append([(cg, a_, d_) for cg, (a_, d_) in conds.items()])
+    out["keep"] = keep  # type: ignore[assignment]
+    return out
+
+
+DNF_CAP = 256  # conjunctions per ground rule body before it is kept as a formula
+
+
+def _ground_derived(rules, pid, arity, oid, type_names, dom, static, inst, key_py, keys_for,
+                    join) -> list[tuple[int, np.ndarray, np.ndarray, np.ndarray, list]]:
+    """Ground, stratified derived rules: [(stratum, head keys, pos keys, neg keys, other)].
+
+    A rule's top-level existential variables become extra join columns (a rule
+    with an existential body is the union of its instances), so the static
+    literals under them prune as for actions."""
+    lifted = []
+    dep: dict[int, dict[int, set[bool]]] = {}
+    derived_p = {pid[r.pred] for r in rules}
+    for r in rules:
+        var = {}
+        ptypes = []
+        for i, (v, t) in enumerate(r.params):
+            if t not in type_names:
+                raise PDDLError(f"(:derived ({r.pred} ...)): unknown type '{t}'", file=dom.path,
+                                line=r.line, column=r.column)
+            var[v] = i
+            ptypes.append(t)
+        p = pid[r.pred]
+        if len(r.params) != arity[p]:
+            raise PDDLError(f"(:derived ({r.pred} ...)): '{r.pred}' takes {arity[p]} "
+                            f"argument(s), {len(r.params)} given", file=dom.path, line=r.line,
+                            column=r.column)
+        conv = FromSExpr(pid, arity, oid, type_names, dom, r)
+        nvar = [len(var)]
+        body = conv.formula(r.body, var, nvar)
+        # lift top-level existentials into columns
+        cols = {i: i for i in range(len(var))}
+        parts, stack = [], conjuncts(body)
+        while stack:
+            f = stack.pop(0)
+            if f[0] == "any":
+                for v, t in f[1]:
+                    if t not in type_names:
+                        raise PDDLError(f"(:derived ({r.pred} ...)): unknown type '{t}'",
+                                        file=dom.path, line=r.line, column=r.column)
+                    cols[v] = len(ptypes)
+                    ptypes.append(t)
+                stack.extend(conjuncts(f[2]))
+            else:
+                parts.append(f)
+        d: dict[int, set[bool]] = {}
+        for f in parts:
+            preds_in(f, d)
+        dep.setdefault(p, {})
+        for q, pols in d.items():
+            if q in derived_p:
+                dep[p].setdefault(q, set()).update(pols)
+        lifted.append((r, p, cols, ptypes, parts))
+
+    # stratify: stratum(p) >= stratum(q) for a positive use, > for a negative one
+    stratum = {p: 0 for p in derived_p}
+    for _ in range(len(derived_p) + 1):
+        changed = False
+        for p, qs in dep.items():
+            for q, pols in qs.items():
+                need = stratum[q] + (1 if False in pols else 0)
+                if stratum[p] < need:
+                    stratum[p] = need
+                    changed = True
+        if not changed:
+            break
+    else:
+        r = rules[0]
+        raise PDDLError("derived predicates are not stratifiable (a predicate depends "
+                        "negatively on itself through its rules)", file=dom.path, line=r.line,
+                        column=r.column)
+    if any(s > len(derived_p) for s in stratum.values()):
+        r = rules[0]
+        raise PDDLError("derived predicates are not stratifiable", file=dom.path, line=r.line)
+
+    out_by: dict[int, list] = {}
+    for r, p, cols, ptypes, parts in lifted:
+        def remap(a):
+            return ("p", cols[a[1]]) if a[0] == "p" else a
+
+        pre, eqs, complex_, never = [], [], [], False
+        for f in parts:
+            if f[0] == "lit" and all(k == "c" or v in cols for k, v in f[2]):
+                pre.append(Lit(f[1], tuple(remap(a) for a in f[2]), f[3]))
+            elif f[0] == "eq" and all(a[0] == "c" or a[1] in cols for a in (f[1], f[2])):
+                eqs.append((remap(f[1]), remap(f[2]), f[3]))
+            elif f[0] == "T":
+                continue
+            elif f[0] == "F":
+                never = True
+            else:
+                complex_.append(f)
+        T = join(f"(:derived {r.pred})", ptypes, pre, eqs, never, (r.line, r.column))
+        head = Lit(p, tuple(("p", i) for i in range(len(r.params))), True)
+        hk = keys_for(head, T)
+        flu = [l for l in pre if not static[l.pred]]
+        pos_cols = [keys_for(l, T) for l in flu if l.positive]
+        neg_cols = [keys_for(l, T) for l in flu if not l.positive]
+        st = stratum[p]
+        acc = out_by.setdefault(st, [[], [], [], []])
+        if not complex_:
+            acc[0].append(hk)
+            acc[1].append(np.stack(pos_cols, axis=1) if pos_cols else np.zeros((len(T), 0), np.int64))
+            acc[2].append(np.stack(neg_cols, axis=1) if neg_cols else np.zeros((len(T), 0), np.int64))
+            continue
+        inv = {v: c for v, c in cols.items()}
+        body = ("and", tuple(complex_))
+        P = np.stack(pos_cols, axis=1) if pos_cols else np.zeros((len(T), 0), np.int64)
+        N = np.stack(neg_cols, axis=1) if neg_cols else np.zeros((len(T), 0), np.int64)
+        heads, ps, ns = [], [], []
+        for i, row in enumerate(T.tolist()):
+            env = {v: row[c] for v, c in inv.items()}
+            try:
+                g = inst.ground(body, env)
+            except _Unsupported as exc:
+                raise PDDLError(f"(:derived ({r.pred} ...)): unsupported {exc.args[0]}",
+                                file=dom.path, line=r.line) from None
+            if g is False:
+                continue
+            conj = dnf(g, DNF_CAP)
+            if conj is None:
+                acc[3].append((int(hk[i]), ("and", tuple([("l", int(k), True) for k in P[i]]
+                                                          + [("l", int(k), False) for k in N[i]]
+                                                          + [g]))))
+                continue
+            for cp, cn in conj:
+                heads.append(int(hk[i]))
+                ps.append(P[i].tolist() + cp)
+                ns.append(N[i].tolist() + cn)
+        if heads:
+            acc[0].append(np.array(heads, np.int64))
+            acc[1].append(_ragged(ps))
+            acc[2].append(_ragged(ns))
+    out = []
+    for st in sorted(out_by):
+        h, P, N, other = out_by[st]
+        head = np.concatenate(h) if h else np.zeros(0, np.int64)
+        out.append((st, head, _hcat(P, len(head)), _hcat(N, len(head)), other))
+    return out
+
+
+def _ragged(rows: list[list[int]]) -> np.ndarray:
+    w = max((len(r) for r in rows), default=0)
+    m = np.full((len(rows), w), -1, dtype=np.int64)
+    for i, r in enumerate(rows):
+        m[i, :len(r)] = r
+    return m
+
+
+def _hcat(mats: list[np.ndarray], n: int) -> np.ndarray:
+    """Stack (k_i, w_i) key matrices to (n, max w) with -1 padding."""
+    w = max((m.shape[1] for m in mats), default=0)
+    out = np.full((n, max(w, 1)), -1, dtype=np.int64)
+    r = 0
+    for m in mats:
+        out[r:r + len(m), :m.shape[1]] = m
+        r += len(m)
+    return out
+
+
+def _eval_num(node, T: np.ndarray, pidx, oid, num_vals, radix: int) -> np.ndarray:
     """A cost expression over the rows of a ground argument table."""
     K = len(T)
+    rec = lambda n: _eval_num(n, T, pidx, oid, num_vals, radix)  # noqa: E731
     if node.is_int_constant() or node.is_real_constant():
         return np.full(K, float(node.constant_value()))
     if node.is_plus():
-        return sum((_eval_num(a, T, pidx, oid, num_vals) for a in node.args), np.zeros(K))
+        return sum((rec(a) for a in node.args), np.zeros(K))
     if node.is_times():
         out = np.ones(K)
         for a in node.args:
-            out = out * _eval_num(a, T, pidx, oid, num_vals)
+            out = out * rec(a)
         return out
     if node.is_minus():
-        return _eval_num(node.arg(0), T, pidx, oid, num_vals) - _eval_num(node.arg(1), T, pidx, oid, num_vals)
+        return rec(node.arg(0)) - rec(node.arg(1))
     if node.is_fluent_exp() and node.fluent().name in num_vals:
         table = num_vals[node.fluent().name]
         cols = []
@@ -481,11 +1015,26 @@ def _eval_num(node, T: np.ndarray, pidx, oid, num_vals) -> np.ndarray:
                 cols.append(np.full(K, oid[a.object().name]))
             else:
                 raise _Unsupported(f"'{node}'")
-        out = np.empty(K)
-        for r in range(K):
-            tup = tuple(int(c[r]) for c in cols)
-            if tup not in table:
-                raise _Unsupported(f"'{node}': no initial value for some arguments")
-            out[r] = table[tup]
-        return out
+        if not cols:
+            if () not in table:
+                raise _Unsupported(f"'{node}': no initial value")
+            return np.full(K, table[()])
+        tk = np.array([_tuple_key(t, radix) for t in table], dtype=np.int64)
+        tv = np.array(list(table.values()), dtype=float)
+        order = np.argsort(tk)
+        tk, tv = tk[order], tv[order]
+        q = _row_keys(np.stack(cols, axis=1), radix)
+        pos = np.searchsorted(tk, q)
+        pos[pos >= len(tk)] = 0
+        ok = tk[pos] == q if len(tk) else np.zeros(K, dtype=bool)
+        if not ok.all():
+            raise _Unsupported(f"'{node}': no initial value for some arguments")
+        return tv[pos]
     raise _Unsupported(f"'{node}'")
+
+
+def _tuple_key(t: tuple[int, ...], radix: int) -> int:
+    k = 0
+    for a in t:
+        k = k * radix + a
+    return k

@@ -33,18 +33,20 @@ class _Relaxed:
     starts: np.ndarray  # first pair of each achieved atom
     atoms: np.ndarray  # the achieved atoms (one per group)
     goal: np.ndarray  # positive goal atoms
+    owner: np.ndarray  # real ground action of each relaxed action (-1: a derived rule)
 
 
 def _relaxed(task: Task) -> _Relaxed:
     r = task.cache.get("relaxed")
     if not isinstance(r, _Relaxed):
         g = task.grounding
-        owner = np.repeat(np.arange(g.num_actions), np.diff(g.add_ptr))
-        order = np.argsort(g.add_idx, kind="stable")
-        atoms_sorted = g.add_idx[order]
+        pre, cost, add_ptr, add_idx, real = task.relaxed_arrays()
+        owner = np.repeat(np.arange(len(cost)), np.diff(add_ptr))
+        order = np.argsort(add_idx, kind="stable")
+        atoms_sorted = add_idx[order]
         starts = np.flatnonzero(np.r_[True, atoms_sorted[1:] != atoms_sorted[:-1]]) if len(order) else np.zeros(0, np.int64)
-        r = _Relaxed(g.pre_pos, g.cost, owner[order], starts, atoms_sorted[starts],
-                     np.asarray(g.goal_pos, dtype=np.int64))
+        r = _Relaxed(pre, cost, owner[order], starts, atoms_sorted[starts],
+                     np.asarray(g.goal_pos, dtype=np.int64), real)
         task.cache["relaxed"] = r
     return r
 
@@ -104,6 +106,20 @@ def h_max(task: Task, state: State) -> float:
 def relaxed_plan(task: Task, state: State) -> list[int] | None:
     """A relaxed plan (ground action indices, supporters before their users) or None
     when the goal is relaxed-unreachable."""
+    ids = _relaxed_plan(task, state)
+    if ids is None:
+        return None
+    R = _relaxed(task)
+    out: dict[int, None] = {}
+    for x in ids:
+        a = int(R.owner[x])
+        if a >= 0:
+            out.setdefault(a, None)
+    return list(out)
+
+
+def _relaxed_plan(task: Task, state: State) -> list[int] | None:
+    """The relaxed plan over the relaxed actions (pseudo-actions included)."""
     R = _relaxed(task)
     c, ac = _fixpoint(task, state, use_max=False)
     if not np.isfinite(c[R.goal]).all():
@@ -143,7 +159,7 @@ def h_ff(task: Task, state: State) -> float:
     t = _trivial(task, state)
     if t is not None:
         return t
-    plan = relaxed_plan(task, state)
+    plan = _relaxed_plan(task, state)
     if plan is None:
         return INF
-    return float(task.grounding.cost[plan].sum()) if plan else 0.0
+    return float(_relaxed(task).cost[plan].sum()) if plan else 0.0

@@ -15,7 +15,8 @@ domain, and ``:types`` without ``:typing``.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from typing import Any
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from hybrid.errors import PDDLError
@@ -188,7 +189,7 @@ def _check_header(src: SourceText, kind: str) -> str:
     return m.group(2)
 
 
-def _check_consistency(dom: SourceText, prob: SourceText) -> None:
+def _check_consistency(dom: SourceText, prob: SourceText, warnings: list[str]) -> None:
     _check_parens(dom, _DOMAIN_SECTIONS)
     _check_parens(prob, _PROBLEM_SECTIONS)
     dname = _check_header(dom, "domain")
@@ -206,8 +207,9 @@ def _check_consistency(dom: SourceText, prob: SourceText) -> None:
     flags = set(req.group(1).lower().split()) if req else set()
     types = dom.find(r"\(\s*:types\b")
     if types is not None and not flags & {":typing", ":adl"}:
-        raise _error(dom, "the domain declares (:types ...) but ':typing' is not in its "
-                     ":requirements", types)
+        # IPC-2000's elevator-strips and others: Fast Downward accepts it, so do we
+        warnings.append(_warning(dom, "the domain declares (:types ...) but ':typing' is not "
+                                 "in its :requirements; read as if it were", types))
 
 
 def _is_parse_exception(exc: Exception) -> bool:
@@ -286,22 +288,194 @@ def _domain_fails(domain_text: str) -> bool:
 
 def make_reader():
     """A unified-planning PDDLReader, banners silenced. The first one in a process
-    costs seconds (environment and engine discovery); later ones are cheap."""
+    costs seconds (environment and engine discovery); later ones are cheap.
+
+    ``error_used_name = False``: a type and an object or predicate may share a name
+    (``robot - robot``), as Fast Downward allows; :func:`read_problem` warns."""
     from unified_planning.io import PDDLReader
     from unified_planning.shortcuts import get_environment
 
-    get_environment().credits_stream = None
+    env = get_environment()
+    env.credits_stream = None
+    env.error_used_name = False
     return PDDLReader()
 
 
-def read_problem(domain: str | Path, problem: str | Path, reader=None):
-    """Parse with unified-planning's PDDLReader; return (up Problem, domain text, problem text)."""
+@dataclass
+class ReadInfo:
+    """What :func:`read_problem` found beside unified-planning's Problem."""
+
+    warnings: list[str] = field(default_factory=list)
+    derived: list[Any] = field(default_factory=list)  # hybrid.symbolic.sexpr.DerivedRule
+    derived_preds: set[str] = field(default_factory=set)
+    lowercased: bool = False
+
+
+def _warning(src: SourceText, msg: str, loc: tuple[int, int] | None) -> str:
+    return f"warning: {_error(src, msg, loc)}"
+
+
+# numeric and temporal features: refused by name, at their place in the file
+_DOMAIN_FEATURES = [
+    (r"\(\s*:durative-action\b", "durative actions (:durative-actions)"),
+    (r"\(\s*:process\b", "processes (PDDL+)"),
+    (r"\(\s*:event\b", "events (PDDL+)"),
+    (r"\(\s*:constraints\b", "state-trajectory constraints (:constraints)"),
+    (r"\(\s*(?:<=|>=|<|>)\s", "numeric conditions (:numeric-fluents)"),
+    (r"\(\s*(?:decrease|assign|scale-up|scale-down)\s", "numeric effects (:numeric-fluents)"),
+    (r"\(\s*preference\s", "preferences (:preferences)"),
+]
+_PROBLEM_FEATURES = [
+    (r"\(\s*at\s+[\d.]+\s", "timed initial literals (:timed-initial-literals)"),
+    (r"\(\s*:constraints\b", "state-trajectory constraints (:constraints)"),
+    (r"\(\s*(?:<=|>=|<|>)\s", "numeric conditions (:numeric-fluents)"),
+    (r"\(\s*preference\s", "preferences (:preferences)"),
+]
+
+
+def _refuse_features(dom: SourceText, prob: SourceText) -> None:
+    for src, table in ((dom, _DOMAIN_FEATURES), (prob, _PROBLEM_FEATURES)):
+        for pat, what in table:
+            loc = src.find(pat)
+            if loc is not None:
+                raise _error(src, f"unsupported PDDL feature: {what}; hybrid reads classical "
+                             "PDDL (STRIPS, ADL, derived predicates, action costs)", loc)
+    for m in re.finditer(r"\(\s*increase\s+\(\s*([^\s()]+)", dom.code):
+        if m.group(1).lower() != "total-cost":
+            raise _error(dom, f"unsupported PDDL feature: numeric effect on '{m.group(1)}' "
+                         "(:numeric-fluents); only (increase (total-cost) ...) is read, as "
+                         "action costs", dom.position(m.start()))
+    m = re.search(r"\(\s*:metric\s+(\S+)\s*(.*?)\)\s*\)", prob.code, re.IGNORECASE | re.DOTALL)
+    if m is not None:
+        sense, expr = m.group(1).lower(), re.sub(r"\s+", "", m.group(2).lower())
+        if sense == "maximize":
+            raise _error(prob, "(:metric maximize ...) is not supported: hybrid minimizes "
+                         "action costs, write (:metric minimize (total-cost))",
+                         prob.position(m.start()))
+        if expr not in ("(total-cost", "(total-time", "total-cost", "total-time"):
+            raise _error(prob, f"unsupported metric '(:metric {sense} {m.group(2).strip()})'; "
+                         "only (:metric minimize (total-cost)) is read", prob.position(m.start()))
+
+
+_NAME_TOKEN = re.compile(r"(?<![\w\-?])[?:]?[A-Za-z][\w\-]*")
+
+
+def _case_variants(srcs: list[SourceText]) -> list[tuple[SourceText, str, str, tuple[int, int]]]:
+    """Names written in two cases (``Ball`` and ``ball``): one entry per name."""
+    first: dict[str, str] = {}
+    out = []
+    seen: set[str] = set()
+    for src in srcs:
+        for m in _NAME_TOKEN.finditer(src.code):
+            tok = m.group(0)
+            low = tok.lower()
+            if low in _KEYWORDS or tok[0] == ":":
+                continue
+            f = first.setdefault(low, tok)
+            if f != tok and low not in seen:
+                seen.add(low)
+                out.append((src, f, tok, src.position(m.start())))
+    return out
+
+
+_KEYWORDS = {"and", "or", "not", "imply", "exists", "forall", "when", "define", "domain",
+             "problem", "either", "increase", "minimize", "maximize", "object", "number"}
+_LOWER = str.maketrans("ABCDEFGHIJKLMNOPQRSTUVWXYZ", "abcdefghijklmnopqrstuvwxyz")
+
+
+def _section_names(code: str, section: str) -> list[tuple[str, int]]:
+    """Names declared in a flat section ((:types ...), (:objects ...)), '- type' excluded."""
+    m = re.search(r"\(\s*:" + section + r"\b([^()]*)\)", code, re.IGNORECASE)
+    if not m:
+        return []
+    out = []
+    toks = list(re.finditer(r"[^\s()]+", m.group(1)))
+    for i, t in enumerate(toks):
+        if t.group(0) == "-" or (i and toks[i - 1].group(0) == "-"):
+            continue
+        out.append((t.group(0).lower(), m.start(1) + t.start()))
+    return out
+
+
+def _name_clashes(dom: SourceText, prob: SourceText) -> list[str]:
+    types = {n for n, _ in _section_names(dom.code, "types")}
+    out = []
+    for src, sec in ((dom, "constants"), (prob, "objects")):
+        for n, off in _section_names(src.code, sec):
+            if n in types:
+                out.append(_warning(src, f"'{n}' names both a type and an object; read as two "
+                                    "different things", src.position(off)))
+    pm = re.search(r"\(\s*:predicates\b", dom.code, re.IGNORECASE)
+    if pm:
+        for m in re.finditer(r"\(\s*([^\s()?]+)", dom.code[pm.end():pm.end() + _span(dom.code, pm.start())]):
+            n = m.group(1).lower()
+            if n in types:
+                out.append(_warning(dom, f"'{n}' names both a type and a predicate; read as two "
+                                    "different things", dom.position(pm.end() + m.start(1))))
+    return out
+
+
+def _span(code: str, start: int) -> int:
+    """Length of the s-expression opening at ``start``."""
+    depth = 0
+    for i in range(start, len(code)):
+        c = code[i]
+        if c == "(":
+            depth += 1
+        elif c == ")":
+            depth -= 1
+            if depth == 0:
+                return i + 1 - start
+    return len(code) - start
+
+
+def _blank(code: str, lo: int, hi: int) -> str:
+    return code[:lo] + re.sub(r"[^\n]", " ", code[lo:hi]) + code[hi:]
+
+
+def read_problem(domain: str | Path, problem: str | Path, reader=None,
+                 info: ReadInfo | None = None):
+    """Parse with unified-planning's PDDLReader; return (up Problem, domain text, problem text).
+
+    What unified-planning cannot read is handled around it: ``(:derived ...)``
+    sections are cut out of the text it sees (same offsets) and parsed by
+    :mod:`hybrid.symbolic.sexpr` into ``info.derived``; names written in two
+    cases are lower-cased; lenient inputs are accepted with a line in
+    ``info.warnings`` each."""
+    info = info if info is not None else ReadInfo()
     dom = SourceText.read(domain, "domain")
     prob = SourceText.read(problem, "problem")
-    _check_consistency(dom, prob)
+    _check_consistency(dom, prob, info.warnings)
+    _refuse_features(dom, prob)
+    dcode, pcode = dom.code, prob.code
+    variants = _case_variants([dom, prob])
+    if variants:
+        info.lowercased = True
+        src, a, b, loc = variants[0]
+        more = f" and {len(variants) - 1} more names" if len(variants) > 1 else ""
+        info.warnings.append(_warning(src, f"'{b}' and '{a}'{more} differ only in case; PDDL "
+                                      "names are case-insensitive, read as one name each", loc))
+        dcode, pcode = dcode.translate(_LOWER), pcode.translate(_LOWER)
+    info.warnings.extend(_name_clashes(dom, prob))
+    if re.search(r"\(\s*:derived\b", dcode, re.IGNORECASE):
+        from hybrid.symbolic.sexpr import parse_derived
+
+        for m in list(re.finditer(r"\(\s*:derived\b", dcode, re.IGNORECASE)):
+            n = _span(dcode, m.start())
+            info.derived.append(parse_derived(dom, dcode, m.start(), m.start() + n))
+        for m in reversed(list(re.finditer(r"\(\s*:derived\b", dcode, re.IGNORECASE))):
+            dcode = _blank(dcode, m.start(), m.start() + _span(dcode, m.start()))
+        info.derived_preds = {r.pred for r in info.derived}
+        # unified-planning 1.3 does not know the requirement flag either
+        dcode = re.sub(r":derived-predicates\b", lambda m: " " * len(m.group(0)), dcode,
+                       flags=re.IGNORECASE)
     reader = reader or make_reader()
+    import warnings as _pywarnings
+
     try:
-        up_problem = reader.parse_problem_string(dom.text, prob.text)
+        with _pywarnings.catch_warnings():  # our own warning lines, not unified-planning's
+            _pywarnings.simplefilter("ignore")
+            up_problem = reader.parse_problem_string(dcode, pcode)
     except Exception as exc:  # noqa: BLE001 - the boundary: anything the reader raises
-        raise _translate(exc, dom, prob, _domain_fails(dom.text)) from None
+        raise _translate(exc, dom, prob, _domain_fails(dcode)) from None
     return up_problem, dom, prob

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hybrid.symbolic.adl import holds
 from hybrid.symbolic.extension import Extension
 from hybrid.symbolic.grounding import Grounding
 from hybrid.symbolic.kinematics import KinematicStructure
@@ -61,7 +62,20 @@ class Task:
         F = g.num_atoms
         self._F = F
         self._nbytes = (F + 2 + 7) // 8
-        self.init: State = self._to_state(g.init)
+        self.warnings: list[str] = []
+        # ADL / derived predicates: the general successor (the STRIPS bitset path otherwise)
+        self._has_derived = bool(len(g.derived))
+        self._cond = g.cond_effects
+        self._pre_formula = g.pre_formula
+        self._needs_formula = np.zeros(g.num_actions + 1, dtype=bool)
+        if g.pre_formula:
+            self._needs_formula[np.fromiter(g.pre_formula, dtype=np.int64)] = True
+        init = g.init
+        if self._has_derived:
+            init = np.concatenate([g.init, [True, False]])
+            self._close(init)
+            init = init[:F]
+        self.init: State = self._to_state(init)
         self.has_goal: bool = g.has_goal
         self._goal_pos = self._mask(g.goal_pos)
         self._goal_neg = self._mask(g.goal_neg)
@@ -204,7 +218,104 @@ class Task:
         """All goal literals hold (True everywhere when the problem has no goal)."""
         if self._g.goal_false:
             return False
-        return (state & self._goal_pos) == self._goal_pos and not (state & self._goal_neg)
+        if not ((state & self._goal_pos) == self._goal_pos and not (state & self._goal_neg)):
+            return False
+        return self._g.goal_formula is None or holds(self._g.goal_formula, self.bits(state))
+
+    @property
+    def features(self) -> tuple[str, ...]:
+        """What beyond typed STRIPS the task uses ("conditional effects", ...)."""
+        return self._g.features
+
+    # ------------------------------------------------------------------ ADL
+    def _close(self, b: np.ndarray) -> None:
+        """The derived atoms of a bool state array, in place: stratum by stratum, the
+        least fixpoint of the ground rules (each round one vectorized pass)."""
+        g = self._g
+        b[g.derived_atoms] = False
+        for L in g.derived:
+            while True:
+                ok = ~b[L.head]
+                if L.pos.shape[1]:
+                    ok &= _and_reduce(b[L.pos], axis=1)
+                if L.neg.shape[1]:
+                    ok &= ~_or_reduce(b[L.neg], axis=1)
+                new = L.head[ok]
+                if L.other:
+                    extra = [h for h, f in L.other if not b[h] and holds(f, b)]
+                    if extra:
+                        new = np.concatenate([new, np.array(extra, dtype=np.int64)])
+                if not len(new):
+                    break
+                b[new] = True
+
+    def _apply_bits(self, b: np.ndarray, a: int) -> np.ndarray:
+        """The successor of a bool state array (a new array): conditional effects are
+        evaluated in ``b``, deletes before adds, then the derived atoms."""
+        g = self._g
+        nb = b.copy()
+        fired = []
+        for c in self._cond.get(a, ()):
+            if b[c.pos].all() and not b[c.neg].any() and (c.rest is None or holds(c.rest, b)):
+                fired.append(c)
+        nb[g.del_idx[g.del_ptr[a]:g.del_ptr[a + 1]]] = False
+        for c in fired:
+            nb[c.dele] = False
+        nb[g.add_idx[g.add_ptr[a]:g.add_ptr[a + 1]]] = True
+        for c in fired:
+            nb[c.add] = True
+        if self._has_derived:
+            self._close(nb)
+        return nb
+
+    def relaxed_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The delete relaxation as (pre (A', w), cost, add_ptr, add_idx, owner).
+
+        For STRIPS these are the grounding's arrays and owner is the identity; a
+        conditional effect adds a pseudo-action (the action's preconditions and
+        the effect's positive condition, its adds, the action's cost) and a
+        derived rule one of cost 0 (owner -1). Negative and residual conditions
+        are ignored, as negative preconditions are."""
+        r = self.cache.get("relaxed_arrays")
+        if r is not None:
+            return r  # type: ignore[return-value]
+        g, F = self._g, self._F
+        A = g.num_actions
+        if not self._cond and not self._has_derived:
+            r = (g.pre_pos, g.cost, g.add_ptr, g.add_idx, np.arange(A, dtype=np.int64))
+            self.cache["relaxed_arrays"] = r
+            return r
+        pres: list[np.ndarray] = []
+        adds: list[np.ndarray] = []
+        costs: list[float] = []
+        owners: list[int] = []
+        for a, lst in self._cond.items():
+            base = g.pre_pos[a][g.pre_pos[a] < F]
+            for c in lst:
+                if len(c.add):
+                    pres.append(np.union1d(base, c.pos))
+                    adds.append(c.add)
+                    costs.append(float(g.cost[a]))
+                    owners.append(a)
+        for L in g.derived:
+            for i in range(len(L.head)):
+                p = L.pos[i]
+                pres.append(p[p < F])
+                adds.append(L.head[i:i + 1])
+                costs.append(0.0)
+                owners.append(-1)
+        w = max([g.pre_pos.shape[1]] + [len(p) for p in pres])
+        P = np.full((A + len(pres), w), F, dtype=np.int64)
+        P[:A, :g.pre_pos.shape[1]] = g.pre_pos
+        for i, p in enumerate(pres):
+            P[A + i, :len(p)] = p
+        counts = np.r_[np.diff(g.add_ptr), [len(x) for x in adds]].astype(np.int64)
+        ptr = np.zeros(len(counts) + 1, dtype=np.int64)
+        ptr[1:] = np.cumsum(counts)
+        idx = np.concatenate([g.add_idx, *adds]).astype(np.int64) if adds else g.add_idx
+        r = (P, np.r_[g.cost, costs], ptr, idx, np.r_[np.arange(A), owners].astype(np.int64))
+        self.cache["relaxed_arrays"] = r
+        return r
 
     def _build_trigger_index(self) -> None:
         """File each action under its positive precondition shared by the fewest actions.
@@ -260,7 +371,15 @@ class Task:
             ok &= ~b[self._pn0[cand]]
         else:
             ok &= ~_or_reduce(b[self._pn[cand]], axis=1)
-        return cand[ok]
+        out = cand[ok]
+        if self._pre_formula:
+            nf = self._needs_formula[out]
+            if nf.any():
+                pf = self._pre_formula
+                keep = ~nf
+                keep[nf] = [holds(pf[int(a)], b) for a in out[nf].tolist()]
+                out = out[keep]
+        return out
 
     def applicable(self, state: State) -> Sequence[int]:
         """Indices of the ground actions applicable in ``state``, ascending."""
@@ -271,7 +390,10 @@ class Task:
     def is_applicable(self, state: State, a: int) -> bool:
         b = self.bits(state)
         g = self._g
-        return bool(b[g.pre_pos[a]].all() and not b[g.pre_neg[a]].any())
+        ok = bool(b[g.pre_pos[a]].all() and not b[g.pre_neg[a]].any())
+        if ok and a in self._pre_formula:
+            ok = holds(self._pre_formula[a], b)
+        return ok
 
     def _effect_masks(self, a: int) -> tuple[int, int]:
         m = self._masks.get(a)
@@ -288,7 +410,10 @@ class Task:
     def successor(self, state: State, a: int) -> State:
         """The state after ``a`` (delete effects first, then add effects, as in PDDL).
         Does not check applicability (see :meth:`is_applicable`)."""
-        add, keep = self._effect_masks(int(a))
+        a = int(a)
+        if self._has_derived or a in self._cond:
+            return self._to_state(self._apply_bits(self.bits(state), a))
+        add, keep = self._effect_masks(a)
         return (state & keep) | add
 
     def rollout(self, rng: np.random.Generator, max_steps: int, state: State | None = None,
@@ -311,6 +436,10 @@ class Task:
                 dead = True
                 break
             a = int(app[int(u[i] * len(app))])
+            if self._has_derived or a in self._cond:
+                b = self._apply_bits(b, a)
+                taken.append(a)
+                continue
             b[didx[dptr[a]:dptr[a + 1]]] = False
             b[aidx[aptr[a]:aptr[a + 1]]] = True
             taken.append(a)

@@ -56,8 +56,6 @@ CASES = [
      ["b9"]),
     ("problem-for-another-domain", "problem", "(:domain blocksworld)", "(:domain tower)",
      "(:domain tower)", ["tower", "blocksworld"]),
-    ("types-without-typing", "domain", "(:requirements :strips :typing", "(:requirements :strips",
-     "(:types", [":typing", ":types"]),
     ("misspelled-action-keyword", "domain", ":precondition (and (handempty) (clear ?x) (on ?x ?t))",
      ":precondtion (and (handempty) (clear ?x) (on ?x ?t))", ":precondtion",
      ["unknown keyword", ":precondtion"]),
@@ -67,8 +65,14 @@ CASES = [
      ["'b1'", "twice"]),
     ("missing-paren-goal", "problem", "(on b2 b3)))", "(on b2 b3))", "(define",
      ["missing ')'", "(:goal"]),
-    ("unsupported-disjunction", "domain", "(and (handempty) (clear ?x) (on ?x ?t))",
-     "(or (handempty) (clear ?x))", "(:action pick", ["pick", "unsupported"]),
+    ("durative-action", "domain", "(:action pick", "(:durative-action pick",
+     "(:durative-action pick", ["unsupported PDDL feature", "durative actions"]),
+    ("numeric-condition", "domain", "(and (handempty) (clear ?x) (on ?x ?t))",
+     "(and (handempty) (> (weight ?x) 2) (on ?x ?t))", "(> (weight", ["numeric conditions"]),
+    ("numeric-effect", "domain", "(not (clear ?y))))\n)", "(not (clear ?y)) (increase (load) 1)))\n)",
+     "(increase (load)", ["numeric effect", "'load'"]),
+    ("metric-maximize", "problem", "(:goal", "(:metric maximize (total-cost)) (:goal",
+     "(:metric maximize", ["maximize", "not supported"]),
 ]
 
 
