@@ -74,6 +74,32 @@ def _fixpoint(task: Task, state: State, use_max: bool) -> tuple[np.ndarray, np.n
     return c, ac
 
 
+def _formula(f, c: np.ndarray, use_max: bool) -> tuple[float, list[int]]:
+    """Relaxed cost of a ground formula (ADL goal) and the atoms it needs: a negative
+    literal is free, ``and`` sums (max), ``or`` takes its cheapest disjunct."""
+    k = f[0]
+    if k == "l":
+        return (float(c[f[1]]), [f[1]]) if f[2] else (0.0, [])
+    parts = [_formula(x, c, use_max) for x in f[1]]
+    if k == "or":
+        return min(parts, key=lambda t: t[0]) if parts else (INF, [])
+    atoms = [a for _, at in parts for a in at]
+    vals = [v for v, _ in parts]
+    return (max(vals, default=0.0) if use_max else float(sum(vals))), atoms
+
+
+def _goal_atoms(task: Task, c: np.ndarray, use_max: bool) -> np.ndarray:
+    """The positive goal atoms, with an ADL goal's cheapest way to hold under ``c``."""
+    goal = _relaxed(task).goal
+    gf = task.grounding.goal_formula
+    if gf is None:
+        return goal
+    v, atoms = _formula(gf, c, use_max)
+    if not np.isfinite(v):
+        return np.r_[goal, task.num_atoms + 1]  # slot F+1: cost inf (never reached)
+    return np.unique(np.r_[goal, np.array(atoms, dtype=np.int64)])
+
+
 def _trivial(task: Task, state: State) -> float | None:
     if not task.has_goal:
         return 0.0
@@ -90,7 +116,7 @@ def h_add(task: Task, state: State) -> float:
     if t is not None:
         return t
     c, _ = _fixpoint(task, state, use_max=False)
-    return float(c[_relaxed(task).goal].sum())
+    return float(c[_goal_atoms(task, c, False)].sum())
 
 
 def h_max(task: Task, state: State) -> float:
@@ -99,7 +125,7 @@ def h_max(task: Task, state: State) -> float:
     if t is not None:
         return t
     c, _ = _fixpoint(task, state, use_max=True)
-    goal = _relaxed(task).goal
+    goal = _goal_atoms(task, c, True)
     return float(c[goal].max()) if len(goal) else 0.0
 
 
@@ -122,7 +148,8 @@ def _relaxed_plan(task: Task, state: State) -> list[int] | None:
     """The relaxed plan over the relaxed actions (pseudo-actions included)."""
     R = _relaxed(task)
     c, ac = _fixpoint(task, state, use_max=False)
-    if not np.isfinite(c[R.goal]).all():
+    goal = _goal_atoms(task, c, False)
+    if not np.isfinite(c[goal]).all():
         return None
     F = task.num_atoms
     vals = ac[R.owners]
@@ -149,7 +176,7 @@ def _relaxed_plan(task: Task, state: State) -> list[int] | None:
             stack.append((q, True))
             stack.extend((int(x), False) for x in R.pre[a] if x < F and c[x] > 0.0)
 
-    for p in R.goal.tolist():
+    for p in goal.tolist():
         support(p)
     return list(chosen)
 
