@@ -286,14 +286,57 @@ def _domain_fails(domain_text: str) -> bool:
     return False
 
 
+def _defer_configspace() -> None:
+    """Start-up: unified-planning's Environment imports its engines, whose base class
+    imports ``ConfigSpace`` (and so ``scipy.stats``: about 1 s of CPU) only to name
+    the return type of ``Engine.get_configuration_space``. Until something else asks
+    for ConfigSpace, a stand-in module answers that one name with a function that
+    imports the real package when called; any other attribute, or a later import
+    after the real package is loaded, gets the real thing."""
+    import sys
+    import types
+
+    if "ConfigSpace" in sys.modules or "unified_planning.engines" in sys.modules:
+        return
+
+    def real():
+        stub = sys.modules.get("ConfigSpace")
+        if stub is not None and getattr(stub, "_hybrid_stand_in", False):
+            del sys.modules["ConfigSpace"]
+        import importlib
+
+        return importlib.import_module("ConfigSpace")
+
+    def ConfigurationSpace(*args, **kwargs):  # noqa: N802 - the name unified-planning imports
+        return real().ConfigurationSpace(*args, **kwargs)
+
+    class _StandIn(types.ModuleType):
+        _hybrid_stand_in = True
+
+        def __getattr__(self, name: str):
+            if name.startswith("__"):
+                raise AttributeError(name)
+            return getattr(real(), name)
+
+    mod = _StandIn("ConfigSpace")
+    mod.ConfigurationSpace = ConfigurationSpace  # type: ignore[attr-defined]
+    sys.modules["ConfigSpace"] = mod
+    try:
+        import unified_planning.engines  # noqa: F401 - binds the stand-in's name
+    finally:
+        if sys.modules.get("ConfigSpace") is mod:
+            del sys.modules["ConfigSpace"]  # the next 'import ConfigSpace' is the real one
+
+
 def make_reader():
     """A unified-planning PDDLReader, banners silenced. The first one in a process
     costs seconds (environment and engine discovery); later ones are cheap.
 
     ``error_used_name = False``: a type and an object or predicate may share a name
     (``robot - robot``), as Fast Downward allows; :func:`read_problem` warns."""
+    _defer_configspace()
+    from unified_planning.environment import get_environment  # not .shortcuts
     from unified_planning.io import PDDLReader
-    from unified_planning.shortcuts import get_environment
 
     env = get_environment()
     env.credits_stream = None
