@@ -105,12 +105,24 @@ class Solution:
         return to_jsonable(doc)
 
 
+_DISTRIBUTIONS = {"numpy": "numpy", "scipy": "scipy", "unified_planning": "unified-planning",
+                  "cvxpy": "cvxpy", "clarabel": "clarabel", "fcl": "python-fcl",
+                  "rerun": "rerun-sdk"}
+
+
 def versions() -> dict[str, str]:
+    """Versions of the packages results depend on, read from their installed metadata
+    (importing cvxpy or rerun only to ask costs seconds)."""
+    from importlib import metadata
+
     out = {"hybrid": __version__, "python": sys.version.split()[0], "platform": platform.platform()}
-    for mod in ("numpy", "scipy", "unified_planning", "cvxpy", "clarabel", "fcl", "rerun"):
-        try:
-            m = __import__(mod)
-            out[mod] = str(getattr(m, "__version__", "?"))
-        except Exception:  # pragma: no cover - optional at report time
-            out[mod] = "missing"
+    for mod, dist in _DISTRIBUTIONS.items():
+        m = sys.modules.get(mod)
+        v = getattr(m, "__version__", None) if m is not None else None
+        if v is None:
+            try:
+                v = metadata.version(dist)
+            except metadata.PackageNotFoundError:
+                v = "missing"
+        out[mod] = str(v)
     return out

@@ -88,7 +88,15 @@ def run(args: argparse.Namespace) -> int:
     goal = "none (no symbolic goal)" if not task.has_goal else (
         "satisfied initially" if task.is_goal(task.init) else "not satisfied initially")
     out.append(f"goal: {goal}")
-    out.append(f"action costs: {'from :action-costs' if g.has_costs else 'unit'}")
+    if g.has_costs:
+        c = g.cost
+        out.append(f"action costs: from :action-costs (total-cost): min {c.min():g}, "
+                   f"max {c.max():g}" if len(c) else "action costs: from :action-costs")
+    else:
+        out.append("action costs: unit")
+    out.append("features: " + (", ".join(task.features) or "typed STRIPS"))
+    if task.warnings:
+        out.append(f"warnings: {len(task.warnings)} (printed above)")
     del n_static
 
     ext = task.extension

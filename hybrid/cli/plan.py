@@ -114,6 +114,10 @@ def run(args: argparse.Namespace) -> int:
         logger.log_solution(solution)
         logger.close()
     doc = solution.to_json()
+    if not problem.geometric and doc["feasible"] and not interrupted:
+        doc["validation"] = _validate_plain(problem.task, solution.skeleton)
+        if doc["validation"]["valid"] is False:
+            doc["feasible"] = False
     if args.json:
         atomic_write_json(args.json, doc)
     if args.png:
@@ -124,6 +128,20 @@ def run(args: argparse.Namespace) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_OK if doc["feasible"] else EXIT_FAILED
+
+
+def _validate_plain(task, skeleton) -> dict:
+    """A plain-PDDL plan checked by unified-planning's sequential plan validator (an
+    implementation independent of our grounder), where unified-planning can
+    represent the problem: it has no derived predicates."""
+    validator = "unified-planning sequential_plan_validator"
+    if "derived predicates" in getattr(task, "features", ()):
+        return {"validator": None, "valid": None,
+                "reason": "not validated: unified-planning has no derived predicates"}
+    from hybrid.search.pddl import validate_plan
+
+    v = validate_plan(task, skeleton)
+    return {"validator": validator, "valid": bool(v.valid), "reason": v.reason}
 
 
 class _named:
@@ -165,6 +183,11 @@ def summary(doc: dict) -> str:
     why = s.get("no_plan_reason") or (
         "the search space is exhausted: no plan reaches the goal"
         if not plan and s.get("stop_reason") == "exhausted" else None)
+    val = doc.get("validation")
+    if val is not None:
+        lines.append(f"validation: {'VALID' if val['valid'] else 'INVALID'} "
+                     f"({val['validator']})" + (f": {val['reason']}" if val["reason"] else "")
+                     if val["validator"] else f"validation: {val['reason']}")
     lines.append("FEASIBLE" if doc["feasible"] else
                  "no feasible plan within budget" + (f" ({why})" if why else ""))
     return "\n".join(lines)

@@ -367,3 +367,76 @@ def test_derived_corpus_loads_and_walks(name):
         assert task.is_applicable(s, a)
         s = task.successor(s, a)
     assert s == r.state
+
+
+# ---------------------------------------------------------------- the command line
+def test_check_reports_costs_features_and_warnings(tmp_path, capsys):
+    from hybrid.cli import main
+
+    d, p = _write(tmp_path, COST_DOMAIN, IPC_COST_PROBLEM)
+    assert main(["check", str(d), str(p)]) == 0
+    out = capsys.readouterr().out
+    assert "action costs: from :action-costs (total-cost): min 0, max 10" in out
+    assert "features: action costs, negative preconditions" in out
+    d, p = _write(tmp_path, ROBOT_DOMAIN.format(typing=""), ROBOT_PROBLEM.format(robot="robot"))
+    assert main(["check", str(d), str(p)]) == 0
+    cap = capsys.readouterr()
+    assert "warnings: 2 (printed above)" in cap.out
+
+
+def test_plan_plain_pddl_is_validated(tmp_path, capsys):
+    import json
+
+    from hybrid.cli import main
+
+    d, p = _write(tmp_path, ADL_DOMAIN, ADL_PROBLEM)
+    out = tmp_path / "r.json"
+    assert main(["plan", str(d), str(p), "--json", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["validation"] == {"validator": "unified-planning sequential_plan_validator",
+                                 "valid": True, "reason": ""}
+    assert "validation: VALID (unified-planning sequential_plan_validator)" in capsys.readouterr().out
+
+
+def test_validation_catches_a_wrong_plan(tmp_path):
+    from hybrid.cli.plan import _validate_plain
+
+    task = load_task(*_write(tmp_path, ADL_DOMAIN, ADL_PROBLEM))
+    ok = [task.action_index(a) for a in ("(switch-all r1)", "(go r1 r2)", "(switch-all r2)")]
+    assert _validate_plain(task, ok)["valid"] is True
+    assert _validate_plain(task, ok[:2])["valid"] is False  # goal not reached
+    assert _validate_plain(task, [task.action_index("(go r1 r2)")])["valid"] is False  # dark r1
+
+
+def test_plan_with_derived_predicates_says_not_validated(tmp_path, capsys):
+    import json
+
+    from hybrid.cli import main
+
+    d, p = _write(tmp_path, DERIVED_DOMAIN, DERIVED_PROBLEM)
+    out = tmp_path / "r.json"
+    assert main(["plan", str(d), str(p), "--json", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["validation"]["valid"] is None and "derived" in doc["validation"]["reason"]
+    assert len(doc["plan"]) == 1 and doc["plan"][0].startswith("(link")
+
+
+def test_check_start_up_is_light():
+    """``hybrid check`` imports neither scipy (unified-planning's engines pull it in
+    through ConfigSpace) nor the geometry stack, and stays near 1 s of CPU."""
+    import resource
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom hybrid.cli import main\n"
+            "rc = main(['check', 'pddl/blocksworld/domain.pddl', 'pddl/blocksworld/blocks-4.pddl'])\n"
+            "heavy = [m for m in ('scipy', 'ConfigSpace', 'cvxpy', 'rerun', 'fcl', 'trimesh',"
+            " 'matplotlib') if m in sys.modules]\n"
+            "print('HEAVY', heavy, rc)\n")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
+                       timeout=120, check=False)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    assert "HEAVY [] 0" in r.stdout, r.stdout + r.stderr
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    assert cpu < 2.0, cpu  # measured 0.8-0.9 s; the bound leaves room for a loaded machine
