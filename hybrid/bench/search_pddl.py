@@ -1,22 +1,36 @@
 """Plain PDDL through our search layer, beside Fast Downward.
 
-For every blocksworld and hanoi problem of ``../shared/corpus/pddl``: each
-strategy's plan length and time (on the symbolic-only backend: goals terminal),
-whether unified-planning's ``sequential_plan_validator`` accepts the plan, and
-Fast Downward's plan length and time (``up-fast-downward``'s default
-``fast-downward`` engine, a satisficing LAMA-style configuration, through
-unified-planning; its time includes starting its process). ``time_s`` is our
-search alone; loading and grounding the task is ``load_s``.
+For every domain/problem pair under ``--corpus`` (default ``../shared/corpus/pddl``):
+what the problem uses (``features``), whether we read it (``parsed``; the error
+otherwise), and for each strategy whether it solved it, the plan's length and
+cost, whether unified-planning's ``sequential_plan_validator`` accepts it
+(``valid``; ``None`` where unified-planning cannot represent the problem:
+derived predicates) and our search time (``time_s``; loading and grounding is
+``load_s``). The reference, Fast Downward (``--reference fast-downward``, the
+default when ``up-fast-downward`` is installed), runs its own driver on the same
+files with ``--alias lama-first`` (a satisficing configuration; it reads ADL
+and derived predicates itself); its time is the process's wall time, start-up
+included. A summary row per strategy closes the table: problems solved, and on
+the problems both solve the median of our cost / Fast Downward's and of our
+time / Fast Downward's.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
 from typing import Any
 
-DESCRIPTION = "plain-PDDL corpus (blocksworld, hanoi): our strategies vs Fast Downward"
+DESCRIPTION = "plain-PDDL corpus: our strategies vs Fast Downward (length, cost, time)"
 
-COLUMNS = ["problem", "strategy", "plan_length", "time_s", "valid", "fd_plan_length", "fd_time_s",
+COLUMNS = ["domain", "problem", "features", "parsed", "strategy", "solved", "plan_length",
+           "plan_cost", "valid", "time_s", "fd_plan_length", "fd_plan_cost", "fd_time_s",
            "expanded", "stop", "load_s"]
 
 
@@ -30,7 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-limit", type=float, default=60.0,
                         help="seconds per problem and strategy (default 60)")
     parser.add_argument("--filter", default="", help="only problems whose name contains this")
-    parser.add_argument("--no-fd", action="store_true", help="skip Fast Downward")
+    parser.add_argument("--reference", choices=("fast-downward", "none"), default="fast-downward",
+                        help="planner run beside ours (default fast-downward, when installed)")
+    parser.add_argument("--no-fd", action="store_true", help="same as --reference none")
     parser.add_argument("--seed", type=int, default=0)
 
 
@@ -47,28 +63,82 @@ def _strategy_options(items: list[str], names: list[str]) -> dict[str, list[str]
     return out
 
 
-def _fast_downward(task: Any, time_limit: float) -> tuple[int | None, float | None]:
-    import time
-
-    from unified_planning.engines import PlanGenerationResultStatus as S
-    from unified_planning.shortcuts import OneshotPlanner
-
-    task.up_problem.environment.credits_stream = None
-    t0 = time.perf_counter()
+def fast_downward_driver() -> Path | None:
+    """The ``fast-downward.py`` driver that ``up-fast-downward`` ships, if installed."""
     try:
-        with OneshotPlanner(name="fast-downward") as planner:
-            res = planner.solve(task.up_problem, timeout=time_limit)
-    except Exception:  # FD missing or crashed: the row says '-' instead of aborting the table
-        return None, None
-    dt = time.perf_counter() - t0
-    if res.status in (S.SOLVED_SATISFICING, S.SOLVED_OPTIMALLY) and res.plan is not None:
-        return len(res.plan.actions), dt
-    return None, dt
+        import importlib.util
+
+        spec = importlib.util.find_spec("up_fast_downward")
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for loc in spec.submodule_search_locations:
+        p = Path(loc) / "downward" / "fast-downward.py"
+        if p.is_file():
+            return p
+    return None
+
+
+_COST_RE = re.compile(r";\s*cost\s*=\s*([\d.]+)")
+
+
+def fast_downward(domain: Path, problem: Path, time_limit: float
+                  ) -> tuple[list[str] | None, float | None, float | None]:
+    """(plan as action names, its cost, wall seconds) from Fast Downward's lama-first,
+    or (None, None, seconds) when it finds none, (None, None, None) when absent."""
+    driver = fast_downward_driver()
+    if driver is None:
+        return None, None, None
+    with tempfile.TemporaryDirectory(prefix="hybrid-fd-") as tmp:
+        plan_file = Path(tmp) / "plan"
+        t0 = time.perf_counter()
+        try:
+            subprocess.run([sys.executable, str(driver), "--alias", "lama-first",
+                            "--plan-file", str(plan_file), str(domain), str(problem)],
+                           cwd=tmp, capture_output=True, text=True, timeout=time_limit + 5,
+                           check=False)
+        except subprocess.TimeoutExpired:
+            return None, None, time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        if not plan_file.is_file():
+            return None, None, dt
+        lines = plan_file.read_text().splitlines()
+    plan = [ln.strip() for ln in lines if ln.strip().startswith("(")]
+    m = next((_COST_RE.search(ln) for ln in lines if _COST_RE.search(ln)), None)
+    return plan, (float(m.group(1)) if m else float(len(plan))), dt
+
+
+def _plan_cost(task: Any, names: list[str]) -> float | None:
+    try:
+        return float(sum(task.action_cost(task.action_index(n)) for n in names))
+    except KeyError:
+        return None
+
+
+def summary_rows(rows: list[dict]) -> list[dict]:
+    """One row per strategy: solved counts, median cost and time ratios vs the reference."""
+    out = []
+    for strat in dict.fromkeys(r["strategy"] for r in rows if r.get("strategy")):
+        rs = [r for r in rows if r.get("strategy") == strat]
+        both = [r for r in rs if r["solved"] and r.get("fd_plan_cost") is not None]
+        cost_r = [r["plan_cost"] / r["fd_plan_cost"] for r in both if r["fd_plan_cost"] > 0]
+        time_r = [r["time_s"] / r["fd_time_s"] for r in both if r.get("fd_time_s")]
+        out.append({
+            "domain": "summary", "problem": f"{len(rs)} problems", "strategy": strat,
+            "parsed": sum(bool(r["parsed"]) for r in rs),
+            "solved": sum(bool(r["solved"]) for r in rs),
+            "fd_plan_length": sum(r.get("fd_plan_length") is not None for r in rs),
+            "plan_cost": statistics.median(cost_r) if cost_r else None,
+            "time_s": statistics.median(time_r) if time_r else None,
+            "valid": sum(r["valid"] is True for r in rs),
+            "features": "solved: ours / fd in fd_plan_length; plan_cost, time_s: median "
+                        "ours/fd where both solve",
+        })
+    return out
 
 
 def run(args: argparse.Namespace) -> list[dict]:
-    from pathlib import Path
-
     from hybrid.errors import InputError
     from hybrid.lgp import SymbolicBackend
     from hybrid.search import Limits, SearchProblem, make_strategy
@@ -81,23 +151,43 @@ def run(args: argparse.Namespace) -> list[dict]:
     names = [s.strip() for s in args.strategies.split(",") if s.strip()]
     opts = _strategy_options(args.search_opt, names)
     strategies = {n: make_strategy(n, opts[n]) for n in names}  # bad names fail before any work
+    use_fd = args.reference == "fast-downward" and not args.no_fd
     rows: list[dict] = []
-    for cp in find_problems(root):
+    for cp in find_problems(root, families=("",)):
         if args.filter and args.filter not in cp.name:
             continue
-        task, _ = load_corpus_task(cp)
+        domain, problem = cp.name.rsplit("/", 1) if "/" in cp.name else ("", cp.name)
+        base = {"domain": domain, "problem": problem}
+        fd_plan, fd_cost, fd_t = fast_downward(cp.domain, cp.problem, args.time_limit) \
+            if use_fd else (None, None, None)
+        try:
+            task, _ = load_corpus_task(cp)
+        except InputError as exc:
+            for n in strategies:
+                rows.append(base | {"features": str(exc)[-80:], "parsed": False, "strategy": n,
+                                    "solved": False, "valid": None,
+                                    "fd_plan_length": None if fd_plan is None else len(fd_plan),
+                                    "fd_plan_cost": fd_cost, "fd_time_s": fd_t})
+            continue
         load_s = task.parse_time_s + task.ground_time_s
-        fd_len, fd_t = (None, None) if args.no_fd else _fast_downward(task, args.time_limit)
+        if fd_plan is not None and task.grounding.has_costs:
+            fd_cost = _plan_cost(task, fd_plan) if _plan_cost(task, fd_plan) is not None else fd_cost
         for n, strat in strategies.items():
-            problem = SearchProblem(task, SymbolicBackend(task),
-                                    Limits(time_limit=args.time_limit, seed=args.seed))
-            res = strat.search(problem)
-            valid = validate_plan(task, res.best_skeleton).valid if res.found else False
-            rows.append({
-                "problem": cp.name, "strategy": n,
-                "plan_length": len(res.best_skeleton) if res.found else None,
-                "time_s": res.time_s, "valid": valid,
-                "fd_plan_length": fd_len, "fd_time_s": fd_t,
+            sp = SearchProblem(task, SymbolicBackend(task),
+                               Limits(time_limit=args.time_limit, seed=args.seed))
+            res = strat.search(sp)
+            valid = None
+            if res.found and "derived predicates" not in task.features:
+                valid = validate_plan(task, res.best_skeleton).valid
+            skel = list(res.best_skeleton) if res.found else []
+            rows.append(base | {
+                "features": ", ".join(task.features) or "strips", "parsed": True,
+                "strategy": n, "solved": bool(res.found),
+                "plan_length": len(skel) if res.found else None,
+                "plan_cost": float(sum(task.action_cost(a) for a in skel)) if res.found else None,
+                "valid": valid, "time_s": res.time_s,
+                "fd_plan_length": None if fd_plan is None else len(fd_plan),
+                "fd_plan_cost": fd_cost, "fd_time_s": fd_t,
                 "expanded": res.expanded, "stop": res.stop_reason, "load_s": load_s,
             })
-    return rows
+    return rows + summary_rows(rows)

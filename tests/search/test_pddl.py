@@ -139,8 +139,11 @@ def test_bench_search_pddl_rows(tmp_path):
 
     mod = load("search-pddl")
     args = parse_args(mod, ["--corpus", str(CORPUS), "--filter", "tmkit/sussman", "--time-limit", "30"])
-    rows = mod.run(args)
+    all_rows = mod.run(args)
+    rows = [r for r in all_rows if r["domain"] != "summary"]
     assert [r["strategy"] for r in rows] == ["best-first", "beam"]
+    summary = [r for r in all_rows if r["domain"] == "summary"]
+    assert [(r["strategy"], r["solved"]) for r in summary] == [("best-first", 1), ("beam", 1)]
     for r in rows:
         assert set(mod.COLUMNS) <= set(r)
         assert r["valid"] and r["plan_length"] == 6  # the Sussman anomaly needs 6 moves
