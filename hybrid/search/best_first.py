@@ -59,6 +59,12 @@ class BestFirstOptions:
     lazy: bool = field(default=False, metadata={
         "help": "goal heuristics: compute h when a node is popped, not when generated "
                 "(children queue with their parent's h: far fewer h calls on wide tasks)"})
+    preferred: bool = field(default=True, metadata={
+        "help": "heuristic=ff, greedy: Fast Downward's lazy greedy search with preferred "
+                "operators (h_ff's helpful actions get their own queue, boosted on progress); "
+                "false: the plain open list"})
+    boost: int = field(default=1000, metadata={
+        "help": "preferred: pops from the preferred queue granted when h improves"})
     goals: int = field(default=1, metadata={
         "help": "plain PDDL: goal plans to collect before stopping"})
     prune_infeasible: bool = field(default=True, metadata={
@@ -70,6 +76,8 @@ class BestFirstOptions:
         if self.max_expansions < 1:
             raise InputError(f"max_expansions must be >= 1, got {self.max_expansions}",
                              field="max_expansions")
+        if self.boost < 0:
+            raise InputError(f"boost must be >= 0, got {self.boost}", field="boost")
         if self.goals < 1:
             raise InputError(f"goals must be >= 1, got {self.goals}", field="goals")
 
@@ -84,6 +92,12 @@ class BestFirst(Strategy):
         opts = self.options_dict() | {"heuristic": h}
         if h == "score":
             return ctx.result(self._by_score(ctx), opts)
+        if h == "ff" and self.options.greedy and self.options.preferred and self.options.goals == 1 \
+                and ctx.goal_terminal and hasattr(ctx.task, "relaxed_arrays"):
+            from hybrid.search.heuristics import make_ff_helpful
+
+            return ctx.result(self._lazy_preferred(ctx, make_ff_helpful(ctx.task)),
+                              opts | {"lazy": True})
         return ctx.result(self._by_heuristic(ctx, make_heuristic(h, ctx.task)), opts)
 
     # --- goal heuristic ------------------------------------------------------------
@@ -158,6 +172,83 @@ class BestFirst(Strategy):
             ctx.expanded += 1
             if observe:
                 ctx.emit(Expanded(node.skeleton, len(actions), ctx.expanded))
+        return STOP_EXHAUSTED
+
+    # --- lazy greedy with preferred operators (Fast Downward's lazy_greedy) ----------
+    def _lazy_preferred(self, ctx: SearchContext, hpref: Any) -> str:
+        """Deferred evaluation: a successor enters the open lists with its parent's h
+        and is generated and evaluated only when popped, so a wide node costs one h
+        call, not one per child. Successors by helpful actions also enter a second
+        queue; pops alternate between the queues, and each improvement of the best h
+        grants the preferred queue ``boost`` extra pops. Ties: first in, first out."""
+        o: BestFirstOptions = self.options
+        observe = bool(ctx.observers)
+        root = ctx.root()
+        if root.is_candidate:
+            ctx.evaluate_node(root)
+            return STOP_GOAL
+        h0, pref0 = hpref(root.state)
+        if math.isinf(h0):
+            if observe:
+                ctx.emit(Pruned((), "dead-end"))
+            return STOP_EXHAUSTED
+        root.priority = h0
+        seen: set[Any] = {root.state}
+        q_all: list[tuple[float, int, SearchNode, int]] = []
+        q_pref: list[tuple[float, int, SearchNode, int]] = []
+        counter = 0
+        best_h = h0
+        boost = 0
+        turn = 0
+
+        def expand(node: SearchNode, h: float, pref: frozenset[int]) -> None:
+            nonlocal counter
+            acts = node.actions
+            for i, a in enumerate(acts):
+                counter += 1
+                entry = (h, counter, node, i)
+                heapq.heappush(q_all, entry)
+                if a in pref:
+                    heapq.heappush(q_pref, entry)
+            ctx.expanded += 1
+            if observe:
+                ctx.emit(Expanded(node.skeleton, len(acts), ctx.expanded))
+
+        expand(root, h0, pref0)
+        while q_all or q_pref:
+            reason = ctx.budget_reason()
+            if reason:
+                return reason
+            if ctx.expanded >= o.max_expansions:
+                return STOP_EXPANSIONS
+            use_pref = bool(q_pref) and (boost > 0 or turn % 2 == 0 or not q_all)
+            turn += 1
+            if use_pref:
+                boost = max(boost - 1, 0)
+                _, _, parent, i = heapq.heappop(q_pref)
+            else:
+                _, _, parent, i = heapq.heappop(q_all)
+            a = parent.actions[i]
+            state = ctx.task.successor(parent.state, a)
+            if state in seen:
+                continue
+            seen.add(state)
+            child = SearchNode(ctx, state, parent, a, parent.g + ctx.action_cost(a))
+            ctx.generated += 1
+            ctx.iterations += 1
+            if child.is_candidate:
+                ctx.evaluate_node(child)
+                return STOP_GOAL
+            h, pref = hpref(state)
+            if math.isinf(h):
+                if observe:
+                    ctx.emit(Pruned(child.skeleton, "dead-end"))
+                continue
+            child.priority = h
+            if h < best_h:
+                best_h = h
+                boost += o.boost
+            expand(child, h, pref)
         return STOP_EXHAUSTED
 
     # --- level-1 score -------------------------------------------------------------

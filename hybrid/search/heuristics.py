@@ -29,3 +29,10 @@ def make_heuristic(name: str, task: Any) -> Callable[[Any], float]:
                          field="heuristic") from exc
     fn = hs.h_ff if name == "ff" else hs.h_add
     return lambda state: float(fn(task, state))
+
+
+def make_ff_helpful(task: Any) -> Callable[[Any], tuple[float, frozenset[int]]]:
+    """``state -> (h_ff, helpful actions)`` for searches with preferred operators."""
+    from hybrid.symbolic import heuristics as hs
+
+    return lambda state: hs.h_ff_helpful(task, state)

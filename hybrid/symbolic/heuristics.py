@@ -147,7 +147,12 @@ def relaxed_plan(task: Task, state: State) -> list[int] | None:
 def _relaxed_plan(task: Task, state: State) -> list[int] | None:
     """The relaxed plan over the relaxed actions (pseudo-actions included)."""
     R = _relaxed(task)
-    c, ac = _fixpoint(task, state, use_max=False)
+    c, _ = _fixpoint(task, state, use_max=False)
+    return _relaxed_plan_from(task, R, c)
+
+
+def _relaxed_plan_from(task: Task, R: _Relaxed, c: np.ndarray) -> list[int] | None:
+    ac = c[R.pre].sum(axis=1) + R.cost if len(R.pre) else np.zeros(0)
     goal = _goal_atoms(task, c, False)
     if not np.isfinite(c[goal]).all():
         return None
@@ -190,3 +195,23 @@ def h_ff(task: Task, state: State) -> float:
     if plan is None:
         return INF
     return float(_relaxed(task).cost[plan].sum()) if plan else 0.0
+
+
+def h_ff_helpful(task: Task, state: State) -> tuple[float, frozenset[int]]:
+    """h_ff and the helpful actions (preferred operators): the relaxed plan's actions
+    that are applicable in ``state`` (all their relaxed preconditions cost 0), as
+    Fast Downward's ``ff`` heuristic marks them."""
+    t = _trivial(task, state)
+    if t is not None:
+        return t, frozenset()
+    R = _relaxed(task)
+    c, _ = _fixpoint(task, state, use_max=False)
+    ids = _relaxed_plan_from(task, R, c)
+    if ids is None:
+        return INF, frozenset()
+    if not ids:
+        return 0.0, frozenset()
+    arr = np.asarray(ids, dtype=np.int64)
+    now = (c[R.pre[arr]] == 0.0).all(axis=1)
+    owners = R.owner[arr[now]]
+    return float(R.cost[arr].sum()), frozenset(int(a) for a in owners[owners >= 0])
