@@ -63,6 +63,9 @@ class BestFirstOptions:
         "help": "heuristic=ff, greedy: Fast Downward's lazy greedy search with preferred "
                 "operators (h_ff's helpful actions get their own queue, boosted on progress); "
                 "false: the plain open list"})
+    landmarks: bool = field(default=False, metadata={
+        "help": "preferred: add LAMA's landmark-count heuristic (its own open lists and "
+                "preferred operators) beside h_ff"})
     boost: int = field(default=1000, metadata={
         "help": "preferred: pops from the preferred queue granted when h improves"})
     goals: int = field(default=1, metadata={
@@ -96,7 +99,12 @@ class BestFirst(Strategy):
                 and ctx.goal_terminal and hasattr(ctx.task, "relaxed_arrays"):
             from hybrid.search.heuristics import make_ff_helpful
 
-            return ctx.result(self._lazy_preferred(ctx, make_ff_helpful(ctx.task)),
+            lmc = None
+            if self.options.landmarks:
+                from hybrid.symbolic.landmarks import LandmarkCount
+
+                lmc = LandmarkCount(ctx.task)
+            return ctx.result(self._lazy_preferred(ctx, make_ff_helpful(ctx.task), lmc),
                               opts | {"lazy": True})
         return ctx.result(self._by_heuristic(ctx, make_heuristic(h, ctx.task)), opts)
 
@@ -175,61 +183,95 @@ class BestFirst(Strategy):
         return STOP_EXHAUSTED
 
     # --- lazy greedy with preferred operators (Fast Downward's lazy_greedy) ----------
-    def _lazy_preferred(self, ctx: SearchContext, hpref: Any) -> str:
+    def _lazy_preferred(self, ctx: SearchContext, hpref: Any, lmc: Any = None) -> str:
         """Deferred evaluation: a successor enters the open lists with its parent's h
         and is generated and evaluated only when popped, so a wide node costs one h
-        call, not one per child. Successors by helpful actions also enter a second
-        queue; pops alternate between the queues, and each improvement of the best h
-        grants the preferred queue ``boost`` extra pops. Ties: first in, first out."""
+        call, not one per child. Successors by preferred operators (h_ff's helpful
+        actions; with ``lmc``, also those adding a landmark that is due) also enter
+        a preferred-only list per heuristic. Lists are chosen as Fast Downward's
+        alternation does (the least used first), and each improvement of a
+        heuristic's best value grants the preferred lists ``boost`` pops. With
+        ``lmc`` (landmarks) this is LAMA's first iteration: lists for h_ff and
+        lmcount. Ties: first in, first out."""
+        import numpy as np
+
         o: BestFirstOptions = self.options
         observe = bool(ctx.observers)
+        task = ctx.task
         root = ctx.root()
         if root.is_candidate:
             ctx.evaluate_node(root)
             return STOP_GOAL
-        h0, pref0 = hpref(root.state)
-        if math.isinf(h0):
-            if observe:
-                ctx.emit(Pruned((), "dead-end"))
-            return STOP_EXHAUSTED
-        root.priority = h0
-        seen: set[Any] = {root.state}
-        q_all: list[tuple[float, int, SearchNode, int]] = []
-        q_pref: list[tuple[float, int, SearchNode, int]] = []
+        nh = 2 if lmc is not None else 1
+        lists: list[list[tuple[float, int, SearchNode, int]]] = [[] for _ in range(2 * nh)]
+        prio = [0] * len(lists)
+        best = [math.inf] * nh
+        acc_of: dict[SearchNode, Any] = {}
         counter = 0
-        best_h = h0
-        boost = 0
-        turn = 0
 
-        def expand(node: SearchNode, h: float, pref: frozenset[int]) -> None:
+        def evaluate(node: SearchNode, parent_acc: Any) -> tuple[list[float], set[int]] | None:
+            h, pref = hpref(node.state)
+            if math.isinf(h):
+                return None
+            hs = [h]
+            pset = set(pref)
+            if lmc is not None:
+                b = task.bits(node.state)
+                acc = lmc.accept(parent_acc, b)
+                acc_of[node] = acc
+                hs.append(lmc.value(acc, b))
+                acts = node.actions
+                if acts:
+                    pset.update(lmc.preferred(acc, np.asarray(acts, dtype=np.int64)).tolist())
+            improved = False
+            for k in range(nh):
+                if hs[k] < best[k]:
+                    best[k] = hs[k]
+                    improved = True
+            if improved:
+                for k in range(nh):
+                    prio[2 * k + 1] -= o.boost
+            return hs, pset
+
+        def expand(node: SearchNode, hs: list[float], pref: set[int]) -> None:
             nonlocal counter
             acts = node.actions
             for i, a in enumerate(acts):
                 counter += 1
-                entry = (h, counter, node, i)
-                heapq.heappush(q_all, entry)
-                if a in pref:
-                    heapq.heappush(q_pref, entry)
+                p = a in pref
+                for k in range(nh):
+                    entry = (hs[k], counter, node, i)
+                    heapq.heappush(lists[2 * k], entry)
+                    if p:
+                        heapq.heappush(lists[2 * k + 1], entry)
             ctx.expanded += 1
             if observe:
                 ctx.emit(Expanded(node.skeleton, len(acts), ctx.expanded))
 
-        expand(root, h0, pref0)
-        while q_all or q_pref:
+        r = evaluate(root, None)
+        if r is None:
+            if observe:
+                ctx.emit(Pruned((), "dead-end"))
+            return STOP_EXHAUSTED
+        root.priority = r[0][0]
+        seen: set[Any] = {root.state}
+        expand(root, *r)
+        while True:
             reason = ctx.budget_reason()
             if reason:
                 return reason
             if ctx.expanded >= o.max_expansions:
                 return STOP_EXPANSIONS
-            use_pref = bool(q_pref) and (boost > 0 or turn % 2 == 0 or not q_all)
-            turn += 1
-            if use_pref:
-                boost = max(boost - 1, 0)
-                _, _, parent, i = heapq.heappop(q_pref)
-            else:
-                _, _, parent, i = heapq.heappop(q_all)
+            k = -1
+            for j, q in enumerate(lists):
+                if q and (k < 0 or prio[j] < prio[k]):
+                    k = j
+            if k < 0:
+                return STOP_EXHAUSTED
+            prio[k] += 1
+            _, _, parent, i = heapq.heappop(lists[k])
             a = parent.actions[i]
-            state = ctx.task.successor(parent.state, a)
+            state = task.successor(parent.state, a)
             if state in seen:
                 continue
             seen.add(state)
@@ -239,17 +281,13 @@ class BestFirst(Strategy):
             if child.is_candidate:
                 ctx.evaluate_node(child)
                 return STOP_GOAL
-            h, pref = hpref(state)
-            if math.isinf(h):
+            r = evaluate(child, acc_of.get(parent))
+            if r is None:
                 if observe:
                     ctx.emit(Pruned(child.skeleton, "dead-end"))
                 continue
-            child.priority = h
-            if h < best_h:
-                best_h = h
-                boost += o.boost
-            expand(child, h, pref)
-        return STOP_EXHAUSTED
+            child.priority = r[0][0]
+            expand(child, *r)
 
     # --- level-1 score -------------------------------------------------------------
     def _by_score(self, ctx: SearchContext) -> str:

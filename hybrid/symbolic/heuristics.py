@@ -34,6 +34,7 @@ class _Relaxed:
     atoms: np.ndarray  # the achieved atoms (one per group)
     goal: np.ndarray  # positive goal atoms
     owner: np.ndarray  # real ground action of each relaxed action (-1: a derived rule)
+    cols: tuple[np.ndarray, ...]  # pre's columns, contiguous
 
 
 def _relaxed(task: Task) -> _Relaxed:
@@ -46,13 +47,18 @@ def _relaxed(task: Task) -> _Relaxed:
         atoms_sorted = add_idx[order]
         starts = np.flatnonzero(np.r_[True, atoms_sorted[1:] != atoms_sorted[:-1]]) if len(order) else np.zeros(0, np.int64)
         r = _Relaxed(pre, cost, owner[order], starts, atoms_sorted[starts],
-                     np.asarray(g.goal_pos, dtype=np.int64), real)
+                     np.asarray(g.goal_pos, dtype=np.int64), real,
+                     tuple(np.ascontiguousarray(pre[:, j]) for j in range(pre.shape[1])))
         task.cache["relaxed"] = r
     return r
 
 
 def _fixpoint(task: Task, state: State, use_max: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Atom costs c (length F+2, pad slot F = 0) and action costs at the fixpoint."""
+    """Atom costs c (length F+2, pad slot F = 0) and action costs at the fixpoint.
+
+    Full rounds over all actions (one gather each): an incremental version that
+    recomputes only the actions whose preconditions changed was measured slower
+    at these sizes (1.8x on a 40-block problem): the rounds are few."""
     R = _relaxed(task)
     F = task.num_atoms
     b = task.bits(state)
@@ -60,9 +66,17 @@ def _fixpoint(task: Task, state: State, use_max: bool) -> tuple[np.ndarray, np.n
     c[: F + 1][b[: F + 1]] = 0.0
     c[F] = 0.0
     ac = np.zeros(0)
+    cols = R.cols
+    red = np.maximum if use_max else np.add
     for _ in range(F + 1):
-        pc = c[R.pre]
-        ac = (pc.max(axis=1) if use_max else pc.sum(axis=1)) + R.cost if len(pc) else np.zeros(0)
+        if not len(R.pre):
+            break
+        # one 1-D gather per precondition column (the (A, w) gather and its row
+        # reduction cost twice as much at w <= 4); same order of additions
+        ac = c[cols[0]]
+        for col in cols[1:]:
+            ac = red(ac, c[col])
+        ac = ac + R.cost
         if not len(R.starts):
             break
         best = np.minimum.reduceat(ac[R.owners], R.starts)
@@ -147,12 +161,12 @@ def relaxed_plan(task: Task, state: State) -> list[int] | None:
 def _relaxed_plan(task: Task, state: State) -> list[int] | None:
     """The relaxed plan over the relaxed actions (pseudo-actions included)."""
     R = _relaxed(task)
-    c, _ = _fixpoint(task, state, use_max=False)
-    return _relaxed_plan_from(task, R, c)
+    c, ac = _fixpoint(task, state, use_max=False)
+    return _relaxed_plan_from(task, R, c, ac)
 
 
-def _relaxed_plan_from(task: Task, R: _Relaxed, c: np.ndarray) -> list[int] | None:
-    ac = c[R.pre].sum(axis=1) + R.cost if len(R.pre) else np.zeros(0)
+def _relaxed_plan_from(task: Task, R: _Relaxed, c: np.ndarray,
+                       ac: np.ndarray) -> list[int] | None:
     goal = _goal_atoms(task, c, False)
     if not np.isfinite(c[goal]).all():
         return None
@@ -161,9 +175,11 @@ def _relaxed_plan_from(task: Task, R: _Relaxed, c: np.ndarray) -> list[int] | No
     # best supporter of each achieved atom: the cheapest achiever (first index on ties)
     best = np.full(F + 2, -1, dtype=np.int64)
     if len(R.starts):
-        grp = np.repeat(np.arange(len(R.starts)), np.diff(np.r_[R.starts, len(vals)]))
-        order = np.lexsort((np.arange(len(vals)), vals, grp))
-        best[R.atoms] = R.owners[order[R.starts]]
+        # the first minimum of each atom's group: no sort, one reduceat
+        mins = np.minimum.reduceat(vals, R.starts)
+        sizes = np.diff(np.r_[R.starts, len(vals)])
+        at_min = np.flatnonzero(vals == np.repeat(mins, sizes))
+        best[R.atoms] = R.owners[at_min[np.searchsorted(at_min, R.starts)]]
     chosen: dict[int, None] = {}
     done: set[int] = set()
 
@@ -205,8 +221,8 @@ def h_ff_helpful(task: Task, state: State) -> tuple[float, frozenset[int]]:
     if t is not None:
         return t, frozenset()
     R = _relaxed(task)
-    c, _ = _fixpoint(task, state, use_max=False)
-    ids = _relaxed_plan_from(task, R, c)
+    c, ac = _fixpoint(task, state, use_max=False)
+    ids = _relaxed_plan_from(task, R, c, ac)
     if ids is None:
         return INF, frozenset()
     if not ids:
