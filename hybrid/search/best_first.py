@@ -63,7 +63,7 @@ class BestFirstOptions:
         "help": "heuristic=ff, greedy: Fast Downward's lazy greedy search with preferred "
                 "operators (h_ff's helpful actions get their own queue, boosted on progress); "
                 "false: the plain open list"})
-    landmarks: bool = field(default=False, metadata={
+    landmarks: bool = field(default=True, metadata={
         "help": "preferred: add LAMA's landmark-count heuristic (its own open lists and "
                 "preferred operators) beside h_ff"})
     boost: int = field(default=1000, metadata={
