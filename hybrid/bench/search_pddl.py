@@ -83,7 +83,7 @@ def fast_downward_driver() -> Path | None:
 _COST_RE = re.compile(r";\s*cost\s*=\s*([\d.]+)")
 
 
-def fast_downward(domain: Path, problem: Path, time_limit: float
+def fast_downward(domain: Path, problem: Path, time_limit: float, alias: str = "lama-first"
                   ) -> tuple[list[str] | None, float | None, float | None]:
     """(plan as action names, its cost, wall seconds) from Fast Downward's lama-first,
     or (None, None, seconds) when it finds none, (None, None, None) when absent."""
@@ -94,7 +94,7 @@ def fast_downward(domain: Path, problem: Path, time_limit: float
         plan_file = Path(tmp) / "plan"
         t0 = time.perf_counter()
         try:
-            subprocess.run([sys.executable, str(driver), "--alias", "lama-first",
+            subprocess.run([sys.executable, str(driver), "--alias", alias,
                             "--plan-file", str(plan_file), str(domain), str(problem)],
                            cwd=tmp, capture_output=True, text=True, timeout=time_limit + 5,
                            check=False)

@@ -1,0 +1,55 @@
+"""The ``fast-downward`` strategy plugin: plain PDDL handed to Fast Downward (through
+unified-planning, or its driver for derived predicates); skipped without it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("up_fast_downward")
+
+from hybrid.errors import InputError  # noqa: E402
+from hybrid.search import Limits, SearchProblem, get_strategy, make_strategy  # noqa: E402
+from hybrid.search.pddl import validate_plan  # noqa: E402
+from hybrid.symbolic import load_task  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+BLOCKS = REPO / "pddl" / "blocksworld"
+
+
+def test_registered_by_entry_point():
+    assert get_strategy("fast-downward").name == "fast-downward"
+
+
+def test_plans_plain_pddl_through_unified_planning():
+    task = load_task(BLOCKS / "domain.pddl", BLOCKS / "blocks-3.pddl")
+    res = make_strategy("fast-downward").search(SearchProblem(task, None, Limits(time_limit=60)))
+    assert res.found and res.stop_reason == "goal-found" and res.options["via"] == "up"
+    assert validate_plan(task, res.best_skeleton).valid
+    assert len(res.best_skeleton) >= 6  # the Sussman anomaly
+
+
+def test_derived_predicates_go_to_the_driver(tmp_path):
+    import sys
+
+    sys.path.insert(0, str(REPO / "tests" / "symbolic"))
+    from test_pddl_features import DERIVED_DOMAIN, DERIVED_PROBLEM
+
+    d, p = tmp_path / "d.pddl", tmp_path / "p.pddl"
+    d.write_text(DERIVED_DOMAIN)
+    p.write_text(DERIVED_PROBLEM)
+    task = load_task(d, p)
+    res = make_strategy("fast-downward").search(SearchProblem(task, None, Limits(time_limit=60)))
+    assert res.found and res.options["via"] == "driver"
+    s = task.init
+    for a in res.best_skeleton:
+        assert task.is_applicable(s, a)
+        s = task.successor(s, a)
+    assert task.is_goal(s)
+
+
+def test_refuses_geometry():
+    task = load_task(BLOCKS / "domain.pddl", BLOCKS / "blocks-3.pddl")
+    with pytest.raises(InputError, match="plain PDDL"):
+        make_strategy("fast-downward").search(SearchProblem(task, None, stop_at_goal=False))
