@@ -369,7 +369,7 @@ _DOMAIN_FEATURES = [
     (r"\(\s*preference\s", "preferences (:preferences)"),
 ]
 _PROBLEM_FEATURES = [
-    (r"\(\s*at\s+[\d.]+\s", "timed initial literals (:timed-initial-literals)"),
+    (r"\(\s*at\s+[\d.]+\s*\(", "timed initial literals (:timed-initial-literals)"),
     (r"\(\s*:constraints\b", "state-trajectory constraints (:constraints)"),
     (r"\(\s*(?:<=|>=|<|>)\s", "numeric conditions (:numeric-fluents)"),
     (r"\(\s*preference\s", "preferences (:preferences)"),

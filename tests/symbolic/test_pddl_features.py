@@ -423,20 +423,32 @@ def test_plan_with_derived_predicates_says_not_validated(tmp_path, capsys):
 
 def test_check_start_up_is_light():
     """``hybrid check`` imports neither scipy (unified-planning's engines pull it in
-    through ConfigSpace) nor the geometry stack, and stays near 1 s of CPU."""
-    import resource
+    through ConfigSpace) nor the geometry stack, and stays near 1 s of CPU; the
+    engines still get the real ConfigSpace when they ask for it."""
     import subprocess
     import sys
 
-    code = ("import sys\nfrom hybrid.cli import main\n"
+    code = ("import resource, sys\nfrom hybrid.cli import main\n"
             "rc = main(['check', 'pddl/blocksworld/domain.pddl', 'pddl/blocksworld/blocks-4.pddl'])\n"
+            "u = resource.getrusage(resource.RUSAGE_SELF)\n"
             "heavy = [m for m in ('scipy', 'ConfigSpace', 'cvxpy', 'rerun', 'fcl', 'trimesh',"
             " 'matplotlib') if m in sys.modules]\n"
-            "print('HEAVY', heavy, rc)\n")
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            "print('HEAVY', heavy, rc)\n"
+            "print('CPU', u.ru_utime + u.ru_stime)\n"
+            "from unified_planning.engines.engine import Engine\n"
+            "print(type(Engine.get_configuration_space()).__module__)\n")
     r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
                        timeout=120, check=False)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     assert "HEAVY [] 0" in r.stdout, r.stdout + r.stderr
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    assert "ConfigSpace.configuration_space" in r.stdout, r.stdout + r.stderr
+    cpu = float(r.stdout.split("CPU ")[1].split()[0])
     assert cpu < 2.0, cpu  # measured 0.8-0.9 s; the bound leaves room for a loaded machine
+
+
+def test_timed_initial_literal_is_refused_with_its_place(tmp_path):
+    prob = ROBOT_PROBLEM.format(robot="r1").replace("(door a b))", "(door a b) (at 10 (door b a)))")
+    with pytest.raises(PDDLError) as ei:
+        load_task(*_write(tmp_path, ROBOT_DOMAIN.format(typing=":typing"), prob))
+    assert "timed initial literals" in ei.value.message
+    line = prob.splitlines()[2]
+    assert (ei.value.line, ei.value.column) == (3, line.index("(at 10") + 1)
