@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import time
 
 from hybrid import __version__
 from hybrid.errors import EXIT_INPUT, EXIT_INTERRUPTED, HybridError
@@ -46,8 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    started = time.perf_counter()  # budgets such as --time-limit count from here
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.started_at = started
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_INPUT

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 
 EXAMPLES = """examples:
   hybrid plan pddl/tower/domain.pddl pddl/tower/tower-12-s0.pddl \\
@@ -90,9 +91,15 @@ def run(args: argparse.Namespace) -> int:
         progress = SearchProgress(time_limit=args.time_limit)
         observers.append(progress)
     interrupted = False
+    # --time-limit counts from the start of the command: reading and grounding the
+    # problem (and importing unified-planning) are inside it
+    time_limit = args.time_limit
+    started = getattr(args, "started_at", None)
+    if time_limit is not None and time_limit > 0 and started is not None:
+        time_limit = max(time_limit - (time.perf_counter() - started), 1e-3)
     try:
         solution = plan(problem, search=args.search, search_options=args.search_opt, seed=args.seed,
-                        time_limit=args.time_limit, levels=args.levels, top_k=args.top_k,
+                        time_limit=time_limit, levels=args.levels, top_k=args.top_k,
                         max_evaluations=args.max_evaluations,
                         observers=observers, backend=backend)
     except KeyboardInterrupt:
@@ -109,6 +116,9 @@ def run(args: argparse.Namespace) -> int:
     if solution.stop_reason == "interrupted":
         interrupted = True
         print("hybrid plan: interrupted; reporting the best found so far", file=sys.stderr)
+    if time_limit != args.time_limit:
+        solution.inputs["time_limit"] = args.time_limit
+        solution.inputs["time_limit_left_after_loading"] = time_limit
     solution.command = ["hybrid", *sys.argv[1:]] if sys.argv and "hybrid" in sys.argv[0] else []
     if logger is not None:
         logger.log_solution(solution)
