@@ -452,3 +452,16 @@ def test_timed_initial_literal_is_refused_with_its_place(tmp_path):
     assert "timed initial literals" in ei.value.message
     line = prob.splitlines()[2]
     assert (ei.value.line, ei.value.column) == (3, line.index("(at 10") + 1)
+
+
+def test_time_limit_counts_from_the_command_start(tmp_path):
+    import json
+
+    from hybrid.cli import main
+
+    d, p = _write(tmp_path, ADL_DOMAIN, ADL_PROBLEM)
+    out = tmp_path / "r.json"
+    assert main(["plan", str(d), str(p), "--time-limit", "100", "--json", str(out), "--quiet"]) == 0
+    inputs = json.loads(out.read_text())["inputs"]
+    assert inputs["time_limit"] == 100.0
+    assert 0 < inputs["time_limit_left_after_loading"] < 100.0  # loading came out of it
