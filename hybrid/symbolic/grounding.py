@@ -28,8 +28,19 @@ from typing import Any
 import numpy as np
 
 from hybrid.errors import PDDLError
-from hybrid.symbolic.adl import FromSExpr, FromUP, Instantiator, Unsupported
-from hybrid.symbolic.adl import conjuncts, dnf, is_literal, keys_in, preds_in, split_literals, to_ids
+from hybrid.symbolic.adl import (
+    FromSExpr,
+    FromUP,
+    Instantiator,
+    Unsupported,
+    conjuncts,
+    dnf,
+    is_literal,
+    keys_in,
+    preds_in,
+    split_literals,
+    to_ids,
+)
 from hybrid.symbolic.reader import SourceText
 
 # Rows of one schema's partial join before static filtering; beyond this the
@@ -785,7 +796,7 @@ def _ground_adl(sc: Schema, inst: Instantiator, key_py) -> dict[str, list]:
     keep = np.ones(K, dtype=bool)
     out: dict[str, list] = {"pos": [], "neg": [], "rest": [], "add": [], "del": [], "cond": []}
     pre = ("and", tuple(sc.complex)) if sc.complex else None
-    doms = [[inst.dom[t] if t in inst.dom else None for _, t in vs] for vs, _, _, _ in sc.ceffs]
+    doms = [[inst.dom.get(t) for _, t in vs] for vs, _, _, _ in sc.ceffs]
     for vs_d in doms:
         if any(d is None for d in vs_d):
             raise _Unsupported("unknown type in a forall effect")
@@ -907,7 +918,7 @@ def _ground_derived(rules, pid, arity, oid, type_names, dom, static, inst, key_p
 
     out_by: dict[int, list] = {}
     for r, p, cols, ptypes, parts in lifted:
-        def remap(a):
+        def remap(a, cols=cols):
             return ("p", cols[a[1]]) if a[0] == "p" else a
 
         pre, eqs, complex_, never = [], [], [], False
@@ -993,7 +1004,7 @@ def _hcat(mats: list[np.ndarray], n: int) -> np.ndarray:
 def _eval_num(node, T: np.ndarray, pidx, oid, num_vals, radix: int) -> np.ndarray:
     """A cost expression over the rows of a ground argument table."""
     K = len(T)
-    rec = lambda n: _eval_num(n, T, pidx, oid, num_vals, radix)  # noqa: E731
+    rec = lambda n: _eval_num(n, T, pidx, oid, num_vals, radix)
     if node.is_int_constant() or node.is_real_constant():
         return np.full(K, float(node.constant_value()))
     if node.is_plus():

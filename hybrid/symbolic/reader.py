@@ -15,9 +15,9 @@ domain, and ``:types`` without ``:typing``.
 from __future__ import annotations
 
 import re
-from typing import Any
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from hybrid.errors import PDDLError
 
@@ -307,7 +307,7 @@ def _defer_configspace() -> None:
 
         return importlib.import_module("ConfigSpace")
 
-    def ConfigurationSpace(*args, **kwargs):  # noqa: N802 - the name unified-planning imports
+    def ConfigurationSpace(*args, **kwargs):
         return real().ConfigurationSpace(*args, **kwargs)
 
     class _StandIn(types.ModuleType):

@@ -77,7 +77,7 @@ def typed_list(items: list, src, at: int) -> tuple[tuple[str, str], ...]:
 
 
 def parse_derived(src, code: str, lo: int, hi: int) -> DerivedRule:
-    e, where = parse(code, lo, hi, src)
+    e, _ = parse(code, lo, hi, src)
     line, col = src.position(lo)
     if len(e) != 3 or not isinstance(e[1], list) or not e[1] or not isinstance(e[1][0], str):
         raise PDDLError("expected '(:derived (PREDICATE ?x - type ...) CONDITION)'",

@@ -9,10 +9,10 @@ import pytest
 
 pytest.importorskip("up_fast_downward")
 
-from hybrid.errors import InputError  # noqa: E402
-from hybrid.search import Limits, SearchProblem, get_strategy, make_strategy  # noqa: E402
-from hybrid.search.pddl import validate_plan  # noqa: E402
-from hybrid.symbolic import load_task  # noqa: E402
+from hybrid.errors import InputError
+from hybrid.search import Limits, SearchProblem, get_strategy, make_strategy
+from hybrid.search.pddl import validate_plan
+from hybrid.symbolic import load_task
 
 REPO = Path(__file__).resolve().parents[2]
 BLOCKS = REPO / "pddl" / "blocksworld"
