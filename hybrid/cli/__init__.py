@@ -74,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     args.started = started
+    args.started_at = started  # the name the PDDL side reads
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_INPUT

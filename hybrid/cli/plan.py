@@ -188,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
         return stops.exit_code
     if interrupted:
         return EXIT_INTERRUPTED
-    return EXIT_OK if solution.feasible else EXIT_FAILED
+    return EXIT_OK if doc["feasible"] else EXIT_FAILED
 
 
 @contextmanager
@@ -242,6 +242,11 @@ def _write_outputs(solution, problem, logger, files):  # type: ignore[no-untyped
 
     failed: list[tuple[str, Path, str]] = []
     doc = solution.to_json()
+    if (problem is not None and not problem.geometric and doc["feasible"]
+            and solution.stop_reason != "interrupted"):
+        doc["validation"] = _validate_plain(problem.task, solution.skeleton)
+        if doc["validation"]["valid"] is False:
+            doc["feasible"] = False
     if logger is not None:
         try:
             logger.log_solution(solution, _path_violations(doc, problem) if problem is not None else [])
@@ -279,6 +284,20 @@ def _path_violations(doc: dict, problem) -> list[tuple[int, str]]:
         m = re.match(r"path step ([0-9.]+)", r)
         out.append((int(float(m.group(1))) if m else 0, r))
     return out
+
+
+def _validate_plain(task, skeleton) -> dict:
+    """A plain-PDDL plan checked by unified-planning's sequential plan validator (an
+    implementation independent of our grounder), where unified-planning can
+    represent the problem: it has no derived predicates."""
+    validator = "unified-planning sequential_plan_validator"
+    if "derived predicates" in getattr(task, "features", ()):
+        return {"validator": None, "valid": None,
+                "reason": "not validated: unified-planning has no derived predicates"}
+    from hybrid.search.pddl import validate_plan
+
+    v = validate_plan(task, skeleton)
+    return {"validator": validator, "valid": bool(v.valid), "reason": v.reason}
 
 
 class _named:
@@ -320,6 +339,11 @@ def summary(doc: dict) -> str:
     why = s.get("no_plan_reason") or (
         "the search space is exhausted: no plan reaches the goal"
         if not plan and s.get("stop_reason") == "exhausted" else None)
+    val = doc.get("validation")
+    if val is not None:
+        lines.append(f"validation: {'VALID' if val['valid'] else 'INVALID'} "
+                     f"({val['validator']})" + (f": {val['reason']}" if val["reason"] else "")
+                     if val["validator"] else f"validation: {val['reason']}")
     lines.append("FEASIBLE" if doc["feasible"] else
                  "no feasible plan within budget" + (f" ({why})" if why else ""))
     return "\n".join(lines)
