@@ -6,7 +6,9 @@ on its report: the symbolic plan by unified-planning, the final configuration, a
 the path with every robot link, link pairs and the held object at 5x its time
 resolution. Rows: one per run. After them, a summary per strategy and size bin:
 the validated share, the median time to a validated path (the run's wall time when
-its path validated), the median r - f of the executed towers and how far it is
+its path validated; search uses its share of the limit first), the median time
+levels 2/3 took in those runs (``motion_s``: keyframes and paths of every candidate
+tried), the median r - f of the executed towers and how far it is
 from the best end state the same run's search found.
 
 Instances are generated fresh (``--instance-seed``): report the seeds you used and
@@ -22,6 +24,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -31,8 +34,10 @@ import numpy as np
 
 DESCRIPTION = "validated full paths on unseen towers, per strategy (subprocess runs, --time-limit each)"
 COLUMNS = ["instance", "objects", "strategy", "seed", "objective", "search_best", "path_feasible", "validated",
-           "time_to_path_s", "wall_s", "first_reason"]
+           "time_to_path_s", "search_s", "motion_s", "wall_s", "first_reason"]
 BINS = ((10, 14), (15, 19), (20, 24), (25, 29), (30, 1000))
+# unified-planning's walkers memoize in its global environment: one validation at a time
+_VALIDATE = threading.Lock()
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -114,7 +119,15 @@ def _run_one(unit: dict[str, Any], args: argparse.Namespace, out_dir: Path) -> d
         return row
     doc = json.loads(report.read_text())
     path = (doc.get("levels") or {}).get("path") or {}
-    check = validate(unit["domain"], unit["problem"], doc, scene=unit["scene"])
+    try:
+        with _VALIDATE:
+            check = validate(unit["domain"], unit["problem"], doc, scene=unit["scene"])
+    except Exception as exc:  # a crashing validator is a failed row, not a lost benchmark
+        row.update(objective=doc.get("objective"), path_feasible=bool(path.get("feasible")), validated=False,
+                   time_to_path_s=None, first_reason=f"validator error: {exc!r}"[:120])
+        return row
+    search_s = float((doc.get("search") or {}).get("time_s") or 0.0)
+    row.update(search_s=round(search_s, 2), motion_s=round(max(0.0, float(doc.get("time_s") or 0.0) - search_s), 2))
     row.update(objective=doc.get("objective"), search_best=(doc.get("search") or {}).get("best_score"),
                path_feasible=bool(path.get("feasible")), validated=bool(check.valid),
                time_to_path_s=round(wall, 2) if check.valid else None,
@@ -136,6 +149,7 @@ def _summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             out.append({"strategy": st, "objects": f"{lo}-{hi}" if hi < 1000 else f">={lo}",
                         "runs": len(rs), "validated": len(ok), "share": round(len(ok) / len(rs), 3),
                         "median_time_to_path_s": float(np.median([r["time_to_path_s"] for r in ok])) if ok else None,
+                        "median_motion_s": float(np.median([r["motion_s"] for r in ok])) if ok else None,
                         "median_executed_r_f": float(np.median([r["objective"] for r in ok])) if ok else None,
                         "max_gap_to_search_best": round(max(gap), 4) if gap else None})
         rs = [r for r in rows if r["strategy"] == st]
@@ -143,6 +157,7 @@ def _summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         out.append({"strategy": st, "objects": "all", "runs": len(rs), "validated": len(ok),
                     "share": round(len(ok) / len(rs), 3) if rs else None,
                     "median_time_to_path_s": float(np.median([r["time_to_path_s"] for r in ok])) if ok else None,
+                    "median_motion_s": float(np.median([r["motion_s"] for r in ok])) if ok else None,
                     "median_executed_r_f": float(np.median([r["objective"] for r in ok if r["objective"] is not None]))
                     if ok else None, "max_gap_to_search_best": None})
     return out
