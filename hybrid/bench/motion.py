@@ -109,7 +109,8 @@ def _run_one(unit: dict[str, Any], args: argparse.Namespace, out_dir: Path) -> d
     for opt in args.search_opt:
         cmd += ["--search-opt", opt]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.run(cmd, check=False, capture_output=True, text=True,
+                          env={**os.environ, "PYTHONUNBUFFERED": "1"})
     wall = time.perf_counter() - t0
     row: dict[str, Any] = {"instance": unit["instance"], "objects": unit["objects"], "strategy": unit["strategy"],
                            "seed": args.seed, "wall_s": round(wall, 2), "rc": proc.returncode}
@@ -122,7 +123,7 @@ def _run_one(unit: dict[str, Any], args: argparse.Namespace, out_dir: Path) -> d
     try:
         with _VALIDATE:
             check = validate(unit["domain"], unit["problem"], doc, scene=unit["scene"])
-    except Exception as exc:  # a crashing validator is a failed row, not a lost benchmark
+    except Exception as exc:  # noqa: BLE001  (a crashing validator is a failed row, not a lost benchmark)
         row.update(objective=doc.get("objective"), path_feasible=bool(path.get("feasible")), validated=False,
                    time_to_path_s=None, first_reason=f"validator error: {exc!r}"[:120])
         return row

@@ -167,14 +167,8 @@ def build(
                     kind="keyframes" if steps == 1 else "path")
     P.x_init = x_init
     allt = slice(None)
-    P.add(JointState(rcols), allt, SOS, order=order, scale=control_scale, name="control")
+    add_robot_terms(P, chain, order, control_scale, home_scale)
     P.add(JointState(mcols), allt, SOS, order=order, scale=manip_scale, name="control-manip")
-    arm = np.array([c for c in rcols if chain.rot[c] and chain.joints[_joint_of(chain, c)].type == "revolute"])
-    if arm.size and home_scale > 0:
-        P.add(JointState(arm), allt, SOS, scale=home_scale, target=chain.home[arm], name="home")
-    lo, hi = chain.limits[rcols, 0], chain.limits[rcols, 1]
-    fin = np.isfinite(lo) & np.isfinite(hi)
-    P.add(JointLimits(rcols[fin], lo[fin], hi[fin]), allt, INEQ, name="limits")
 
     names = {b.name: i for i, b in enumerate(bodies)}
     tg = (2 * np.arange(M) + 1) * steps - 1
@@ -204,6 +198,23 @@ def build(
     coll = Collisions(chain, bodies, sched, margin=margin)
     P.add(coll, allt, INEQ, name="collisions")
     return ManipulationProblem(P, chain, bodies, coll, tg, tp, steps, rcols)
+
+
+def add_robot_terms(P: KOMOProblem, chain: Chain, order: int, control_scale: float = 1.0,
+                    home_scale: float = 0.05) -> None:
+    """The terms every manipulation problem has on the robot's joints: control cost
+    (velocities or accelerations), a weak homing prior on the revolute arm joints
+    (the paper's "reaching from above"), and the joint limits."""
+    mcols = chain.manip_columns()
+    rcols = np.setdiff1d(np.arange(chain.n), mcols)
+    allt = slice(None)
+    P.add(JointState(rcols), allt, SOS, order=order, scale=control_scale, name="control")
+    arm = np.array([c for c in rcols if chain.rot[c] and chain.joints[_joint_of(chain, c)].type == "revolute"])
+    if arm.size and home_scale > 0:
+        P.add(JointState(arm), allt, SOS, scale=home_scale, target=chain.home[arm], name="home")
+    lo, hi = chain.limits[rcols, 0], chain.limits[rcols, 1]
+    fin = np.isfinite(lo) & np.isfinite(hi)
+    P.add(JointLimits(rcols[fin], lo[fin], hi[fin]), allt, INEQ, name="limits")
 
 
 def _joint_of(chain: Chain, col: int) -> int:

@@ -32,13 +32,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hybrid.komo.collisions import Body, Collisions, Schedule
-from hybrid.komo.features import JointLimits, JointState
+from hybrid.komo.features import JointState
 from hybrid.komo.kin import MANIP, Chain
-from hybrid.komo.nlp import EQ, INEQ, SOS
+from hybrid.komo.nlp import EQ, INEQ
 from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.solver import SolverOptions, solve
 from hybrid.komo.world_features import FrameAxis, FrameHeight, FrameOrientation, FramePosition
-from hybrid.motion.manip import PickPlace, build_schedule
+from hybrid.motion.manip import PickPlace, add_robot_terms, build_schedule
 
 ORDER = 2  # accelerations
 SWEEP_TOL = 2e-3  # m: allowed penetration between slices (the validator's tolerance)
@@ -123,13 +123,7 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
     P = KOMOProblem(T=steps, n=n, prefix=prefix, tau=1.0, kind="path")
     P.x_init = x_init
     allt = slice(None)
-    P.add(JointState(rcols), allt, SOS, order=ORDER, scale=control_scale, name="control")
-    arm = np.array([c for c in rcols if chain.rot[c] and chain.joints[_joint_of(chain, c)].type == "revolute"])
-    if arm.size and home_scale > 0:
-        P.add(JointState(arm), allt, SOS, scale=home_scale, target=chain.home[arm], name="home")
-    lo, hi = chain.limits[rcols, 0], chain.limits[rcols, 1]
-    fin = np.isfinite(lo) & np.isfinite(hi)
-    P.add(JointLimits(rcols[fin], lo[fin], hi[fin]), allt, INEQ, name="limits")
+    add_robot_terms(P, chain, ORDER, control_scale, home_scale)
     P.add(JointState(mcols), allt, EQ, target=np.tile(b[mcols], (steps, 1)), name="manip-fixed")
     last = np.array([steps - 1])
     P.add(JointState(rcols), last, EQ, target=b[rcols][None], name="keyframe")
@@ -221,13 +215,6 @@ def _near(P: np.ndarray, R: np.ndarray, half: np.ndarray, o: int, within: float 
     out = lb < within
     out[o] = True
     return out
-
-
-def _joint_of(chain: Chain, col: int) -> int:
-    for i, j in enumerate(chain.joints):
-        if j.offset <= col < j.offset + j.dofs:
-            return i
-    raise IndexError(col)
 
 
 # ----------------------------------------------------------------------------- initial paths
