@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -316,6 +317,21 @@ def check_path(scene: Any, path_poses: list[Mapping[str, Any]], resolution: int 
 # ----------------------------------------------------------------------------- entry point
 
 
+def _moved_without_action(scene: Any, final: Mapping[str, Any], plan: list[str], tol: float = 1e-3) -> list[str]:
+    """Objects whose final pose differs from their initial one although no action of
+    the plan names them (an empty plan with a built tower's poses)."""
+    named = {tok.lower() for step in plan for tok in str(step).strip().strip("()").split()[1:]}
+    out = []
+    for n, v in sorted(final.items()):
+        o = scene.objects.get(n)
+        if o is None or n.lower() in named:
+            continue
+        d = float(np.linalg.norm(np.asarray(v, float)[:3] - np.asarray(o.position, float)))
+        if d > tol:
+            out.append(f"{n} ends {d * 1000:.1f} mm from where it started, but no action of the plan moves it")
+    return out
+
+
 def load_report(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     try:
@@ -336,8 +352,17 @@ def validate(domain: str | Path, problem: str | Path, report: str | Path | Mappi
              tol: float = 1e-3) -> ValidationReport:
     """Check a report against its inputs. ``valid`` is False with reasons when anything fails."""
     from hybrid.symbolic.reader import read_problem
+    from hybrid.validation_schema import check_names, check_report
 
+    src = None if isinstance(report, Mapping) else report
     doc = load_report(report) if not isinstance(report, Mapping) else dict(report)
+    rep = check_report(doc, file=src)
+    geometric = bool(rep.final_poses) or any(lv in rep.levels_run for lv in ("keyframes", "path"))
+    if scene is None:
+        scene = rep.inputs.get("scene") if isinstance(rep.inputs.get("scene"), str) else None
+    if geometric and scene is None:
+        raise InputError("the report is of a geometric plan but names no scene: pass --scene FILE "
+                         "(its geometry is never checked without one)", file=src, field="inputs.scene")
     up_problem = read_problem(domain, problem)[0]
     out = ValidationReport(valid=True)
     ok, why = check_plan(up_problem, [str(a) for a in doc["plan"]])
@@ -356,6 +381,7 @@ def validate(domain: str | Path, problem: str | Path, report: str | Path | Mappi
         from hybrid.world import load_scene
 
         sc = load_scene(scene)
+        check_names(rep, sc, file=src)
         final = doc.get("final_poses") or {}
         if not final:
             out.reasons.append("the report has no final poses to check")
@@ -363,6 +389,7 @@ def validate(domain: str | Path, problem: str | Path, report: str | Path | Mappi
             r, info = check_configuration(sc, final)
             out.checks["final"] = info
             out.reasons += [f"final configuration: {m}" for m in r]
+            out.reasons += _moved_without_action(sc, final, doc["plan"])
         path = doc.get("path") or {}
         if path.get("poses") and path.get("q") is not None:
             from hybrid.validation_robot import check_robot_path

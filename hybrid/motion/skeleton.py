@@ -200,7 +200,7 @@ def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResul
     if end.poses:
         why, _ = check_configuration(scene, end.poses)
         if why:
-            return KeyframesResult(feasible=False, cost=float("inf"), time_s=time.perf_counter() - t0,
+            return KeyframesResult(feasible=False, cost=0.0, time_s=time.perf_counter() - t0,
                                    status=f"end state fails the static check: {why[0]}",
                                    final_poses=dict(end.poses))
     m = _motion(task, scene, skeleton, end.poses)
