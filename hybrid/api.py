@@ -119,7 +119,11 @@ def plan(problem: Problem, search: str | None = None,
          max_evaluations: int | None = None) -> Solution:
     """Search, then refine the best candidates level by level.
 
-    ``search`` defaults to ``mcts`` with a scene and ``best-first`` for plain PDDL.
+    ``search`` defaults to ``mcts`` with a scene, to ``best-first`` for plain PDDL, and
+    to ``best-first`` with ``heuristic=ff`` for a scene whose problem has a goal the
+    initial state does not already satisfy (a shelf to fill, blocks to sort: a goal
+    search finds the short plan there, where MCTS on the objective wandered: 14
+    actions on the 3-box shelf whose optimum is 6).
     ``time_limit`` bounds the whole run (search gets :data:`SEARCH_SHARE` of it when
     later levels run); without one, a geometric search stops after
     ``max_evaluations`` level-1 calls (default :data:`DEFAULT_MAX_EVALUATIONS`). The result is never *called* feasible unless every level run
@@ -130,6 +134,13 @@ def plan(problem: Problem, search: str | None = None,
     t0 = time.perf_counter()
     run_levels = _levels_upto(levels) if problem.geometric else ("end",)
     name = search or ("mcts" if problem.geometric else "best-first")
+    if search is None and problem.geometric and _needs_goal(problem.task):
+        name = "best-first"
+        given = search_options or ()
+        keys = set(given) if isinstance(given, Mapping) else {str(o).split("=", 1)[0].strip() for o in given}
+        if "heuristic" not in keys:
+            search_options = ({**given, "heuristic": "ff"} if isinstance(given, Mapping)
+                              else [*given, "heuristic=ff"])
     strategy = make_strategy(name, search_options)
     be = backend if backend is not None else problem.backend()
     search_time = None
@@ -198,6 +209,11 @@ def plan(problem: Problem, search: str | None = None,
     }
     sol.time_s = time.perf_counter() - t0
     return sol
+
+
+def _needs_goal(task: Any) -> bool:
+    """Whether the problem's goal must be achieved (it does not hold initially)."""
+    return bool(getattr(task, "has_goal", False)) and not task.is_goal(task.init)
 
 
 @dataclass

@@ -119,13 +119,42 @@ def _interim_pose(scene: Any, current: dict, obj: str, sups: tuple[str, ...],
     others = [current[n][1][:2] for n in current if n != obj and not scene.objects[n].fixed]
     others += [np.asarray(v)[:2] for n, v in (final or {}).items()
                if n != obj and n in scene.objects and not scene.objects[n].fixed]
+    z = t.top_z + half_h
+    blocked = _blocked(scene, obj, sups[0], G, z)
     if others:
         d = np.linalg.norm(G[:, None, :] - np.array(others)[None], axis=2).min(axis=1)
-        score = d - 1e-3 * np.linalg.norm(G - current[obj][1][:2], axis=1)
+        score = d - 1e-3 * np.linalg.norm(G - current[obj][1][:2], axis=1) - 1e3 * blocked
         xy = G[int(np.argmax(score))]
     else:
-        xy = current[obj][1][:2]
-    return np.asarray(o.rotation, float), np.array([xy[0], xy[1], t.top_z + half_h])
+        xy = current[obj][1][:2] if not blocked.all() else G[int(np.argmin(blocked))]
+    return np.asarray(o.rotation, float), np.array([xy[0], xy[1], z])
+
+
+def _blocked(scene: Any, obj: str, support: str, G: np.ndarray, z: float, clearance: float = 0.05) -> np.ndarray:
+    """Per candidate spot (x, y) of ``obj`` at height ``z``: whether a fixed object
+    other than its support (a wall, a shelf post) comes within ``clearance`` of it
+    (separating-axis lower bound): an interim place must leave the hand room."""
+    from hybrid.komo.collisions import _sat_lower_bound
+
+    o = scene.objects[obj]
+    fixed = [n for n, x in scene.objects.items() if x.fixed and n not in (obj, support)]
+    out = np.zeros(len(G), bool)
+    if not fixed:
+        return out
+    P = np.c_[G, np.full(len(G), z)]
+    h = np.array([o.size[0] / 2, o.size[1] / 2, o.height / 2]) if o.shape == "box" else \
+        np.array([o.radius, o.radius, o.height / 2])
+    R1 = np.broadcast_to(np.asarray(o.rotation, float), (len(G), 3, 3))
+    for n in fixed:
+        f = scene.objects[n]
+        hf = np.array([f.size[0] / 2, f.size[1] / 2, f.height / 2]) if f.shape == "box" else \
+            np.array([f.radius, f.radius, f.height / 2])
+        lb = _sat_lower_bound(R1, P, np.broadcast_to(h, (len(G), 3)),
+                              np.broadcast_to(np.asarray(f.rotation, float), (len(G), 3, 3)),
+                              np.broadcast_to(np.asarray(f.position, float), (len(G), 3)),
+                              np.broadcast_to(hf, (len(G), 3)))
+        out |= lb < clearance
+    return out
 
 
 def _motion(task: Any, scene: Any, skeleton: Sequence[int], final_poses: dict[str, np.ndarray]) -> SkeletonMotion:
