@@ -34,10 +34,11 @@ from __future__ import annotations
 import signal
 import threading
 import time
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 from hybrid.errors import InputError
 from hybrid.report import LEVELS, Solution
