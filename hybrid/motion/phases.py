@@ -108,12 +108,40 @@ def _ramp_targets(p0: np.ndarray, lift: float, J: int) -> np.ndarray:
     return np.asarray(p0, float)[None] + np.outer(lift * j / J, [0.0, 0.0, 1.0])
 
 
+def approach_height(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, o: int, p: np.ndarray,
+               minimum: float, margin: float = 0.03, headroom: float = 0.01, reach: float = 0.1) -> float:
+    """How high to lift object ``o`` at ``p`` so its underside clears every neighbour's top,
+    but never into an object that overhangs ``o`` there.
+
+    Neighbours are objects whose footprint circle comes within ``reach`` of ``o``'s
+    (they could be swept through by a sideways move right after the lift).
+    Fixed tables are below by construction and never count. An overhang is an
+    object wholly above ``o`` whose footprint (its own rectangle, in its frame
+    ``R``) comes within ``o``'s radius of ``p``: a post placed on a low board under
+    a higher board of the tower. There no straight descent from above exists, so
+    the lift stops ``headroom`` below the overhang and the motion before it comes
+    in sideways. (Clearing every neighbour's top made that lift run through the
+    board: 3.8 cm of violation in the path of tower-12-s0's 92.2 tower as found.)
+    """
+    bottom, top_o = p[2] - half[o, 2], p[2] + half[o, 2]
+    d = np.linalg.norm(P[:, :2] - p[:2], axis=1) - rad - rad[o]
+    top = P[:, 2] + half[:, 2]
+    low = P[:, 2] - half[:, 2]
+    others = np.arange(len(P)) != o
+    # the offset of p in each object's frame, against its half extents
+    rel = np.einsum("nji,nj->ni", R[:, :2, :2], p[:2] - P[:, :2])
+    gap = np.linalg.norm(np.maximum(np.abs(rel) - half[:, :2], 0.0), axis=1)
+    over = others & (low >= top_o - 1e-6) & (gap < rad[o])
+    ceiling = float(low[over].min()) - top_o - headroom if over.any() else np.inf
+    near = (d < reach) & (top > bottom + 1e-6) & others & ~over
+    need = float((top[near] - bottom).max()) + margin if near.any() else 0.0
+    return max(0.0, min(max(minimum, need), ceiling))
+
+
 def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec: PhaseSpec, steps: int,
                 x_init: np.ndarray, margin: float, clearance: float, vertical: bool = True,
                 control_scale: float = 1.0, home_scale: float = 0.05) -> PhaseProblem:
     """The KOMO problem of one phase: ``steps`` slices from rest at ``a`` to rest at ``b``."""
-    from hybrid.motion.skeleton import _clearance
-
     n = chain.n
     mcols = chain.manip_columns()
     rcols = np.setdiff1d(np.arange(n), mcols)
@@ -143,8 +171,8 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
         frame = MANIP if spec.carry else chain.gripper
         if spec.carry:  # lift from where it was grasped, descend onto the placement
             Rg, pg = Rr[o], Pr[o]
-            up = _clearance(Pr, Rr, half, rad, o, pg, clearance, reach=APPROACH_REACH)
-            down = _clearance(Pl, Rl, half, rad, o, np.asarray(op.p, float), clearance, reach=APPROACH_REACH)
+            up = approach_height(Pr, Rr, half, rad, o, pg, clearance, reach=APPROACH_REACH)
+            down = approach_height(Pl, Rl, half, rad, o, np.asarray(op.p, float), clearance, reach=APPROACH_REACH)
             starts = ((pg, up, np.arange(0, J)), (np.asarray(op.p, float), down, steps - 2 - np.arange(1, J + 1)))
             Rs = (Rg, np.asarray(op.R, float))
         else:  # the gripper leaves the object it released, and comes down onto the next one
@@ -153,18 +181,15 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
             starts, Rs = [], []
             if spec.op > 0:
                 prev = names[ops[spec.op - 1].obj]
-                up = _clearance(Pr, Rr, half, rad, prev, Pr[prev], clearance, reach=APPROACH_REACH)
+                up = approach_height(Pr, Rr, half, rad, prev, Pr[prev], clearance, reach=APPROACH_REACH)
                 starts.append((Kf.p[0, g], up, np.arange(0, J)))
-            down = _clearance(Pl, Rl, half, rad, o, Pl[o], clearance, reach=APPROACH_REACH)
+            down = approach_height(Pl, Rl, half, rad, o, Pl[o], clearance, reach=APPROACH_REACH)
             starts.append((Kf.p[1, g], down, steps - 2 - np.arange(1, J + 1)))
-        for idx, (p0, lift, t) in enumerate(starts):
-            ramp = _ramp_targets(p0, lift, J)
-            if t[0] == 0:  # leaving: slices 0..J-1 at 1..J / J of the lift
-                times.append(t)
-                pos.append(ramp)
-            else:  # arriving: slice S-2-j at j / J of the lift (S-2 and S-1 rest at b)
-                times.append(t)
-                pos.append(ramp)
+        # leaving: slices 0..J-1 at 1..J / J of the lift; arriving: slice S-2-j at j / J
+        # of the lift (S-2 and S-1 rest at b)
+        for p0, lift, t in starts:
+            times.append(t)
+            pos.append(_ramp_targets(p0, lift, J))
             if spec.carry:
                 R = Rs[0] if t[0] == 0 else Rs[1]
                 axes.append(np.repeat(np.r_[R[:, 0], R[:, 2]][None], J, axis=0))

@@ -187,36 +187,6 @@ def _poses(mp: Any, chain: Chain, X: np.ndarray, bodies: list[Body]) -> list[dic
     return out
 
 
-def _clearance(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, o: int, p: np.ndarray,
-               minimum: float, margin: float = 0.03, headroom: float = 0.01, reach: float = 0.1) -> float:
-    """How high to lift object ``o`` at ``p`` so its underside clears every neighbour's top,
-    but never into an object that overhangs ``o`` there.
-
-    Neighbours are objects whose footprint circle comes within ``reach`` of ``o``'s
-    (they could be swept through by a sideways move right after the lift).
-    Fixed tables are below by construction and never count. An overhang is an
-    object wholly above ``o`` whose footprint (its own rectangle, in its frame
-    ``R``) comes within ``o``'s radius of ``p``: a post placed on a low board under
-    a higher board of the tower. There no straight descent from above exists, so
-    the lift stops ``headroom`` below the overhang and the motion before it comes
-    in sideways. (Clearing every neighbour's top made that lift run through the
-    board: 3.8 cm of violation in the path of tower-12-s0's 92.2 tower as found.)
-    """
-    bottom, top_o = p[2] - half[o, 2], p[2] + half[o, 2]
-    d = np.linalg.norm(P[:, :2] - p[:2], axis=1) - rad - rad[o]
-    top = P[:, 2] + half[:, 2]
-    low = P[:, 2] - half[:, 2]
-    others = np.arange(len(P)) != o
-    # the offset of p in each object's frame, against its half extents
-    rel = np.einsum("nji,nj->ni", R[:, :2, :2], p[:2] - P[:, :2])
-    gap = np.linalg.norm(np.maximum(np.abs(rel) - half[:, :2], 0.0), axis=1)
-    over = others & (low >= top_o - 1e-6) & (gap < rad[o])
-    ceiling = float(low[over].min()) - top_o - headroom if over.any() else np.inf
-    near = (d < reach) & (top > bottom + 1e-6) & others & ~over
-    need = float((top[near] - bottom).max()) + margin if near.any() else 0.0
-    return max(0.0, min(max(minimum, need), ceiling))
-
-
 def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
     """Level 2, for an end state that stands: level 1's stability block models a
     board on two posts as a capsule and leaves shared boards out, so a few of its

@@ -128,7 +128,7 @@ def test_bad_terms_rejected():
 def test_vertical_approach_clearance_stops_below_an_overhang():
     """The lift before a place clears the neighbours' tops, but not into a board that
     overhangs the place: a post going onto a low board under a higher one."""
-    from hybrid.motion.skeleton import _clearance
+    from hybrid.motion.phases import approach_height as _clearance
 
     # bodies: 0 the post being placed (r 0.05, h 0.2) at z 0.92; 1 a neighbour post
     # beside it (top 1.02); 2 a board above the place (underside 1.24) rotated 90 deg
