@@ -47,7 +47,9 @@ def test_ray_worker_that_raises_or_dies_is_a_failed_row(ray_ex):
 
 
 def test_ray_task_past_the_timeout_is_cancelled_and_reported(ray_ex):
-    ray_ex.timeout = 3.0
+    # 15 s, not 3: the timeout counts from submission, and on a loaded 2-core machine
+    # the quick unit's worker alone took longer than 3 s to start
+    ray_ex.timeout = 15.0
     try:
         units = [FaultUnit("slow", "ok", 1, delay=120), FaultUnit("quick", "ok", 2)]
         rows = {r["key"]: r for r in ray_ex.map_unordered(units)}
@@ -55,7 +57,7 @@ def test_ray_task_past_the_timeout_is_cancelled_and_reported(ray_ex):
         ray_ex.timeout = None
     assert rows[units[1].key]["value"] == 4
     assert rows[units[0].key]["status"] == "failed"
-    assert "timed out after 3 s" in rows[units[0].key]["error"]
+    assert "timed out after 15 s" in rows[units[0].key]["error"]
 
 
 def test_local_ray_refuses_connections_without_its_token(ray_ex):
