@@ -47,6 +47,11 @@ DEFAULT_OBJECTIVE = "tower"
 # Share of the time limit given to search when later levels also run: the rest is
 # kept for keyframes and path so a time limit bounds the whole run.
 SEARCH_SHARE = 0.6
+# With a time limit and levels 2/3 to run, search stops once its best has not improved
+# for max(PATIENCE_S, PATIENCE_SHARE * limit) seconds: measured on a 20-object tower,
+# best-first found its best after 3.9 s and nothing better in the 50 s after it.
+PATIENCE_S = 10.0
+PATIENCE_SHARE = 0.15
 # Level-1 evaluations a geometric search may spend when no time limit is given:
 # best-first and beam would otherwise sweep the whole (huge) tower state space.
 DEFAULT_MAX_EVALUATIONS = 2000
@@ -117,7 +122,7 @@ def plan(problem: Problem, search: str | None = None,
          seed: int = 0, time_limit: float | None = None, levels: str = "path",
          top_k: int = 5, observers: Sequence[Callable[[Any], None]] = (),
          backend: Any = None, max_depth: int | None = None,
-         max_evaluations: int | None = None) -> Solution:
+         max_evaluations: int | None = None, patience: float | None = None) -> Solution:
     """Search, then refine the best candidates level by level.
 
     ``search`` defaults to ``mcts`` with a scene, to ``best-first`` for plain PDDL, and
@@ -128,7 +133,9 @@ def plan(problem: Problem, search: str | None = None,
     ``time_limit`` bounds the whole run (search gets :data:`SEARCH_SHARE` of it when
     later levels run); without one, a geometric search stops after
     ``max_evaluations`` level-1 calls (default :data:`DEFAULT_MAX_EVALUATIONS`). The result is never *called* feasible unless every level run
-    is feasible by its own strict tolerances.
+    is feasible by its own strict tolerances. ``patience`` (seconds; 0: off) stops a
+    search whose best has not improved for that long; by default it is on for
+    geometric runs with a time limit and levels 2/3 (:data:`PATIENCE_S`).
     """
     from hybrid.search import Limits, SearchProblem, make_strategy
 
@@ -151,7 +158,10 @@ def plan(problem: Problem, search: str | None = None,
         search_time = time_limit * (SEARCH_SHARE if len(run_levels) > 1 else 0.95)
     if max_evaluations is None and time_limit is None and problem.geometric:
         max_evaluations = DEFAULT_MAX_EVALUATIONS
+    if patience is None and time_limit is not None and problem.geometric and len(run_levels) > 1:
+        patience = max(PATIENCE_S, PATIENCE_SHARE * time_limit)
     limits = Limits(seed=seed, time_limit=search_time, top_k=top_k, max_evaluations=max_evaluations,
+                    patience=patience if patience else None,
                     **({"max_depth": max_depth} if max_depth is not None else {}))
     # the best candidate so far, for an interrupted search (plain PDDL has no partial result);
     # first in line, so an interrupt while a user's observer (a rerun logger) handles a

@@ -67,6 +67,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-evaluations", type=int, metavar="N",
                    help="level-1 evaluations search may spend (default with a scene and no "
                         "time limit: 2000)")
+    p.add_argument("--patience", type=float, metavar="S",
+                   help="stop search once its best has not improved for S seconds (default with a "
+                        "scene, a time limit and levels 2/3: max(10, 0.15 x the limit); 0: search "
+                        "for its whole share)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--max-objects", type=int, metavar="N",
                    help="refuse problems with more objects, before parsing (default 1000, "
@@ -152,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
                     solution = plan(problem, search=args.search, search_options=args.search_opt,
                                     seed=args.seed, time_limit=remaining, levels=args.levels,
                                     top_k=args.top_k, max_evaluations=args.max_evaluations,
+                                    patience=args.patience,
                                     observers=observers, backend=backend)
                     if remaining is not None:
                         solution.inputs["time_limit"] = args.time_limit

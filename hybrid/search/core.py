@@ -46,6 +46,7 @@ if TYPE_CHECKING:
 STOP_GOAL = "goal-found"
 STOP_TIME = "time-limit"
 STOP_EVALUATIONS = "max-evaluations"
+STOP_STAGNATED = "stagnated"  # no better candidate for Limits.patience seconds
 STOP_ITERATIONS = "iterations"
 STOP_EXPANSIONS = "max-expansions"
 STOP_EXHAUSTED = "exhausted"
@@ -79,8 +80,13 @@ class Limits:
     max_evaluations: int | None = None
     seed: int = 0
     top_k: int = 10
+    # seconds without a better candidate after which search stops (None: never): a
+    # search that has converged leaves the rest of its share to levels 2/3
+    patience: float | None = None
 
     def __post_init__(self) -> None:
+        if self.patience is not None and not self.patience > 0:
+            raise InputError(f"patience must be > 0 seconds, got {self.patience}", field="patience")
         if self.max_depth < 0:
             raise InputError(f"max depth must be >= 0, got {self.max_depth}", field="max_depth")
         if self.time_limit is not None and not self.time_limit > 0:
@@ -355,6 +361,7 @@ class SearchContext:
         self.generated = 1  # the root
         self.iterations = 0
         self.topk = _TopK(self.limits.top_k)
+        self._last_best = self.t0  # when the best candidate last improved
         cost = getattr(self.task, "action_cost", None)
         self._cost = cost if callable(cost) else (lambda a: 1.0)
 
@@ -372,8 +379,12 @@ class SearchContext:
         """Why the run must stop now (time or evaluations), or None. Cheap: call often."""
         if self.evaluated >= self.max_evaluations:
             return STOP_EVALUATIONS
-        if time.perf_counter() >= self.deadline:
+        now = time.perf_counter()
+        if now >= self.deadline:
             return STOP_TIME
+        p = self.limits.patience
+        if p is not None and self.topk.items and now - self._last_best >= p:
+            return STOP_STAGNATED
         return None
 
     def emit(self, event: SearchEvent) -> None:
@@ -401,8 +412,10 @@ class SearchContext:
             self.emit(Scored(skeleton, score, bool(res.feasible), bool(res.cached), self.evaluated))
         if ok:
             cand = Candidate(skeleton, res, state, self.evaluated)
-            if self.topk.offer(cand, self.evaluated) and self.observers:
-                self.emit(NewBest(skeleton, score, self.evaluated))
+            if self.topk.offer(cand, self.evaluated):
+                self._last_best = time.perf_counter()
+                if self.observers:
+                    self.emit(NewBest(skeleton, score, self.evaluated))
         return res
 
     def evaluate_node(self, node: SearchNode) -> EndStateResult:

@@ -273,3 +273,21 @@ def test_mcts_unlimited_rollouts_need_a_budget():
     res = strat.search(SearchProblem(task, ScoreBackend(weight_score(4, 8)),
                                      Limits(max_evaluations=500)))
     assert res.stop_reason == "max-evaluations" and res.iterations > 100
+
+
+def test_patience_stops_a_search_whose_best_no_longer_improves():
+    """best-first on the 12-object tower keeps finding nothing better after its first
+    seconds; with patience 1 s it stops long before its 19 s share, saying why."""
+    from pathlib import Path
+
+    import hybrid
+
+    root = Path(__file__).resolve().parents[2]
+    problem = hybrid.load(root / "pddl/tower/domain.pddl", root / "pddl/tower/tower-12-s0.pddl",
+                          scene=root / "geometry/tower-12-s0.yaml")
+    sol = hybrid.plan(problem, search="best-first", seed=0, time_limit=20, levels="end", patience=1.0)
+    assert sol.stop_reason == "stagnated"
+    assert sol.search["time_s"] < 15.0
+    assert sol.end is not None and sol.end.feasible
+    full = hybrid.plan(problem, search="best-first", seed=0, time_limit=4, levels="end")
+    assert full.stop_reason == "time-limit"  # no patience by default without levels 2/3
