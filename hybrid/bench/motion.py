@@ -52,6 +52,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="runs at once (default 1; each run is single-threaded)")
     p.add_argument("--search-opt", action="append", default=[], metavar="K=V",
                    help="passed to every run as --search-opt (repeatable)")
+    p.add_argument("--patience", type=float, metavar="S",
+                   help="passed to every run as --patience (default: hybrid plan's own; 0: search "
+                        "for its whole share)")
     p.add_argument("--keep", metavar="DIR", help="keep the instances and reports in DIR")
     p.add_argument("--cases", metavar="DIR",
                    help="also run every DOMAIN/PROBLEM/SCENE triple found under DIR (e.g. ../shared/cases)")
@@ -108,6 +111,8 @@ def _run_one(unit: dict[str, Any], args: argparse.Namespace, out_dir: Path) -> d
            "--seed", str(args.seed), "--json", str(report), "--quiet"]
     for opt in args.search_opt:
         cmd += ["--search-opt", opt]
+    if args.patience is not None:
+        cmd += ["--patience", str(args.patience)]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, check=False, capture_output=True, text=True,
                           env={**os.environ, "PYTHONUNBUFFERED": "1"})
