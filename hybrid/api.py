@@ -135,7 +135,8 @@ def plan(problem: Problem, search: str | None = None,
     ``max_evaluations`` level-1 calls (default :data:`DEFAULT_MAX_EVALUATIONS`). The result is never *called* feasible unless every level run
     is feasible by its own strict tolerances. ``patience`` (seconds; 0: off) stops a
     search whose best has not improved for that long; by default it is on for
-    geometric runs with a time limit and levels 2/3 (:data:`PATIENCE_S`).
+    geometric runs with a time limit and levels 2/3 (:data:`PATIENCE_S`), for the
+    strategies that declare themselves ``patient`` (not beam).
     """
     from hybrid.search import Limits, SearchProblem, make_strategy
 
@@ -158,7 +159,8 @@ def plan(problem: Problem, search: str | None = None,
         search_time = time_limit * (SEARCH_SHARE if len(run_levels) > 1 else 0.95)
     if max_evaluations is None and time_limit is None and problem.geometric:
         max_evaluations = DEFAULT_MAX_EVALUATIONS
-    if patience is None and time_limit is not None and problem.geometric and len(run_levels) > 1:
+    if (patience is None and time_limit is not None and problem.geometric and len(run_levels) > 1
+            and getattr(strategy, "patient", True)):
         patience = max(PATIENCE_S, PATIENCE_SHARE * time_limit)
     limits = Limits(seed=seed, time_limit=search_time, top_k=top_k, max_evaluations=max_evaluations,
                     patience=patience if patience else None,

@@ -69,8 +69,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "time limit: 2000)")
     p.add_argument("--patience", type=float, metavar="S",
                    help="stop search once its best has not improved for S seconds (default with a "
-                        "scene, a time limit and levels 2/3: max(10, 0.15 x the limit); 0: search "
-                        "for its whole share)")
+                        "scene, a time limit and levels 2/3: max(10, 0.15 x the limit), except for "
+                        "beam; 0: search for its whole share)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--max-objects", type=int, metavar="N",
                    help="refuse problems with more objects, before parsing (default 1000, "

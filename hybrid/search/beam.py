@@ -64,6 +64,9 @@ class BeamOptions:
 class Beam(Strategy):
     name = "beam"
     Options = BeamOptions
+    # measured on 11 unseen towers at 60 s: with a 10 s patience beam stopped before a
+    # widening pass that later found a taller tower on 4 of them (best-first: identical)
+    patient = False
 
     def search(self, problem: SearchProblem) -> SearchResult:
         o: BeamOptions = self.options

@@ -24,6 +24,9 @@ class NoOptions:
 class Strategy:
     name: ClassVar[str] = "strategy"
     Options: ClassVar[type] = NoOptions
+    # whether hybrid.plan's default patience (stop once the best stops improving) suits
+    # it: a strategy whose improvements come in late bursts (beam, as it widens) says no
+    patient: ClassVar[bool] = True
 
     def __init__(self, options: Any | Sequence[str] | Mapping[str, Any] | None = None) -> None:
         if isinstance(options, self.Options):
