@@ -35,21 +35,34 @@ def _axis_rows(R: np.ndarray, Jw: np.ndarray, axes=_AXES) -> tuple[np.ndarray, n
 
 
 @dataclass
-class FramePosition:
-    """World position of a point ``offset`` (in frame coordinates) on frame ``frame``."""
+class _OnFrame:
+    """What every feature of one frame shares: all columns (the chain's FK reaches
+    them), the frame's index, and evaluation through FK."""
 
     chain: Chain
     frame: str
-    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    dim: int = 3
 
     def __post_init__(self) -> None:
         self.columns = np.arange(self.chain.n)
         self.f = self.chain.index[self.frame]
-        self.offset = np.asarray(self.offset, float)
 
     def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.evaluate_fk(self.chain.fk(X), X, t)
+
+    def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+
+@dataclass
+class FramePosition(_OnFrame):
+    """World position of a point ``offset`` (in frame coordinates) on frame ``frame``."""
+
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    dim: int = 3
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.offset = np.asarray(self.offset, float)
 
     def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pt = K.p[:, self.f] + K.R[:, self.f] @ self.offset
@@ -57,39 +70,21 @@ class FramePosition:
 
 
 @dataclass
-class FrameOrientation:
+class FrameOrientation(_OnFrame):
     """The frame's x and z axes in world coordinates (6 numbers)."""
 
-    chain: Chain
-    frame: str
     dim: int = 6
-
-    def __post_init__(self) -> None:
-        self.columns = np.arange(self.chain.n)
-        self.f = self.chain.index[self.frame]
-
-    def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.evaluate_fk(self.chain.fk(X), X, t)
 
     def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _axis_rows(K.R[:, self.f], K.ang_jac(self.f))
 
 
 @dataclass
-class FrameHeight:
+class FrameHeight(_OnFrame):
     """World z of the frame's origin (1 number): "stay above h" is this feature as an
     INEQ with scale -1 and target h."""
 
-    chain: Chain
-    frame: str
     dim: int = 1
-
-    def __post_init__(self) -> None:
-        self.columns = np.arange(self.chain.n)
-        self.f = self.chain.index[self.frame]
-
-    def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.evaluate_fk(self.chain.fk(X), X, t)
 
     def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p = K.p[:, self.f]
@@ -97,41 +92,23 @@ class FrameHeight:
 
 
 @dataclass
-class FrameAxis:
+class FrameAxis(_OnFrame):
     """One axis of the frame (default z) in world coordinates (3 numbers): "the
     gripper points down" is this feature of the gripper EQ (0, 0, -1)."""
 
-    chain: Chain
-    frame: str
     axis: int = 2
     dim: int = 3
-
-    def __post_init__(self) -> None:
-        self.columns = np.arange(self.chain.n)
-        self.f = self.chain.index[self.frame]
-
-    def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.evaluate_fk(self.chain.fk(X), X, t)
 
     def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _axis_rows(K.R[:, self.f], K.ang_jac(self.f), axes=(self.axis,))
 
 
 @dataclass
-class FramePose:
+class FramePose(_OnFrame):
     """Position (3) and x/z axes (6) of a frame: the grasp and place equalities use it
     with the object's (or the placement's) pose as target, see :func:`pose_target`."""
 
-    chain: Chain
-    frame: str
     dim: int = 9
-
-    def __post_init__(self) -> None:
-        self.columns = np.arange(self.chain.n)
-        self.f = self.chain.index[self.frame]
-
-    def evaluate(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.evaluate_fk(self.chain.fk(X), X, t)
 
     def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p = K.p[:, self.f]
