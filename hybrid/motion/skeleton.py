@@ -163,30 +163,6 @@ def _motion(task: Any, scene: Any, skeleton: Sequence[int], final_poses: dict[st
                           chain.home.copy())
 
 
-def _poses(mp: Any, chain: Chain, X: np.ndarray, bodies: list[Body]) -> list[dict[str, np.ndarray]]:
-    """World poses (x, y, z, qw, qx, qy, qz) of every object and robot link per slice."""
-    K = chain.fk(X)
-    sched = mp.collisions.schedule if hasattr(mp.collisions, "schedule") else None
-    T = X.shape[0]
-    f = chain.index[MANIP]
-    out = []
-    k = sched.k if sched is not None else 0
-    for t in range(T):
-        d: dict[str, np.ndarray] = {}
-        for j, name in enumerate(chain.names):
-            if name != MANIP:
-                d[f"robot/{name}"] = np.r_[K.p[t, j], matrix_to_quat(K.R[t, j])]
-        if sched is not None:
-            held = sched.holder[t + k]
-            for o, b in enumerate(bodies):
-                if o == held:
-                    d[b.name] = np.r_[K.p[t, f], matrix_to_quat(K.R[t, f])]
-                else:
-                    d[b.name] = np.r_[sched.p[t + k, o], matrix_to_quat(sched.R[t + k, o])]
-        out.append(d)
-    return out
-
-
 def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
     """Level 2, for an end state that stands: level 1's stability block models a
     board on two posts as a capsule and leaves shared boards out, so a few of its
@@ -210,10 +186,12 @@ def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResul
                x_init=keyframe_guess(m.chain, m.bodies, m.ops, m.start))
     res = solve(mp.problem.nlp(), options=OPTIONS)
     X = res.x.reshape(mp.problem.T, m.chain.n)
+    sc = mp.collisions.schedule
     return KeyframesResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
                            time_s=time.perf_counter() - t0, iterations=res.iterations,
                            evaluations=res.evaluations, status=res.status, q=X,
-                           poses=_poses(mp, m.chain, X, m.bodies), final_poses=dict(end.poses),
+                           poses=_slice_poses(m, X, sc.holder[sc.k:], sc.R[sc.k:], sc.p[sc.k:]),
+                           final_poses=dict(end.poses),
                            history=list(res.history))
 
 
