@@ -16,7 +16,9 @@
 # (xyz + rpy or quaternion w,x,y,z) in the parent frame, then moved by the joint:
 # revolute/prismatic along `axis` (in the joint frame), planar = (x, y, yaw) in
 # the joint frame's xy plane, free = (translation, rotation vector). `limits` is
-# one [lower, upper] per DOF, `home` one value per DOF, `shapes` are collision
+# one [lower, upper] per DOF, `home` one value per DOF, `velocity` and
+# `acceleration` one drive limit per DOF (m/s, rad/s; m/s^2, rad/s^2; they time the
+# path, defaults 0.5 m/s, 1 rad/s, 1 m/s^2, 2 rad/s^2), `shapes` are collision
 # and visual shapes (box: full sizes, cylinder: radius, height) in the frame.
 name: default
 gripper: gripper

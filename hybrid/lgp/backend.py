@@ -70,7 +70,12 @@ class PathResult(LevelResult):
     ``q`` starts with the start configuration (row 0), then each phase's slices
     (``phase_steps``; every phase ends at rest on its keyframe). ``held`` names the
     object in the gripper per row (None: nothing), ``joint_names`` the columns of q.
-    ``phases`` says per phase how it was solved (the attempts tried)."""
+    ``phases`` says per phase how it was solved (the attempts tried).
+
+    ``dof_names`` names every column of q; ``robot_dofs`` are the columns a robot
+    executes (the manipulation frame is virtual); ``times`` (s, per row) and
+    ``velocities``/``accelerations`` (per row, robot_dofs columns) time the path
+    within the joints' drive limits (hybrid.motion.timing); None when untimed."""
 
     q: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     steps_per_phase: int = 0
@@ -80,6 +85,11 @@ class PathResult(LevelResult):
     phase_steps: list[int] = field(default_factory=list)
     phases: list[dict[str, Any]] = field(default_factory=list)
     history: list[dict[str, Any]] = field(default_factory=list)
+    dof_names: list[str] = field(default_factory=list)
+    robot_dofs: list[int] = field(default_factory=list)
+    times: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+    accelerations: np.ndarray | None = None
 
 
 @runtime_checkable

@@ -28,6 +28,7 @@ from hybrid.komo.kin import MANIP, Chain
 from hybrid.komo.solver import solve
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
 from hybrid.motion.manip import KOMO_OPTIONS, PickPlace, build, keyframe_guess
+from hybrid.motion.timing import dof_names, robot_timing
 from hybrid.world.rotations import matrices_to_quats, matrix_to_quat, quat_to_matrix
 
 PATH_STEPS = 20
@@ -209,7 +210,8 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
     if not m.ops:
         return PathResult(feasible=True, cost=0.0, q=m.start[None], steps_per_phase=steps,
                           status="no manipulation", time_s=time.perf_counter() - t0,
-                          held=[None], joint_names=names, poses=_rest_poses(m))
+                          held=[None], joint_names=names, poses=_rest_poses(m),
+                          **_timed(m, scene, m.start[None], []))
     K = np.asarray(kf.q, float)
     settings = PhaseSettings(steps=steps, max_steps=MAX_PATH_STEPS, margin=PATH_MARGIN, clearance=CLEARANCE,
                              options=OPTIONS)
@@ -235,6 +237,9 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
         f = failed[0]
         status = f"{len(failed)} of {len(res)} phases infeasible; first: phase {f.index} ({f.status})"
     steps_list = [r.steps for r in res]
+    timed = _timed(m, scene, X, steps_list)
+    if timed["times"] is None:
+        status += "; untimed (TOPP-RA found no parametrization)"
     return PathResult(
         feasible=feasible, cost=float(sum(r.sos for r in res)),
         max_eq=float(max(r.max_eq for r in res)), max_ineq=float(max(r.max_ineq for r in res)),
@@ -245,7 +250,22 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
         phase_steps=steps_list,
         history=[{**h, "phase": r.index} for r in res for h in r.history],
         phases=[{"phase": r.index, "feasible": r.feasible, "steps": r.steps, "attempts": list(r.attempts),
-                 "time_s": r.time_s} for r in res])
+                 "time_s": r.time_s} for r in res],
+        **timed)
+
+
+def _timed(m: SkeletonMotion, scene: Any, X: np.ndarray, phase_steps: list[int]) -> dict[str, Any]:
+    """The PathResult fields that time the path for the robot (hybrid.motion.timing)."""
+    cols, tm = None, None
+    try:
+        cols, tm = robot_timing(m.chain, scene.robot, X, phase_steps)
+    except RuntimeError:  # limits that no parametrization satisfies: the path stays, untimed
+        pass
+    return {"dof_names": dof_names(m.chain.joints),
+            "robot_dofs": [] if cols is None else [int(c) for c in cols],
+            "times": None if tm is None else tm.t,
+            "velocities": None if tm is None else tm.qd,
+            "accelerations": None if tm is None else tm.qdd}
 
 
 def _rest_poses(m: SkeletonMotion) -> list[dict[str, np.ndarray]]:

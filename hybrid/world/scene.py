@@ -41,9 +41,10 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal, Mapping
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -114,7 +115,7 @@ class OriginModel(_Model):
     quaternion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
 
     @model_validator(mode="after")
-    def _one_rotation(self) -> "OriginModel":
+    def _one_rotation(self) -> OriginModel:
         if self.rpy is not None and self.quaternion is not None:
             raise ValueError("give rpy or quaternion, not both")
         if self.quaternion is not None and math.hypot(*self.quaternion) < 1e-9:
@@ -129,7 +130,7 @@ class ShapeModel(_Model):
     color: tuple[FiniteFloat, ...] | None = None
 
     @model_validator(mode="after")
-    def _size(self) -> "ShapeModel":
+    def _size(self) -> ShapeModel:
         _check_size(self.shape, self.size)
         return self
 
@@ -142,11 +143,22 @@ class JointModel(_Model):
     origin: OriginModel = OriginModel()
     limits: list[tuple[FiniteFloat, FiniteFloat]] | None = None
     home: list[FiniteFloat] | None = None
+    # per DOF: the largest speed (m/s or rad/s) and acceleration (m/s^2, rad/s^2) the
+    # drive allows; they time the path (hybrid.motion.timing), they do not shape it
+    velocity: list[FiniteFloat] | None = None
+    acceleration: list[FiniteFloat] | None = None
     shapes: list[ShapeModel] = []
 
     @model_validator(mode="after")
-    def _consistent(self) -> "JointModel":
+    def _consistent(self) -> JointModel:
         n = JOINT_DOFS[self.type]
+        for key in ("velocity", "acceleration"):
+            vals = getattr(self, key)
+            if vals is not None:
+                if len(vals) != n:
+                    raise _FieldError(key, f"a {self.type} joint has {n} DOFs, {key} has {len(vals)} values")
+                if any(v <= 0 for v in vals):
+                    raise _FieldError(key, f"{key} limits must be positive, got {list(vals)}")
         if math.sqrt(sum(a * a for a in self.axis)) < 1e-9:
             raise _FieldError("axis", "axis must be non-zero")
         if self.limits is not None:
@@ -174,7 +186,7 @@ class RobotModel(_Model):
     grasp_contact: list[StrictStr] | None = None
 
     @model_validator(mode="after")
-    def _tree(self) -> "RobotModel":
+    def _tree(self) -> RobotModel:
         seen = {"world"}
         for j in self.joints:
             if j.name in seen:
@@ -202,7 +214,7 @@ class ObjectModel(_Model):
     color: tuple[FiniteFloat, ...] | None = None
 
     @model_validator(mode="after")
-    def _valid(self) -> "ObjectModel":
+    def _valid(self) -> ObjectModel:
         _check_size(self.shape, self.size)
         if self.yaw is not None and self.quaternion is not None:
             raise ValueError("give yaw or quaternion, not both")
@@ -229,7 +241,7 @@ class Origin:
     t: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @staticmethod
-    def from_model(m: OriginModel) -> "Origin":
+    def from_model(m: OriginModel) -> Origin:
         if m.quaternion is not None:
             R = quat_to_matrix(np.array(m.quaternion))
         elif m.rpy is not None:
@@ -261,6 +273,15 @@ class JointSpec:
     limits: np.ndarray  # (dofs, 2)
     home: np.ndarray  # (dofs,)
     shapes: tuple[ShapeSpec, ...] = ()
+    velocity: np.ndarray | None = None  # (dofs,) m/s or rad/s; None: DEFAULT_VELOCITY
+    acceleration: np.ndarray | None = None  # (dofs,); None: DEFAULT_ACCELERATION
+
+    def speed_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity and acceleration limit per DOF, the documented defaults where not given."""
+        kinds = _DOF_KINDS[self.type]
+        v = self.velocity if self.velocity is not None else np.array([DEFAULT_VELOCITY[k] for k in kinds])
+        a = self.acceleration if self.acceleration is not None else np.array([DEFAULT_ACCELERATION[k] for k in kinds])
+        return np.asarray(v, float), np.asarray(a, float)
 
     @property
     def dofs(self) -> int:
@@ -287,6 +308,14 @@ class RobotSpec:
         return np.concatenate([j.home for j in self.joints]) if self.joints else np.zeros(0)
 
 
+# Drive limits when a robot file gives none: a slow, safe arm (a Panda's joints allow
+# 2.2-2.6 rad/s and 10-20 rad/s^2; its base, were it mobile, ~1 m/s).
+DEFAULT_VELOCITY = {"linear": 0.5, "angular": 1.0}  # m/s, rad/s
+DEFAULT_ACCELERATION = {"linear": 1.0, "angular": 2.0}  # m/s^2, rad/s^2
+_DOF_KINDS = {"fixed": (), "revolute": ("angular",), "prismatic": ("linear",),
+              "planar": ("linear", "linear", "angular"), "free": ("linear",) * 3 + ("angular",) * 3}
+
+
 def _default_limits(jtype: str) -> np.ndarray:
     big = 10.0
     if jtype == "revolute":
@@ -311,9 +340,14 @@ def _robot_from_model(m: RobotModel, path: Path | None) -> RobotSpec:
             for s in j.shapes
         )
         joints.append(
-            JointSpec(j.name, j.type, j.parent, axis / np.linalg.norm(axis), Origin.from_model(j.origin), lim, home, shapes)
+            JointSpec(j.name, j.type, j.parent, axis / np.linalg.norm(axis), Origin.from_model(j.origin), lim, home,
+                      shapes, _array_or_none(j.velocity), _array_or_none(j.acceleration))
         )
     return RobotSpec(m.name, tuple(joints), m.gripper, path, tuple(m.grasp_contact or ()))
+
+
+def _array_or_none(v: list[float] | None) -> np.ndarray | None:
+    return None if v is None else np.asarray(v, float)
 
 
 def _rgba(c: tuple[float, ...] | None, default: tuple[float, ...]) -> tuple[float, ...]:
