@@ -97,7 +97,7 @@ def _solve_peer(tower, steps: int, order: int, repeats: int, waypoints=None):
 def run(args: argparse.Namespace) -> list[dict]:
     from hybrid.errors import InputError
     from hybrid.komo.kin import default_chain
-    from hybrid.motion.manip import KOMO_OPTIONS, build, interpolate_keyframes, keyframe_guess
+    from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS, build, interpolate_keyframes, keyframe_guess
     from hybrid.komo.solver import solve
     from hybrid.bench._tower_scene import tower_task
 
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> list[dict]:
         start = chain.home.copy()
         kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
         nlp = kf.problem.nlp()
-        res, cpu = _timed(solve, nlp, opts, repeats)
+        res, cpu = _timed(solve, nlp, KEYFRAME_OPTIONS, repeats)  # level 2's settings
         # rai solves its own keyframes whenever it runs: they initialize its path
         tower = RaiTower(ry, n_obj) if ry is not None else None
         kf_repeats = peer_repeats if "keyframes" in args.levels else 1  # only the path's start

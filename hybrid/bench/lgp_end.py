@@ -44,9 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="let rollouts put boards on posts of unequal height (then nearly every "
                              "end state above ~20 objects is rejected structurally)")
     parser.add_argument("--precision", choices=["fast", "precise"], default="fast",
-                        help="level-1 solver preset (hybrid.lgp.endstate.level1_solver_options)")
-    parser.add_argument("--method", choices=["sqp", "al"], nargs="+", default=["sqp"],
-                        help="level-1 solver(s): trust-region SQP (default) and/or the augmented Lagrangian")
+                        help="level-1 solver preset (hybrid.lgp.level1.solve.level1_solver_options)")
+    parser.add_argument("--method", choices=["sqp", "al"], nargs="+", default=None,
+                        help="level-1 solver(s) to compare: trust-region SQP and/or the augmented Lagrangian "
+                             "(default: the one hybrid.komo.solve picks for psi, the SQP)")
     parser.add_argument("--starts", nargs="+", default=[s[0] for s in STARTS],
                         choices=[s[0] for s in STARTS], help="which starts to compare")
     parser.add_argument("--repeats", type=int, default=1, metavar="R",
@@ -126,8 +127,7 @@ def instance(n: int, seed: int, tmp: Path, domain: Path):
     import numpy as np
 
     from hybrid.errors import InputError
-    from hybrid.objectives import geometry_from_scene
-    from hybrid.objectives.geometry import Body
+    from hybrid.lgp.level1.geometry import Body, geometry_from_scene
     from hybrid.symbolic import load_task
     from hybrid.world import load_scene
     from hybrid.world import tower as tw
@@ -163,7 +163,8 @@ def run(args: argparse.Namespace) -> list[dict]:
 
     from hybrid.errors import InputError
     from hybrid.lgp.default import rollout_state
-    from hybrid.lgp.endstate import Level1Options, solve_end_state
+    from hybrid.komo.front import Algorithm, choose
+    from hybrid.lgp.level1.solve import Level1Options, solve_end_state
     from hybrid.objectives import get_objective
 
     if any(n < 1 for n in args.objects) or args.instances < 1:
@@ -172,9 +173,11 @@ def run(args: argparse.Namespace) -> list[dict]:
         raise InputError("--repeats must be at least 1", field="--repeats")
     domain = Path(__file__).resolve().parents[2] / "pddl" / "tower" / "domain.pddl"
     objective = get_objective("tower")
-    methods = getattr(args, "method", ["sqp"])
+    # None: no override, the front door chooses (the table names its choice)
+    methods: list[str | None] = list(getattr(args, "method", None) or [None])
     starts = [(f"{m}/{s[0]}" if len(methods) > 1 else s[0], s[1], s[2], m)
               for m in methods for s in STARTS if s[0] in args.starts]
+    chosen: set[str] = set()  # what the front door picked for the end states without an override
     rows = []
     pooled: dict[str, list] = {s[0]: [] for s in starts}  # (objects, result, wall, placed, best)
     with tempfile.TemporaryDirectory() as tmp:
@@ -195,8 +198,11 @@ def run(args: argparse.Namespace) -> list[dict]:
                     plan = full_rollout(task, rng, 2 * n + 2, geo if args.level_rollouts else None)
                     ks = task.kinematics(rollout_state(task, plan))
                     placed.append(len(ks.movable))
+                    if None in methods:
+                        chosen.add(choose(objective.build(ks, geo)).value)
                     for name, ws, start, method in starts:
-                        options = Level1Options(method=method, warm_start=ws, start=start,
+                        options = Level1Options(algorithm=Algorithm(method) if method else None,
+                                                warm_start=ws, start=start,
                                                 precision=args.precision, seed=int(start_rng.integers(1 << 30)))
                         wall = np.inf
                         for _ in range(args.repeats):
@@ -210,14 +216,15 @@ def run(args: argparse.Namespace) -> list[dict]:
                 best.append(min(fs) if fs else None)
             for name, _, _, method in starts:
                 pooled[name] += [(n, r, w, k, b) for (r, w), k, b in zip(rec[name], placed, best)]
-                rows.append(_row(n, method, name, rec[name], placed, best))
+                rows.append(_row(n, method or "+".join(sorted(chosen)), name, rec[name], placed, best))
     # the bins of the author's 2015 data (median up to 30 objects, at 40-60,
     # near 100): the end states of every size in a bin pooled, when a bin holds several
     for label, lo, hi in BINS:
         for name, _, _, method in starts:
             sel = [e for e in pooled[name] if lo <= e[0] <= hi]
             if len({e[0] for e in sel}) > 1:
-                rows.append(_row(label, method, name, [(e[1], e[2]) for e in sel], [e[3] for e in sel],
+                rows.append(_row(label, method or "+".join(sorted(chosen)), name, [(e[1], e[2]) for e in sel],
+                                 [e[3] for e in sel],
                                  [e[4] for e in sel]))
     return rows
 

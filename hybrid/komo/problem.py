@@ -23,7 +23,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import scipy.sparse as sp
 
-from hybrid.komo.nlp import EQ, INEQ, SOS
+from hybrid.komo.nlp import EQ, INEQ, SOS, NLPBase
 
 _FD = {0: (1.0,), 1: (1.0, -1.0), 2: (1.0, -2.0, 1.0)}
 
@@ -85,7 +85,7 @@ class KOMOProblem:
     terms: list[Term] = field(default_factory=list)
     x_init: np.ndarray | None = None  # (T, n); default: the last prefix row everywhere
     bounds: tuple[np.ndarray, np.ndarray] | None = None  # per coordinate, (n,) each
-    kind: str = ""  # a label solvers may key tuned options on (``SolverOptions.by_kind``)
+    kind: str = ""  # a label of the problem's shape ('keyframes', 'path'), for reports
 
     def __post_init__(self) -> None:
         self.prefix = np.atleast_2d(np.asarray(self.prefix, dtype=float))
@@ -136,7 +136,7 @@ def _column_map(f: Feature) -> np.ndarray:
     return np.broadcast_to(cols, (f.dim, cols.size))
 
 
-class KOMONLP:
+class KOMONLP(NLPBase):
     """The NLP view of a :class:`KOMOProblem` (x flattened row-major: x[t*n + i])."""
 
     def __init__(self, problem: KOMOProblem):

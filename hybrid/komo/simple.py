@@ -8,9 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from hybrid.komo.nlp import NLPBase
+
 
 @dataclass
-class FunctionNLP:
+class FunctionNLP(NLPBase):
     """``fun(x) -> phi`` and ``jac(x) -> J`` (dense or sparse); ``jac=None`` uses
     central differences (fine for a handful of variables, slow beyond)."""
 

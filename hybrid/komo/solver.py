@@ -27,8 +27,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -41,7 +41,7 @@ from hybrid.komo.linsolve import (
     solve_dense,
     solve_spd,
 )
-from hybrid.komo.nlp import EQ, INEQ, NLP, SolveResult, Tolerances, violations
+from hybrid.komo.nlp import EQ, INEQ, NLP, SolveResult, Tolerances, abilities, violations
 
 
 @dataclass
@@ -71,9 +71,6 @@ class SolverOptions:
     dense_max_dim: int = 300
     linear_solver: str | None = None  # force 'dense' | 'banded' | 'sparse' (default: by structure)
     max_step: float | None = None  # raise the damping until max|dx| <= this before evaluating (None: off)
-    # options for NLPs that declare a ``kind`` (KOMO problems: 'keyframes' / 'path'), so
-    # one options object can carry settings tuned per problem shape; empty: none
-    by_kind: dict[str, SolverOptions] = field(default_factory=dict)
     ineq_activation: int = 0  # rounds of activating INEQ rows the step would violate (0: off)
     # line search: after a step cut below 1/4 (damping raised), keep the damping through the
     # next full step instead of lowering it at once (breaks a 2-cycle of full / 1% steps)
@@ -125,7 +122,6 @@ def solve(
     iteration with the history entry (for loggers; it must not modify anything).
     """
     opt = options or SolverOptions()
-    opt = opt.by_kind.get(getattr(nlp, "kind", None) or "", opt)
     if opt.step_control not in ("linesearch", "lm"):
         raise ValueError(f"step_control must be 'linesearch' or 'lm', got {opt.step_control!r}")
     # the whole solve runs with one BLAS thread: besides the factorization, every dot
@@ -137,297 +133,417 @@ def solve(
 
 def _solve(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
            observer: Callable[[dict], None] | None) -> SolveResult:
-    t0 = time.perf_counter()
-    bounds = getattr(nlp, "bounds", None)
-    prob: Any = _Bounded(nlp, *bounds) if bounds is not None else nlp
-    types = np.asarray(prob.types, dtype=np.int8)
-    x = np.array(nlp.initial() if x0 is None else x0, dtype=float).ravel()
-    n = x.size
-    is_eq = types == EQ
-    is_in = types == INEQ
-    has_con = bool(is_eq.any() or is_in.any())
-    lam = np.zeros(types.size)
-    rho = opt.rho
-    cache = StructureCache(dense_max_dim=opt.dense_max_dim, force=opt.linear_solver)
-    block = getattr(prob, "block_size", None)  # KOMO: the slice size, for batched J^T J blocks
-    state = {"evals": 0}
-    history: list[dict] = []
+    al = _AL(nlp, x0, tol, opt, observer)
+    try:
+        return al.run()
+    except _Fault as f:
+        return al.fault_result(f)
 
-    def fault(msg: str, phi=None, its=0, outer=0) -> SolveResult:
-        if phi is not None and np.all(np.isfinite(phi)):
-            s, me, mi = violations(phi, types)
+
+class _Fault(Exception):
+    """A numerical fault that ends the solve (reported, never raised to the caller)."""
+
+    def __init__(self, msg: str, phi: np.ndarray | None = None) -> None:
+        super().__init__(msg)
+        self.msg, self.phi = msg, phi
+
+
+class _Trial(NamedTuple):
+    """An accepted trial point and its weighted residuals."""
+
+    x: np.ndarray
+    phi: np.ndarray
+    J: Any
+    r: np.ndarray
+    w: np.ndarray
+    A: float
+
+
+class _Model:
+    """The weighted Gauss-Newton model at the current point: J in the form the linear
+    solver wants (banded entry products, dense, or row-scaled sparse)."""
+
+    def __init__(self, al: _AL, J: sp.csr_matrix, w: np.ndarray) -> None:
+        self.J, self.w = J, w
+        self.method = al.cache.choose(J)
+        self.gram = al.cache.banded_gram(J, al.block) if self.method == "banded" else None
+        self.Jd: np.ndarray | None = None
+        if self.gram is not None:  # small banded NLPs (keyframes): J^T J from cached entry pairs
+            self.Jw = None
+            self.JT = J.T
+            self.prods = self.gram.products(J.data)
+        elif self.method == "dense":  # small NLPs (level 1): plain numpy, no sparse-matrix overhead
+            self.Jd = J.toarray()
+            self.Jw = self.Jd * w[:, None] if al.has_con else self.Jd
+        elif al.has_con:  # scale rows in place of a sparse product: the pattern stays fixed
+            self.Jw = al.scaled(J, w)
         else:
-            s, me, mi = float("nan"), float("inf"), float("inf")
-        return SolveResult(
-            x=x, feasible=False, sos=s, max_eq=me, max_ineq=mi, iterations=its,
-            outer_iterations=outer, evaluations=state["evals"],
-            time_s=time.perf_counter() - t0, status=f"numerical-fault: {msg}", history=history,
-        )
+            self.Jw = J
+        self._al = al
 
-    def evaluate(z: np.ndarray):
-        state["evals"] += 1
-        phi, J = prob.evaluate(z)
+    def weighted_jac(self, wv: np.ndarray) -> Any:
+        if wv is self.w:
+            return self.Jw
+        return self.Jd * wv[:, None] if self.method == "dense" else self._al.scaled(self.J, wv)
+
+    def grad(self, wv: np.ndarray, res: np.ndarray) -> np.ndarray:
+        """(diag(wv) J)^T res."""
+        return self.JT @ (wv * res) if self.gram is not None else self.weighted_jac(wv).T @ res
+
+    def J_dx(self, dx: np.ndarray) -> np.ndarray:
+        """J dx (dense when the model is)."""
+        return self.Jd @ dx if self.method == "dense" else self.J @ dx
+
+
+class _AL:
+    """One augmented-Lagrangian solve: its state and its steps (outer loop: multipliers
+    and penalty; inner loop: damped Gauss-Newton steps, by line search or gain ratio)."""
+
+    def __init__(self, nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SolverOptions,
+                 observer: Callable[[dict], None] | None) -> None:
+        self.t0 = time.perf_counter()
+        self.tol, self.opt, self.observer = tol, opt, observer
+        ab = abilities(nlp)
+        self.prob: Any = _Bounded(nlp, *ab.bounds) if ab.bounds is not None else nlp
+        types = self.types = np.asarray(self.prob.types, dtype=np.int8)
+        self.x = np.array(nlp.initial() if x0 is None else x0, dtype=float).ravel()
+        self.n = self.x.size
+        self.is_eq = types == EQ
+        self.is_in = types == INEQ
+        self.has_con = bool(self.is_eq.any() or self.is_in.any())
+        self.lam = np.zeros(types.size)
+        self.rho = opt.rho
+        self.cache = StructureCache(dense_max_dim=opt.dense_max_dim, force=opt.linear_solver)
+        # KOMO: the slice size, for batched J^T J blocks (the bounds' rows have no slices)
+        self.block = ab.block_size if ab.bounds is None else None
+        self.evals = 0
+        self.history: list[dict] = []
+        self.ones = np.ones(types.size)
+        self.con = (self.is_eq | self.is_in).astype(float)  # 1 on constraint rows
+        self._entry_rows: list = [None, None]  # (indptr it was built for, row of every stored entry)
+        self.total_inner = 0
+        self.outer = 0
+        self.damping = opt.damping
+        self.nu, self.rejects = 2.0, 0
+        self.short_before = False  # the last accepted line-search step was cut below 1/4
+
+    # --- evaluation and the model's pieces
+
+    def evaluate(self, z: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
+        self.evals += 1
+        phi, J = self.prob.evaluate(z)
         phi = np.asarray(phi, dtype=float)
         if not sp.isspmatrix_csr(J):
             J = sp.csr_matrix(J)
         return phi, J
 
-    ones = np.ones(types.size)
-    con = (is_eq | is_in).astype(float)  # 1 on constraint rows
-
-    entry_rows: list = [None, None]  # (indptr it was built for, row of every stored entry)
-
-    def scaled(J: sp.csr_matrix, w: np.ndarray) -> sp.csr_matrix:
+    def scaled(self, J: sp.csr_matrix, w: np.ndarray) -> sp.csr_matrix:
         """diag(w) J on J's pattern (the row index of each entry cached per pattern)."""
-        if entry_rows[0] is not J.indptr:
-            entry_rows[0] = J.indptr
-            entry_rows[1] = np.repeat(np.arange(J.shape[0]), np.diff(J.indptr))
-        return sp.csr_matrix((J.data * w[entry_rows[1]], J.indices, J.indptr), shape=J.shape)
+        er = self._entry_rows
+        if er[0] is not J.indptr:
+            er[0] = J.indptr
+            er[1] = np.repeat(np.arange(J.shape[0]), np.diff(J.indptr))
+        return sp.csr_matrix((J.data * w[er[1]], J.indices, J.indptr), shape=J.shape)
 
-    def activate_ineq(dx, phi, w, J, Jd, g, step, grad):
+    def weights(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Shifted residuals r and row weights w so that A = r @ r, Jw = diag(w) J."""
+        if not self.has_con:
+            return phi, self.ones
+        z = phi + self.lam * (0.5 / self.rho)  # lam is 0 on SOS rows
+        w = 1.0 + (np.sqrt(self.rho) - 1.0) * self.con
+        w[self.is_in & (z <= 0.0)] = 0.0
+        return w * z, w
+
+    def fault_result(self, f: _Fault) -> SolveResult:
+        phi = f.phi
+        if phi is not None and np.all(np.isfinite(phi)):
+            s, me, mi = violations(phi, self.types)
+        else:
+            s, me, mi = float("nan"), float("inf"), float("inf")
+        return SolveResult(
+            x=self.x, feasible=False, sos=s, max_eq=me, max_ineq=mi, iterations=self.total_inner,
+            outer_iterations=self.outer, evaluations=self.evals,
+            time_s=time.perf_counter() - self.t0, status=f"numerical-fault: {f.msg}", history=self.history,
+        )
+
+    # --- the solve
+
+    def run(self) -> SolveResult:
+        self.first_point()
+        opt = self.opt
+        status = "max-outer-iterations"
+        prev_viol = np.inf
+        prev_sos = np.inf
+        stall = 0
+        for outer in range(1, opt.max_outer + 1):
+            self.outer = outer
+            step_tol = (max(opt.step_tol, opt.step_tol_first * 0.1 ** (outer - 1)) if self.has_con
+                        else opt.step_tol)
+            inner, inner_status = self.inner_loop(step_tol)
+            s, me, mi = violations(self.phi, self.types)
+            viol = max(me, mi)
+            self.record(outer, inner, s, me, mi, inner_status)
+            if not self.has_con:
+                status = "converged" if inner_status == "converged" else inner_status
+                break
+            if viol <= opt.constraint_tol and (
+                inner_status == "line-search"
+                or (inner_status == "converged" and (step_tol <= opt.step_tol or abs(s - prev_sos) <= opt.sos_rel_tol * max(s, 1e-12)))
+            ):  # a failed line search at a feasible point: no further decrease is attainable
+                status = "converged"
+                break
+            if self.total_inner >= opt.max_inner:
+                status = "max-iterations"
+                break
+            if self.update_multipliers(viol, prev_viol):
+                stall += 1
+                if stall >= 3:
+                    status = "stalled (constraints not satisfiable?)"
+                    break
+            prev_viol = min(prev_viol, viol)
+            prev_sos = s
+        return self.result(status)
+
+    def first_point(self) -> None:
+        """Evaluate x0 (faults end the solve) and scale the damping to the problem."""
+        try:
+            phi, J = self.evaluate(self.x)
+        except FloatingPointError as e:
+            raise _Fault(f"evaluation raised {e}") from None
+        if not np.all(np.isfinite(phi)):
+            raise _Fault("NaN/Inf in phi at the initial point", phi)
+        if not _finite_jac(J):
+            raise _Fault("NaN/Inf in the Jacobian at the initial point", phi)
+        if J.shape != (self.types.size, self.n):
+            raise ValueError(f"Jacobian shape {J.shape} does not match ({self.types.size}, {self.n})")
+        self.phi, self.J = phi, J
+        # Levenberg damping relative to the problem's curvature scale (max column norm^2 of J)
+        self.damping = self.opt.damping * max(
+            1.0, float(np.bincount(J.indices, J.data**2, minlength=self.n).max()) if J.nnz else 1.0)
+
+    def record(self, outer: int, inner: int, s: float, me: float, mi: float, inner_status: str) -> None:
+        entry = {
+            "outer": outer, "inner": inner, "sos": s, "max_eq": me, "max_ineq": mi,
+            "rho": self.rho, "damping": self.damping, "inner_status": inner_status,
+            "time_s": time.perf_counter() - self.t0,
+        }
+        self.history.append(entry)
+        if self.observer is not None:
+            self.observer(dict(entry))
+
+    def update_multipliers(self, viol: float, prev_viol: float) -> bool:
+        """The multiplier updates (rai / PHR: lam_h += 2 rho h, lam_g = max(0, lam_g + 2 rho g))
+        and the penalty's growth when violations stall; True when rho is at its cap and
+        the violation did not fall enough (a stalled outer iteration)."""
+        opt, phi, lam, rho = self.opt, self.phi, self.lam, self.rho
+        lam[self.is_eq] += 2.0 * rho * phi[self.is_eq]
+        lam[self.is_in] = np.maximum(0.0, lam[self.is_in] + 2.0 * rho * phi[self.is_in])
+        stalled = False
+        if viol > 0.25 * prev_viol and viol > opt.constraint_tol:
+            if rho >= opt.rho_max:
+                stalled = True
+            self.rho = min(rho * opt.rho_factor, opt.rho_max)
+        return stalled
+
+    def result(self, status: str) -> SolveResult:
+        s, me, mi = violations(self.phi, self.types)
+        feasible = bool(me <= self.tol.eq and mi <= self.tol.ineq)
+        if not feasible and status == "converged":
+            status = "infeasible"
+        elif not feasible and not status.startswith("numerical"):
+            status = f"infeasible ({status})"
+        return SolveResult(
+            x=self.x, feasible=feasible, sos=s, max_eq=me, max_ineq=mi, iterations=self.total_inner,
+            outer_iterations=self.outer, evaluations=self.evals, time_s=time.perf_counter() - self.t0,
+            status=status, history=self.history,
+        )
+
+    # --- the inner loop
+
+    def inner_loop(self, step_tol: float) -> tuple[int, str]:
+        """Gauss-Newton steps on the augmented Lagrangian at fixed multipliers; returns
+        (steps taken, why the loop ended)."""
+        opt = self.opt
+        self.r, self.w = self.weights(self.phi)
+        self.A = float(self.r @ self.r)
+        inner = 0
+        inner_status = "max-inner"
+        while inner < opt.max_inner_per_outer and self.total_inner < opt.max_inner:
+            inner += 1
+            self.total_inner += 1
+            stop, why = self.inner_step(step_tol)
+            if why is not None:
+                inner_status = why
+            if stop:
+                break
+        return inner, inner_status
+
+    def solve_step(self, m: _Model, wv: np.ndarray, g_: np.ndarray) -> np.ndarray | None:
+        """The damped normal equations' step; the damping grows x10 while the matrix is
+        not positive definite (None once it exceeds its cap)."""
+        while True:
+            try:
+                if m.gram is not None:
+                    return solve_banded_normal(m.gram.weighted(m.prods, wv), -g_, self.damping)
+                if m.method == "dense":
+                    return solve_dense(m.weighted_jac(wv), -g_, self.damping)
+                return solve_spd(m.method, m.weighted_jac(wv), -g_, self.damping, self.cache.bandwidth,
+                                 limit_threads=False)
+            except SolveFailed:
+                self.damping *= 10.0
+                if self.damping > self.opt.damping_max:
+                    return None
+
+    def activate_ineq(self, m: _Model, dx: np.ndarray, g: np.ndarray) -> np.ndarray:
         """Re-solve with the inactive INEQ rows that the linear model says the step
         would violate (z + J dx > 0) counted as active: the plain AL Gauss-Newton
         model ignores them and then overshoots into them. Keeps the new step only
         while it stays a descent direction of the true merit A."""
-        z = phi + lam * (0.5 / rho)
-        wa = w
-        sr = np.sqrt(rho)
-        for _ in range(opt.ineq_activation):
-            zl = z + (Jd @ dx if Jd is not None else J @ dx)
-            new = is_in & (wa == 0.0) & (zl > 0.0)
+        z = self.phi + self.lam * (0.5 / self.rho)
+        wa = m.w
+        sr = np.sqrt(self.rho)
+        for _ in range(self.opt.ineq_activation):
+            zl = z + m.J_dx(dx)
+            new = self.is_in & (wa == 0.0) & (zl > 0.0)
             if not new.any():
                 break
             wa = wa.copy()
             wa[new] = sr
-            dx2 = step(wa, grad(wa, wa * z))
+            dx2 = self.solve_step(m, wa, m.grad(wa, wa * z))
             if dx2 is None or float(g @ dx2) >= 0.0:
                 break
             dx = dx2
         return dx
 
-    def weights(phi: np.ndarray):
-        """Shifted residuals r and row weights w so that A = r @ r, Jw = diag(w) J."""
-        if not has_con:
-            return phi, ones
-        z = phi + lam * (0.5 / rho)  # lam is 0 on SOS rows
-        w = 1.0 + (np.sqrt(rho) - 1.0) * con
-        w[is_in & (z <= 0.0)] = 0.0
-        return w * z, w
-
-    try:
-        phi, J = evaluate(x)
-    except FloatingPointError as e:
-        return fault(f"evaluation raised {e}")
-    if not np.all(np.isfinite(phi)):
-        return fault("NaN/Inf in phi at the initial point", phi)
-    if not _finite_jac(J):
-        return fault("NaN/Inf in the Jacobian at the initial point", phi)
-    if J.shape != (types.size, n):
-        raise ValueError(f"Jacobian shape {J.shape} does not match ({types.size}, {n})")
-
-    # Levenberg damping relative to the problem's curvature scale (max column norm^2 of J)
-    damping = opt.damping * max(1.0, float(np.bincount(J.indices, J.data**2, minlength=n).max()) if J.nnz else 1.0)
-    total_inner = 0
-    status = "max-outer-iterations"
-    prev_viol = np.inf
-    prev_sos = np.inf
-    stall = 0
-    outer = 0
-    nu, rejects = 2.0, 0
-    short_before = False  # the last accepted line-search step was cut below 1/4
-    for outer in range(1, opt.max_outer + 1):
-        r, w = weights(phi)
-        A = float(r @ r)
-        inner = 0
-        inner_status = "max-inner"
-        step_tol = max(opt.step_tol, opt.step_tol_first * 0.1 ** (outer - 1)) if has_con else opt.step_tol
-        while inner < opt.max_inner_per_outer and total_inner < opt.max_inner:
-            inner += 1
-            total_inner += 1
-            method = cache.choose(J)
-            gram = cache.banded_gram(J, block) if method == "banded" else None
-            if gram is not None:  # small banded NLPs (keyframes): J^T J from cached entry pairs
-                Jw = None
-                JT = J.T
-                prods = gram.products(J.data)
-            elif method == "dense":  # small NLPs (level 1): plain numpy, no sparse-matrix overhead
-                Jd = J.toarray()
-                Jw = Jd * w[:, None] if has_con else Jd
-            elif has_con:  # scale rows in place of a sparse product: the pattern stays fixed
-                Jw = scaled(J, w)
-            else:
-                Jw = J
-
-            def weighted_jac(wv):
-                if wv is w:
-                    return Jw
-                return Jd * wv[:, None] if method == "dense" else scaled(J, wv)
-
-            def grad(wv, res):
-                """(diag(wv) J)^T res."""
-                return JT @ (wv * res) if gram is not None else weighted_jac(wv).T @ res
-
-            g = grad(w, r)  # half the gradient of A
-
-            def step(wv, g_):
-                nonlocal damping
-                while True:
-                    try:
-                        if gram is not None:
-                            return solve_banded_normal(gram.weighted(prods, wv), -g_, damping)
-                        if method == "dense":
-                            return solve_dense(weighted_jac(wv), -g_, damping)
-                        return solve_spd(method, weighted_jac(wv), -g_, damping, cache.bandwidth,
-                                         limit_threads=False)
-                    except SolveFailed:
-                        damping *= 10.0
-                        if damping > opt.damping_max:
-                            return None
-
-            dx = step(w, g)
+    def direction(self, m: _Model, g: np.ndarray) -> np.ndarray:
+        """The Gauss-Newton step at the current point (with the activated rows, and damped
+        until it stays within ``max_step``)."""
+        opt = self.opt
+        dx = self.solve_step(m, m.w, g)
+        if dx is None:
+            raise _Fault("normal matrix not positive definite", self.phi)
+        if opt.ineq_activation and self.has_con:
+            dx = self.activate_ineq(m, dx, g)
+        # a Gauss-Newton step far beyond where the linearization holds is rejected anyway:
+        # damp and re-solve (a linear solve) rather than spend an evaluation on it
+        while opt.max_step is not None and self.n and (big := float(np.max(np.abs(dx)))) > opt.max_step:
+            self.damping *= min(max(2.0, 1.5 * big / opt.max_step), 100.0)  # |dx| ~ 1/damping once damped
+            if self.damping > opt.damping_max:
+                raise _Fault("normal matrix not positive definite", self.phi)
+            dx = self.solve_step(m, m.w, g)
             if dx is None:
-                return fault("normal matrix not positive definite", phi, total_inner, outer)
-            if opt.ineq_activation and has_con:
-                dx = activate_ineq(dx, phi, w, J, Jd if method == "dense" else None, g, step, grad)
-            # a Gauss-Newton step far beyond where the linearization holds is rejected anyway:
-            # damp and re-solve (a linear solve) rather than spend an evaluation on it
-            while opt.max_step is not None and n and (big := float(np.max(np.abs(dx)))) > opt.max_step:
-                damping *= min(max(2.0, 1.5 * big / opt.max_step), 100.0)  # |dx| ~ 1/damping once damped
-                if damping > opt.damping_max:
-                    return fault("normal matrix not positive definite", phi, total_inner, outer)
-                dx = step(w, g)
-                if dx is None:
-                    return fault("normal matrix not positive definite", phi, total_inner, outer)
-                if opt.ineq_activation and has_con:
-                    dx = activate_ineq(dx, phi, w, J, Jd if method == "dense" else None, g, step, grad)
-            slope = 2.0 * float(g @ dx)  # directional derivative of A (< 0)
-            alpha = 1.0
-            accepted = False
-            if opt.step_control == "lm":
-                # Levenberg-Marquardt (Nielsen): one evaluation per step, damping from the gain
-                # ratio of actual to predicted decrease. Measured on the tower: plain, about as
-                # many evaluations as the line search on keyframes, 1.6x more on full paths;
-                # with ineq_activation and max_step, 2-3x fewer on keyframes (KEYFRAME_OPTIONS).
-                if opt.ineq_activation and has_con:
-                    # the decrease the piecewise model predicts: INEQ rows count only where
-                    # the linearization leaves them violated (the step may have activated some)
-                    zl = phi + lam * (0.5 / rho) + ((Jd @ dx) if method == "dense" else (J @ dx))
-                    zl[is_in] = np.maximum(zl[is_in], 0.0)
-                    wl = 1.0 + (np.sqrt(rho) - 1.0) * con
-                    ml = wl * zl
-                    pred = A - float(ml @ ml)
-                else:
-                    Jdx = Jw @ dx if Jw is not None else w * (J @ dx)
-                    pred = -(slope + float(Jdx @ Jdx))
-                xn = x + dx
-                if pred <= 0.0 and opt.ineq_activation:  # the model promises nothing: no evaluation
-                    phin, gain = phi, -1.0
-                else:
-                    phin, Jn = evaluate(xn)
-                if np.all(np.isfinite(phin)) and phin is not phi:
-                    rn, wn = weights(phin)
-                    An = float(rn @ rn)
-                    gain = (A - An) / pred if pred > 0 else -1.0
-                    accepted = gain > opt.lm_accept
-                if accepted:
-                    damping = max(damping * max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3), opt.damping_min)
-                    nu = 2.0
-                else:
-                    damping = min(damping * nu, opt.damping_max)
-                    nu *= 2.0
-                    rejects += 1
-                    if damping >= opt.damping_max or np.max(np.abs(dx)) < step_tol or rejects > opt.max_rejects:
-                        if not np.all(np.isfinite(phin)):
-                            return fault("NaN/Inf in phi along every step", phi, total_inner, outer)
-                        inner_status = "line-search"
-                        break
-                    continue
-                rejects = 0
-            else:
-                for _ in range(opt.max_backtracks):
-                    xn = x + alpha * dx
-                    phin, Jn = evaluate(xn)
-                    if np.all(np.isfinite(phin)):
-                        rn, wn = weights(phin)
-                        An = float(rn @ rn)
-                        if An <= A + opt.armijo * alpha * slope:
-                            accepted = True
-                            break
-                        # minimizer of the quadratic through A(0), A'(0) and A(alpha), kept in [0.1, 0.5] alpha
-                        curv = An - A - alpha * slope
-                        frac = -slope * alpha / (2.0 * curv) if curv > 0 else 0.5
-                        alpha *= min(0.5, max(0.1, frac))
-                    else:
-                        alpha *= 0.1
-                if not accepted:
-                    # a step that needs this much shortening means the GN model is poor here:
-                    # damp harder and re-solve (cheap) instead of evaluating ever shorter steps
-                    if not np.all(np.isfinite(phin)) and damping >= opt.damping_max:
-                        return fault("NaN/Inf in phi along every step", phi, total_inner, outer)
-                    damping = min(damping * 10.0, opt.damping_max)
-                    inner_status = "line-search"
-                    if np.max(np.abs(dx)) * alpha < step_tol or damping >= opt.damping_max:
-                        break
-                    continue
-                if alpha == 1.0:
-                    # with hysteresis: not straight back to a damping whose step just failed
-                    if not (opt.damping_hysteresis and short_before):
-                        damping = max(damping / 3.0, opt.damping_min)
-                elif alpha < 0.25:
-                    damping = min(damping * 3.0, opt.damping_max)
-                short_before = alpha < 0.25
-            if not _finite_jac(Jn):
-                x = xn
-                return fault("NaN/Inf in the Jacobian", phin, total_inner, outer)
-            step = float(np.max(np.abs(alpha * dx))) if n else 0.0
-            dec = A - An
-            x, phi, J, r, w, A = xn, phin, Jn, rn, wn, An
-            if step < step_tol or dec <= max(opt.rel_decrease_tol, opt.rel_decrease_factor * step_tol) * max(A, 1e-300):
-                inner_status = "converged"
-                break
-        s, me, mi = violations(phi, types)
-        viol = max(me, mi)
-        entry = {
-            "outer": outer, "inner": inner, "sos": s, "max_eq": me, "max_ineq": mi,
-            "rho": rho, "damping": damping, "inner_status": inner_status,
-            "time_s": time.perf_counter() - t0,
-        }
-        history.append(entry)
-        if observer is not None:
-            observer(dict(entry))
-        if not has_con:
-            status = "converged" if inner_status == "converged" else inner_status
-            break
-        if viol <= opt.constraint_tol and (
-            inner_status == "line-search"
-            or (inner_status == "converged" and (step_tol <= opt.step_tol or abs(s - prev_sos) <= opt.sos_rel_tol * max(s, 1e-12)))
-        ):  # a failed line search at a feasible point: no further decrease is attainable
-            status = "converged"
-            break
-        if total_inner >= opt.max_inner:
-            status = "max-iterations"
-            break
-        # multiplier updates (rai / PHR): lam_h += 2 rho h, lam_g = max(0, lam_g + 2 rho g)
-        lam[is_eq] += 2.0 * rho * phi[is_eq]
-        lam[is_in] = np.maximum(0.0, lam[is_in] + 2.0 * rho * phi[is_in])
-        if viol > 0.25 * prev_viol and viol > opt.constraint_tol:
-            if rho >= opt.rho_max:
-                stall += 1
-                if stall >= 3:
-                    status = "stalled (constraints not satisfiable?)"
-                    break
-            rho = min(rho * opt.rho_factor, opt.rho_max)
-        prev_viol = min(prev_viol, viol)
-        prev_sos = s
+                raise _Fault("normal matrix not positive definite", self.phi)
+            if opt.ineq_activation and self.has_con:
+                dx = self.activate_ineq(m, dx, g)
+        return dx
 
-    s, me, mi = violations(phi, types)
-    feasible = bool(me <= tol.eq and mi <= tol.ineq)
-    if not feasible and status == "converged":
-        status = "infeasible"
-    elif not feasible and not status.startswith("numerical"):
-        status = f"infeasible ({status})"
-    return SolveResult(
-        x=x, feasible=feasible, sos=s, max_eq=me, max_ineq=mi, iterations=total_inner,
-        outer_iterations=outer, evaluations=state["evals"], time_s=time.perf_counter() - t0,
-        status=status, history=history,
-    )
+    def inner_step(self, step_tol: float) -> tuple[bool, str | None]:
+        """One step: (stop the inner loop?, its new status or None)."""
+        m = _Model(self, self.J, self.w)
+        g = m.grad(self.w, self.r)  # half the gradient of A
+        dx = self.direction(m, g)
+        slope = 2.0 * float(g @ dx)  # directional derivative of A (< 0)
+        if self.opt.step_control == "lm":
+            trial = self.lm_trial(m, dx, slope, step_tol)
+            alpha = 1.0
+        else:
+            trial, alpha = self.line_search(dx, slope, step_tol)
+        if not isinstance(trial, _Trial):
+            return trial
+        return self.accept(trial, alpha * dx if self.n else dx, step_tol)
+
+    def lm_trial(self, m: _Model, dx: np.ndarray, slope: float, step_tol: float) -> Any:
+        """Levenberg-Marquardt (Nielsen): one evaluation per step, damping from the gain
+        ratio of actual to predicted decrease. Measured on the tower: plain, about as
+        many evaluations as the line search on keyframes, 1.6x more on full paths;
+        with ineq_activation and max_step, 2-3x fewer on keyframes (KEYFRAME_OPTIONS).
+        Returns the accepted trial (xn, phin, Jn, rn, wn, An) or the inner loop's verdict."""
+        opt, phi, A = self.opt, self.phi, self.A
+        if opt.ineq_activation and self.has_con:
+            # the decrease the piecewise model predicts: INEQ rows count only where
+            # the linearization leaves them violated (the step may have activated some)
+            zl = phi + self.lam * (0.5 / self.rho) + m.J_dx(dx)
+            zl[self.is_in] = np.maximum(zl[self.is_in], 0.0)
+            wl = 1.0 + (np.sqrt(self.rho) - 1.0) * self.con
+            ml = wl * zl
+            pred = A - float(ml @ ml)
+        else:
+            Jdx = m.Jw @ dx if m.Jw is not None else self.w * (self.J @ dx)
+            pred = -(slope + float(Jdx @ Jdx))
+        xn = self.x + dx
+        Jn = None
+        accepted = False
+        if pred <= 0.0 and opt.ineq_activation:  # the model promises nothing: no evaluation
+            phin, gain = phi, -1.0
+        else:
+            phin, Jn = self.evaluate(xn)
+        if np.all(np.isfinite(phin)) and phin is not phi:
+            rn, wn = self.weights(phin)
+            An = float(rn @ rn)
+            gain = (A - An) / pred if pred > 0 else -1.0
+            accepted = gain > opt.lm_accept
+        if accepted:
+            self.damping = max(self.damping * max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3), opt.damping_min)
+            self.nu = 2.0
+            self.rejects = 0
+            return _Trial(xn, phin, Jn, rn, wn, An)
+        self.damping = min(self.damping * self.nu, opt.damping_max)
+        self.nu *= 2.0
+        self.rejects += 1
+        if self.damping >= opt.damping_max or np.max(np.abs(dx)) < step_tol or self.rejects > opt.max_rejects:
+            if not np.all(np.isfinite(phin)):
+                raise _Fault("NaN/Inf in phi along every step", phi)
+            return True, "line-search"
+        return False, None
+
+    def line_search(self, dx: np.ndarray, slope: float, step_tol: float) -> tuple[Any, float]:
+        """Backtracking (Armijo) along dx; the damping follows how far it had to cut.
+        Returns (the accepted trial or the inner loop's verdict, the step fraction)."""
+        opt, A = self.opt, self.A
+        alpha = 1.0
+        accepted = False
+        for _ in range(opt.max_backtracks):
+            xn = self.x + alpha * dx
+            phin, Jn = self.evaluate(xn)
+            if np.all(np.isfinite(phin)):
+                rn, wn = self.weights(phin)
+                An = float(rn @ rn)
+                if An <= A + opt.armijo * alpha * slope:
+                    accepted = True
+                    break
+                # minimizer of the quadratic through A(0), A'(0) and A(alpha), kept in [0.1, 0.5] alpha
+                curv = An - A - alpha * slope
+                frac = -slope * alpha / (2.0 * curv) if curv > 0 else 0.5
+                alpha *= min(0.5, max(0.1, frac))
+            else:
+                alpha *= 0.1
+        if not accepted:
+            # a step that needs this much shortening means the GN model is poor here:
+            # damp harder and re-solve (cheap) instead of evaluating ever shorter steps
+            if not np.all(np.isfinite(phin)) and self.damping >= opt.damping_max:
+                raise _Fault("NaN/Inf in phi along every step", self.phi)
+            self.damping = min(self.damping * 10.0, opt.damping_max)
+            stop = bool(np.max(np.abs(dx)) * alpha < step_tol or self.damping >= opt.damping_max)
+            return (stop, "line-search"), alpha
+        if alpha == 1.0:
+            # with hysteresis: not straight back to a damping whose step just failed
+            if not (opt.damping_hysteresis and self.short_before):
+                self.damping = max(self.damping / 3.0, opt.damping_min)
+        elif alpha < 0.25:
+            self.damping = min(self.damping * 3.0, opt.damping_max)
+        self.short_before = alpha < 0.25
+        return _Trial(xn, phin, Jn, rn, wn, An), alpha
+
+    def accept(self, trial: _Trial, step_vec: np.ndarray, step_tol: float) -> tuple[bool, str | None]:
+        """Move to the accepted trial point; converged when the step or the decrease is tiny."""
+        xn, phin, Jn, rn, wn, An = trial
+        if not _finite_jac(Jn):
+            self.x = xn
+            raise _Fault("NaN/Inf in the Jacobian", phin)
+        step = float(np.max(np.abs(step_vec))) if self.n else 0.0
+        dec = self.A - An
+        self.x, self.phi, self.J, self.r, self.w, self.A = xn, phin, Jn, rn, wn, An
+        opt = self.opt
+        if step < step_tol or dec <= max(opt.rel_decrease_tol, opt.rel_decrease_factor * step_tol) * max(An, 1e-300):
+            return True, "converged"
+        return False, None

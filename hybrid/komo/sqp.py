@@ -53,10 +53,9 @@ same strict per-constraint feasibility rule.
 
 from __future__ import annotations
 
-import inspect
 import time
 from dataclasses import dataclass
-from functools import lru_cache, partial
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -64,7 +63,7 @@ import scipy.sparse as sp
 from scipy.linalg import blas
 
 from hybrid.komo.boxqp import box_qp
-from hybrid.komo.nlp import EQ, INEQ, SOS, SolveResult, Tolerances, violations
+from hybrid.komo.nlp import EQ, INEQ, SOS, SolveResult, Tolerances, abilities, violations
 
 _INF = 1e30
 _CLARABEL_TOL = 1e-6
@@ -488,18 +487,20 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     # SOS rows are one run), else as index arrays (psi's INEQ rows are two runs)
     s, e, g = rows = (_selector(types == SOS), _selector(types == EQ), _selector(types == INEQ))
     ne, ng = int(np.count_nonzero(types == EQ)), int(np.count_nonzero(types == INEQ))
-    bounds = getattr(nlp, "bounds", None)
+    ab = abilities(nlp)
+    bounds = ab.bounds
     lo = np.broadcast_to(np.asarray(bounds[0], float), (n,)) if bounds is not None else np.full(n, -np.inf)
     hi = np.broadcast_to(np.asarray(bounds[1], float), (n,)) if bounds is not None else np.full(n, np.inf)
     x = np.clip(x, lo, hi)
     evals = 0
     history: list[dict] = []
     large = n > opt.dense_max_dim
-    # only a method of the NLP's own class: a wrapper that forwards attributes to an
-    # inner NLP but overrides evaluate (fault injection, logging) must not be bypassed
-    has_dense = callable(getattr(type(nlp), "evaluate_dense", None))
-    has_curv = opt.curvature and not large and callable(getattr(type(nlp), "curvature", None))
-    curv_restore = opt.curvature and callable(getattr(type(nlp), "curvature", None))  # (dense C at any size)
+    # what the NLP's class declares (hybrid.komo.nlp.abilities): a wrapper that forwards
+    # attributes to an inner NLP but overrides evaluate (fault injection, logging) is not
+    # bypassed by the inner NLP's fast paths
+    has_dense = ab.dense
+    has_curv = opt.curvature and not large and ab.curvature
+    curv_restore = opt.curvature and ab.curvature  # (dense C at any size)
 
     # two Jacobian buffers when evaluate_dense takes out=: the current point's and a
     # trial's (each call names its slot; accepting a trial makes its slot current), so
@@ -508,8 +509,7 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
     # read. (A third slot for it made every evaluation write into the least recently
     # used buffer, 0.4 MB more to keep in cache at 30 objects; measured: the same
     # results, 1-3% faster at 40-60 objects)
-    jbufs = (None if not has_dense or large or not _takes_out(type(nlp))
-             else [np.zeros((types.size, n)) for _ in range(2)])
+    jbufs = None if not has_dense or large else [np.zeros((types.size, n)) for _ in range(2)]
 
     def evaluate(z: np.ndarray, slot: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
         nonlocal evals
@@ -760,13 +760,6 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
         # the last trial step hit NaN/Inf: whatever stopped the solve, the fault did
         status = "numerical-fault: NaN/Inf in phi along every step"
     return result(phi, its, status)
-
-
-@lru_cache(maxsize=64)
-def _takes_out(cls: type) -> bool:
-    """Whether ``cls.evaluate_dense`` takes ``out=``, once per NLP class (inspect.signature
-    costs ~15 us, a tenth of an evaluation, and level 1 runs thousands of solves)."""
-    return "out" in inspect.signature(cls.evaluate_dense).parameters
 
 
 def _viol(phi: np.ndarray, rows: tuple[Any, Any, Any]) -> tuple[float, float, float]:

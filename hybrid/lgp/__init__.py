@@ -2,7 +2,8 @@
 
 Public names: :class:`Backend` (the Protocol search talks to), the result
 types, :class:`DefaultBackend` (KOMO), :class:`SymbolicBackend` (plain PDDL),
-:func:`solve_end_state` and :class:`Level1Options`.
+:func:`solve_end_state` and :class:`Level1Options` (level 1, all of it in
+:mod:`hybrid.lgp.level1`).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ def __getattr__(name: str):
 
         return getattr(default, name)
     if name in ("Level1Options", "solve_end_state"):
-        from hybrid.lgp import endstate
+        from hybrid.lgp.level1 import solve
 
-        return getattr(endstate, name)
+        return getattr(solve, name)
     raise AttributeError(f"module 'hybrid.lgp' has no attribute '{name}'")

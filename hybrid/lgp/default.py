@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
-from hybrid.lgp.endstate import Level1Options, solve_end_state
+from hybrid.lgp.level1.solve import Level1Options, solve_end_state
 
 
 def rollout_state(task: Any, skeleton: Sequence[int]):
@@ -72,7 +72,7 @@ class DefaultBackend:
         level-1 score (the paper's control costs, in their simplest form): it only
         breaks near-ties, so among skeletons reaching the same end structure the
         shortest wins instead of one padded with useless pick-and-place pairs."""
-        from hybrid.objectives.geometry import geometry_from_scene
+        from hybrid.lgp.level1.geometry import geometry_from_scene
 
         self.task, self.scene, self.objective = task, scene, objective
         self.geometry = geometry if geometry is not None else geometry_from_scene(scene)

@@ -56,11 +56,11 @@ KEYFRAME_OPTIONS = SolverOptions(rho=200.0, constraint_tol=5e-4, sos_rel_tol=1e-
 #: ``damping_hysteresis`` stops the damping from alternating between a full step and a
 #: 1% step in slow tails (N = 1..32 paths from two keyframe sets: 26-35% fewer
 #: evaluations in total, the same costs).
-#: Keyframe problems (``kind='keyframes'``, see :func:`build`) get :data:`KEYFRAME_OPTIONS`:
-#: on full paths the same LM settings stop in a worse local optimum (acceleration cost
-#: 14 instead of 0.3 for 25 objects), so the path keeps the line search.
+#: Keyframe problems (level 2) are solved with :data:`KEYFRAME_OPTIONS` instead: on full
+#: paths the same LM settings stop in a worse local optimum (acceleration cost 14 instead
+#: of 0.3 for 25 objects), so the path keeps the line search.
 KOMO_OPTIONS = SolverOptions(rho=100.0, constraint_tol=1e-4, sos_rel_tol=1e-3, step_tol_first=3e-2,
-                             max_step=0.5, damping_hysteresis=True, by_kind={"keyframes": KEYFRAME_OPTIONS})
+                             max_step=0.5, damping_hysteresis=True)
 
 
 @dataclass(frozen=True)

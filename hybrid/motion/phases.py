@@ -36,7 +36,8 @@ from hybrid.komo.features import JointState
 from hybrid.komo.kin import MANIP, Chain
 from hybrid.komo.nlp import EQ, INEQ
 from hybrid.komo.problem import KOMOProblem
-from hybrid.komo.solver import SolverOptions, solve
+from hybrid.komo.front import SolveOptions, solve
+from hybrid.komo.solver import SolverOptions
 from hybrid.komo.world_features import FrameAxis, FrameHeight, FrameOrientation, FramePosition
 from hybrid.motion.manip import PickPlace, add_robot_terms, build_schedule
 
@@ -410,7 +411,7 @@ def solve_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
         if X0 is None:
             X0 = linear_init(spec.a, spec.b, steps, mcols)
         probe.problem.x_init = X0
-        res = solve(probe.problem.nlp(), options=opts)
+        res = solve(probe.problem.nlp(), options=SolveOptions(al=opts))
         X = res.x.reshape(steps, chain.n)
         sweep = sweep_clearance(probe.collisions, X, spec.a) if res.feasible else -np.inf
         ok = bool(res.feasible and sweep >= -SWEEP_TOL)

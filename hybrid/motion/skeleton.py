@@ -25,9 +25,9 @@ import numpy as np
 
 from hybrid.komo.collisions import Body
 from hybrid.komo.kin import MANIP, Chain
-from hybrid.komo.solver import solve
+from hybrid.komo.front import SolveOptions, solve
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
-from hybrid.motion.manip import KOMO_OPTIONS, PickPlace, build, keyframe_guess
+from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS, PickPlace, build, keyframe_guess
 from hybrid.world.rotations import matrices_to_quats, matrix_to_quat, quat_to_matrix
 
 PATH_STEPS = 20
@@ -184,7 +184,7 @@ def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResul
                                time_s=time.perf_counter() - t0)
     mp = build(m.chain, m.bodies, m.ops, m.start, steps=1, order=1,
                x_init=keyframe_guess(m.chain, m.bodies, m.ops, m.start))
-    res = solve(mp.problem.nlp(), options=OPTIONS)
+    res = solve(mp.problem.nlp(), options=SolveOptions(al=KEYFRAME_OPTIONS))
     X = res.x.reshape(mp.problem.T, m.chain.n)
     sc = mp.collisions.schedule
     return KeyframesResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,

@@ -4,8 +4,9 @@ Heights in the end space follow from contact, so the cup's final height is a
 function of the structure alone: the reward is ``height_weight * z_base`` with
 z_base the cup's underside in the world frame (its initial height when it was
 never placed). The NLP only has to certify that the structure carrying the
-cup stands: the tower's support inequalities, centring and spread terms, and
-non-penetration (so f still prefers well-spread supports). An end state whose
+cup stands: the stable-structure blocks (:mod:`hybrid.lgp.level1.stable`: support
+inequalities, centring and spread terms, non-penetration and balance; so f
+still prefers well-spread supports). An end state whose
 cup is in the gripper is not admissible: the cup must rest, not be held.
 """
 
@@ -15,10 +16,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from hybrid.errors import InputError
-from hybrid.objectives.geometry import Geometry
-from hybrid.objectives.psi import PsiNLP
-from hybrid.objectives.space import EndSpace, build_space
-from hybrid.objectives.tower import TowerParams, tower_blocks
+from hybrid.lgp.level1.blocks import Block
+from hybrid.lgp.level1.geometry import Geometry
+from hybrid.lgp.level1.space import EndSpace
+from hybrid.lgp.level1.stable import StructureParams, packing_conflicts, stable_structure_blocks
+from hybrid.objectives.base import Objective
 from hybrid.symbolic.kinematics import KinematicStructure
 
 
@@ -26,10 +28,10 @@ from hybrid.symbolic.kinematics import KinematicStructure
 class CupParams:
     cup: str = ""  # object name; default: the one object with shape 'cup' (or named 'cup')
     height_weight: float = 10.0  # reward per metre of the cup's base height
-    stability: bool = True  # add the tower's spread/centring sos terms
+    stability: bool = True  # add the stable structure's spread/centring sos terms
 
 
-class CupHeightObjective:
+class CupHeightObjective(Objective):
     name = "cup-height"
 
     def __init__(self, **options: Any):
@@ -59,18 +61,14 @@ class CupHeightObjective:
             return f"the cup '{cup}' is held, not resting"
         return None
 
-    def build(self, structure: KinematicStructure, geometry: Geometry,
-              space: EndSpace | None = None) -> PsiNLP:
-        sp_ = space if space is not None else build_space(structure, geometry)
-        tp = TowerParams()
+    def blocks(self, space: EndSpace) -> list[Block]:
+        sp = StructureParams()
         if not self.params.stability:
-            tp.spread_below = tp.center_below = tp.spread_above = 0.0
-            tp.center_above = tp.align_single = 0.0
-        return PsiNLP(sp_, tower_blocks(sp_, tp))
+            sp.spread_below = sp.center_below = sp.spread_above = 0.0
+            sp.center_above = sp.align_single = 0.0
+        return stable_structure_blocks(space, sp)
 
     def precheck(self, space: EndSpace) -> str | None:
-        from hybrid.objectives.tower import packing_conflicts
-
         bad = packing_conflicts(space)
         return "; ".join(bad[:3]) if bad else None
 
@@ -81,8 +79,7 @@ class CupHeightObjective:
         if structure.held == cup:
             return float("-inf")
         if cup in space.index:
-            i = space.index[cup]
-            z = space.P0[i, 2] - 0.5 * space.height[i]
+            z = space.base_height(space.index[cup])
         else:
             b = space.geometry[cup]
             z = b.position[2] - 0.5 * b.height

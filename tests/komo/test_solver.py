@@ -274,13 +274,33 @@ def test_banded_inequality_chain_matches_slsqp(opts):
     np.testing.assert_allclose(res.x, ref, atol=2e-3)
 
 
-def test_options_by_kind_apply_to_nlps_of_that_kind():
+def test_front_door_picks_the_solver_from_what_the_nlp_declares():
+    """komo.solve: time slices -> the AL, curvature -> the SQP, else by size; an explicit
+    algorithm overrides; each solver's settings reach it (max_outer=1 / max_iterations=1)."""
+    from hybrid.komo import Algorithm, SolveOptions, choose
+    from hybrid.komo import solve as front
+
     fun = lambda x: np.array([x[0] - 1.0, x[0] - 1.5])
     jac = lambda x: np.ones((2, 1))
-    opts = SolverOptions(by_kind={"keyframes": SolverOptions(max_outer=1)})
-    tagged = FunctionNLP(fun, [SOS, EQ], np.zeros(1), jac=jac)
-    tagged.kind = "keyframes"
-    plain = FunctionNLP(fun, [SOS, EQ], np.zeros(1), jac=jac)
-    assert solve(tagged, options=opts).outer_iterations == 1
-    r = solve(plain, options=opts)
-    assert r.outer_iterations > 1 and r.feasible
+    small = FunctionNLP(fun, [SOS, EQ], np.zeros(1), jac=jac)
+    assert choose(small) is Algorithm.SQP
+    sliced = FunctionNLP(fun, [SOS, EQ], np.zeros(1), jac=jac)
+    sliced.block_size = 1
+    assert choose(sliced) is Algorithm.AL
+    big = FunctionNLP(lambda x: x - 1.0, [SOS] * 300, np.zeros(300), jac=lambda x: np.eye(300))
+    assert choose(big) is Algorithm.AL
+
+    class Curved(FunctionNLP):
+        def curvature(self, x, w):
+            return np.zeros((x.size, x.size))
+
+    curved = Curved(lambda x: x - 1.0, [SOS] * 300, np.zeros(300), jac=lambda x: np.eye(300))
+    assert choose(curved) is Algorithm.SQP and choose(curved, Algorithm.AL) is Algorithm.AL
+    opts = SolveOptions(al=SolverOptions(max_outer=1))
+    r_al = front(sliced, options=opts)
+    assert r_al.outer_iterations == 1 and "rho" in r_al.history[0]  # the AL, with its settings
+    assert solve(sliced).outer_iterations > 1
+    r_sqp = front(small, options=SolveOptions(al=SolverOptions(max_outer=1)))
+    assert r_sqp.feasible and "trust" in r_sqp.history[0]  # the SQP, its defaults
+    forced = front(small, options=SolveOptions(algorithm=Algorithm.AL, al=SolverOptions(max_outer=1)))
+    assert forced.outer_iterations == 1 and "rho" in forced.history[0]

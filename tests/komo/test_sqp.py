@@ -10,7 +10,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.optimize import minimize
 
-from hybrid.komo.nlp import EQ, INEQ, SOS
+from hybrid.komo.nlp import EQ, INEQ, SOS, NLPBase
 from hybrid.komo.sqp import SQPOptions, solve_sqp
 
 # every test runs on both QP paths: DAQP on dense matrices (small NLPs) and clarabel
@@ -18,8 +18,9 @@ from hybrid.komo.sqp import SQPOptions, solve_sqp
 PATHS = pytest.mark.parametrize("dense_max", [200, 0], ids=["daqp", "clarabel"])
 
 
-class FnNLP:
-    """An NLP from plain callables (phi(x), J(x)) and row types."""
+class FnNLP(NLPBase):
+    """An NLP from plain callables (phi(x), J(x)) and row types (with the optional
+    abilities its subclasses declare: bounds, curvature)."""
 
     def __init__(self, phi, jac, types, x0, bounds=None):
         self._phi, self._jac = phi, jac
@@ -148,17 +149,18 @@ def test_nan_is_a_numerical_fault_not_an_exception():
 def test_tower_end_state_matches_on_both_qp_paths(dense_max):
     """A real psi (boards side by side: split separation rows, stability) gives the
     same optimum through DAQP and clarabel, and both match the AL's within its precision."""
-    from hybrid.lgp.endstate import Level1Options, solve_end_state
+    from hybrid.komo.front import Algorithm, SolveOptions
+    from hybrid.lgp.level1.solve import Level1Options, solve_end_state
     from hybrid.objectives.tower import TowerObjective
     from tests.objectives.helpers import structure
     from tests.objectives.test_tower import STRUCTS
 
     sup, geo = STRUCTS["boards-side-by-side"]
     ks = structure(sup)
-    res = solve_end_state(ks, geo, TowerObjective(), Level1Options(
-        solver_options=SQPOptions(dense_max_dim=dense_max, good_enough_violation=0.0,
-                                  step_tol=1e-8, rel_decrease_tol=1e-12, max_iterations=300)))
-    al = solve_end_state(ks, geo, TowerObjective(), Level1Options(method="al", precision="precise"))
+    res = solve_end_state(ks, geo, TowerObjective(), Level1Options(solver_options=SolveOptions(
+        sqp=SQPOptions(dense_max_dim=dense_max, good_enough_violation=0.0,
+                       step_tol=1e-8, rel_decrease_tol=1e-12, max_iterations=300))))
+    al = solve_end_state(ks, geo, TowerObjective(), Level1Options(algorithm=Algorithm.AL, precision="precise"))
     assert res.feasible and al.feasible
     assert res.cost <= al.cost + 1e-4
 
@@ -201,7 +203,7 @@ def test_a_rejected_step_reuses_the_qp_workspace_and_changes_nothing(monkeypatch
     new bounds: at one point and Hessian a new setup only ever adds rows (screening),
     never drops them. The iterates are those of a fresh setup for every QP."""
     import hybrid.komo.sqp as sqp_mod
-    from hybrid.lgp.endstate import Level1Options, solve_end_state
+    from hybrid.lgp.level1.solve import Level1Options, solve_end_state
     from hybrid.objectives.tower import TowerObjective
     from tests.objectives.helpers import structure
     from tests.objectives.test_tower import STRUCTS

@@ -178,9 +178,11 @@ def test_one_object_pick_and_place_full_path(chain):
     start = chain.home.copy()
     from hybrid.motion.manip import KOMO_OPTIONS
 
+    from hybrid.motion.manip import KEYFRAME_OPTIONS
+
     opts = KOMO_OPTIONS
     kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
-    rk = solve(kf.problem.nlp(), options=opts)
+    rk = solve(kf.problem.nlp(), options=KEYFRAME_OPTIONS)  # level 2's settings
     assert rk.feasible, rk.status
     S = 10
     mp = build(chain, bodies, ops, start, steps=S, order=2,
@@ -243,12 +245,12 @@ def test_komo_fk_matches_the_shared_world_kinematics(chain):
 
 
 def test_rest_at_switches_ends_each_phase_at_rest(chain):
-    from hybrid.motion.manip import KOMO_OPTIONS
+    from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS
 
     bodies, ops = tower_task(1)
     start = chain.home.copy()
     kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
-    rk = solve(kf.problem.nlp(), options=KOMO_OPTIONS)
+    rk = solve(kf.problem.nlp(), options=KEYFRAME_OPTIONS)
     S = 6
     mp = build(chain, bodies, ops, start, steps=S, order=2, rest_at_switches=True,
                x_init=interpolate_keyframes(rk.x.reshape(2, -1), start, S))
@@ -303,20 +305,18 @@ def test_explicit_cross_products_match_numpy():
 
 
 def test_keyframe_options_match_the_line_search_optimum(chain):
-    """Keyframe problems are tagged and get KEYFRAME_OPTIONS through KOMO_OPTIONS; the
-    faster settings must reach a feasible, collision-free solution of (nearly) the
-    cost the tighter line-search settings reach."""
-    import dataclasses
-
+    """Keyframe problems get KEYFRAME_OPTIONS (level 2's call site); the faster settings
+    must reach a feasible, collision-free solution of (nearly) the cost the tighter
+    line-search settings (the path's KOMO_OPTIONS) reach."""
     from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS
 
     bodies, ops = tower_task(6)
     start = chain.home.copy()
     kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))
-    assert kf.problem.kind == "keyframes" and KOMO_OPTIONS.by_kind["keyframes"] is KEYFRAME_OPTIONS
+    assert kf.problem.kind == "keyframes"
     nlp = kf.problem.nlp()
-    fast = solve(nlp, options=KOMO_OPTIONS)
-    ref = solve(nlp, options=dataclasses.replace(KOMO_OPTIONS, by_kind={}))
+    fast = solve(nlp, options=KEYFRAME_OPTIONS)
+    ref = solve(nlp, options=KOMO_OPTIONS)
     assert fast.feasible and ref.feasible
     assert fast.history[0]["rho"] == KEYFRAME_OPTIONS.rho  # the keyframe settings were used
     dmin, cmin = kf.collisions.clearance(fast.x.reshape(kf.problem.T, -1), np.arange(kf.problem.T))

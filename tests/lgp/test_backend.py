@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hybrid.lgp import Backend, DefaultBackend, SymbolicBackend
-from hybrid.lgp.endstate import Level1Options
+from hybrid.lgp.level1.solve import Level1Options
 from hybrid.objectives import get_objective
 from tests.objectives.helpers import check_poses
 

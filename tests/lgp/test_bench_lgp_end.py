@@ -34,7 +34,7 @@ def test_full_rollout_places_every_piece_it_can():
         ks = task.kinematics(s)
         assert ks.held is None and len(task.applicable(s)) == 0 or len(plan) == 20
         # no board on posts of unequal height
-        from hybrid.objectives import build_space
+        from hybrid.lgp.level1.space import build_space
 
         assert build_space(ks, geo).mismatch == []
 

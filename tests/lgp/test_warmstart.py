@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from hybrid.komo.nlp import INEQ
-from hybrid.lgp.endstate import Level1Options, naive_start, random_start, solve_end_state
-from hybrid.lgp.warmstart import linearized_qp, solve_qp_clarabel, warm_start, warm_start_qp_cvxpy
+from hybrid.lgp.level1.solve import Level1Options, solve_end_state
+from hybrid.lgp.level1.starts import naive_start, random_start
+from hybrid.lgp.level1.warmstart import linearized_qp, solve_qp_clarabel, warm_start, warm_start_qp_cvxpy
 from hybrid.objectives.tower import TowerObjective
 from tests.objectives.helpers import structure
 from tests.objectives.test_tower import STRUCTS
@@ -75,7 +76,7 @@ def test_warm_start_switch_gives_the_same_optimum_here():
 
 
 def test_dense_and_sparse_linearizations_agree(monkeypatch):
-    import hybrid.lgp.warmstart as W
+    import hybrid.lgp.level1.warmstart as W
 
     sup, geo = STRUCTS["mixed"]
     nlp = TowerObjective().build(structure(sup), geo)

@@ -1,7 +1,7 @@
 """Hand-built structures and an independent geometric check of end-state poses.
 
 The checker recomputes support containment and non-penetration from the 7-vector
-poses alone (fcl for box pairs), without any code from hybrid.objectives.terms.
+poses alone (fcl for box pairs), without any code from hybrid.lgp.level1.blocks.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from hybrid.objectives.geometry import Body
+from hybrid.lgp.level1.geometry import Body
 from hybrid.symbolic.kinematics import KinematicStructure
 
 TABLE_Z = 0.58

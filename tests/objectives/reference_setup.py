@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hybrid.objectives.geometry import BOX
-from hybrid.objectives.stability import CAPSULE, DISC, RECT
+from hybrid.lgp.level1.geometry import BOX
+from hybrid.lgp.level1.stability import CAPSULE, DISC, RECT
 
 
 def exclusive_subtree(space, y: int) -> list[int]:
@@ -122,7 +122,7 @@ def offset_arrays(anchors, groups, weights, n: int) -> dict[str, np.ndarray]:
 
 
 def tower_groups(space, p) -> tuple[list, list, list, list, list]:
-    """tower_blocks' spread groups / weights and offset anchors / groups / weights."""
+    """stable_structure_blocks' spread groups / weights and offset anchors / groups / weights."""
     s_groups, s_w, anchors, o_groups, o_w = [], [], [], [], []
     for y in space.names:
         sup = [space.index[s] for s in space.supports.get(y, ())]
@@ -258,10 +258,10 @@ def csr_pattern(nlp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def naive_start(space) -> np.ndarray:
-    """hybrid.lgp.endstate.naive_start with numpy rows per object."""
+    """hybrid.lgp.level1.starts.naive_start with numpy rows per object."""
     import math
 
-    from hybrid.lgp.endstate import _ROT_JITTER
+    from hybrid.lgp.level1.starts import _ROT_JITTER
 
     P = space.P0.copy()
     yaw = np.zeros(space.n)
@@ -298,7 +298,7 @@ def naive_start(space) -> np.ndarray:
 
 
 def packing_conflicts(space, tol: float = 1e-4) -> list[str]:
-    """hybrid.objectives.tower.packing_conflicts on numpy scalars."""
+    """hybrid.lgp.level1.stable.packing_conflicts on numpy scalars."""
     out: list[str] = []
     a_idx, b_idx = sharing_pairs(space)
     if not a_idx.size:
@@ -324,7 +324,7 @@ def packing_conflicts(space, tol: float = 1e-4) -> list[str]:
 
 def stability_evaluate(blk, P: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """StabilityBlock.evaluate over all groups with masks and einsum."""
-    from hybrid.objectives.terms import EPS_LEN
+    from hybrid.lgp.level1.blocks import EPS_LEN
 
     R = blk.row_group.size
     if R == 0:
@@ -376,7 +376,7 @@ def stability_evaluate(blk, P: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray,
 
 
 def _grid(k: int, ax: float, ay: float) -> np.ndarray:
-    """hybrid.lgp.endstate._grid on numpy arrays."""
+    """hybrid.lgp.level1.starts._grid on numpy arrays."""
     import math
 
     ax, ay = max(ax, 1e-3), max(ay, 1e-3)

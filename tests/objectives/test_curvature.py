@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hybrid.lgp.endstate import random_start
-from hybrid.objectives.stability import DISC, StabilityBlock
-from hybrid.objectives.terms import SupportBlock
+from hybrid.lgp.level1.starts import random_start
+from hybrid.lgp.level1.stability import DISC, StabilityBlock
+from hybrid.lgp.level1.blocks import SupportBlock
 from hybrid.objectives.tower import TowerObjective
 
 from .helpers import structure
@@ -115,7 +115,7 @@ def _plain_support(blk, P, yaw, w):
 
 def _plain_stability(blk, P, yaw, w):
     """StabilityBlock.curvature's formulas written plainly, over every round row."""
-    from hybrid.objectives.terms import EPS_LEN
+    from hybrid.lgp.level1.blocks import EPS_LEN
 
     com = blk.W[blk._gR] @ P[:, :2]
     a = P[blk._aR, :2]

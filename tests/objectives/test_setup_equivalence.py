@@ -10,11 +10,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from hybrid.objectives import build_space
-from hybrid.objectives.geometry import Body
-from hybrid.objectives.stability import StabilityBlock, _group_sums, exclusive_membership
-from hybrid.objectives.terms import OffsetBlock, SpreadBlock
-from hybrid.objectives.tower import TowerObjective, TowerParams, tower_blocks
+from hybrid.lgp.level1.space import build_space
+from hybrid.lgp.level1.geometry import Body
+from hybrid.lgp.level1.stability import StabilityBlock, _group_sums, exclusive_membership
+from hybrid.lgp.level1.blocks import OffsetBlock, SpreadBlock
+from hybrid.lgp.level1.stable import StructureParams, stable_structure_blocks
+from hybrid.objectives.tower import TowerObjective
 
 from . import reference_setup as ref
 from .helpers import fd_jacobian, side_position, structure, table
@@ -119,9 +120,9 @@ def test_stability_block_equals_the_reference(seed, n):
 @pytest.mark.parametrize("seed,n", CASES)
 def test_spread_and_offset_blocks_equal_the_reference(seed, n):
     sp = build_space(*random_tower(np.random.default_rng(seed), n))
-    for p in (TowerParams(), TowerParams(align_single_all=True)):
+    for p in (StructureParams(), StructureParams(align_single_all=True)):
         sg, sw, an, og, ow = ref.tower_groups(sp, p)
-        blocks = {b.name: b for b in tower_blocks(sp, p)}
+        blocks = {b.name: b for b in stable_structure_blocks(sp, p)}
         if sg:
             s = blocks["spread"]
             er, ek, ec = ref.spread_entries(sg)
@@ -162,11 +163,11 @@ def test_random_structures_jacobian_matches_central_differences(seed):
 @pytest.mark.parametrize("seed", range(6))
 def test_untangle_equals_the_pair_by_pair_walk(seed):
     """Starts with many coincident objects (pushes that cascade into later pairs)."""
-    from hybrid.objectives.terms import SeparationBlock
+    from hybrid.lgp.level1.blocks import SeparationBlock
 
     rng = np.random.default_rng(seed)
     sp = build_space(*random_tower(rng, 30))
-    blk = next(b for b in tower_blocks(sp, TowerParams()) if isinstance(b, SeparationBlock))
+    blk = next(b for b in stable_structure_blocks(sp, StructureParams()) if isinstance(b, SeparationBlock))
     movable = sp.col[:, 0] >= 0
     for spread in (0.0, 0.003, 0.05):
         P = sp.P0.copy()
@@ -179,7 +180,8 @@ def test_untangle_equals_the_pair_by_pair_walk(seed):
 
 @pytest.mark.parametrize("seed,n", CASES)
 def test_space_pairs_pattern_and_start_equal_the_reference(seed, n):
-    from hybrid.lgp.endstate import naive_start
+    from hybrid.lgp.level1 import stable
+    from hybrid.lgp.level1.starts import naive_start
     from hybrid.objectives import tower as tw
 
     ks, geo = random_tower(np.random.default_rng(seed), n, held=seed % 3 == 1)
@@ -190,7 +192,7 @@ def test_space_pairs_pattern_and_start_equal_the_reference(seed, n):
     assert sp.mismatch == want["mismatch"] and sp.depth == want["depth"]
     assert tw.tower_reward(ks, sp) == tw.tower_reward(ks)
     for f in ("support_pairs", "sharing_pairs", "level_pairs"):
-        got, exp = getattr(tw, f)(sp), getattr(ref, f)(sp)
+        got, exp = getattr(stable, f)(sp), getattr(ref, f)(sp)
         assert all(np.array_equal(g, e) and g.dtype == e.dtype for g, e in zip(got, exp)), f
     assert np.array_equal(naive_start(sp), ref.naive_start(sp))
     nlp = TowerObjective().build(ks, geo, sp)
@@ -202,7 +204,7 @@ def test_space_pairs_pattern_and_start_equal_the_reference(seed, n):
 
 def test_packing_conflicts_and_mismatches_equal_the_reference():
     """Structural rejections, with messages, on structures where both occur."""
-    from hybrid.objectives.tower import packing_conflicts
+    from hybrid.lgp.level1.stable import packing_conflicts
 
     n_mis = n_pack = 0
     for seed in range(8):
@@ -216,7 +218,7 @@ def test_packing_conflicts_and_mismatches_equal_the_reference():
 
 
 def test_depths_match_the_structure_and_cycles_are_refused():
-    from hybrid.objectives.space import _depths
+    from hybrid.lgp.level1.space import _depths
 
     rng = np.random.default_rng(3)
     for n in (1, 5, 40):
@@ -263,10 +265,10 @@ def test_stability_evaluate_equals_the_masked_reference(seed):
 
 @pytest.mark.parametrize("seed", range(4))
 def test_separation_pieces_equal_the_per_pair_patterns(seed):
-    from hybrid.objectives.terms import _SEPARATION_PATTERNS, SeparationBlock
+    from hybrid.lgp.level1.blocks import _SEPARATION_PATTERNS, SeparationBlock
 
     sp = build_space(*random_tower(np.random.default_rng(seed), 30))
-    blk = next(b for b in tower_blocks(sp, TowerParams()) if isinstance(b, SeparationBlock))
+    blk = next(b for b in stable_structure_blocks(sp, StructureParams()) if isinstance(b, SeparationBlock))
     box = sp.code[blk.ab] == 0
     kinds = list(zip(box[:blk.m].astype(int).tolist(), box[blk.m:].astype(int).tolist()))
     assert len(set(kinds)) >= 3  # box-box, box-disc and disc-disc pairs all occur
@@ -281,7 +283,7 @@ def test_separation_pieces_equal_the_per_pair_patterns(seed):
 
 
 def test_grid_equals_the_array_formula():
-    from hybrid.lgp.endstate import _grid
+    from hybrid.lgp.level1.starts import _grid
 
     rng = np.random.default_rng(5)
     for k in range(1, 30):
@@ -295,8 +297,9 @@ def test_sqp_options_do_not_import_the_al_solver():
     import subprocess
     import sys
 
-    code = ("import sys; from hybrid.lgp.endstate import level1_solver_options as f; "
-            "o = f('fast', 'sqp'); p = f('precise', 'sqp'); "
+    code = ("import sys; from hybrid.lgp.level1.solve import level1_solver_options as f; "
+            "from hybrid.komo import Algorithm; "
+            "o = f('fast', Algorithm.SQP); p = f('precise', Algorithm.SQP); "
             "print(type(o).__name__, p.max_iterations, 'hybrid.komo.solver' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["SQPOptions", "300", "False"]

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hybrid.lgp.endstate import Level1Options, random_start, solve_end_state
-from hybrid.objectives.stability import StabilityBlock
+from hybrid.lgp.level1.solve import Level1Options, solve_end_state
+from hybrid.lgp.level1.starts import random_start
+from hybrid.lgp.level1.stability import StabilityBlock
 from hybrid.objectives.tower import TowerObjective
 from hybrid.validation import check_configuration
 
@@ -54,7 +55,7 @@ PLAN = ["(pick c2 side)", "(place-post-on-table c2 target)", "(pick b3 side)",
 @pytest.mark.parametrize("stability", [True, False])
 def test_level1_tower_is_statically_stable_only_with_the_block(stability):
     import hybrid
-    from hybrid.objectives.geometry import geometry_from_scene
+    from hybrid.lgp.level1.geometry import geometry_from_scene
 
     pr = hybrid.load(ROOT / "pddl/tower/domain.pddl", ROOT / "pddl/tower/tower-12-s0.pddl",
                      scene=ROOT / "geometry/tower-12-s0.yaml")

@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from hybrid.komo.nlp import EQ, INEQ, SOS
-from hybrid.lgp.endstate import Level1Options, naive_start, random_start, solve_end_state
-from hybrid.objectives import build_space, get_objective
+from hybrid.lgp.level1.solve import Level1Options, solve_end_state
+from hybrid.lgp.level1.space import build_space
+from hybrid.lgp.level1.starts import naive_start, random_start
+from hybrid.objectives import get_objective
 from hybrid.objectives.tower import TowerObjective, tower_reward
 
 from .helpers import board, check_poses, cyl, fd_jacobian, structure, table
@@ -230,7 +232,7 @@ def test_align_single_all_adds_the_cylinder_offsets():
 def test_separation_rows_are_the_exact_support_function_split_by_sign():
     """The max over each pair's sign-pattern rows equals s (h_a + h_b - |d|) with the
     exact |.| (computed here independently from corner projections)."""
-    from hybrid.objectives.terms import SeparationBlock
+    from hybrid.lgp.level1.blocks import SeparationBlock
 
     sup, geo = STRUCTS["boards-side-by-side"]
     ks = structure(sup)
@@ -259,7 +261,7 @@ def test_separation_rows_are_the_exact_support_function_split_by_sign():
 
 
 def test_untangle_separates_coincident_starts_deterministically():
-    from hybrid.lgp.endstate import untangle
+    from hybrid.lgp.level1.starts import untangle
 
     sup, geo = STRUCTS["boards-side-by-side"]
     ks = structure(sup)

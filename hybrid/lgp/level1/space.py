@@ -21,7 +21,7 @@ from functools import cached_property
 
 import numpy as np
 
-from hybrid.objectives.geometry import BOX, Geometry
+from hybrid.lgp.level1.geometry import BOX, Geometry
 from hybrid.symbolic.kinematics import KinematicStructure
 
 HEIGHT_TOL = 1e-4  # m: supporters' tops closer than this count as level
@@ -99,6 +99,41 @@ class EndSpace:
     def area(self) -> np.ndarray:
         """Footprint areas (4 hx hy for boxes, pi r^2 for round objects)."""
         return np.where(self.code == BOX, 4.0, np.pi) * self.half[:, 0] * self.half[:, 1]
+
+    # What code outside the blocks reads (the starts, the poses of a result, objectives):
+    # named views, so that the index arrays above stay this module's and the blocks' layout.
+
+    def initial_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """(P (N, 3), yaw (N,)): fresh copies of the poses the structure starts from
+        (variables at the scene's values, constants where they stay)."""
+        return self.P0.copy(), self.yaw0.copy()
+
+    @cached_property
+    def placed(self) -> np.ndarray:
+        """(N,) bool: objects with planar variables (the others are constants)."""
+        return self.col[:, 0] >= 0
+
+    @cached_property
+    def turning(self) -> np.ndarray:
+        """(N,) bool: objects whose yaw is a variable (placed boxes)."""
+        return self.col[:, 2] >= 0
+
+    @cached_property
+    def is_box(self) -> np.ndarray:
+        """(N,) bool: box footprints (the others are round)."""
+        return self.code == BOX
+
+    def footprint(self) -> np.ndarray:
+        """(N, 2) footprint half extents (hx, hy); r, r for round objects (read only)."""
+        return self.half
+
+    def supporters(self, i: int) -> tuple[int, ...]:
+        """Indices of object ``i``'s supporters, in ``supports`` order."""
+        return self.sup_index[i]
+
+    def base_height(self, i: int) -> float:
+        """World height of object ``i``'s underside (from contact)."""
+        return float(self.P0[i, 2] - 0.5 * self.height[i])
 
     def children(self) -> dict[str, tuple[str, ...]]:
         out: dict[str, list[str]] = {}

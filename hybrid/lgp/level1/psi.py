@@ -17,13 +17,14 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse as sp
 
-from hybrid.komo.nlp import EQ, INEQ, SOS, violations
-from hybrid.objectives.space import EndSpace
-from hybrid.objectives.terms import Block
+from hybrid.komo.nlp import EQ, INEQ, SOS, NLPBase, violations
+from hybrid.lgp.level1.space import EndSpace
+from hybrid.lgp.level1.blocks import Block
 
 
-class PsiNLP:
-    """The end-state NLP of one structure (satisfies :class:`hybrid.komo.nlp.NLP`)."""
+class PsiNLP(NLPBase):
+    """The end-state NLP of one structure: an :class:`hybrid.komo.nlp.NLP` that offers
+    dense evaluation, constraint curvature and per-block terms."""
 
     def __init__(self, space: EndSpace, blocks: Sequence[Block], x0: np.ndarray | None = None):
         self.space = space
@@ -66,7 +67,7 @@ class PsiNLP:
         col = self.space.col.ravel()
         out = []
         for b, lo in zip(self.blocks, self._offs[:-1]):
-            if not callable(getattr(b, "curvature", None)):
+            if not b.has_curvature:
                 continue
             cols = col[3 * b.ent_obj + b.ent_coord]
             keep = np.flatnonzero(cols >= 0)

@@ -1,10 +1,10 @@
-"""Vectorized psi terms over an :class:`~hybrid.objectives.space.EndSpace`.
+"""Vectorized psi terms over an :class:`~hybrid.lgp.level1.space.EndSpace`.
 
 Each block holds the index arrays of all its terms, built once per structure;
 ``evaluate(P, yaw)`` returns the block's residuals and the values of its
 Jacobian entries in a fixed order, with no Python loop over terms. The
 entries' (row, object, coordinate) triples are fixed too, so the assembled
-NLP maps them to CSR storage once (:class:`hybrid.objectives.psi.PsiNLP`).
+NLP maps them to CSR storage once (:class:`hybrid.lgp.level1.psi.PsiNLP`).
 
 Coordinates are 0 = x, 1 = y, 2 = yaw (z never varies: heights come from contact).
 """
@@ -14,6 +14,7 @@ from __future__ import annotations
 import heapq
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import ClassVar
 from itertools import chain
 
 import numpy as np
@@ -35,8 +36,23 @@ class Block:
     ent_obj: np.ndarray  # object index of each entry
     ent_coord: np.ndarray  # coordinate (0 x, 1 y, 2 yaw) of each entry
 
+    #: Optional abilities, declared per class (the defaults below say "not offered"):
+    #: ``curvature(P, yaw, w)`` for the SQP's Lagrangian Hessian, ``untangle(P, movable)``
+    #: for starts whose objects coincide. A subclass that overrides one sets its flag.
+    has_curvature: ClassVar[bool] = False
+    can_untangle: ClassVar[bool] = False
+
     def evaluate(self, P: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
+
+    def curvature(self, P: np.ndarray, yaw: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(u per entry, c per row) with ``sum_r c_r u_r u_r^T`` a PSD approximation of
+        ``sum_r w_r Hess(phi_r)`` (see :meth:`hybrid.lgp.level1.psi.PsiNLP.curvature`)."""
+        raise NotImplementedError(f"block '{self.name}' offers no curvature")
+
+    def untangle(self, P: np.ndarray, movable: np.ndarray) -> np.ndarray:
+        """``P`` with coincident objects pushed apart (a copy; only blocks that can)."""
+        return P
 
 
 class SupportBlock(Block):
@@ -57,6 +73,8 @@ class SupportBlock(Block):
     CS = np.array([[0.0, 1.0, 0.0, -1.0], [-1.0, 0.0, 1.0, 0.0]])
     SEL = np.array([0, 0, 1, 1])  # row r of a pair uses axis SEL[r] with sign SGN[r]
     SGN = np.array([1.0, -1.0, 1.0, -1.0])
+
+    has_curvature = True
 
     def __init__(self, inner: np.ndarray, outer: np.ndarray, space, scale: float = 10.0):
         m = inner.size
@@ -142,7 +160,7 @@ class SupportBlock(Block):
 
     def curvature(self, P: np.ndarray, yaw: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The PSD part of the rows' Hessians for the SQP (see
-        :meth:`hybrid.objectives.psi.PsiNLP.curvature`), for a round inner on a box
+        :meth:`hybrid.lgp.level1.psi.PsiNLP.curvature`), for a round inner on a box
         outer whose yaw is a variable: its offset is rotated into the outer's frame,
         so a row ``sgn r_a - R`` is bilinear in the outer's yaw and the offset
         ``d = p_i - p_o``. In the plane of (yaw, (b, -b)/sqrt 2) with
@@ -296,6 +314,8 @@ class SeparationBlock(Block):
     ``2 hx|n.u|``-ish below it and cost nothing in a solver that only sees
     active or nearly active rows.
     """
+
+    can_untangle = True
 
     def __init__(self, a: np.ndarray, b: np.ndarray, space, scale: float = 10.0):
         self.a, self.b, self.scale = a, b, scale

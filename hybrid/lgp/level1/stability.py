@@ -29,8 +29,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from hybrid.komo.nlp import INEQ
-from hybrid.objectives.geometry import BOX
-from hybrid.objectives.terms import EPS_LEN, Block
+from hybrid.lgp.level1.geometry import BOX
+from hybrid.lgp.level1.blocks import EPS_LEN, Block
 
 DISC, RECT, CAPSULE = 0, 1, 2
 
@@ -38,7 +38,7 @@ DISC, RECT, CAPSULE = 0, 1, 2
 def exclusive_membership(sups: Sequence[tuple[int, ...]]) -> np.ndarray:
     """(N, N) bool, ``M[y, z]``: z is in Y's exclusive subtree, i.e. z is Y or every
     supporter of z is (transitively) in it; ``sups[z]`` are z's supporters' indices
-    (:attr:`~hybrid.objectives.space.EndSpace.sup_index`).
+    (:attr:`~hybrid.lgp.level1.space.EndSpace.sup_index`).
 
     Why this shape: the fixpoint per object (grow {Y} until nothing joins) is
     O(N^2) Python work per object and was most of level 1's setup at 30 objects.
@@ -115,6 +115,8 @@ class StabilityBlock(Block):
     """One group per placed object with one or two supporters (in the order of the
     supported objects' names), its rows and Jacobian entries built with array
     operations only (no loop per row or entry: this was most of level 1's setup)."""
+
+    has_curvature = True
 
     def __init__(self, space, scale: float = 10.0, margin: float = 0.005):
         N = space.n
@@ -255,7 +257,7 @@ class StabilityBlock(Block):
         return self.scale * phi, self.scale * vals
 
     def curvature(self, P: np.ndarray, yaw: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The rows' curvature for the SQP (see :meth:`hybrid.objectives.psi.PsiNLP.curvature`):
+        """The rows' curvature for the SQP (see :meth:`hybrid.lgp.level1.psi.PsiNLP.curvature`):
         a disc or capsule row is ``scale * |v|``, v = com - q linear in the positions
         (q the closest point of the region's segment, held fixed), so its Hessian is
         ``scale * G^T (I - n n^T) G / |v|`` and in the plane ``I - n n^T = t t^T``:

@@ -2,20 +2,22 @@
 
 From a symbolic end state's kinematic structure and the scene geometry, the
 objective builds psi as an NLP over the end-space variables (planar poses of
-placed objects, heights from contact; see :mod:`hybrid.objectives.space`),
-which a solver from :mod:`hybrid.komo` solves from a start point: a deterministic
-*naive* layout (every object over its supporters' centroid, siblings on a grid over
-their supporter), or the 2015 code's *random* one (uniform offsets of +-0.1 m and
-random yaw), either optionally refined by the convex warm start
-(:mod:`hybrid.lgp.warmstart`); coincident objects are pushed apart first.
+placed objects, heights from contact; see :mod:`hybrid.lgp.level1.space`),
+which :func:`hybrid.komo.solve` solves from a start point (:mod:`.starts`: a
+deterministic *naive* layout, every object over its supporters' centroid and
+siblings on a grid over their supporter, or the 2015 code's *random* one, uniform
+offsets of +-0.1 m and random yaw), either optionally refined by the convex warm
+start (:mod:`hybrid.lgp.level1.warmstart`); coincident objects are pushed apart first.
 
-The solver is the trust-region SQP (:mod:`hybrid.komo.sqp`) by default, the
-augmented Lagrangian (``method='al'``) on request. Why the SQP: psi is dominated
-by inequalities that are active at the optimum, which the SQP's QPs handle
-directly (measured on random full rollouts: 4-5x fewer milliseconds at 20-30
-objects, lower f where both are feasible). The convex warm start helps the AL
-(it starts nearly feasible) but not the SQP, whose first QP already is that
-step with yaw included, so it is on by default only for the AL.
+The front door picks the solver from the NLP: psi declares its constraints'
+curvature, so it gets the trust-region SQP (:mod:`hybrid.komo.sqp`); an explicit
+``Level1Options(algorithm=Algorithm.AL)`` asks for the augmented Lagrangian (for
+comparisons). Why the SQP: psi is dominated by inequalities that are active at
+the optimum, which the SQP's QPs handle directly (measured on random full
+rollouts: 4-5x fewer milliseconds at 20-30 objects, lower f where both are
+feasible). The convex warm start helps the AL (it starts nearly feasible) but not
+the SQP, whose first QP already is that step with yaw included, so it is on by
+default only when the AL runs.
 
 Infeasible end states get ``score = -inf`` so no search ever prefers them: a
 structural height mismatch (posts of different heights under one board) is
@@ -23,12 +25,11 @@ reported at once without optimizing, as are an end state the objective rejects
 (``objective.admissible``, e.g. the cup in the gripper) and a structure the
 objective proves infeasible from its index arrays (``objective.precheck``, e.g.
 two posts that cannot both fit under a small board). A held object is not
-part of X* (see :func:`hybrid.objectives.space.build_space`) and gets no pose.
+part of X* (see :func:`hybrid.lgp.level1.space.build_space`) and gets no pose.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -36,10 +37,13 @@ from typing import Any
 
 import numpy as np
 
+from hybrid.komo.front import Algorithm, SolveOptions, choose
+from hybrid.komo.front import solve as komo_solve
 from hybrid.komo.nlp import Tolerances
 from hybrid.lgp.backend import EndStateResult
-from hybrid.objectives.geometry import BOX, Geometry
-from hybrid.objectives.space import EndSpace, build_space
+from hybrid.lgp.level1.geometry import Geometry
+from hybrid.lgp.level1.space import EndSpace, build_space
+from hybrid.lgp.level1.starts import naive_start, random_start, untangle
 from hybrid.symbolic.kinematics import KinematicStructure
 
 
@@ -47,27 +51,28 @@ from hybrid.symbolic.kinematics import KinematicStructure
 class Level1Options:
     """Switches of level 1 (``warm_start`` on/off is the one the issue asks for)."""
 
-    method: str = "sqp"  # 'sqp' (hybrid.komo.sqp, default) | 'al' (hybrid.komo.solver)
-    warm_start: bool | None = None  # None: on for 'al' (it needs it), off for 'sqp' (no gain)
+    algorithm: Algorithm | None = None  # None: the front door's choice (the SQP for psi); an
+    # explicit one for comparisons (``hybrid bench lgp-end --method``)
+    warm_start: bool | None = None  # None: on for the AL (it needs it), off for the SQP (no gain)
     start: str = "naive"  # 'naive' | 'random': the point the warm start (or the solver) starts from
     seed: int = 0  # for start='random'
     warm_iterations: int = 1
-    warm_relax: float = 1e-3  # see hybrid.lgp.warmstart.warm_start
+    warm_relax: float = 1e-3  # see hybrid.lgp.level1.warmstart.warm_start
     tol: Tolerances = field(default_factory=Tolerances)
     precision: str = "fast"  # 'fast' | 'precise': see level1_solver_options
-    solver_options: Any = None  # SolverOptions ('al') or SQPOptions ('sqp'); overrides precision
+    solver_options: SolveOptions | None = None  # a solver's settings here override precision's
 
 
-def level1_solver_options(precision: str = "fast", method: str = "al") -> Any:
-    """Solver settings for level 1.
+def level1_solver_options(precision: str = "fast", algorithm: Algorithm = Algorithm.AL) -> Any:
+    """Settings of ``algorithm`` for level 1.
 
-    ``method='sqp'``: :class:`hybrid.komo.sqp.SQPOptions`; ``'precise'`` tightens
+    :attr:`Algorithm.SQP`: :class:`hybrid.komo.sqp.SQPOptions`; ``'precise'`` tightens
     its stopping rules (no early stop once feasible and f settled). Measured with
     ``hybrid bench lgp-end`` on random full tower rollouts (same end states, quiet
     machine): median 10 / 23 ms at 20 / 30 objects against the AL's 53 / 112 ms, the
     same feasible fraction, f lower where both are feasible.
 
-    ``method='al'``, the augmented Lagrangian:
+    :attr:`Algorithm.AL`, the augmented Lagrangian (:class:`hybrid.komo.solver.SolverOptions`):
 
     ``'fast'`` (default): search compares scores r - f whose r moves in steps of
     0.2 or more, so f needs ~1e-2, not 1e-9. The inner loop stops once an
@@ -80,20 +85,20 @@ def level1_solver_options(precision: str = "fast", method: str = "al") -> Any:
     solver's defaults, f above theirs by 0.004-0.011 on average.
     ``'precise'``: the solver's own defaults.
 
-    Each method's module is imported only when asked for: importing the AL solver
+    Each solver's module is imported only when asked for: importing the AL solver
     (scipy.linalg and the linear-solver cache) took ~0.13 s on the first call, which
     a profile over a few hundred end states showed as ~0.35 ms per SQP solve."""
     if precision not in ("fast", "precise"):
         raise ValueError(f"unknown level-1 precision '{precision}' (fast, precise)")
-    if method == "sqp":
+    if algorithm is Algorithm.SQP:
         from hybrid.komo.sqp import SQPOptions
 
         if precision == "precise":
             return SQPOptions(max_iterations=300, step_tol=1e-8, rel_decrease_tol=1e-12,
                               good_enough_violation=0.0)
         return SQPOptions()
-    if method != "al":
-        raise ValueError(f"unknown level-1 method '{method}' (sqp, al)")
+    if algorithm is not Algorithm.AL:
+        raise ValueError(f"unknown level-1 algorithm {algorithm!r} (Algorithm.SQP, Algorithm.AL)")
     from hybrid.komo.solver import SolverOptions
 
     if precision == "precise":
@@ -101,105 +106,16 @@ def level1_solver_options(precision: str = "fast", method: str = "al") -> Any:
     return SolverOptions(rel_decrease_tol=1e-5, step_control="lm", constraint_tol=1e-4, rho=100.0)
 
 
-_ROT_JITTER = np.array([[math.cos(0.15), math.sin(0.15)], [-math.sin(0.15), math.cos(0.15)]])
-
-
-def _grid(k: int, ax: float, ay: float) -> np.ndarray:
-    """k cell centres of a near-square grid over the rectangle [-ax, ax] x [-ay, ay]
-    (Python floats for the few cells: the same operations as on numpy arrays)."""
-    ax, ay = max(ax, 1e-3), max(ay, 1e-3)
-    nx = max(1, math.ceil(math.sqrt(k * ax / ay)))
-    ny = math.ceil(k / nx)
-    return np.array([(-ax + 2 * ax * ((i % nx) + 0.5) / nx, -ay + 2 * ay * ((i // nx) + 0.5) / ny)
-                     for i in range(k)], float).reshape(k, 2)
-
-
-def naive_start(space: EndSpace) -> np.ndarray:
-    """Each placed object over its supporters' centroid; k > 1 objects on one
-    supporter on a grid over the supporter's area shrunk by their size (in the
-    supporter's frame), so they start apart and the warm start's linearized
-    separations point where there is room; yaw 0.
-
-    Objects are visited supporters first (a centroid uses the supporters' own
-    start positions). The walk runs on Python floats, not numpy rows: per object
-    it is a handful of scalar operations, where numpy's per-call overhead made it
-    ~10 us per object (the same IEEE operations in the same order, so the same x0)."""
-    n = space.n
-    px, py = space.P0[:, 0].tolist(), space.P0[:, 1].tolist()
-    yaw = np.where(space.col[:, 2] < 0, space.yaw0, 0.0).tolist()
-    var = (space.col[:, 0] >= 0).tolist()
-    sups = space.sup_index
-    # siblings of an object on its first supporter f: the placed objects whose first
-    # supporter is f, in index order (space.children() order)
-    sibs: dict[int, list[int]] = {}
-    for k in range(n):
-        if var[k] and sups[k]:
-            sibs.setdefault(sups[k][0], []).append(k)
-    box = (space.code == BOX).tolist()
-    half = space.half.tolist()
-    hmax = space.half.max(axis=1).tolist()
-    slots: dict[int, list[list[float]]] = {}
-    for i in range(n):
-        sup = sups[i]
-        if not var[i] or not sup:
-            continue
-        if len(sup) == 1:
-            px[i], py[i] = px[sup[0]], py[sup[0]]
-        else:
-            sx, sy = px[sup[0]], py[sup[0]]
-            for s in sup[1:]:
-                sx += px[s]
-                sy += py[s]
-            px[i], py[i] = sx / len(sup), sy / len(sup)
-            if box[i]:  # diagonal along its first two posts
-                dx, dy = px[sup[1]] - px[sup[0]], py[sup[1]] - py[sup[0]]
-                r = hmax[sup[0]]
-                ax, ay = max(half[i][0] - r, 1e-3), max(half[i][1] - r, 1e-3)
-                yaw[i] = math.atan2(dy, dx) - math.atan2(ay, ax)
-        f = sup[0]
-        sib = sibs[f]
-        if len(sib) > 1:
-            if f not in slots:
-                r = max([hmax[k] for k in sib])
-                ax, ay = half[f][0] - r, half[f][1] - r
-                loc = _grid(len(sib), 0.8 * ax, 0.8 * ay) @ _ROT_JITTER  # break symmetry
-                c, s_ = math.cos(yaw[f]), math.sin(yaw[f])
-                slots[f] = (np.array([px[f], py[f]]) + loc @ np.array([[c, s_], [-s_, c]])).tolist()
-            if len(sup) == 1:
-                px[i], py[i] = slots[f][sib.index(i)]
-    P = space.P0.copy()
-    P[:, 0], P[:, 1] = px, py
-    return space.to_x(P, np.array(yaw, float))
-
-
-def random_start(space: EndSpace, rng: np.random.Generator) -> np.ndarray:
-    """The 2015 code's start: relative offsets uniform in +-0.1 m, yaw uniform."""
-    P = space.P0.copy()
-    yaw = space.yaw0.copy()
-    var = set(space.variables)
-    for x in space.names:
-        if x not in var:
-            continue
-        i = space.index[x]
-        sup = [space.index[s] for s in space.supports.get(x, ())]
-        if sup:
-            P[i, :2] = P[sup, :2].mean(axis=0) + rng.uniform(-0.1, 0.1, 2)
-        if space.code[i] == BOX:
-            yaw[i] = rng.uniform(-math.pi, math.pi)
-    return space.to_x(P, yaw)
-
-
-def untangle(nlp: Any, space: EndSpace, x: np.ndarray) -> np.ndarray:
-    """``x`` with coincident separation pairs pushed apart (see
-    :meth:`hybrid.objectives.terms.SeparationBlock.untangle`); other NLPs pass through."""
-    blocks = [b for b in getattr(nlp, "blocks", ()) if hasattr(b, "untangle")]
-    if not blocks or not space.n:
-        return x
-    P, yaw = space.pose_arrays(x)
-    movable = space.col[:, 0] >= 0
-    for b in blocks:
-        P = b.untangle(P, movable)
-    return space.to_x(P, yaw)
+def _solve_options(opt: Level1Options, algorithm: Algorithm) -> SolveOptions:
+    """The front door's options for level 1: ``opt.solver_options``' settings of the
+    chosen solver, else the precision's preset for it (only that solver's module is
+    imported), with the choice made explicit."""
+    given = opt.solver_options
+    mine = None if given is None else (given.sqp if algorithm is Algorithm.SQP else given.al)
+    settings = mine if mine is not None else level1_solver_options(opt.precision, algorithm)
+    if algorithm is Algorithm.SQP:
+        return SolveOptions(sqp=settings, algorithm=algorithm)
+    return SolveOptions(al=settings, algorithm=algorithm)
 
 
 def yaw_quaternion(yaw: np.ndarray) -> np.ndarray:
@@ -236,8 +152,8 @@ def solve_end_state(
     options: Level1Options | None = None,
     solver: Callable[..., Any] | None = None,
 ) -> EndStateResult:
-    """Level 1 for one structure. ``solver(nlp, x0, tol=, options=)`` defaults
-    to :func:`hybrid.komo.solver.solve`."""
+    """Level 1 for one structure. ``solver(nlp, x0, tol=, options=)`` (given a
+    :class:`~hybrid.komo.front.SolveOptions`) defaults to :func:`hybrid.komo.solve`."""
     opt = options or Level1Options()
     t0 = time.perf_counter()
     admissible = getattr(objective, "admissible", None)
@@ -273,22 +189,16 @@ def solve_end_state(
         raise ValueError(f"unknown level-1 start '{opt.start}' (naive, random)")
     terms: dict[str, float] = {}
     x0 = untangle(nlp, space, x0)
-    warm = opt.warm_start if opt.warm_start is not None else opt.method == "al"
+    algorithm = choose(nlp, opt.algorithm)
+    warm = opt.warm_start if opt.warm_start is not None else algorithm is Algorithm.AL
     if warm and nlp.dim:
-        from hybrid.lgp.warmstart import warm_start
+        from hybrid.lgp.level1.warmstart import warm_start
 
         ws = warm_start(nlp, x0, iterations=opt.warm_iterations, relax=opt.warm_relax)
         x0 = untangle(nlp, space, ws.x)
         terms["warm_qp_iterations"] = float(ws.iterations)
-    if solver is None:
-        if opt.method == "sqp":
-            from hybrid.komo.sqp import solve_sqp as solver
-        else:
-            from hybrid.komo.solver import solve as solver
     if nlp.dim:
-        sopt = (opt.solver_options if opt.solver_options is not None
-                else level1_solver_options(opt.precision, opt.method))
-        res = solver(nlp, x0, tol=opt.tol, options=sopt)
+        res = (solver or komo_solve)(nlp, x0, tol=opt.tol, options=_solve_options(opt, algorithm))
         x, feasible, status = res.x, bool(res.feasible), res.status
         f, max_eq, max_ineq = float(res.sos), float(res.max_eq), float(res.max_ineq)
         its, evals = int(res.iterations), int(res.evaluations)
