@@ -479,49 +479,64 @@ def solve_sqp(nlp: Any, x0: np.ndarray | None = None, *, tol: Tolerances = Toler
 
 
 def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions) -> SolveResult:
-    t0 = time.perf_counter()
-    types = np.asarray(nlp.types, np.int8)
-    x = np.array(nlp.initial() if x0 is None else x0, dtype=float).ravel()
-    n = x.size
-    # the rows of each type as slices where they are contiguous (views, no copies: psi's
-    # SOS rows are one run), else as index arrays (psi's INEQ rows are two runs)
-    s, e, g = rows = (_selector(types == SOS), _selector(types == EQ), _selector(types == INEQ))
-    ne, ng = int(np.count_nonzero(types == EQ)), int(np.count_nonzero(types == INEQ))
-    ab = abilities(nlp)
-    bounds = ab.bounds
-    lo = np.broadcast_to(np.asarray(bounds[0], float), (n,)) if bounds is not None else np.full(n, -np.inf)
-    hi = np.broadcast_to(np.asarray(bounds[1], float), (n,)) if bounds is not None else np.full(n, np.inf)
-    x = np.clip(x, lo, hi)
-    evals = 0
-    history: list[dict] = []
-    large = n > opt.dense_max_dim
-    # what the NLP's class declares (hybrid.komo.nlp.abilities): a wrapper that forwards
-    # attributes to an inner NLP but overrides evaluate (fault injection, logging) is not
-    # bypassed by the inner NLP's fast paths
-    has_dense = ab.dense
-    has_curv = opt.curvature and not large and ab.curvature
-    curv_restore = opt.curvature and ab.curvature  # (dense C at any size)
+    return _SQP(nlp, x0, tol, opt).solve()
 
-    # two Jacobian buffers when evaluate_dense takes out=: the current point's and a
-    # trial's (each call names its slot; accepting a trial makes its slot current), so
-    # no evaluation allocates a fresh dense J. A second-order correction reuses the
-    # trial's slot: it is only tried once the trial has failed, whose J is then never
-    # read. (A third slot for it made every evaluation write into the least recently
-    # used buffer, 0.4 MB more to keep in cache at 30 objects; measured: the same
-    # results, 1-3% faster at 40-60 objects)
-    jbufs = None if not has_dense or large else [np.zeros((types.size, n)) for _ in range(2)]
 
-    def evaluate(z: np.ndarray, slot: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
-        nonlocal evals
-        evals += 1
-        if has_dense and not large:  # small psi NLPs: skip the CSR round trip
+class _SQP:
+    """One SQP solve: its state and its steps (per iteration: the point's model, the
+    step QP or a restoration step, the trial with its second-order correction, then
+    acceptance, the trust box and the stopping rules)."""
+
+    def __init__(self, nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions) -> None:
+        self.t0 = time.perf_counter()
+        self.nlp, self.tol, self.opt = nlp, tol, opt
+        types = self.types = np.asarray(nlp.types, np.int8)
+        x = np.array(nlp.initial() if x0 is None else x0, dtype=float).ravel()
+        n = self.n = x.size
+        # the rows of each type as slices where they are contiguous (views, no copies: psi's
+        # SOS rows are one run), else as index arrays (psi's INEQ rows are two runs)
+        self.s, self.e, self.g = self.rows = (_selector(types == SOS), _selector(types == EQ),
+                                              _selector(types == INEQ))
+        self.ne, self.ng = int(np.count_nonzero(types == EQ)), int(np.count_nonzero(types == INEQ))
+        ab = abilities(nlp)
+        bounds = ab.bounds
+        self.lo = np.broadcast_to(np.asarray(bounds[0], float), (n,)) if bounds is not None else np.full(n, -np.inf)
+        self.hi = np.broadcast_to(np.asarray(bounds[1], float), (n,)) if bounds is not None else np.full(n, np.inf)
+        self.x = np.clip(x, self.lo, self.hi)
+        self.evals = 0
+        self.history: list[dict] = []
+        self.large = n > opt.dense_max_dim
+        # what the NLP's class declares (hybrid.komo.nlp.abilities): a wrapper that forwards
+        # attributes to an inner NLP but overrides evaluate (fault injection, logging) is not
+        # bypassed by the inner NLP's fast paths
+        self.has_dense = ab.dense
+        self.has_curv = opt.curvature and not self.large and ab.curvature
+        self.curv_restore = opt.curvature and ab.curvature  # (dense C at any size)
+        # two Jacobian buffers when the NLP evaluates densely: the current point's and a
+        # trial's (each call names its slot; accepting a trial makes its slot current), so
+        # no evaluation allocates a fresh dense J. A second-order correction reuses the
+        # trial's slot: it is only tried once the trial has failed, whose J is then never
+        # read. (A third slot for it made every evaluation write into the least recently
+        # used buffer, 0.4 MB more to keep in cache at 30 objects; measured: the same
+        # results, 1-3% faster at 40-60 objects)
+        self.jbufs = (None if not self.has_dense or self.large
+                      else [np.zeros((types.size, n)) for _ in range(2)])
+
+    # --- evaluation, merits, the result
+
+    def evaluate(self, z: np.ndarray, slot: int = 0) -> tuple[np.ndarray, Any] | None:
+        """(phi, J) at z (J dense up to ``dense_max_dim`` variables, CSR above); None on NaN/Inf."""
+        nlp = self.nlp
+        self.evals += 1
+        if self.has_dense and not self.large:  # small psi NLPs: skip the CSR round trip
+            jbufs = self.jbufs
             phi, Jd = (nlp.evaluate_dense(z) if jbufs is None else nlp.evaluate_dense(z, out=jbufs[slot]))
             if not (np.isfinite(phi).all() and np.isfinite(Jd).all()):
                 return None
             return np.asarray(phi, float), Jd
         phi, J = nlp.evaluate(z)
         phi = np.asarray(phi, float)
-        if large:
+        if self.large:
             Jd = sp.csr_matrix(J)
             ok = np.isfinite(Jd.data).all()
         else:
@@ -531,213 +546,285 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             return None
         return phi, Jd
 
-    def result(phi: np.ndarray | None, its: int, status: str) -> SolveResult:
+    def l1_merit(self, p: np.ndarray) -> float:
+        """f + M (sum |h| + sum max(0, g)), with the current penalty M."""
+        r_ = p[self.s]
+        return float(r_ @ r_) + self.M * ((float(np.abs(p[self.e]).sum()) if self.ne else 0.0)
+                                          + float(np.maximum(p[self.g], 0.0).sum()))
+
+    def sq_violation(self, p: np.ndarray) -> float:
+        """Restoration's merit: sum h^2 + sum max(0, g)^2."""
+        h_, v_ = p[self.e], np.maximum(p[self.g], 0.0)
+        return (float(h_ @ h_) if self.ne else 0.0) + float(v_ @ v_)
+
+    def result(self, phi: np.ndarray | None, its: int, status: str) -> SolveResult:
         if phi is None:
             sos, me, mi = float("nan"), float("inf"), float("inf")
         else:
-            sos, me, mi = violations(phi, types)
-        feasible = bool(phi is not None and me <= tol.eq and mi <= tol.ineq)
+            sos, me, mi = violations(phi, self.types)
+        feasible = bool(phi is not None and me <= self.tol.eq and mi <= self.tol.ineq)
         if not feasible and not status.startswith(("numerical", "infeasible")):
             status = f"infeasible ({status})"
-        return SolveResult(x=x, feasible=feasible, sos=sos, max_eq=me, max_ineq=mi, iterations=its,
-                           outer_iterations=its, evaluations=evals, time_s=time.perf_counter() - t0,
-                           status=status, history=history)
+        return SolveResult(x=self.x, feasible=feasible, sos=sos, max_eq=me, max_ineq=mi, iterations=its,
+                           outer_iterations=its, evaluations=self.evals, time_s=time.perf_counter() - self.t0,
+                           status=status, history=self.history)
 
-    cur = 0  # the Jacobian buffer of the current point
-    ev = evaluate(x, cur)
-    if ev is None:
-        return result(None, 0, "numerical-fault: NaN/Inf at the initial point")
-    phi, Jd = ev
-    if n == 0:
-        return result(phi, 0, "converged")
-    M = opt.penalty
-    delta = opt.trust
-    status = "max-iterations"
-    its = 0
-    restorations = 0
-    trial_fault = False
-    gi = np.flatnonzero(types == INEQ)
-    lam_rows = np.zeros(types.size)  # the last step QP's INEQ multipliers, per NLP row
-    # DAQP's workspace, reused across same-data QPs (clarabel's path: the Hessians' triangles)
-    qcache = _QPCache(n, ne, ng, dense=not large)
-    H_rest, f_rest = np.eye(n) * 1e-4, np.zeros(n)  # restoration's QP objective (fixed)
-    step_warm = _Warm.empty(n, ng)  # active set of the last step QP: DAQP's warm start
-    rest_warm = _Warm.empty(n, ng)  # the same for restoration QPs
-    # True while the last restoration QP could not zero the linearized violation: the
-    # hard QP would be infeasible as well, so skip it (saves a failed QP per step). A
-    # start that is clearly infeasible begins with restoration: from the naive layout
-    # of a large structure the first hard QP is nearly always infeasible, and DAQP
-    # spends hundreds of active-set iterations proving it (5-11 ms at 60 objects)
-    hopeless = opt.restore_first and max(_viol(phi, rows)[1:]) > opt.restore_first_violation
-    f_hist: list[float] = []  # f at the last consecutive feasible accepted steps
-    def l1_merit(p: np.ndarray) -> float:
-        """f + M (sum |h| + sum max(0, g)), with the current penalty M."""
-        r_ = p[s]
-        return float(r_ @ r_) + M * ((float(np.abs(p[e]).sum()) if ne else 0.0)
-                                     + float(np.maximum(p[g], 0.0).sum()))
+    # --- the solve
 
-    def sq_violation(p: np.ndarray) -> float:
-        """Restoration's merit: sum h^2 + sum max(0, g)^2."""
-        h_, v_ = p[e], np.maximum(p[g], 0.0)
-        return (float(h_ @ h_) if ne else 0.0) + float(v_ @ v_)
+    def solve(self) -> SolveResult:
+        opt = self.opt
+        self.cur = 0  # the Jacobian buffer of the current point
+        ev = self.evaluate(self.x, self.cur)
+        if ev is None:
+            return self.result(None, 0, "numerical-fault: NaN/Inf at the initial point")
+        self.phi, self.Jd = ev
+        if self.n == 0:
+            return self.result(self.phi, 0, "converged")
+        self.start()
+        status = "max-iterations"
+        its = 0
+        for its in range(1, opt.max_iterations + 1):
+            stop = self.iteration(its)
+            if stop is not None:
+                status = stop
+                break
+        if self.trial_fault and status != "converged":
+            # the last trial step hit NaN/Inf: whatever stopped the solve, the fault did
+            status = "numerical-fault: NaN/Inf in phi along every step"
+        return self.result(self.phi, its, status)
 
-    point = None  # per accepted point: its rows split by type, |J_g|, the QP's H and f
-    rows_at: list[tuple[int, Any]] = [(-1, None), (-1, None)]  # (point, INEQ rows) of the last step / soft QP
-    npoints = 0
-    rest_model = None  # (point, C, H) of the Newton restoration's model
-    # |J_g| and (when the INEQ rows are not one run) J_g of the current point, written
-    # in place: fresh arrays of this size (1.6 MB each at 60 objects) cost page faults
-    # as well as the copy, ~0.3 ms per point measured there
-    gbuf = (None if large else np.empty((ng, n)), None if large or isinstance(g, slice) else np.empty((ng, n)))
-    for its in range(1, opt.max_iterations + 1):
+    def start(self) -> None:
+        """The solve's state after a finite first evaluation."""
+        opt, n, ng, types = self.opt, self.n, self.ng, self.types
+        self.M = opt.penalty
+        self.delta = opt.trust
+        self.restorations = 0
+        self.trial_fault = False
+        self.gi = np.flatnonzero(types == INEQ)
+        self.lam_rows = np.zeros(types.size)  # the last step QP's INEQ multipliers, per NLP row
+        # DAQP's workspace, reused across same-data QPs (clarabel's path: the Hessians' triangles)
+        self.qcache = _QPCache(n, self.ne, ng, dense=not self.large)
+        self.H_rest, self.f_rest = np.eye(n) * 1e-4, np.zeros(n)  # restoration's QP objective (fixed)
+        self.step_warm = _Warm.empty(n, ng)  # active set of the last step QP: DAQP's warm start
+        self.rest_warm = _Warm.empty(n, ng)  # the same for restoration QPs
+        # True while the last restoration QP could not zero the linearized violation: the
+        # hard QP would be infeasible as well, so skip it (saves a failed QP per step). A
+        # start that is clearly infeasible begins with restoration: from the naive layout
+        # of a large structure the first hard QP is nearly always infeasible, and DAQP
+        # spends hundreds of active-set iterations proving it (5-11 ms at 60 objects)
+        self.hopeless = opt.restore_first and max(_viol(self.phi, self.rows)[1:]) > opt.restore_first_violation
+        self.f_hist: list[float] = []  # f at the last consecutive feasible accepted steps
+        self.point: tuple | None = None  # per accepted point: its rows split by type, |J_g|, the QP's H and f
+        self.C: np.ndarray | None = None  # the constraints' curvature in the point's H
+        # (point, INEQ rows) of the last step / soft QP
+        self.rows_at: list[tuple[int, Any]] = [(-1, None), (-1, None)]
+        self.npoints = 0
+        self.rest_model: tuple | None = None  # (point, C, H) of the Newton restoration's model
+        # |J_g| and (when the INEQ rows are not one run) J_g of the current point, written
+        # in place: fresh arrays of this size (1.6 MB each at 60 objects) cost page faults
+        # as well as the copy, ~0.3 ms per point measured there
+        self.gbuf = (None if self.large else np.empty((ng, n)),
+                     None if self.large or isinstance(self.g, slice) else np.empty((ng, n)))
+
+    def iteration(self, its: int) -> str | None:
+        """One SQP iteration; the solve's status when it ends the solve, else None."""
+        opt = self.opt
+        self.prepare_point()
+        _, r, Js, he, Je, gg, Jg, absJg, H, fq = self.point  # type: ignore[misc]
+        lin = _Linearization(r, Js, he, Je, gg, Jg, np.maximum(-self.delta, self.lo - self.x),
+                             np.minimum(self.delta, self.hi - self.x), self.npoints)
+        reach = gg + absJg @ np.maximum(-lin.dlo, lin.dhi)
+        near = reach > -opt.near_margin
+        act, d, flag, lam, lin_g = self.step_qp(lin, near, H, fq)
+        restoration = flag != 1
+        if not restoration:
+            m0, pred = self.step_model(lin, d, lam, lin_g)
+            if pred <= opt.rel_decrease_tol * (1.0 + abs(m0)):
+                self.history.append(_entry(its, _viol(self.phi, self.rows), self.delta, "opt"))
+                return "converged"
+        else:
+            out = self.restoration_step(its, lin, near)
+            if isinstance(out, str):
+                return out
+            d, m0, pred = out
+        d, evn, evn_slot, ratio = self.trial(lin, H, fq, act, d, m0, pred, restoration)
+        return self.advance(its, d, evn, evn_slot, ratio, restoration, float(r @ r))
+
+    def prepare_point(self) -> None:
+        """The current point's rows split by type (once per accepted point: a rejected step
+        keeps them) and, unless restoration comes first, the step QP's H and f."""
+        opt, n, phi, Jd = self.opt, self.n, self.phi, self.Jd
+        point = self.point
         if point is None or point[0] is not phi:  # a rejected step keeps the point's data
-            npoints += 1
-            Js_, Jg_ = _take_rows(Jd, s), _take_rows(Jd, g, gbuf[1])
-            point = (phi, phi[s], Js_, phi[e], _take_rows(Jd, e), phi[g], Jg_,
-                     abs(Jg_) if large else np.abs(Jg_, out=gbuf[0]), None, None)
-            C = None
-        if point[8] is None and not hopeless:
+            self.npoints += 1
+            Js_, Jg_ = _take_rows(Jd, self.s), _take_rows(Jd, self.g, self.gbuf[1])
+            point = (phi, phi[self.s], Js_, phi[self.e], _take_rows(Jd, self.e), phi[self.g], Jg_,
+                     abs(Jg_) if self.large else np.abs(Jg_, out=self.gbuf[0]), None, None)
+            self.C = None
+        if point[8] is None and not self.hopeless:
             # the step QP's H and f (with the curvature), built only when that QP is solved:
             # a point that restoration reaches and leaves again without a step QP never needs
             # them (most restoration points at 30 objects; the curvature alone is ~0.1 ms)
             Js_, r_ = point[2], point[1]
             H = Js_.T @ Js_
             H *= 2.0
-            if large:  # clarabel takes it sparse
+            if self.large:  # clarabel takes it sparse
                 H = (H + sp.identity(n, format="csr") * (2.0 * opt.reg)).tocsr()
             else:
                 H.reshape(-1)[::n + 1] += 2.0 * opt.reg  # the diagonal, as a view
-            C = nlp.curvature(x, lam_rows) if has_curv and lam_rows.any() else None
+            C = self.nlp.curvature(self.x, self.lam_rows) if self.has_curv and self.lam_rows.any() else None
             if C is not None:
                 H += C
+            self.C = C
             point = (*point[:8], H, 2.0 * np.asarray(Js_.T @ r_).ravel())
-        _, r, Js, he, Je, gg, Jg, absJg, H, fq = point
-        lin = _Linearization(r, Js, he, Je, gg, Jg, np.maximum(-delta, lo - x), np.minimum(delta, hi - x),
-                             npoints)
-        reach = gg + absJg @ np.maximum(-lin.dlo, lin.dhi)
-        near = reach > -opt.near_margin
+        self.point = point
+
+    def step_qp(self, lin: _Linearization, near: np.ndarray, H: Any, fq: Any,
+                ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.ndarray | None]:
+        """The step QP over the screened rows: (rows, d, flag, multipliers, linearized INEQ
+        rows at d); flag 1 only when it solved with every row it needs."""
+        opt, gg, Jg = self.opt, lin.gg, lin.Jg
         # screening: start with the rows close to active (or active before) and add any
         # other near row the step's linearization violates, re-solving (rarely needed)
         # (after a rejected step, at the same point in a smaller box: the last QP's rows,
         # a superset of the near ones, since no row can reach zero in the smaller box that
         # could not in the larger; the extra rows are inactive, and DAQP's workspace is
         # reused with new bounds only, ~0.06 instead of ~0.3 ms a QP at 30 objects)
-        if rows_at[0][0] == npoints:
-            act = rows_at[0][1]
+        if self.rows_at[0][0] == self.npoints:
+            act = self.rows_at[0][1]
         else:
-            act = ((near & ((gg > -opt.screen) | (step_warm.rows != 0))).nonzero()[0] if opt.screen
+            act = ((near & ((gg > -opt.screen) | (self.step_warm.rows != 0))).nonzero()[0] if opt.screen
                    else near.nonzero()[0])
         act, d, flag, lam, complete, lin_g = _screened(
-            partial(_hard_qp, lin, H, fq, qcache), step_warm, act, near, gg, Jg, (1,), 0 if hopeless else 4)
-        rows_at[0] = (npoints, act)
+            partial(_hard_qp, lin, H, fq, self.qcache), self.step_warm, act, near, gg, Jg, (1,),
+            0 if self.hopeless else 4)
+        self.rows_at[0] = (self.npoints, act)
         if not complete:
             flag = -1  # still missing rows (or hopeless): treat like an infeasible linearization
-        restoration = flag != 1
-        if not restoration and has_curv:
-            lam_rows[:] = 0.0
-            lam_rows[gi[act]] = lam[lam.size - act.size:]
-        if not restoration:
-            hopeless = False
-            if lam.size > n:  # l1 penalty above the multipliers: the step descends the merit
-                M = max(M, 2.0 * float(np.abs(lam[n:]).max()))
-            m0 = l1_merit(phi)
-            lr = r + Js @ d
-            quad = 0.5 * float(d @ (C @ d)) if C is not None else 0.0
-            pred = m0 - float(lr @ lr) - quad - M * (float(np.abs(he + Je @ d).sum())
-                                              + float(np.maximum(lin_g, 0.0).sum()))
-            if pred <= opt.rel_decrease_tol * (1.0 + abs(m0)):
-                status = "converged"
-                history.append(_entry(its, _viol(phi, rows), delta, "opt"))
-                break
+        if flag == 1 and self.has_curv:
+            self.lam_rows[:] = 0.0
+            self.lam_rows[self.gi[act]] = lam[lam.size - act.size:]
+        return act, d, flag, lam, lin_g
+
+    def step_model(self, lin: _Linearization, d: np.ndarray, lam: np.ndarray,
+                   lin_g: np.ndarray) -> tuple[float, float]:
+        """(merit now, the model's predicted merit decrease) of a solved step QP, with the
+        penalty raised above its multipliers first (so the step descends the merit)."""
+        self.hopeless = False
+        if lam.size > self.n:  # l1 penalty above the multipliers: the step descends the merit
+            self.M = max(self.M, 2.0 * float(np.abs(lam[self.n:]).max()))
+        m0 = self.l1_merit(self.phi)
+        lr = lin.r + lin.Js @ d
+        C = self.C
+        quad = 0.5 * float(d @ (C @ d)) if C is not None else 0.0
+        pred = m0 - float(lr @ lr) - quad - self.M * (float(np.abs(lin.he + lin.Je @ d).sum())
+                                                      + float(np.maximum(lin_g, 0.0).sum()))
+        return m0, pred
+
+    def restoration_step(self, its: int, lin: _Linearization, near: np.ndarray,
+                         ) -> tuple[np.ndarray, float, float] | str:
+        """A step toward feasibility: (d, squared violation now, its predicted decrease),
+        or the solve's status when restoration failed or stalled."""
+        opt, n, gg, Jg = self.opt, self.n, lin.gg, lin.Jg
+        # restoration: the least squared violation of the linearized rows within the
+        # box (DAQP soft constraints; the tiny H only regularizes the step)
+        self.restorations += 1
+        # every near row, unscreened (one larger QP is cheaper than re-solves), unless
+        # there are many: then screened like the hard QP
+        Cr = None  # the curvature in the restoration model (Newton restoration)
+        if n > opt.newton_restoration_dim and self.ne == 0:  # (its model has no EQ rows: those keep the soft QP)
+            # the model of sum max(0, g)^2 / 2 with the rows' curvature weighted by
+            # their violation: min 1/2 d'(C + reg) d + 1/2 sum (g + J d)_+^2 in the box
+            ract = near.nonzero()[0]
+            if self.rest_model is None or self.rest_model[0] != self.npoints:  # once per point: a
+                Cr = None  # rejected step retries at the same x with a smaller box only
+                if self.curv_restore and (gg > 0.0).any():
+                    w = np.zeros(self.types.size)
+                    w[self.gi] = np.maximum(gg, 0.0)
+                    Cr = self.nlp.curvature(self.x, w)
+                Hr = (Cr.copy() if Cr is not None else np.zeros((n, n)))
+                Hr.reshape(-1)[::n + 1] += 1e-4
+                self.rest_model = (self.npoints, Cr, Hr)
+            _, Cr, Hr = self.rest_model
+            Ar = Jg[ract]
+            Ar = Ar.toarray() if sp.issparse(Ar) else Ar
+            d = _newton_restoration(Hr, Ar, -gg[ract], lin.dlo, lin.dhi, opt.newton_restoration_steps)
+            lin_g, flag = gg + np.asarray(Jg @ d).ravel(), 2
         else:
-            # restoration: the least squared violation of the linearized rows within the
-            # box (DAQP soft constraints; the tiny H only regularizes the step)
-            restorations += 1
-            # every near row, unscreened (one larger QP is cheaper than re-solves), unless
-            # there are many: then screened like the hard QP
-            Cr = None  # the curvature in the restoration model (Newton restoration)
-            if n > opt.newton_restoration_dim and ne == 0:  # (its model has no EQ rows: those keep the soft QP)
-                # the model of sum max(0, g)^2 / 2 with the rows' curvature weighted by
-                # their violation: min 1/2 d'(C + reg) d + 1/2 sum (g + J d)_+^2 in the box
-                ract = near.nonzero()[0]
-                if rest_model is None or rest_model[0] != npoints:  # once per point: a rejected
-                    Cr = None  # step retries at the same x with a smaller box only
-                    if curv_restore and (gg > 0.0).any():
-                        w = np.zeros(types.size)
-                        w[gi] = np.maximum(gg, 0.0)
-                        Cr = nlp.curvature(x, w)
-                    Hr = (Cr.copy() if Cr is not None else np.zeros((n, n)))
-                    Hr.reshape(-1)[::n + 1] += 1e-4
-                    rest_model = (npoints, Cr, Hr)
-                _, Cr, Hr = rest_model
-                Ar = Jg[ract]
-                Ar = Ar.toarray() if sp.issparse(Ar) else Ar
-                d = _newton_restoration(Hr, Ar, -gg[ract], lin.dlo, lin.dhi, opt.newton_restoration_steps)
-                lin_g, flag = gg + np.asarray(Jg @ d).ravel(), 2
+            many = int(near.sum()) > opt.restoration_screen_rows * n
+            if self.rows_at[1][0] == self.npoints:  # a rejected step: the last QP's rows (see step_qp)
+                ract = self.rows_at[1][1]
             else:
-                many = int(near.sum()) > opt.restoration_screen_rows * n
-                if rows_at[1][0] == npoints:  # a rejected step: the last QP's rows (see above)
-                    ract = rows_at[1][1]
-                else:
-                    ract = (near & (gg > -opt.screen)).nonzero()[0] if many else near.nonzero()[0]
-                ract, d, flag, _, _, lin_g = _screened(partial(_soft_qp, lin, H_rest, f_rest, qcache), rest_warm,
-                                                       ract, near, gg, Jg, (1, 2), 4 if many else 1)
-                rows_at[1] = (npoints, ract)
-            if flag not in (1, 2):
-                status = f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
-                break
-            m0 = sq_violation(phi)
-            le = he + Je @ d
-            lg = np.maximum(lin_g, 0.0)
-            left = float(le @ le) + float(lg @ lg)
-            # the model's decrease of sum max(0, g)^2 (with its curvature term, when used)
-            pred = m0 - left - (float(d @ (Cr @ d)) if Cr is not None else 0.0)
-            # the restoration QP could not zero the linearized violation (the soft QP exactly;
-            # the Newton steps, whose curvature term keeps a residual, within newton_switch)
-            hopeless = left > (opt.newton_switch if Cr is not None else 1e-3) * m0 + 1e-10
-            if m0 <= 1e-16 or pred <= 1e-9 * m0 or (
-                    restorations > opt.restoration_patience and pred < opt.restoration_progress * m0):
-                status = "infeasible (restoration stalled)"
-                history.append(_entry(its, _viol(phi, rows), delta, "restore"))
-                break
-        evn_slot = 1 - cur
-        evn = evaluate(x + d, evn_slot)
-        trial_fault = evn is None  # a NaN/Inf trial is rejected like a bad step
+                ract = (near & (gg > -opt.screen)).nonzero()[0] if many else near.nonzero()[0]
+            ract, d, flag, _, _, lin_g = _screened(partial(_soft_qp, lin, self.H_rest, self.f_rest, self.qcache),
+                                                   self.rest_warm, ract, near, gg, Jg, (1, 2), 4 if many else 1)
+            self.rows_at[1] = (self.npoints, ract)
+        if flag not in (1, 2):
+            return f"numerical-fault: restoration QP failed (DAQP exit flag {flag})"
+        m0 = self.sq_violation(self.phi)
+        le = lin.he + lin.Je @ d
+        lg = np.maximum(lin_g, 0.0)
+        left = float(le @ le) + float(lg @ lg)
+        # the model's decrease of sum max(0, g)^2 (with its curvature term, when used)
+        pred = m0 - left - (float(d @ (Cr @ d)) if Cr is not None else 0.0)
+        # the restoration QP could not zero the linearized violation (the soft QP exactly;
+        # the Newton steps, whose curvature term keeps a residual, within newton_switch)
+        self.hopeless = left > (opt.newton_switch if Cr is not None else 1e-3) * m0 + 1e-10
+        if m0 <= 1e-16 or pred <= 1e-9 * m0 or (
+                self.restorations > opt.restoration_patience and pred < opt.restoration_progress * m0):
+            self.history.append(_entry(its, _viol(self.phi, self.rows), self.delta, "restore"))
+            return "infeasible (restoration stalled)"
+        return d, m0, pred
+
+    def trial(self, lin: _Linearization, H: Any, fq: Any, act: np.ndarray, d: np.ndarray, m0: float,
+              pred: float, restoration: bool) -> tuple[np.ndarray, Any, int, float]:
+        """Evaluate x + d (with one second-order correction of a failing step): (the step,
+        its evaluation or None, the Jacobian slot it used, actual / predicted decrease)."""
+        opt, e, g = self.opt, self.e, self.g
+        evn_slot = 1 - self.cur
+        evn = self.evaluate(self.x + d, evn_slot)
+        self.trial_fault = evn is None  # a NaN/Inf trial is rejected like a bad step
         if evn is None:
-            ratio, mn = -1.0, np.inf
-        else:
-            pn = evn[0]
-            mn = sq_violation(pn) if restoration else l1_merit(pn)
-            ratio = (m0 - mn) / pred
-            if not restoration and ratio <= opt.accept and opt.second_order:
-                # second-order correction (Nocedal & Wright 18.3): the step failed on the
-                # constraints' curvature, so re-solve with the rows' values at the trial
-                # point, shifted back by the linear part, and try the corrected step
-                # (warm-started from the step's own active set)
-                lin2 = _Linearization(r, Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi, npoints)
-                d2, flag2, _ = _hard_qp(lin2, H, fq, qcache, step_warm, act)
-                if flag2 == 1:
-                    ev2 = evaluate(x + d2, evn_slot)  # (the failed trial's J is not read again)
-                    if ev2 is not None:
-                        m2 = l1_merit(ev2[0])
-                        if (m0 - m2) / pred > opt.accept:
-                            d, evn, mn, ratio = d2, ev2, m2, (m0 - m2) / pred
+            return d, evn, evn_slot, -1.0
+        pn = evn[0]
+        mn = self.sq_violation(pn) if restoration else self.l1_merit(pn)
+        ratio = (m0 - mn) / pred
+        if not restoration and ratio <= opt.accept and opt.second_order:
+            # second-order correction (Nocedal & Wright 18.3): the step failed on the
+            # constraints' curvature, so re-solve with the rows' values at the trial
+            # point, shifted back by the linear part, and try the corrected step
+            # (warm-started from the step's own active set)
+            Je, Jg = lin.Je, lin.Jg
+            lin2 = _Linearization(lin.r, lin.Js, pn[e] - Je @ d, Je, pn[g] - Jg @ d, Jg, lin.dlo, lin.dhi,
+                                  self.npoints)
+            d2, flag2, _ = _hard_qp(lin2, H, fq, self.qcache, self.step_warm, act)
+            if flag2 == 1:
+                ev2 = self.evaluate(self.x + d2, evn_slot)  # (the failed trial's J is not read again)
+                if ev2 is not None:
+                    m2 = self.l1_merit(ev2[0])
+                    if (m0 - m2) / pred > opt.accept:
+                        d, evn, ratio = d2, ev2, (m0 - m2) / pred
+        return d, evn, evn_slot, ratio
+
+    def advance(self, its: int, d: np.ndarray, evn: Any, evn_slot: int, ratio: float, restoration: bool,
+                f_prev: float) -> str | None:
+        """Accept or reject the trial, resize the trust box, and apply the stopping rules
+        (``f_prev``: f at the point the step left)."""
+        opt = self.opt
         dn = float(np.abs(d).max())
         accepted = ratio > opt.accept
-        f_prev = float(r @ r)  # (r: the SOS rows of phi, the point's)
         if accepted:
-            x = x + d
-            phi, Jd = evn  # type: ignore[misc]
-            cur = evn_slot
-            if ratio > opt.expand and dn > 0.9 * delta:
-                delta = min(2.0 * delta, opt.trust_max)
+            self.x = self.x + d
+            self.phi, self.Jd = evn
+            self.cur = evn_slot
+            if ratio > opt.expand and dn > 0.9 * self.delta:
+                self.delta = min(2.0 * self.delta, opt.trust_max)
         if ratio < 0.25:
-            delta = min(delta, opt.shrink * dn)
-        viol = _viol(phi, rows)
-        history.append(_entry(its, viol, delta, "restore" if restoration else "opt"))
+            self.delta = min(self.delta, opt.shrink * dn)
+        viol = _viol(self.phi, self.rows)
+        self.history.append(_entry(its, viol, self.delta, "restore" if restoration else "opt"))
         if accepted and not restoration and dn < opt.step_tol:
-            status = "converged"
-            break
+            return "converged"
         if accepted and not restoration and opt.good_enough_violation > 0.0:
             # feasible with margin and the cost settled: what remains is polishing the
             # last 1e-4 of violation, which shrinks ~2x per step (measured: a third of all
@@ -745,21 +832,16 @@ def _solve_sqp(nlp: Any, x0: np.ndarray | None, tol: Tolerances, opt: SQPOptions
             f_now, me, mi = viol
             feasible_now = max(me, mi) <= opt.good_enough_violation
             if feasible_now:
-                f_hist.append(f_now)
+                self.f_hist.append(f_now)
             else:
-                f_hist.clear()
-            w = opt.f_window
+                self.f_hist.clear()
+            w, f_hist = opt.f_window, self.f_hist
             if feasible_now and (abs(f_prev - f_now) <= opt.f_tol * (1.0 + f_now) or (
                     len(f_hist) > w and f_hist[-1 - w] - f_now <= opt.f_window_tol * (1.0 + f_now))):
-                status = "converged"  # settled, or creeping along a flat valley
-                break
-        if delta < opt.trust_min:
-            status = "trust region collapsed"
-            break
-    if trial_fault and status != "converged":
-        # the last trial step hit NaN/Inf: whatever stopped the solve, the fault did
-        status = "numerical-fault: NaN/Inf in phi along every step"
-    return result(phi, its, status)
+                return "converged"  # settled, or creeping along a flat valley
+        if self.delta < opt.trust_min:
+            return "trust region collapsed"
+        return None
 
 
 def _viol(phi: np.ndarray, rows: tuple[Any, Any, Any]) -> tuple[float, float, float]:
