@@ -162,8 +162,8 @@ def run(args: argparse.Namespace) -> list[dict]:
     import numpy as np
 
     from hybrid.errors import InputError
-    from hybrid.lgp.default import rollout_state
     from hybrid.komo.front import Algorithm, choose
+    from hybrid.lgp.default import rollout_state
     from hybrid.lgp.level1.solve import Level1Options, solve_end_state
     from hybrid.objectives import get_objective
 

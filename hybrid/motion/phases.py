@@ -33,10 +33,10 @@ import numpy as np
 
 from hybrid.komo.collisions import Body, Collisions, Schedule
 from hybrid.komo.features import JointState
+from hybrid.komo.front import SolveOptions, solve
 from hybrid.komo.kin import MANIP, Chain
 from hybrid.komo.nlp import EQ, INEQ
 from hybrid.komo.problem import KOMOProblem
-from hybrid.komo.front import SolveOptions, solve
 from hybrid.komo.solver import SolverOptions
 from hybrid.komo.world_features import FrameAxis, FrameHeight, FrameOrientation, FramePosition
 from hybrid.motion.manip import PickPlace, add_robot_terms, build_schedule

@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 from hybrid.komo.collisions import Body
-from hybrid.komo.kin import MANIP, Chain
 from hybrid.komo.front import SolveOptions, solve
+from hybrid.komo.kin import MANIP, Chain
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
 from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS, PickPlace, build, keyframe_guess
 from hybrid.world.rotations import matrices_to_quats, matrix_to_quat, quat_to_matrix

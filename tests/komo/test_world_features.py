@@ -6,14 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hybrid.bench._tower_scene import tower_task
 from hybrid.komo.collisions import Body, _sat_gap_grad, _sat_lower_bound
 from hybrid.komo.kin import MANIP, default_chain
-from hybrid.motion.manip import build, build_schedule, interpolate_keyframes, keyframe_guess
 from hybrid.komo.nlp import EQ, INEQ, SOS
 from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.simple import central_differences
 from hybrid.komo.solver import solve
-from hybrid.bench._tower_scene import tower_task
 from hybrid.komo.world_features import (
     FrameOrientation,
     FramePose,
@@ -21,6 +20,7 @@ from hybrid.komo.world_features import (
     RelativePose,
     pose_target,
 )
+from hybrid.motion.manip import build, build_schedule, interpolate_keyframes, keyframe_guess
 from hybrid.world.rotations import rotvec_to_matrix
 
 
@@ -176,9 +176,7 @@ def test_interpolate_keyframes_hits_every_keyframe():
 def test_one_object_pick_and_place_full_path(chain):
     bodies, ops = tower_task(1)
     start = chain.home.copy()
-    from hybrid.motion.manip import KOMO_OPTIONS
-
-    from hybrid.motion.manip import KEYFRAME_OPTIONS
+    from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS
 
     opts = KOMO_OPTIONS
     kf = build(chain, bodies, ops, start, steps=1, order=1, x_init=keyframe_guess(chain, bodies, ops, start))

@@ -8,7 +8,12 @@ import pytest
 from hybrid.komo.nlp import INEQ
 from hybrid.lgp.level1.solve import Level1Options, solve_end_state
 from hybrid.lgp.level1.starts import naive_start, random_start
-from hybrid.lgp.level1.warmstart import linearized_qp, solve_qp_clarabel, warm_start, warm_start_qp_cvxpy
+from hybrid.lgp.level1.warmstart import (
+    linearized_qp,
+    solve_qp_clarabel,
+    warm_start,
+    warm_start_qp_cvxpy,
+)
 from hybrid.objectives.tower import TowerObjective
 from tests.objectives.helpers import structure
 from tests.objectives.test_tower import STRUCTS

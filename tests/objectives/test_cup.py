@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from hybrid.errors import InputError
+from hybrid.lgp.level1.geometry import Body
 from hybrid.lgp.level1.solve import Level1Options, solve_end_state
 from hybrid.objectives import get_objective
-from hybrid.lgp.level1.geometry import Body
 
 from .helpers import board, check_poses, cyl, structure, table
 

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hybrid.lgp.level1.starts import random_start
-from hybrid.lgp.level1.stability import DISC, StabilityBlock
 from hybrid.lgp.level1.blocks import SupportBlock
+from hybrid.lgp.level1.stability import DISC, StabilityBlock
+from hybrid.lgp.level1.starts import random_start
 from hybrid.objectives.tower import TowerObjective
 
 from .helpers import structure

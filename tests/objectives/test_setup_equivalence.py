@@ -10,10 +10,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from hybrid.lgp.level1.space import build_space
-from hybrid.lgp.level1.geometry import Body
-from hybrid.lgp.level1.stability import StabilityBlock, _group_sums, exclusive_membership
 from hybrid.lgp.level1.blocks import OffsetBlock, SpreadBlock
+from hybrid.lgp.level1.geometry import Body
+from hybrid.lgp.level1.space import build_space
+from hybrid.lgp.level1.stability import StabilityBlock, _group_sums, exclusive_membership
 from hybrid.lgp.level1.stable import StructureParams, stable_structure_blocks
 from hybrid.objectives.tower import TowerObjective
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from hybrid.lgp.level1.solve import Level1Options, solve_end_state
-from hybrid.lgp.level1.starts import random_start
 from hybrid.lgp.level1.stability import StabilityBlock
+from hybrid.lgp.level1.starts import random_start
 from hybrid.objectives.tower import TowerObjective
 from hybrid.validation import check_configuration
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 import heapq
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import ClassVar
 from itertools import chain
+from typing import ClassVar
 
 import numpy as np
 

@@ -18,8 +18,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from hybrid.komo.nlp import EQ, INEQ, SOS, NLPBase, violations
-from hybrid.lgp.level1.space import EndSpace
 from hybrid.lgp.level1.blocks import Block
+from hybrid.lgp.level1.space import EndSpace
 
 
 class PsiNLP(NLPBase):

@@ -29,8 +29,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from hybrid.komo.nlp import INEQ
-from hybrid.lgp.level1.geometry import BOX
 from hybrid.lgp.level1.blocks import EPS_LEN, Block
+from hybrid.lgp.level1.geometry import BOX
 
 DISC, RECT, CAPSULE = 0, 1, 2
 

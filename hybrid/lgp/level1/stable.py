@@ -47,7 +47,6 @@ import numpy as np
 from hybrid.lgp.level1.blocks import Block, OffsetBlock, SeparationBlock, SpreadBlock, SupportBlock
 from hybrid.lgp.level1.geometry import BOX
 from hybrid.lgp.level1.space import EndSpace
-from hybrid.lgp.level1.stability import StabilityBlock
 
 
 @dataclass
