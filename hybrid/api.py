@@ -43,7 +43,6 @@ from typing import Any
 from hybrid.errors import InputError
 from hybrid.report import LEVELS, Solution
 
-DEFAULT_OBJECTIVE = "tower"
 # Share of the time limit given to search when later levels also run: the rest is
 # kept for keyframes and path so a time limit bounds the whole run.
 SEARCH_SHARE = 0.6
@@ -87,9 +86,12 @@ def load(domain: str | Path, problem: str | Path, scene: str | Path | None = Non
          objective: str | None = None, objective_options: Mapping[str, Any] | None = None) -> Problem:
     """Parse and ground the PDDL, load and cross-check the scene, build the objective.
 
+    The objective is ``objective``, else the domain's ``;; hybrid: objective NAME``
+    declaration, else (:func:`hybrid.objectives.registry.default_objective`) the
+    one every undeclared geometric domain gets; plain PDDL has none (its goal).
     Raises :class:`hybrid.errors.InputError` (with file / line / field) on bad input.
     """
-    from hybrid.objectives.registry import default_registry
+    from hybrid.objectives.registry import create, default_objective
     from hybrid.symbolic import load_task
 
     task = load_task(domain, problem)
@@ -99,8 +101,8 @@ def load(domain: str | Path, problem: str | Path, scene: str | Path | None = Non
         from hybrid.world import load_scene
 
         sc = load_scene(scene, task=task)
-        name = objective or DEFAULT_OBJECTIVE
-        obj = default_registry().create(name, dict(objective_options or {}))
+        name = objective or default_objective(_declared_objective(task, domain), geometric=True)
+        obj = create(name, dict(objective_options or {}))
     elif objective is not None:
         raise InputError("an objective needs a scene (--scene FILE): plain PDDL has no geometry",
                          field="objective")
@@ -108,6 +110,24 @@ def load(domain: str | Path, problem: str | Path, scene: str | Path | None = Non
                    domain=Path(domain), problem=Path(problem),
                    scene_path=None if scene is None else Path(scene),
                    objective_options=dict(objective_options or {}))
+
+
+def _declared_objective(task: Any, domain: str | Path) -> str | None:
+    """The domain's declared objective, checked against the installed ones (a
+    PluginError at the declaration's line when unknown)."""
+    from hybrid.errors import PluginError
+    from hybrid.plugins import objectives
+
+    ext = task.extension
+    name = ext.objective
+    if name is None:
+        return None
+    try:
+        objectives().entry(name)
+    except PluginError as exc:
+        raise PluginError(f"';; hybrid: objective {name}': {exc.message}", file=domain,
+                          line=ext.lines.get(f"objective {name}")) from None
+    return name
 
 
 def _levels_upto(levels: str) -> tuple[str, ...]:
@@ -138,6 +158,7 @@ def plan(problem: Problem, search: str | None = None,
     geometric runs with a time limit and levels 2/3 (:data:`PATIENCE_S`), for the
     strategies that declare themselves ``patient`` (not beam).
     """
+    from hybrid.lgp.backend import complete
     from hybrid.search import Limits, SearchProblem, make_strategy
 
     t0 = time.perf_counter()
@@ -151,7 +172,7 @@ def plan(problem: Problem, search: str | None = None,
             search_options = ({**given, "heuristic": "ff"} if isinstance(given, Mapping)
                               else [*given, "heuristic=ff"])
     strategy = make_strategy(name, search_options)
-    be = backend if backend is not None else problem.backend()
+    be = complete(backend if backend is not None else problem.backend())
     search_time = None
     if time_limit is not None:
         if not time_limit > 0:
@@ -182,7 +203,7 @@ def plan(problem: Problem, search: str | None = None,
         result = _partial_result(name, tracker, be, cut, t0)
     sol = Solution(plan=[], skeleton=[], levels_run=run_levels, seed=seed,
                    search=result.summary(), stop_reason=result.stop_reason)
-    sol.search["backend"] = be.stats() if hasattr(be, "stats") else {}
+    sol.search["backend"] = be.stats()
     if cut is not None:
         sol.search["interrupted_in"] = "search"
     st = _Progress()
@@ -244,7 +265,6 @@ def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float |
     passes every level run, else the best partial one."""
     from hybrid.search.events import Refined
 
-    order = getattr(be, "build_order", None)
     refined = 0
 
     def tell(cand: Any, outcome: str, status: str) -> None:
@@ -256,8 +276,8 @@ def _refine(result: Any, run_levels: tuple[str, ...], be: Any, deadline: float |
         if deadline is not None and time.perf_counter() > deadline and st.chosen is not None:
             break
         entry: dict[str, Any] = {"plan_length": len(cand.skeleton), "score": cand.score}
-        if order is not None and ("keyframes" in run_levels or "path" in run_levels):
-            skel = tuple(order(cand.skeleton, cand.end))
+        if "keyframes" in run_levels or "path" in run_levels:
+            skel = tuple(be.build_order(cand.skeleton, cand.end))
             if skel != tuple(cand.skeleton):  # the same end state, built bottom-up
                 cand = replace(cand, skeleton=skel)
                 entry["reordered"] = True

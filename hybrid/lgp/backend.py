@@ -11,7 +11,7 @@ backends cache it by ``KinematicStructure.key()``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -84,9 +84,17 @@ class PathResult(LevelResult):
 
 @runtime_checkable
 class Backend(Protocol):
-    """What search asks of geometry."""
+    """What search asks of geometry.
+
+    Besides the three levels, a backend *declares* what callers may rely on
+    (:class:`BackendBase` gives each a default, so callers never probe for them):
+    ``symbolic_only`` (no geometric objective: goal states end search, as in plain
+    PDDL), ``cache_key`` / ``structure_result`` / ``charge`` (level 1 shared between
+    skeletons that reach one end structure, the skeleton's own action cost added
+    per skeleton) and ``build_order`` (the order levels 2/3 run a candidate in)."""
 
     name: str
+    symbolic_only: bool
 
     def end_state(self, skeleton: Sequence[int]) -> EndStateResult:
         """Level 1 for the state the skeleton ends in (fast, cached)."""
@@ -103,3 +111,119 @@ class Backend(Protocol):
     def stats(self) -> dict[str, Any]:
         """Counters for reports (evaluations, cache hits, time per level)."""
         ...
+
+    def cache_key(self, skeleton: Sequence[int]) -> Hashable | None:
+        """What level 1 depends on, less the skeleton's own cost (None: unshared)."""
+        ...
+
+    def structure_result(self, skeleton: Sequence[int]) -> EndStateResult:
+        """Level 1 for ``cache_key(skeleton)``, without this skeleton's action cost."""
+        ...
+
+    def charge(self, result: EndStateResult, skeleton: Sequence[int]) -> EndStateResult:
+        """``result`` (of ``structure_result``) with ``skeleton``'s own cost added."""
+        ...
+
+    def build_order(self, skeleton: Sequence[int], end: EndStateResult) -> tuple[int, ...]:
+        """The skeleton levels 2/3 should run (the same end state)."""
+        ...
+
+
+class BackendBase:
+    """The declared abilities' defaults: nothing shared, the order as found.
+
+    Subclass it (or :class:`BackendProxy`) and override what the backend can do;
+    :func:`complete` adds these defaults to a backend written against the three
+    levels alone."""
+
+    name: str = "backend"
+    symbolic_only: bool = False
+
+    def end_state(self, skeleton: Sequence[int]) -> EndStateResult:  # pragma: no cover
+        raise NotImplementedError
+
+    def keyframes(self, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
+        raise NotImplementedError  # pragma: no cover
+
+    def path(self, skeleton: Sequence[int], keyframes: KeyframesResult) -> PathResult:
+        raise NotImplementedError  # pragma: no cover
+
+    def stats(self) -> dict[str, Any]:
+        return {}
+
+    def cache_key(self, skeleton: Sequence[int]) -> Hashable | None:
+        return None
+
+    def structure_result(self, skeleton: Sequence[int]) -> EndStateResult:
+        return self.end_state(skeleton)
+
+    def charge(self, result: EndStateResult, skeleton: Sequence[int]) -> EndStateResult:
+        return result
+
+    def build_order(self, skeleton: Sequence[int], end: EndStateResult) -> tuple[int, ...]:
+        return tuple(skeleton)
+
+
+class BackendProxy(BackendBase):
+    """A backend wrapping another (a logger, a cache view): every level and every
+    declared ability goes to ``inner`` unless the proxy overrides it."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = complete(inner)
+        self.name = self.inner.name
+        self.symbolic_only = self.inner.symbolic_only
+
+    def end_state(self, skeleton: Sequence[int]) -> EndStateResult:
+        return self.inner.end_state(skeleton)
+
+    def keyframes(self, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
+        return self.inner.keyframes(skeleton, end)
+
+    def path(self, skeleton: Sequence[int], keyframes: KeyframesResult) -> PathResult:
+        return self.inner.path(skeleton, keyframes)
+
+    def stats(self) -> dict[str, Any]:
+        return self.inner.stats()
+
+    def cache_key(self, skeleton: Sequence[int]) -> Hashable | None:
+        return self.inner.cache_key(skeleton)
+
+    def structure_result(self, skeleton: Sequence[int]) -> EndStateResult:
+        return self.inner.structure_result(skeleton)
+
+    def charge(self, result: EndStateResult, skeleton: Sequence[int]) -> EndStateResult:
+        return self.inner.charge(result, skeleton)
+
+    def build_order(self, skeleton: Sequence[int], end: EndStateResult) -> tuple[int, ...]:
+        return self.inner.build_order(skeleton, end)
+
+
+_ABILITIES = ("name", "symbolic_only", "stats", "cache_key", "structure_result", "charge",
+              "build_order")
+
+
+class _Completed(BackendProxy):
+    """A backend that declares only some abilities, with the defaults for the rest."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.name = getattr(inner, "name", "backend")
+        self.symbolic_only = bool(getattr(inner, "symbolic_only", False))
+        base = BackendBase()
+        for ability in ("stats", "cache_key", "structure_result", "charge", "build_order"):
+            fn = getattr(inner, ability, None)
+            if fn is None:
+                fn = getattr(base, ability)
+                if ability == "structure_result":
+                    fn = inner.end_state
+            setattr(self, ability, fn)
+
+
+def complete(backend: Any) -> Any:
+    """``backend`` with every declared ability: itself when it has them all (a
+    :class:`BackendBase`), else wrapped with the defaults for the missing ones.
+    The one place a backend is inspected; everything downstream calls the abilities."""
+    if backend is None or isinstance(backend, BackendBase) or all(
+            hasattr(backend, a) for a in _ABILITIES):
+        return backend
+    return _Completed(backend)

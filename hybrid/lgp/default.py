@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
+from hybrid.lgp.backend import BackendBase, EndStateResult, KeyframesResult, PathResult
 from hybrid.lgp.endstate import Level1Options, solve_end_state
 
 
@@ -57,7 +57,7 @@ def shape_classes(geometry: Any, task: Any = None) -> dict[str, tuple]:
             for name, b in geometry.items() if not b.fixed}
 
 
-class DefaultBackend:
+class DefaultBackend(BackendBase):
     """Levels 1-3: end state (cached), keyframes, path."""
 
     name = "default"
@@ -89,7 +89,15 @@ class DefaultBackend:
     def structure(self, skeleton: Sequence[int]):
         return self.task.kinematics(rollout_state(self.task, skeleton))
 
+    def cache_key(self, skeleton: Sequence[int]) -> tuple:
+        """Level 1 depends only on the end state's kinematic structure."""
+        return self.structure(skeleton).key()
+
     def end_state(self, skeleton: Sequence[int]) -> EndStateResult:
+        return self.charge(self.structure_result(skeleton), skeleton)
+
+    def structure_result(self, skeleton: Sequence[int]) -> EndStateResult:
+        """Level 1 of the skeleton's end structure, cached by it; no action cost."""
         t0 = time.perf_counter()
         self._stats["end_state_calls"] += 1
         ks = self.structure(skeleton)
@@ -98,7 +106,7 @@ class DefaultBackend:
         if hit is not None:
             self._stats["cache_hits"] += 1
             self._stats["end_state_time_s"] += time.perf_counter() - t0
-            return self._charge(replace(hit, cached=True), skeleton)
+            return replace(hit, cached=True)
         res = solve_end_state(ks, self.geometry, self.objective, self.level1)
         res.shape_key = ks.shape_key(self._classes)
         self._cache[key] = res
@@ -106,10 +114,10 @@ class DefaultBackend:
             del self._cache[next(iter(self._cache))]
         self._stats["end_state_solves"] += 1
         self._stats["end_state_time_s"] += time.perf_counter() - t0
-        return self._charge(res, skeleton)
+        return res
 
-    def _charge(self, res: EndStateResult, skeleton: Sequence[int]) -> EndStateResult:
-        """The cached structure result, minus this skeleton's action cost."""
+    def charge(self, res: EndStateResult, skeleton: Sequence[int]) -> EndStateResult:
+        """The structure's result, minus this skeleton's action cost."""
         if not self.action_cost_weight:
             return res
         cost_fn = getattr(self.task, "action_cost", None)
@@ -120,8 +128,7 @@ class DefaultBackend:
     def build_order(self, skeleton: Sequence[int], end: EndStateResult) -> tuple[int, ...]:
         """The skeleton that levels 2/3 should run: the same end state, its placements
         bottom-up (:func:`hybrid.lgp.order.bottom_up`; unchanged when it cannot be
-        reordered). Optional for backends: search results are refined as found
-        when a backend has no ``build_order``."""
+        reordered). :class:`BackendBase`'s default keeps the order as found."""
         from hybrid.lgp.order import bottom_up
 
         return bottom_up(self.task, skeleton, end.poses)
@@ -146,7 +153,7 @@ class DefaultBackend:
         return dict(self._stats, cache_size=len(self._cache))
 
 
-class SymbolicBackend:
+class SymbolicBackend(BackendBase):
     """Plain PDDL with no scene: every skeleton is geometrically feasible.
 
     ``end_state`` scores a skeleton by plan cost: ``-cost`` when it reaches the
@@ -159,6 +166,7 @@ class SymbolicBackend:
     """
 
     name = "symbolic"
+    symbolic_only = True  # no geometric objective: a goal state ends its search branch
 
     def __init__(self, task: Any, goal_penalty: float = 1e4):  # > any plan cost: goals first
         self.task = task

@@ -13,8 +13,9 @@ The pieces, each small and replaceable:
   Ray (``pip install hybrid[ray]``), local or on a cluster (``address``).
 - :mod:`hybrid.scale.sweep` -- the sweep runner: rows streamed to JSON lines as
   they finish, resume, summary table (:mod:`hybrid.scale.summary`).
-- :mod:`hybrid.scale.parallel` -- ``mcts-parallel``: root-parallel MCTS over
-  worker processes with a merged level-1 cache.
+- :mod:`hybrid.scale.parallel` -- the worker processes of ``mcts-parallel``
+  (the strategy itself, root-parallel MCTS with a merged level-1 cache, is
+  :mod:`hybrid.search.mcts_parallel`, beside the other strategies).
 
 Nothing here imports Ray unless :class:`RayExecutor` is asked for.
 """
@@ -37,7 +38,7 @@ _LAZY = {
     "run_sweep": "hybrid.scale.sweep",
     "build_units": "hybrid.scale.sweep",
     "summarize": "hybrid.scale.summary",
-    "ParallelMCTS": "hybrid.scale.parallel",
+    "ParallelMCTS": "hybrid.search.mcts_parallel",
 }
 
 __all__ = [

@@ -1,7 +1,7 @@
 """Search over action sequences (skeletons), informed by level 1 (paper, section 4.3).
 
-Strategies are plugins (entry-point group ``hybrid.search``): ``mcts``,
-``best-first`` and ``beam`` are built in; :func:`get_strategy` /
+Strategies are plugins (:mod:`hybrid.plugins`, entry-point group ``hybrid.search``):
+``mcts``, ``best-first``, ``beam``, ``mcts-parallel`` and ``fast-downward`` are built in; :func:`get_strategy` /
 :func:`make_strategy` find any installed one by name. All of them share
 :class:`SearchNode`, read a :class:`SearchProblem` (task + backend + limits +
 observers) and return a :class:`SearchResult` with the best skeleton and the
@@ -26,15 +26,9 @@ from hybrid.search.core import (
                                 SymbolicTask,
 )
 from hybrid.search.events import Expanded, Finished, NewBest, Observer, Pruned, Scored, SearchEvent
-from hybrid.search.options import describe_options, parse_options
-from hybrid.search.registry import (
-                                StrategyRegistry,
-                                available_strategies,
-                                default_registry,
-                                get_strategy,
-                                make_strategy,
-)
-from hybrid.search.strategy import Strategy
+from hybrid.plugins import describe_options, parse_options
+from hybrid.plugins import strategies as default_registry
+from hybrid.search.strategy import Strategy, available_strategies, get_strategy, make_strategy
 
 __all__ = [
                                 "Candidate",
@@ -51,7 +45,6 @@ __all__ = [
                                 "SearchProblem",
                                 "SearchResult",
                                 "Strategy",
-                                "StrategyRegistry",
                                 "SymbolicTask",
                                 "available_strategies",
                                 "default_registry",

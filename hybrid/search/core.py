@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from hybrid.errors import InputError
-from hybrid.lgp.backend import EndStateResult
+from hybrid.lgp.backend import EndStateResult, complete
 from hybrid.search.events import (
     Expanded,
     Finished,
@@ -103,18 +103,25 @@ class Limits:
 class SearchProblem:
     """Task + backend + limits + observers: everything a strategy needs, as data.
 
-    ``backend=None`` means symbolic only (plain PDDL): a goal plan scores minus
-    its cost. ``stop_at_goal`` makes goal states terminal; by default it is on
-    when there is no geometric objective: no backend, or a symbolic-only one
-    (``backend.symbolic_only``, else ``backend.name == "symbolic"`` as
-    :class:`hybrid.lgp.SymbolicBackend` is named).
+    ``backend=None`` means :class:`hybrid.lgp.SymbolicBackend` (plain PDDL: a
+    goal plan scores minus its cost). A backend written against the three levels
+    alone gets the declared abilities' defaults (:func:`hybrid.lgp.backend.complete`).
+    ``stop_at_goal`` makes goal states terminal; by default it is on when the
+    backend declares itself ``symbolic_only`` (no geometric objective).
     """
 
     task: SymbolicTask
-    backend: Backend | None = None
+    backend: Backend = None  # type: ignore[assignment]  # None: SymbolicBackend
     limits: Limits = field(default_factory=Limits)
     stop_at_goal: bool | None = None
     observers: Sequence[Observer] = ()
+
+    def __post_init__(self) -> None:
+        if self.backend is None:
+            from hybrid.lgp.default import SymbolicBackend
+
+            self.backend = SymbolicBackend(self.task)
+        self.backend = complete(self.backend)
 
     @property
     def goal_terminal(self) -> bool:
@@ -122,10 +129,7 @@ class SearchProblem:
         empty one, that is the initial state: the empty plan)."""
         if self.stop_at_goal is not None:
             return bool(self.stop_at_goal)
-        b = self.backend
-        if b is None:
-            return True
-        return bool(getattr(b, "symbolic_only", getattr(b, "name", "") == "symbolic"))
+        return bool(self.backend.symbolic_only)
 
 
 @dataclass
@@ -398,11 +402,7 @@ class SearchContext:
     # --- level 1 -------------------------------------------------------------------
     def evaluate(self, skeleton: Skeleton, state: Hashable) -> EndStateResult:
         """Ask level 1 about a candidate skeleton; count it, keep it if good, emit events."""
-        if self.backend is None:
-            cost = sum(self.action_cost(a) for a in skeleton)
-            res = EndStateResult(feasible=True, cost=cost, score=-cost, status="symbolic")
-        else:
-            res = self.backend.end_state(skeleton)
+        res = self.backend.end_state(skeleton)
         self.evaluated += 1
         if res.cached:
             self.cache_hits += 1

@@ -108,11 +108,11 @@ class MCTS(Strategy):
             raise InputError("mcts with rollouts=none needs a time limit or max_evaluations",
                              field="rollouts")
         ctx = SearchContext(problem, self.name, o.max_depth)
-        run = _Run(ctx, o)
+        run = MCTSRun(ctx, o)
         return ctx.result(run.loop(), self.options_dict())
 
 
-class _Run:
+class MCTSRun:
     def __init__(self, ctx: SearchContext, o: MCTSOptions) -> None:
         self.ctx = ctx
         self.o = o

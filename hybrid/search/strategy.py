@@ -3,7 +3,8 @@
 A strategy is a class with a ``name``, an ``Options`` dataclass, a constructor
 taking options (an ``Options`` instance, ``key=value`` strings or a mapping)
 and ``search(problem) -> SearchResult``. Subclassing :class:`Strategy` is the
-easy way; the registry only checks for ``search`` and ``Options``.
+easy way; the registry (:func:`hybrid.plugins.strategies`) only checks for a
+class with ``search``.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 from hybrid.search.core import SearchProblem, SearchResult
-from hybrid.search.options import options_dict, parse_options
+from hybrid.plugins import Registry, options_dict, parse_options, strategies
 
 
 @dataclass
@@ -40,3 +41,18 @@ class Strategy:
 
     def search(self, problem: SearchProblem) -> SearchResult:  # pragma: no cover - abstract
         raise NotImplementedError
+
+
+def get_strategy(name: str, registry: Registry | None = None) -> type:
+    """The strategy class ``name`` (a PluginError listing the known names if unknown)."""
+    return (registry or strategies()).get(name)
+
+
+def available_strategies(registry: Registry | None = None) -> list[str]:
+    return (registry or strategies()).names()
+
+
+def make_strategy(name: str, options: Any | Sequence[str] | Mapping[str, Any] | None = None,
+                  registry: Registry | None = None) -> Any:
+    """An instance of strategy ``name`` with options (``key=value`` strings accepted)."""
+    return get_strategy(name, registry)(options)

@@ -9,10 +9,14 @@ line, anywhere in the domain file::
     ;; hybrid: grasp <predicate>     ; unary (?x) or binary (?x ?gripper): ?x is held
     ;; hybrid: movable <predicate>   ; unary (?x): ?x's pose is free in the end space
     ;; hybrid: fixed <type>          ; objects of this type (and subtypes) never move
+    ;; hybrid: objective <name>      ; the objective plugin a scene gets by default (once)
 
 A role may be declared several times (several support predicates, several
-fixed types). Validation against the parsed domain happens in
-:func:`validate_extension`, because it needs the predicates' arities.
+fixed types); ``objective`` at most once. Validation against the parsed domain
+happens in :func:`validate_extension`, because it needs the predicates' arities;
+the objective's name is checked where objectives are known (:func:`hybrid.load`).
+Why the objective is declared here: what a domain is *for* (the tallest tower,
+the highest cup) belongs to the domain, not to generic code.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from dataclasses import dataclass, field
 from hybrid.errors import PDDLError
 from hybrid.symbolic.reader import SourceText
 
-ROLES = ("support", "grasp", "movable", "fixed")
+ROLES = ("support", "grasp", "movable", "fixed", "objective")
 _DECL_RE = re.compile(r"^\s*;+\s*hybrid\s*:(.*)$", re.IGNORECASE)
 
 
@@ -35,6 +39,7 @@ class Extension:
     grasp: tuple[str, ...] = ()
     movable: tuple[str, ...] = ()
     fixed_types: tuple[str, ...] = ()
+    objective: str | None = None  # the declared default objective plugin
     lines: dict[str, int] = field(default_factory=dict, compare=False)  # "role name" -> line
 
     @property
@@ -60,14 +65,18 @@ def parse_extension(src: SourceText) -> Extension:
             raise PDDLError(f"unknown hybrid declaration role '{words[0]}'; expected one of "
                             + ", ".join(ROLES), file=src.path, line=lineno, column=col)
         if len(words) != 2:
-            what = "a predicate" if role != "fixed" else "a type"
+            what = {"fixed": "a type", "objective": "an objective name"}.get(role, "a predicate")
             raise PDDLError(f"';; hybrid: {role}' takes exactly one name ({what}), got "
                             f"{len(words) - 1}", file=src.path, line=lineno, column=col)
         name = words[1].lower()
+        if role == "objective" and found[role]:
+            raise PDDLError(f"a second ';; hybrid: objective' declaration ('{name}'; the first, "
+                            f"'{found[role][0]}', is on line {lines['objective ' + found[role][0]]})",
+                            file=src.path, line=lineno, column=col)
         found[role].append(name)
         lines[f"{role} {name}"] = lineno
     return Extension(tuple(found["support"]), tuple(found["grasp"]), tuple(found["movable"]),
-                     tuple(found["fixed"]), lines)
+                     tuple(found["fixed"]), (found["objective"] or [None])[0], lines)
 
 
 def validate_extension(ext: Extension, src: SourceText, arity: dict[str, int],

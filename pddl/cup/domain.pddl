@@ -16,6 +16,7 @@
 ;; hybrid: grasp holding
 ;; hybrid: movable movable
 ;; hybrid: fixed surface
+;; hybrid: objective cup-height
 (define (domain cup)
   (:requirements :strips :typing :negative-preconditions :equality)
   (:types thing - object

@@ -13,6 +13,7 @@
 ;; hybrid: grasp holding
 ;; hybrid: movable movable
 ;; hybrid: fixed table
+;; hybrid: objective tower
 (define (domain tower)
   (:requirements :strips :typing :negative-preconditions :equality)
   (:types thing - object

@@ -9,8 +9,8 @@ import pytest
 
 import hybrid
 from hybrid.errors import InputError
-from hybrid.lgp.backend import EndStateResult
-from hybrid.scale.parallel import (
+from hybrid.lgp.backend import BackendBase, EndStateResult
+from hybrid.search.mcts_parallel import (
     CacheView,
     ParallelMCTS,
     merge_candidates,
@@ -61,14 +61,14 @@ class _KS:
         return self.k
 
 
-class _FakeBackend:
+class _FakeBackend(BackendBase):
     name = "fake"
 
     def __init__(self):
         self.solves = 0
 
-    def structure(self, skeleton):
-        return _KS(tuple(sorted(skeleton)))  # order does not matter, like posts
+    def cache_key(self, skeleton):
+        return _KS(tuple(sorted(skeleton))).key()  # order does not matter, like posts
 
     def end_state(self, skeleton):
         self.solves += 1
@@ -86,6 +86,32 @@ def test_cache_view_shares_results_across_trees():
     assert hit.cached and hit.score == 3.0 and inner.solves == 1
     assert not b.end_state((3,)).cached and inner.solves == 2
     assert list(b.take_new()) == [(3,)]
+
+
+def test_a_shared_hit_carries_the_asking_skeletons_action_cost():
+    """Two skeletons of different lengths reach one end structure (b2 put back on the
+    table, then stacked): the shared cache must not hand the longer one the shorter
+    one's action cost (it did: the view stored results with their cost included)."""
+    p = hybrid.load(REPO / "pddl/blocksworld/domain.pddl", REPO / "pddl/blocksworld/blocks-3.pddl",
+                    scene=REPO / "geometry/blocks-3.yaml")
+    t = p.task
+
+    def acts(*names):
+        return [t.action_index(n) for n in names]
+
+    short = acts("(pick b2 table)", "(stack b2 b3)")
+    padded = acts("(pick b2 table)", "(place b2 table)", "(pick b2 table)", "(stack b2 b3)")
+    view = CacheView(p.backend())
+    first = view.end_state(short)
+    hit = view.end_state(padded)
+    alone = p.backend().end_state(padded)
+    assert hit.cached and not alone.cached and first.feasible
+    assert hit.score == pytest.approx(alone.score, abs=1e-12)
+    assert hit.terms["action_cost"] == pytest.approx(4e-3)
+    assert first.score - hit.score == pytest.approx(2e-3)
+    other = CacheView(p.backend())  # the same through an exchange between trees
+    other.absorb(view.take_new())
+    assert other.end_state(padded).score == pytest.approx(alone.score, abs=1e-12)
 
 
 def test_merge_keeps_best_per_state_in_a_fixed_order():
