@@ -22,8 +22,9 @@ EXAMPLES = """examples:
   hybrid sweep ... --out out/sweep.jsonl --resume          # continue an interrupted sweep
   hybrid sweep ... --executor ray --address auto           # on a running Ray cluster
 
-instances: tower:N | tower:A-B[:blocks=F] (--count instances, generator seeds from
---instance-seed) | a glob of PDDL problem files (scene: STEM.yaml beside it, in
+instances: NAME:N | NAME:A-B[:key=value...] with NAME an instance generator (tower,
+blocksworld, cup, or a plugin of the hybrid.instances group; --count instances,
+generator seeds from --instance-seed; e.g. tower:10-29:blocks=0.3) | a glob of PDDL problem files (scene: STEM.yaml beside it, in
 --scene-dir, or in ../../geometry/; domain: --domain or domain.pddl beside it).
 """
 
@@ -55,15 +56,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                    "summary table (median and IQR per strategy and size).",
                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--instances", action="append", required=True, metavar="SPEC",
-                   help="tower:N, tower:A-B or a problem-file glob; repeatable")
+                   help="GENERATOR:N, GENERATOR:A-B (tower, blocksworld, cup, ...) or a "
+                   "problem-file glob; repeatable")
     p.add_argument("--count", type=int, default=10, metavar="N",
-                   help="instances per tower spec (default 10)")
+                   help="instances per generator spec (default 10)")
     p.add_argument("--instance-seed", type=int, default=0, metavar="S",
-                   help="first generator seed of tower specs (default 0)")
-    p.add_argument("--domain", metavar="FILE", help="PDDL domain (default: the bundled tower "
-                   "domain for towers, domain.pddl beside each problem file)")
+                   help="first generator seed of generator specs (default 0)")
+    p.add_argument("--domain", metavar="FILE", help="PDDL domain (default: the generator's bundled "
+                   "domain, domain.pddl beside each problem file)")
     p.add_argument("--scene-dir", metavar="DIR", help="where problem files' scenes are")
-    p.add_argument("--objective", metavar="NAME", help="objective plugin (default: tower)")
+    p.add_argument("--objective", metavar="NAME", help="objective plugin (default: the domain's "
+                   "';; hybrid: objective' declaration, else tower)")
     p.add_argument("--strategies", default="mcts", metavar="A,B",
                    help="comma-separated strategy names (default mcts)")
     p.add_argument("--search-opt", action="append", default=[], metavar="[STRATEGY:]K=V",

@@ -17,12 +17,15 @@ def test_builtins_are_available_and_satisfy_the_protocol():
         assert isinstance(obj, Objective) and obj.name == name
 
 
-def test_entry_points_are_read():
-    from importlib.metadata import entry_points
+def test_third_party_entry_points_are_read():
+    from importlib.metadata import EntryPoint
 
-    names = {ep.name for ep in entry_points(group="hybrid.objectives")}
-    assert "tower" in names  # declared in pyproject.toml
-    assert names <= set(ObjectiveRegistry().available())
+    from hybrid.plugins import OBJECTIVES, Registry
+
+    ep = EntryPoint(name="my", value="tests.objectives.lazy_plugin:MyObjective",
+                    group="hybrid.objectives")
+    reg = Registry(OBJECTIVES, entry_points=lambda: [ep])
+    assert {"my", "tower", "cup-height"} <= set(reg.names())
 
 
 def test_unknown_name_lists_the_available_ones():
@@ -46,14 +49,15 @@ def test_explicit_registration_is_lazy():
 def test_broken_plugin_is_a_plugin_error():
     reg = ObjectiveRegistry(use_entry_points=False)
     reg.register("broken", "tests.objectives.no_such_module:X")
-    with pytest.raises(PluginError, match="cannot be loaded"):
+    with pytest.raises(PluginError, match="'broken'.*no_such_module.*cannot be loaded"):
         reg.create("broken")
 
 
 def test_options_are_parsed_and_checked():
     obj = get_objective("tower", {"spread-below": "0.5", "separation": "false"})
     assert obj.params.spread_below == 0.5 and obj.params.separation is False
-    with pytest.raises(PluginError, match="no option 'heigth'.*height_weight"):
+    with pytest.raises(PluginError, match="unknown option 'heigth'.*height_weight") as ei:
         get_objective("tower", {"heigth": "1"})
-    with pytest.raises(PluginError, match="expects float"):
+    assert ei.value.field == "--objective-opt"
+    with pytest.raises(PluginError, match="spread_below.*expected a number, got 'wide'"):
         get_objective("tower", {"spread_below": "wide"})

@@ -41,3 +41,31 @@ def test_sweep_input_errors(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "hybrid sweep: error:" in err and "Traceback" not in err
     assert not out.exists() or out.read_text() == ""
+
+
+def test_every_registered_generator_sweeps(tmp_path, capsys):
+    """``--instances NAME:N`` for each generator the registry knows (tower, blocksworld,
+    cup): a tiny sweep plans each on its own bundled domain and objective."""
+    from hybrid.plugins import instances
+
+    names = instances().names()
+    assert {"tower", "blocksworld", "cup"} <= set(names)
+    for name in names:
+        out = tmp_path / f"{name}.jsonl"
+        assert main(["sweep", "--instances", f"{name}:2", "--count", "1", "--strategies", "mcts",
+                     "--search-opt", "mcts:rollouts=3", "--seeds", "0", "--executor", "inline",
+                     "--levels", "end", "--out", str(out), "--quiet"]) == 0, name
+        (row,) = [json.loads(x) for x in out.read_text().splitlines()]
+        assert row["status"] == "ok" and row["objects"] == 2 and row["source"] == name, row
+        assert row["plan_length"] is not None, row
+
+
+def test_unknown_generator_lists_the_registered_ones(tmp_path, capsys):
+    out = tmp_path / "rows.jsonl"
+    assert main(["sweep", "--instances", "towr:4", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "towr" in err and "tower" in err and "blocksworld" in err and "cup" in err
+    assert main(["sweep", "--instances", "cup:3:blocks=2", "--out", str(out), "--quiet"]) == 2
+    assert main(["sweep", "--instances", "blocksworld:3:blocks=0.5", "--out", str(out),
+                 "--quiet"]) == 2  # blocksworld has no options
+    assert "Traceback" not in capsys.readouterr().err

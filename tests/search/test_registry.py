@@ -9,22 +9,25 @@ import pytest
 from search_fakes import ScoreBackend, TreeTask, weight_score
 
 from hybrid.errors import InputError, PluginError
+from hybrid.plugins import STRATEGIES, Registry, describe_options, parse_options
 from hybrid.search import (
     Limits,
     SearchProblem,
-    StrategyRegistry,
     available_strategies,
     get_strategy,
     make_strategy,
 )
 from hybrid.search.mcts import MCTS, MCTSOptions
-from hybrid.search.options import describe_options, parse_options
 
 
-def test_builtin_strategies_come_from_entry_points():
+def StrategyRegistry(entry_points=None):  # noqa: N802 -- a registry with only these entry points
+    return Registry(STRATEGIES, builtins={} if entry_points else None, entry_points=entry_points)
+
+
+def test_builtin_strategies_are_listed():
     names = available_strategies()
     assert {"mcts", "best-first", "beam"} <= set(names)
-    assert names == sorted(names)
+    assert "mcts-parallel" in names and names == sorted(names)
     assert get_strategy("mcts") is MCTS
     assert get_strategy("best-first").__name__ == "BestFirst"
 
@@ -69,7 +72,7 @@ def test_third_party_strategy_through_a_fake_entry_point(tmp_path, monkeypatch):
                     group="hybrid.search")
     reg = StrategyRegistry(entry_points=lambda: [ep])
     assert reg.names() == ["first-child"]
-    strat = reg.create("first-child", ["depth=3"])
+    strat = make_strategy("first-child", ["depth=3"], registry=reg)
     task = TreeTask(3, 5)
     res = strat.search(SearchProblem(task, ScoreBackend(weight_score(3, 5))))
     assert res.best_skeleton == (0, 0, 0)
@@ -96,7 +99,7 @@ def test_explicit_registration_beside_installed_ones():
 def test_broken_plugin_is_a_plugin_error_not_a_traceback():
     ep = EntryPoint(name="broken", value="no_such_module_xyz:Thing", group="hybrid.search")
     reg = StrategyRegistry(entry_points=lambda: [ep])
-    with pytest.raises(PluginError, match="failed to load"):
+    with pytest.raises(PluginError, match="broken.*no_such_module_xyz:Thing.*cannot be loaded"):
         reg.get("broken")
 
 
