@@ -160,17 +160,34 @@ class DerivedLayer:
 _Unsupported = Unsupported
 
 
-def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
-           derived: Sequence[Any] = ()) -> Grounding:
-    """Ground every action of a unified-planning Problem once.
+@dataclass
+class _Universe:
+    """Objects, types and predicates of one problem, and the atom-key encoding over them."""
 
-    ``derived``: the ``(:derived ...)`` rules read beside unified-planning
-    (:class:`hybrid.symbolic.sexpr.DerivedRule`)."""
-    pr = up_problem
+    names: list[str]
+    oid: dict[str, int]
+    obj_type: list[str]
+    types: dict[str, str | None]
+    dom_of: dict[str, np.ndarray]  # type -> sorted object ids (subtypes included)
+    pid: dict[str, int]
+    preds: list[str]
+    arity: list[int]
+    num_fl: dict[str, Any]  # numeric fluents by name
+    max_arity: int
+    radix: int
+    pow_r: np.ndarray  # weights of (pred, a0, a1, ...) in a key
+
+    def key_py(self, p: int, args: tuple[int, ...]) -> int:
+        k = p
+        for a in args:
+            k = k * self.radix + a
+        return k * self.radix ** (self.max_arity - len(args))
+
+
+def _universe(pr, dom: SourceText) -> _Universe:
+    """Step 1: number objects and predicates; each type's objects; the key radix."""
     objs = list(pr.all_objects)
     names = [o.name for o in objs]
-    oid = {n: i for i, n in enumerate(names)}
-    n_obj = len(objs)
     types: dict[str, str | None] = {}
     for t in pr.user_types:
         types[t.name] = t.father.name if t.father is not None else None
@@ -183,33 +200,38 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
             t = t.father
         by_type["object"].append(i)
     dom_of = {t: np.array(sorted(set(v)), dtype=np.int64) for t, v in by_type.items()}
-
     bool_fl = [f for f in pr.fluents if f.type.is_bool_type()]
-    num_fl = {f.name: f for f in pr.fluents if not f.type.is_bool_type()}
-    pid = {f.name: i for i, f in enumerate(bool_fl)}
-    preds = [f.name for f in bool_fl]
     arity = [f.arity for f in bool_fl]
     max_arity = max(arity + [0])
-    radix = max(n_obj, 1)
+    radix = max(len(objs), 1)
+    preds = [f.name for f in bool_fl]
     if (len(preds) + 1) * float(radix) ** max_arity >= 2.0**62:
-        raise PDDLError(f"problem too large for the grounder: {n_obj} objects and predicates of "
-                        f"arity {max_arity}", file=dom.path)
-    features: set[str] = set()
+        raise PDDLError(f"problem too large for the grounder: {len(objs)} objects and predicates "
+                        f"of arity {max_arity}", file=dom.path)
+    return _Universe(
+        names=names, oid={n: i for i, n in enumerate(names)}, obj_type=[o.type.name for o in objs],
+        types=types, dom_of=dom_of, pid={f.name: i for i, f in enumerate(bool_fl)}, preds=preds,
+        arity=arity, num_fl={f.name: f for f in pr.fluents if not f.type.is_bool_type()},
+        max_arity=max_arity, radix=radix,
+        pow_r=radix ** np.arange(max_arity, -1, -1, dtype=np.int64))
 
-    def action_loc(name: str) -> tuple[int, int] | None:
-        return dom.find(r"\(\s*:action\s+" + re.escape(name) + r"(?![\w\-])")
 
-    up_conv = FromUP(pid, oid, set(num_fl))
+def _lit_of(f) -> Any:
+    """A literal lifted formula as the join's Lit / eq tuple / bool."""
+    if f[0] == "lit":
+        return Lit(f[1], f[2], f[3])
+    if f[0] == "eq":
+        return (f[1], f[2], f[3])
+    return f[0] == "T"
 
-    def lit_of(f) -> Any:
-        """A literal lifted formula as the join's Lit / eq tuple / bool."""
-        if f[0] == "lit":
-            return Lit(f[1], f[2], f[3])
-        if f[0] == "eq":
-            return (f[1], f[2], f[3])
-        return f[0] == "T"
 
-    # ---- costs from the metric (unified-planning moved them there from the effects)
+def _action_loc(dom: SourceText, name: str) -> tuple[int, int] | None:
+    return dom.find(r"\(\s*:action\s+" + re.escape(name) + r"(?![\w\-])")
+
+
+def _metric_costs(pr, prob: SourceText | None) -> dict[str, Any] | None:
+    """Step 2: per-action costs from the metric (unified-planning moved them there
+    from the effects); None without a cost metric."""
     metric_costs: dict[str, Any] | None = None
     for qm in pr.quality_metrics:
         if qm.is_minimize_action_costs():
@@ -225,90 +247,112 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
             raise PDDLError("(:metric maximize ...) is not supported: hybrid minimizes action "
                             "costs", file=prob.path if prob else None,
                             line=loc[0] if loc else None, column=loc[1] if loc else None)
+    return metric_costs
 
-    # ---- schemas
-    schemas: list[Schema] = []
-    effect_preds: set[int] = set()
-    cost_fluents: set[str] = set()
+
+@dataclass
+class _Lifted:
+    """What step 3 reads from the actions."""
+
+    schemas: list[Schema]
+    effect_preds: set[int]
+    cost_fluents: set[str]
+
+
+def _read_schemas(pr, dom: SourceText, u: _Universe, up_conv: FromUP,
+                  metric_costs: dict[str, Any] | None, features: set[str]) -> _Lifted:
+    """Step 3: each action as a Schema (literals, (in)equalities, ADL parts, costs)."""
+    out = _Lifted([], set(), set())
     for act in pr.actions:
         if not hasattr(act, "preconditions") or not hasattr(act, "effects"):
-            loc = dom.find(r"\(\s*:durative-action\s+" + re.escape(act.name)) or action_loc(act.name)
+            loc = dom.find(r"\(\s*:durative-action\s+" + re.escape(act.name)) \
+                or _action_loc(dom, act.name)
             raise PDDLError(f"action '{act.name}': unsupported PDDL feature: durative actions "
                             "(only instantaneous actions are supported)", file=dom.path,
                             line=loc[0] if loc else None, column=loc[1] if loc else None)
-        pidx = {p.name: i for i, p in enumerate(act.parameters)}
-        sc = Schema(act.name, tuple(p.name for p in act.parameters),
-                    tuple(p.type.name for p in act.parameters))
-        nvar = [len(pidx)]
         try:
-            for pre in act.preconditions:
-                for f in conjuncts(up_conv.formula(pre, pidx, nvar)):
-                    if not is_literal(f):
-                        sc.complex.append(f)
-                        continue
-                    lit = lit_of(f)
-                    if isinstance(lit, bool):
-                        sc.never |= not lit
-                    elif isinstance(lit, tuple):
-                        sc.eqs.append(lit)
-                    else:
-                        sc.pre.append(lit)
-            cost_terms = []
-            for e in act.effects:
-                fe = e.fluent
-                if e.is_increase() and fe.fluent().name in num_fl and fe.fluent().arity == 0 \
-                        and fe.fluent().name.lower() == "total-cost" and not e.is_conditional() \
-                        and not e.is_forall():
-                    cost_fluents.add(fe.fluent().name)
-                    cost_terms.append(e.value)
-                    continue
-                if not e.is_assignment() or fe.fluent().name not in pid:
-                    raise _Unsupported(f"PDDL feature: numeric effect on '{fe}' "
-                                       "(only (increase (total-cost) ...) is read)")
-                if not (e.value.is_true() or e.value.is_false()):
-                    raise _Unsupported(f"effect value '{e.value}'")
-                if e.is_conditional() or e.is_forall():
-                    var = dict(pidx)
-                    vs = []
-                    for v in (e.forall if e.is_forall() else ()):
-                        var[v.name] = nvar[0]
-                        vs.append((nvar[0], v.type.name))
-                        nvar[0] += 1
-                    cond = up_conv.formula(e.condition, var, nvar) if e.is_conditional() \
-                        else ("T",)
-                    lit = Lit(pid[fe.fluent().name],
-                              tuple(up_conv.arg(a, var) for a in fe.args), True)
-                    effect_preds.add(lit.pred)
-                    sc.ceffs.append((tuple(vs), cond, lit, bool(e.value.is_true())))
-                    features.add("conditional effects" if e.is_conditional() else
-                                 "universal effects")
-                    continue
-                lit = Lit(pid[fe.fluent().name], tuple(up_conv.arg(a, pidx) for a in fe.args), True)
-                effect_preds.add(lit.pred)
-                if e.value.is_true():
-                    sc.adds.append(lit)
-                else:
-                    sc.dels.append(lit)
-            if metric_costs is not None and not cost_terms:
-                if "\0unit" in metric_costs:
-                    cost_terms = [1]
-                elif act.name in metric_costs:
-                    cost_terms = [metric_costs[act.name]]
-                elif "\0default" in metric_costs:
-                    cost_terms = [metric_costs["\0default"]]
-            sc.cost = cost_terms or None
+            sc = _read_schema(act, u, up_conv, metric_costs, features, out)
         except _Unsupported as exc:
-            loc = action_loc(act.name)
+            loc = _action_loc(dom, act.name)
             raise PDDLError(f"action '{act.name}': unsupported {exc.args[0]}", file=dom.path,
                             line=loc[0] if loc else None, column=loc[1] if loc else None) from None
         except KeyError as exc:
-            loc = action_loc(act.name)
+            loc = _action_loc(dom, act.name)
             raise PDDLError(f"action '{act.name}': unknown name {exc}", file=dom.path,
                             line=loc[0] if loc else None) from None
         if sc.complex:
             features.add("ADL preconditions")
-        schemas.append(sc)
-    derived_preds = {pid[r.pred] for r in derived if r.pred in pid}
+        out.schemas.append(sc)
+    return out
+
+
+def _read_schema(act, u: _Universe, up_conv: FromUP, metric_costs: dict[str, Any] | None,
+                 features: set[str], out: _Lifted) -> Schema:
+    pid, num_fl = u.pid, u.num_fl
+    pidx = {p.name: i for i, p in enumerate(act.parameters)}
+    sc = Schema(act.name, tuple(p.name for p in act.parameters),
+                tuple(p.type.name for p in act.parameters))
+    nvar = [len(pidx)]
+    for pre in act.preconditions:
+        for f in conjuncts(up_conv.formula(pre, pidx, nvar)):
+            if not is_literal(f):
+                sc.complex.append(f)
+                continue
+            lit = _lit_of(f)
+            if isinstance(lit, bool):
+                sc.never |= not lit
+            elif isinstance(lit, tuple):
+                sc.eqs.append(lit)
+            else:
+                sc.pre.append(lit)
+    cost_terms = []
+    for e in act.effects:
+        fe = e.fluent
+        if e.is_increase() and fe.fluent().name in num_fl and fe.fluent().arity == 0 \
+                and fe.fluent().name.lower() == "total-cost" and not e.is_conditional() \
+                and not e.is_forall():
+            out.cost_fluents.add(fe.fluent().name)
+            cost_terms.append(e.value)
+            continue
+        if not e.is_assignment() or fe.fluent().name not in pid:
+            raise _Unsupported(f"PDDL feature: numeric effect on '{fe}' "
+                               "(only (increase (total-cost) ...) is read)")
+        if not (e.value.is_true() or e.value.is_false()):
+            raise _Unsupported(f"effect value '{e.value}'")
+        if e.is_conditional() or e.is_forall():
+            var = dict(pidx)
+            vs = []
+            for v in (e.forall if e.is_forall() else ()):
+                var[v.name] = nvar[0]
+                vs.append((nvar[0], v.type.name))
+                nvar[0] += 1
+            cond = up_conv.formula(e.condition, var, nvar) if e.is_conditional() else ("T",)
+            lit = Lit(pid[fe.fluent().name], tuple(up_conv.arg(a, var) for a in fe.args), True)
+            out.effect_preds.add(lit.pred)
+            sc.ceffs.append((tuple(vs), cond, lit, bool(e.value.is_true())))
+            features.add("conditional effects" if e.is_conditional() else "universal effects")
+            continue
+        lit = Lit(pid[fe.fluent().name], tuple(up_conv.arg(a, pidx) for a in fe.args), True)
+        out.effect_preds.add(lit.pred)
+        if e.value.is_true():
+            sc.adds.append(lit)
+        else:
+            sc.dels.append(lit)
+    if metric_costs is not None and not cost_terms:
+        if "\0unit" in metric_costs:
+            cost_terms = [1]
+        elif act.name in metric_costs:
+            cost_terms = [metric_costs[act.name]]
+        elif "\0default" in metric_costs:
+            cost_terms = [metric_costs["\0default"]]
+    sc.cost = cost_terms or None
+    return sc
+
+
+def _derived_preds(derived: Sequence[Any], u: _Universe, effect_preds: set[int],
+                   dom: SourceText) -> set[int]:
+    """Step 4: the derived predicates, checked: declared, and changed by no action."""
+    pid = u.pid
     for r in derived:
         if r.pred not in pid:
             raise PDDLError(f"derived predicate '{r.pred}' is not declared in (:predicates ...)",
@@ -317,98 +361,105 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
             raise PDDLError(f"derived predicate '{r.pred}' is changed by an action effect "
                             "(derived predicates may only be derived)", file=dom.path,
                             line=r.line, column=r.column)
-    if derived:
-        features.add("derived predicates")
-    static = [i not in effect_preds and i not in derived_preds for i in range(len(preds))]
-    has_costs = bool(cost_fluents) or metric_costs is not None
+    return {pid[r.pred] for r in derived}
 
-    # ---- initial state: true atoms of every predicate, numeric values of static functions
-    pow_r = radix ** np.arange(max_arity, -1, -1, dtype=np.int64)  # weights for (pred, a0..)
 
-    def key_py(p: int, args: tuple[int, ...]) -> int:
-        k = p
-        for a in args:
-            k = k * radix + a
-        return k * radix ** (max_arity - len(args))
-
-    true_keys: dict[int, list[int]] = {i: [] for i in range(len(preds))}
-    num_vals: dict[str, dict[tuple[int, ...], float]] = {n: {} for n in num_fl}
+def _initial_values(pr, u: _Universe, derived_preds: set[int]
+                    ) -> tuple[dict[int, list[int]], dict[str, dict[tuple[int, ...], float]]]:
+    """Step 5: the true atoms' keys per predicate and the numeric functions' values."""
+    true_keys: dict[int, list[int]] = {i: [] for i in range(len(u.preds))}
+    num_vals: dict[str, dict[tuple[int, ...], float]] = {n: {} for n in u.num_fl}
     for fexp, val in pr.explicit_initial_values.items():
         f = fexp.fluent()
-        args = tuple(oid[a.object().name] for a in fexp.args)
-        if f.name in pid:
-            if val.is_true() and pid[f.name] not in derived_preds:
-                true_keys[pid[f.name]].append(key_py(pid[f.name], args))
+        args = tuple(u.oid[a.object().name] for a in fexp.args)
+        if f.name in u.pid:
+            if val.is_true() and u.pid[f.name] not in derived_preds:
+                true_keys[u.pid[f.name]].append(u.key_py(u.pid[f.name], args))
         else:
             num_vals[f.name][args] = float(val.constant_value())
-    static_keys = {i: np.unique(np.array(true_keys[i], dtype=np.int64))
-                   for i in range(len(preds)) if static[i]}
-    inst = Instantiator(dom_of, static, static_keys, key_py)
+    return true_keys, num_vals
 
-    def keys_for(lit: Lit, T: np.ndarray) -> np.ndarray:
+
+class _Statics:
+    """Atom keys of literals over argument tables and the static relations they test
+    against: what the join, the ADL grounding and the derived rules share."""
+
+    def __init__(self, u: _Universe, static: list[bool], static_keys: dict[int, np.ndarray],
+                 dom: SourceText) -> None:
+        self.u, self.static, self.static_keys, self.dom = u, static, static_keys, dom
+        self._tables: dict[int, np.ndarray] = {}
+
+    def keys_for(self, lit: Lit, T: np.ndarray) -> np.ndarray:
+        pow_r = self.u.pow_r
         k = np.full(len(T), lit.pred * pow_r[0], dtype=np.int64)
         for j, (kind, v) in enumerate(lit.args):
             col = T[:, v] if kind == "p" else v
             k = k + col * pow_r[j + 1]
         return k
 
-    def static_holds(lit: Lit, T: np.ndarray) -> np.ndarray:
-        sk = static_keys[lit.pred]
-        k = keys_for(lit, T)
+    def static_holds(self, lit: Lit, T: np.ndarray) -> np.ndarray:
+        sk = self.static_keys[lit.pred]
+        k = self.keys_for(lit, T)
         if len(sk) == 0:
             return np.zeros(len(T), dtype=bool)
         pos = np.searchsorted(sk, k)
         pos[pos == len(sk)] = 0
         return sk[pos] == k
 
-    tables: dict[int, np.ndarray] = {}
-
-    def table(p: int) -> np.ndarray:
+    def table(self, p: int) -> np.ndarray:
         """(n, arity) object ids of the true tuples of a static predicate."""
-        t = tables.get(p)
+        t = self._tables.get(p)
         if t is None:
-            sk = static_keys[p]
-            t = np.stack([(sk // pow_r[j + 1]) % radix for j in range(arity[p])], axis=1) \
-                if arity[p] else np.zeros((len(sk), 0), np.int64)
-            tables[p] = t
+            sk, u = self.static_keys[p], self.u
+            t = np.stack([(sk // u.pow_r[j + 1]) % u.radix for j in range(u.arity[p])], axis=1) \
+                if u.arity[p] else np.zeros((len(sk), 0), np.int64)
+            self._tables[p] = t
         return t
 
-    def join(name: str, ptypes: Sequence[str], pre: list[Lit], eqs: list, never: bool,
+    def join(self, name: str, ptypes: Sequence[str], pre: list[Lit], eqs: list, never: bool,
              loc: tuple[int, int] | None) -> np.ndarray:
-        return _join(name, ptypes, [l for l in pre if static[l.pred]], eqs, never, dom_of, table,
-                     static_holds, radix, dom, loc)
+        return _join(name, ptypes, [l for l in pre if self.static[l.pred]], eqs, never,
+                     self.u.dom_of, self.table, self.static_holds, self.u.radix, self.dom, loc)
 
-    # ---- the join, schema by schema
+
+def _ground_schemas(schemas: list[Schema], st: _Statics, inst: Instantiator, dom: SourceText
+                    ) -> dict[int, dict[str, list]]:
+    """Step 6: each schema's argument table by the join, narrowed by its ADL parts
+    (returned per schema: the residual conditions and effects per row); row keys."""
     for sc in schemas:
-        sc.args = join(sc.name, sc.param_types, sc.pre, sc.eqs, sc.never, action_loc(sc.name))
-
-    # ---- ADL schemas: per ground action, the residual conditions and effects
+        sc.args = st.join(sc.name, sc.param_types, sc.pre, sc.eqs, sc.never,
+                          _action_loc(dom, sc.name))
     extra: dict[int, dict[str, list]] = {}  # schema -> per-row lists
     for s, sc in enumerate(schemas):
         if not sc.complex and not sc.ceffs:
             continue
         try:
-            extra[s] = _ground_adl(sc, inst, key_py)
+            extra[s] = _ground_adl(sc, inst, st.u.key_py)
         except _Unsupported as exc:
-            loc = action_loc(sc.name)
+            loc = _action_loc(dom, sc.name)
             raise PDDLError(f"action '{sc.name}': unsupported {exc.args[0]}", file=dom.path,
                             line=loc[0] if loc else None) from None
         keep = extra[s].pop("keep")
         sc.args = sc.args[keep]
+    radix = st.u.radix
     for sc in schemas:
-        ar = len(sc.params)
         rk = np.zeros(len(sc.args), dtype=np.int64)
-        for j in range(ar):
+        for j in range(len(sc.params)):
             rk = rk * radix + sc.args[:, j]
         sc.keys = rk
+    return extra
 
-    offsets = np.zeros(len(schemas) + 1, dtype=np.int64)
-    offsets[1:] = np.cumsum([len(sc.args) for sc in schemas])
-    A = int(offsets[-1])
 
-    # ---- fluent atom keys of every ground action
+# One schema's fluent atom keys: literal columns + the ADL rows' own lists
+_Part = tuple[list[np.ndarray], Any]
+
+
+def _fluent_parts(schemas: list[Schema], extra: dict[int, dict[str, list]], st: _Statics
+                  ) -> tuple[list[_Part], list[_Part], list[_Part], list[_Part]]:
+    """Step 7: per schema, the fluent keys of its positive and negative
+    preconditions, adds and deletes (static literals were decided by the join)."""
     def lit_keys(sc: Schema, lits) -> list[np.ndarray]:
-        return [keys_for(l, sc.args) for l in lits if not static[l.pred]]
+        return [st.keys_for(l, sc.args) for l in lits if not st.static[l.pred]]
 
     parts_pos, parts_neg, parts_add, parts_del = [], [], [], []
     for s, sc in enumerate(schemas):
@@ -417,58 +468,68 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
         parts_neg.append((lit_keys(sc, [l for l in sc.pre if not l.positive]), ex and ex["neg"]))
         parts_add.append((lit_keys(sc, sc.adds), ex and ex["add"]))
         parts_del.append((lit_keys(sc, sc.dels), ex and ex["del"]))
+    return parts_pos, parts_neg, parts_add, parts_del
 
-    # goal
-    goal_pos_k: list[int] = []
-    goal_neg_k: list[int] = []
-    goal_false, n_goal = False, 0
-    goal_rest: list[Any] = []
+
+@dataclass
+class _Goal:
+    pos: list[int]  # fluent atom keys
+    neg: list[int]
+    rest: list[Any]  # residual ground formulas (keys)
+    false: bool  # a static literal of it is false
+    count: int  # goal conjuncts (0: no goal)
+
+
+def _read_goal(pr, prob: SourceText | None, u: _Universe, up_conv: FromUP, st: _Statics,
+               inst: Instantiator, features: set[str]) -> _Goal:
+    """Step 8: the goal's fluent literals, static ones decided now, ADL parts ground."""
+    g_ = _Goal([], [], [], False, 0)
     try:
         for g in pr.goals:
             for f in conjuncts(up_conv.formula(g, {}, [0])):
                 if not is_literal(f):
-                    n_goal += 1
+                    g_.count += 1
                     gg = inst.ground(f, {})
                     if gg is False:
-                        goal_false = True
+                        g_.false = True
                         continue
                     p_, n_, rest = split_literals(gg)
-                    goal_pos_k.extend(p_)
-                    goal_neg_k.extend(n_)
+                    g_.pos.extend(p_)
+                    g_.neg.extend(n_)
                     if rest is not None:
-                        goal_rest.append(rest)
+                        g_.rest.append(rest)
                     features.add("ADL goal")
                     continue
-                lit = lit_of(f)
+                lit = _lit_of(f)
                 if isinstance(lit, bool):
-                    goal_false |= not lit
-                    n_goal += 0 if lit else 1
+                    g_.false |= not lit
+                    g_.count += 0 if lit else 1
                     continue
                 if isinstance(lit, tuple):
                     a, b, pos = lit
-                    goal_false |= (a[1] == b[1]) != pos
-                    n_goal += 1
+                    g_.false |= (a[1] == b[1]) != pos
+                    g_.count += 1
                     continue
-                n_goal += 1
-                k = key_py(lit.pred, tuple(v for _, v in lit.args))
-                if static[lit.pred]:
-                    sk = static_keys[lit.pred]
+                g_.count += 1
+                k = u.key_py(lit.pred, tuple(v for _, v in lit.args))
+                if st.static[lit.pred]:
+                    sk = st.static_keys[lit.pred]
                     held = bool(len(sk)) and bool(np.isin(k, sk))
-                    goal_false |= held != lit.positive
+                    g_.false |= held != lit.positive
                 else:
-                    (goal_pos_k if lit.positive else goal_neg_k).append(k)
+                    (g_.pos if lit.positive else g_.neg).append(k)
     except _Unsupported as exc:
         loc = prob.find(r"\(\s*:goal\b") if prob is not None else None
         raise PDDLError(f"goal: unsupported {exc.args[0]}", file=prob.path if prob else None,
                         line=loc[0] if loc else None, column=loc[1] if loc else None) from None
+    return g_
 
-    # ---- derived predicates: ground rules, stratified
-    rules = _ground_derived(derived, pid, arity, oid, set(dom_of), dom, static, inst, key_py,
-                            keys_for, join) if derived else []
 
-    init_fl = [k for i in range(len(preds)) if not static[i] for k in true_keys[i]]
-    allk = [np.array(init_fl, dtype=np.int64), np.array(goal_pos_k + goal_neg_k, dtype=np.int64)]
-    for group in (parts_pos, parts_neg, parts_add, parts_del):
+def _atom_numbering(init_fl: list[int], goal: _Goal, parts: Sequence[list[_Part]],
+                    extra: dict[int, dict[str, list]], rules: list) -> np.ndarray:
+    """Step 9: every fluent atom any part mentions, sorted: the atom numbering."""
+    allk = [np.array(init_fl, dtype=np.int64), np.array(goal.pos + goal.neg, dtype=np.int64)]
+    for group in parts:
         for cols, ex in group:
             allk.extend(cols)
             if ex:
@@ -482,7 +543,7 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
                 keys_in(cg, formula_keys)
                 formula_keys.extend(adds)
                 formula_keys.extend(dels)
-    for g in goal_rest:
+    for g in goal.rest:
         keys_in(g, formula_keys)
     for _, head, pos, neg, other in rules:
         allk.extend([head, pos.ravel(), neg.ravel()])
@@ -491,15 +552,23 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
             keys_in(g, formula_keys)
     allk.append(np.array(formula_keys, dtype=np.int64))
     allk = [k[k >= 0] for k in allk]
-    atom_keys = np.unique(np.concatenate(allk)) if allk else np.zeros(0, np.int64)
-    F = len(atom_keys)
+    return np.unique(np.concatenate(allk)) if allk else np.zeros(0, np.int64)
 
-    def ids(k: np.ndarray) -> np.ndarray:
-        return np.searchsorted(atom_keys, k)
 
-    def id1(k: int) -> int:
-        return int(np.searchsorted(atom_keys, k))
+class _Rows:
+    """Step 10: the parts as arrays over ground actions, in atom ids."""
 
+    def __init__(self, atom_keys: np.ndarray, offsets: np.ndarray) -> None:
+        self.atom_keys, self.offsets = atom_keys, offsets
+        self.A = int(offsets[-1])
+
+    def ids(self, k: np.ndarray) -> np.ndarray:
+        return np.searchsorted(self.atom_keys, k)
+
+    def id1(self, k: int) -> int:
+        return int(np.searchsorted(self.atom_keys, k))
+
+    @staticmethod
     def matrix(cols: list[np.ndarray], ex: list[list[int]] | None, n: int) -> np.ndarray:
         """(n, w) atom keys of one schema's rows, -1 where a row has fewer."""
         w_ex = max((len(r) for r in ex), default=0) if ex else 0
@@ -511,15 +580,17 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
                 m[r, len(cols):len(cols) + len(row)] = row
         return m
 
-    def padded(group, pad: int) -> np.ndarray:
-        mats = [matrix(cols, ex, int(offsets[s + 1] - offsets[s]))
+    def padded(self, group: list[_Part], pad: int) -> np.ndarray:
+        """(A, w) atom ids per action, sorted, padded (and repeats replaced) with ``pad``."""
+        offsets = self.offsets
+        mats = [self.matrix(cols, ex, int(offsets[s + 1] - offsets[s]))
                 for s, (cols, ex) in enumerate(group)]
         width = max((m.shape[1] for m in mats), default=0)
-        out = np.full((A, max(width, 1)), pad, dtype=np.int64)
+        out = np.full((self.A, max(width, 1)), pad, dtype=np.int64)
         for s, m in enumerate(mats):
             lo, hi = offsets[s], offsets[s + 1]
             if hi > lo and m.shape[1]:
-                out[lo:hi, :m.shape[1]] = np.where(m >= 0, ids(m), pad)
+                out[lo:hi, :m.shape[1]] = np.where(m >= 0, self.ids(m), pad)
         out.sort(axis=1)
         if out.shape[1] > 1:  # a repeated atom in one row (x = y) counts once
             dup = np.zeros(out.shape, dtype=bool)
@@ -528,15 +599,17 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
             out.sort(axis=1)
         return out
 
-    def csr(group) -> tuple[np.ndarray, np.ndarray]:
-        counts = np.zeros(A, dtype=np.int64)
+    def csr(self, group: list[_Part]) -> tuple[np.ndarray, np.ndarray]:
+        """The atom ids per action as (ptr, idx), each row sorted and without repeats."""
+        offsets = self.offsets
+        counts = np.zeros(self.A, dtype=np.int64)
         blocks = []
         for s, (cols, ex) in enumerate(group):
             lo, hi = offsets[s], offsets[s + 1]
             if hi == lo:
                 continue
-            mk = matrix(cols, ex, int(hi - lo))
-            m = np.where(mk >= 0, ids(mk), -1)
+            mk = self.matrix(cols, ex, int(hi - lo))
+            m = np.where(mk >= 0, self.ids(mk), -1)
             m.sort(axis=1)
             # drop duplicate atoms within a row (e.g. (clear ?x) (clear ?y) with x = y)
             drop = m < 0
@@ -544,20 +617,22 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
                 drop[:, 1:] |= m[:, 1:] == m[:, :-1]
             counts[lo:hi] = (~drop).sum(axis=1)
             blocks.append(m[~drop])
-        ptr = np.zeros(A + 1, dtype=np.int64)
+        ptr = np.zeros(self.A + 1, dtype=np.int64)
         ptr[1:] = np.cumsum(counts)
         idx = np.concatenate(blocks) if blocks else np.zeros(0, np.int64)
         return ptr, idx
 
-    pre_pos = padded(parts_pos, F)
-    pre_neg = padded(parts_neg, F + 1)
-    add_ptr, add_idx = csr(parts_add)
-    del_ptr, del_idx = csr(parts_del)
 
+def _residuals(rows: _Rows, extra: dict[int, dict[str, list]], rules: list, goal: _Goal
+               ) -> tuple[dict[int, Any], dict[int, list[CondEffect]], list[DerivedLayer], Any]:
+    """Step 11: ADL conditions, conditional effects, derived layers and the goal's
+    residual formula, in atom ids."""
+    F = len(rows.atom_keys)
+    ids, id1 = rows.ids, rows.id1
     pre_formula: dict[int, Any] = {}
     cond_effects: dict[int, list[CondEffect]] = {}
     for s, ex in extra.items():
-        lo = int(offsets[s])
+        lo = int(rows.offsets[s])
         for r, g in enumerate(ex["rest"]):
             if g is not None:
                 pre_formula[lo + r] = to_ids(g, id1)
@@ -576,60 +651,125 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
             ids(head), np.where(pos >= 0, ids(pos), F), np.where(neg >= 0, ids(neg), F + 1),
             [(id1(h), to_ids(g, id1)) for h, g in other]))
     goal_formula = None
-    if goal_rest:
-        goal_formula = to_ids(goal_rest[0] if len(goal_rest) == 1 else ("and", tuple(goal_rest)),
+    if goal.rest:
+        goal_formula = to_ids(goal.rest[0] if len(goal.rest) == 1 else ("and", tuple(goal.rest)),
                               id1)
+    return pre_formula, cond_effects, layers, goal_formula
 
-    # ---- costs
-    cost = np.ones(A, dtype=float) if not has_costs else np.zeros(A, dtype=float)
-    if has_costs:
-        for s, sc in enumerate(schemas):
-            lo, hi = offsets[s], offsets[s + 1]
-            if sc.cost is None or hi == lo:
-                continue
-            pidx = {p: i for i, p in enumerate(sc.params)}
-            try:
-                tot = np.zeros(hi - lo)
-                for term in sc.cost:
-                    tot = tot + (np.full(hi - lo, float(term)) if isinstance(term, int | float)
-                                 else _eval_num(term, sc.args, pidx, oid, num_vals, radix))
-            except _Unsupported as exc:
-                loc = action_loc(sc.name)
-                raise PDDLError(f"action '{sc.name}': unsupported cost {exc.args[0]}",
-                                file=dom.path, line=loc[0] if loc else None) from None
-            cost[lo:hi] = tot
-        if (cost < 0).any():
-            a = int(np.flatnonzero(cost < 0)[0])
-            s = int(np.searchsorted(offsets, a, side="right") - 1)
-            loc = action_loc(schemas[s].name)
-            raise PDDLError(f"action '{schemas[s].name}' has a negative cost ({cost[a]:g})",
-                            file=dom.path, line=loc[0] if loc else None)
-        features.add("action costs")
+
+def _costs(schemas: list[Schema], offsets: np.ndarray, has_costs: bool, u: _Universe,
+           num_vals: dict[str, dict[tuple[int, ...], float]], dom: SourceText,
+           features: set[str]) -> np.ndarray:
+    """Step 12: each ground action's cost (1 without action costs), never negative."""
+    A = int(offsets[-1])
+    if not has_costs:
+        return np.ones(A, dtype=float)
+    cost = np.zeros(A, dtype=float)
+    for s, sc in enumerate(schemas):
+        lo, hi = offsets[s], offsets[s + 1]
+        if sc.cost is None or hi == lo:
+            continue
+        pidx = {p: i for i, p in enumerate(sc.params)}
+        try:
+            tot = np.zeros(hi - lo)
+            for term in sc.cost:
+                tot = tot + (np.full(hi - lo, float(term)) if isinstance(term, int | float)
+                             else _eval_num(term, sc.args, pidx, u.oid, num_vals, u.radix))
+        except _Unsupported as exc:
+            loc = _action_loc(dom, sc.name)
+            raise PDDLError(f"action '{sc.name}': unsupported cost {exc.args[0]}",
+                            file=dom.path, line=loc[0] if loc else None) from None
+        cost[lo:hi] = tot
+    if (cost < 0).any():
+        a = int(np.flatnonzero(cost < 0)[0])
+        s = int(np.searchsorted(offsets, a, side="right") - 1)
+        loc = _action_loc(dom, schemas[s].name)
+        raise PDDLError(f"action '{schemas[s].name}' has a negative cost ({cost[a]:g})",
+                        file=dom.path, line=loc[0] if loc else None)
+    features.add("action costs")
+    return cost
+
+
+def _atom_tables(atom_keys: np.ndarray, u: _Universe) -> tuple[np.ndarray, np.ndarray]:
+    """Step 13: each atom's predicate and arguments (-1 past its arity), decoded."""
+    F, max_arity = len(atom_keys), u.max_arity
+    atom_pred = atom_keys // u.pow_r[0]
+    atom_args = np.full((F, max(max_arity, 1)), -1, dtype=np.int64)
+    for j in range(max_arity):
+        atom_args[:, j] = (atom_keys // u.pow_r[j + 1]) % u.radix
+    ar_of = np.array(u.arity + [0], dtype=np.int64)[atom_pred] if F else np.zeros(0, np.int64)
+    for j in range(max_arity):
+        atom_args[ar_of <= j, j] = -1
+    return atom_pred, atom_args
+
+
+def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
+           derived: Sequence[Any] = ()) -> Grounding:
+    """Ground every action of a unified-planning Problem once.
+
+    ``derived``: the ``(:derived ...)`` rules read beside unified-planning
+    (:class:`hybrid.symbolic.sexpr.DerivedRule`). The steps, in order: number
+    the universe, read the metric and the schemas, find the static predicates
+    and the initial state, join each schema over its parameters, collect the
+    fluent parts and the goal, number the atoms, and lay everything out as
+    arrays over ground actions."""
+    pr = up_problem
+    features: set[str] = set()
+    u = _universe(pr, dom)
+    up_conv = FromUP(u.pid, u.oid, set(u.num_fl))
+    metric_costs = _metric_costs(pr, prob)
+    lifted = _read_schemas(pr, dom, u, up_conv, metric_costs, features)
+    schemas = lifted.schemas
+    derived_preds = _derived_preds(derived, u, lifted.effect_preds, dom)
+    if derived:
+        features.add("derived predicates")
+    n_pred = len(u.preds)
+    static = [i not in lifted.effect_preds and i not in derived_preds for i in range(n_pred)]
+    has_costs = bool(lifted.cost_fluents) or metric_costs is not None
+
+    true_keys, num_vals = _initial_values(pr, u, derived_preds)
+    static_keys = {i: np.unique(np.array(true_keys[i], dtype=np.int64))
+                   for i in range(n_pred) if static[i]}
+    inst = Instantiator(u.dom_of, static, static_keys, u.key_py)
+    st = _Statics(u, static, static_keys, dom)
+    extra = _ground_schemas(schemas, st, inst, dom)
+    offsets = np.zeros(len(schemas) + 1, dtype=np.int64)
+    offsets[1:] = np.cumsum([len(sc.args) for sc in schemas])
+    parts = _fluent_parts(schemas, extra, st)
+    goal = _read_goal(pr, prob, u, up_conv, st, inst, features)
+    rules = _ground_derived(derived, u.pid, u.arity, u.oid, set(u.dom_of), dom, static, inst,
+                            u.key_py, st.keys_for, st.join) if derived else []
+
+    init_fl = [k for i in range(n_pred) if not static[i] for k in true_keys[i]]
+    atom_keys = _atom_numbering(init_fl, goal, parts, extra, rules)
+    F = len(atom_keys)
+    rows = _Rows(atom_keys, offsets)
+    parts_pos, parts_neg, parts_add, parts_del = parts
+    pre_pos = rows.padded(parts_pos, F)
+    pre_neg = rows.padded(parts_neg, F + 1)
+    add_ptr, add_idx = rows.csr(parts_add)
+    del_ptr, del_idx = rows.csr(parts_del)
+    pre_formula, cond_effects, layers, goal_formula = _residuals(rows, extra, rules, goal)
+    cost = _costs(schemas, offsets, has_costs, u, num_vals, dom, features)
 
     init = np.zeros(F, dtype=bool)
     if init_fl:
-        init[ids(np.array(init_fl, dtype=np.int64))] = True
-    atom_pred = atom_keys // pow_r[0]
-    atom_args = np.full((F, max(max_arity, 1)), -1, dtype=np.int64)
-    for j in range(max_arity):
-        atom_args[:, j] = (atom_keys // pow_r[j + 1]) % radix
-    ar_of = np.array(arity + [0], dtype=np.int64)[atom_pred] if F else np.zeros(0, np.int64)
-    for j in range(max_arity):
-        atom_args[ar_of <= j, j] = -1
-    is_derived = [i in derived_preds for i in range(len(preds))]
+        init[rows.ids(np.array(init_fl, dtype=np.int64))] = True
+    atom_pred, atom_args = _atom_tables(atom_keys, u)
+    is_derived = [i in derived_preds for i in range(n_pred)]
     der_atoms = np.flatnonzero(np.array(is_derived + [False], dtype=bool)[atom_pred]) if F \
         else np.zeros(0, np.int64)
-    if any(not lit.positive for sc in schemas for lit in sc.pre) or goal_neg_k:
+    if any(not lit.positive for sc in schemas for lit in sc.pre) or goal.neg:
         features.add("negative preconditions")
 
     return Grounding(
-        objects=names, obj_type=[o.type.name for o in objs], types=types, preds=preds,
-        arity=arity, static=static, schemas=schemas, offsets=offsets, atom_keys=atom_keys,
+        objects=u.names, obj_type=u.obj_type, types=u.types, preds=u.preds,
+        arity=u.arity, static=static, schemas=schemas, offsets=offsets, atom_keys=atom_keys,
         atom_pred=atom_pred, atom_args=atom_args, pre_pos=pre_pos, pre_neg=pre_neg,
         add_ptr=add_ptr, add_idx=add_idx, del_ptr=del_ptr, del_idx=del_idx, cost=cost,
-        init=init, goal_pos=ids(np.array(goal_pos_k, dtype=np.int64)),
-        goal_neg=ids(np.array(goal_neg_k, dtype=np.int64)), goal_false=goal_false,
-        has_goal=n_goal > 0, static_keys=static_keys, radix=radix, max_arity=max_arity,
+        init=init, goal_pos=rows.ids(np.array(goal.pos, dtype=np.int64)),
+        goal_neg=rows.ids(np.array(goal.neg, dtype=np.int64)), goal_false=goal.false,
+        has_goal=goal.count > 0, static_keys=static_keys, radix=u.radix, max_arity=u.max_arity,
         has_costs=has_costs, pre_formula=pre_formula, cond_effects=cond_effects,
         goal_formula=goal_formula, derived=layers, derived_atoms=der_atoms,
         is_derived=is_derived, features=tuple(sorted(features)),
