@@ -35,7 +35,7 @@ import types
 import typing
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from importlib.metadata import EntryPoint, entry_points
 from typing import Any, Literal, TypeVar, Union
 
@@ -194,7 +194,7 @@ def _load(e: Entry, kind: Kind) -> Any:
     except ImportError as exc:
         raise PluginError(f"{where} cannot be loaded: {type(exc).__name__}: {exc}",
                           field=kind.field) from exc
-    except Exception as exc:  # noqa: BLE001 -- a plugin's module failing at import
+    except Exception as exc:  # a plugin's module failing at import: any error
         raise PluginError(f"{where} failed while importing '{mod_name}': "
                           f"{type(exc).__name__}: {exc}", field=kind.field) from exc
     obj: Any = mod
@@ -233,7 +233,7 @@ INSTANCES = Kind("instance generator", "hybrid.instances", "--instances",
                  _check_callable("instance generator", "--instances"))
 
 
-@lru_cache(maxsize=None)
+@cache
 def registry(group: str) -> Registry:
     """The process-wide registry of one group (entry points read once, on first use)."""
     kinds = {k.group: k for k in (STRATEGIES, OBJECTIVES, BACKENDS, INSTANCES)}

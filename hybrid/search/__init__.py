@@ -16,6 +16,8 @@ Example::
     print(result.plan(task), result.best_score, result.stop_reason)
 """
 
+from hybrid.plugins import describe_options, parse_options
+from hybrid.plugins import strategies as default_registry
 from hybrid.search.core import (
                                 Candidate,
                                 Limits,
@@ -26,8 +28,6 @@ from hybrid.search.core import (
                                 SymbolicTask,
 )
 from hybrid.search.events import Expanded, Finished, NewBest, Observer, Pruned, Scored, SearchEvent
-from hybrid.plugins import describe_options, parse_options
-from hybrid.plugins import strategies as default_registry
 from hybrid.search.strategy import Strategy, available_strategies, get_strategy, make_strategy
 
 __all__ = [

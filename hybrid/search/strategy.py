@@ -13,8 +13,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from hybrid.search.core import SearchProblem, SearchResult
 from hybrid.plugins import Registry, options_dict, parse_options, strategies
+from hybrid.search.core import SearchProblem, SearchResult
 
 
 @dataclass

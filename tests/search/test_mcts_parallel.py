@@ -10,6 +10,7 @@ import pytest
 import hybrid
 from hybrid.errors import InputError
 from hybrid.lgp.backend import BackendBase, EndStateResult
+from hybrid.search.core import Candidate
 from hybrid.search.mcts_parallel import (
     CacheView,
     ParallelMCTS,
@@ -17,7 +18,6 @@ from hybrid.search.mcts_parallel import (
     split_budget,
     tree_seeds,
 )
-from hybrid.search.core import Candidate
 
 REPO = Path(__file__).resolve().parents[2]
 

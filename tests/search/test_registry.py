@@ -20,7 +20,7 @@ from hybrid.search import (
 from hybrid.search.mcts import MCTS, MCTSOptions
 
 
-def StrategyRegistry(entry_points=None):  # noqa: N802 -- a registry with only these entry points
+def StrategyRegistry(entry_points=None):  # a registry with only these entry points
     return Registry(STRATEGIES, builtins={} if entry_points else None, entry_points=entry_points)
 
 
