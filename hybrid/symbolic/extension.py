@@ -10,6 +10,7 @@ line, anywhere in the domain file::
     ;; hybrid: movable <predicate>   ; unary (?x): ?x's pose is free in the end space
     ;; hybrid: fixed <type>          ; objects of this type (and subtypes) never move
     ;; hybrid: objective <name>      ; the objective plugin a scene gets by default (once)
+    ;; hybrid: abstract <type>       ; objects of this type (a colour, a region) have no geometry
 
 A role may be declared several times (several support predicates, several
 fixed types); ``objective`` at most once. Validation against the parsed domain
@@ -17,6 +18,11 @@ happens in :func:`validate_extension`, because it needs the predicates' arities;
 the objective's name is checked where objectives are known (:func:`hybrid.load`).
 Why the objective is declared here: what a domain is *for* (the tallest tower,
 the highest cup) belongs to the domain, not to generic code.
+
+Which objects need geometry (:attr:`hybrid.symbolic.task.Task.geometric_objects`):
+those that can rest on something or carry something, be held or be movable, or
+are of a fixed type; an object that appears in no such relation (the colours of
+a sorting domain) needs none, and one of an ``abstract`` type never has any.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from dataclasses import dataclass, field
 from hybrid.errors import PDDLError
 from hybrid.symbolic.reader import SourceText
 
-ROLES = ("support", "grasp", "movable", "fixed", "objective")
+ROLES = ("support", "grasp", "movable", "fixed", "objective", "abstract")
 _DECL_RE = re.compile(r"^\s*;+\s*hybrid\s*:(.*)$", re.IGNORECASE)
 
 
@@ -40,6 +46,7 @@ class Extension:
     movable: tuple[str, ...] = ()
     fixed_types: tuple[str, ...] = ()
     objective: str | None = None  # the declared default objective plugin
+    abstract_types: tuple[str, ...] = ()  # objects of these types have no geometry
     lines: dict[str, int] = field(default_factory=dict, compare=False)  # "role name" -> line
 
     @property
@@ -65,7 +72,7 @@ def parse_extension(src: SourceText) -> Extension:
             raise PDDLError(f"unknown hybrid declaration role '{words[0]}'; expected one of "
                             + ", ".join(ROLES), file=src.path, line=lineno, column=col)
         if len(words) != 2:
-            what = {"fixed": "a type", "objective": "an objective name"}.get(role, "a predicate")
+            what = {"fixed": "a type", "abstract": "a type", "objective": "an objective name"}.get(role, "a predicate")
             raise PDDLError(f"';; hybrid: {role}' takes exactly one name ({what}), got "
                             f"{len(words) - 1}", file=src.path, line=lineno, column=col)
         name = words[1].lower()
@@ -76,7 +83,8 @@ def parse_extension(src: SourceText) -> Extension:
         found[role].append(name)
         lines[f"{role} {name}"] = lineno
     return Extension(tuple(found["support"]), tuple(found["grasp"]), tuple(found["movable"]),
-                     tuple(found["fixed"]), (found["objective"] or [None])[0], lines)
+                     tuple(found["fixed"]), (found["objective"] or [None])[0], tuple(found["abstract"]),
+                     lines)
 
 
 def validate_extension(ext: Extension, src: SourceText, arity: dict[str, int],
@@ -93,8 +101,12 @@ def validate_extension(ext: Extension, src: SourceText, arity: dict[str, int],
                 need = " or ".join(str(a) for a in allowed)
                 raise PDDLError(f"';; hybrid: {role} {name}': a {role} predicate takes {need} "
                                 f"argument(s), '{name}' has {arity[name]}", file=src.path, line=line)
-    for t in ext.fixed_types:
-        if t not in types:
-            raise PDDLError(f"';; hybrid: fixed {t}': no type '{t}' in the domain "
-                            f"(types: {', '.join(sorted(types)) or 'none'})",
-                            file=src.path, line=ext.lines.get(f"fixed {t}"))
+    for role, names in (("fixed", ext.fixed_types), ("abstract", ext.abstract_types)):
+        for t in names:
+            if t not in types:
+                raise PDDLError(f"';; hybrid: {role} {t}': no type '{t}' in the domain "
+                                f"(types: {', '.join(sorted(types)) or 'none'})",
+                                file=src.path, line=ext.lines.get(f"{role} {t}"))
+    for t in set(ext.fixed_types) & set(ext.abstract_types):
+        raise PDDLError(f"type '{t}' is declared both fixed (a thing that never moves) and abstract "
+                        "(no geometry)", file=src.path, line=ext.lines.get(f"abstract {t}"))

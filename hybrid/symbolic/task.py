@@ -447,16 +447,52 @@ class Task:
 
     # ------------------------------------------------------------------ kinematics
     def _fixed_objects(self) -> frozenset[str]:
-        fixed_types = set(self.extension.fixed_types)
+        return frozenset(self._of_types(set(self.extension.fixed_types)))
+
+    def _of_types(self, types: set[str]) -> set[str]:
         out = set()
         for name, t0 in self.objects.items():
             t: str | None = t0
             while t is not None:
-                if t in fixed_types:
+                if t in types:
                     out.add(name)
                     break
                 t = self.types.get(t)
-        return frozenset(out)
+        return out
+
+    @property
+    def geometric_objects(self) -> frozenset[str]:
+        """The objects a scene must give geometry: every argument of a support relation,
+        the held argument of a grasp, every movable one, and objects of fixed types, in
+        any reachable atom; never an object of an ``abstract`` type. Without the
+        extension (classical PDDL given a scene), every object."""
+        cached = self.cache.get("geometric_objects")
+        if isinstance(cached, frozenset):
+            return cached
+        ext = self.extension
+        if not ext.declared:
+            out = frozenset(self.objects)
+        else:
+            g = self._g
+            names = set(self._fixed)
+            for preds, cols in ((ext.support, None), (ext.grasp, 1), (ext.movable, 1)):
+                for pred in preds:
+                    p = self._pid.get(pred)
+                    if p is None:
+                        continue
+                    if g.static[p]:
+                        names.update(x for t in self._true_tuples(self.init, pred) for x in t[:cols])
+                    else:
+                        args = g.atom_args[g.atom_pred == p][:, : (cols or g.atom_args.shape[1])]
+                        names.update(g.objects[i] for i in np.unique(args[args >= 0]))
+            out = frozenset(names - self.abstract_objects)
+        self.cache["geometric_objects"] = out
+        return out
+
+    @property
+    def abstract_objects(self) -> frozenset[str]:
+        """Objects of a type the domain declares ``abstract`` (no geometry)."""
+        return frozenset(self._of_types(set(self.extension.abstract_types)))
 
     def _true_tuples(self, state: State, pred: str) -> list[tuple[str, ...]]:
         g = self._g

@@ -639,7 +639,7 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
     ``task`` is anything with ``objects: Mapping[name, type]`` (the symbolic
     Task) or a plain mapping. Every task object must have geometry unless the task
     exposes ``geometric_objects`` (then only those), and every scene object must
-    be a task object. Raises :class:`SceneError` with file, line and field.
+    be a task object or fixed (an obstacle). Raises :class:`SceneError` with file, line and field.
     """
     path = Path(path)
     data, lines = _read_yaml(path, scene_byte_limit(task))
@@ -798,7 +798,8 @@ def _check_physics(scene: Scene, lines: dict[tuple, int]) -> None:
 
 
 def check_against_task(scene: Scene, task: Any) -> None:
-    """Every geometric PDDL object has geometry; every scene object is a PDDL object;
+    """Every geometric PDDL object has geometry; every movable scene object is a PDDL
+    object (a fixed one that is not is an obstacle);
     with a symbolic Task, every initial support fact holds in the geometry."""
     _check_names(scene, task)
     kinematics, init = getattr(task, "kinematics", None), getattr(task, "init", None)
@@ -830,9 +831,17 @@ def _check_names(scene: Scene, task: Any) -> None:
         raise SceneError(
             f"PDDL object(s) without geometry: {', '.join(missing)}", file=scene.path, field="objects"
         )
-    extra = sorted(set(scene.objects) - names)
+    # a fixed scene object the problem does not name is an obstacle: collided, never moved
+    extra = sorted(n for n in set(scene.objects) - names if not scene.objects[n].fixed)
     if extra:
         raise SceneError(
-            f"scene object(s) not in the PDDL problem: {', '.join(extra)}",
+            f"scene object(s) not in the PDDL problem: {', '.join(extra)} (an obstacle the plan "
+            "never moves is given 'fixed: true'; an object the plan moves must be a PDDL object)",
             file=scene.path, field=f"objects.{extra[0]}",
+        )
+    abstract = sorted(set(getattr(task, "abstract_objects", ())) & set(scene.objects))
+    if abstract:
+        raise SceneError(
+            f"object(s) {', '.join(abstract)} are of a type the domain declares abstract "
+            "(';; hybrid: abstract'): they have no geometry", file=scene.path, field=f"objects.{abstract[0]}",
         )
