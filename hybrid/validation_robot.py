@@ -53,9 +53,16 @@ class _Shape:
     radius: float
 
 
-def _geom(shape: str, size: Sequence[float], shrink: float) -> tuple[Any, float]:
+def _geom(shape: str, size: Sequence[float], shrink: float, vertices: Any = None,
+          faces: Any = None) -> tuple[Any, float]:
     import fcl
 
+    if shape == "convex":  # the hull in its bounding box's frame, each extent shrunk by 2 x shrink
+        ext = np.asarray(size, float)
+        V = np.asarray(vertices, float) * (np.maximum(ext - 2 * shrink, 1e-6) / ext)
+        F = np.asarray(faces, np.int64)
+        flat = np.hstack([np.full((len(F), 1), 3, np.int64), F]).ravel()
+        return fcl.Convex(V, len(F), flat), 0.5 * float(np.linalg.norm(ext))
     if shape == "box":
         s = [max(1e-6, float(v) - 2 * shrink) for v in size]
         return fcl.Box(*s), 0.5 * float(np.linalg.norm(size))
@@ -77,7 +84,7 @@ def adjacent_frames(robot: Any) -> tuple[list[str], set[frozenset[str]]]:
             p = parent[p]
         if p != "world":
             pairs.add(frozenset((f, p)))
-    return shaped, pairs
+    return shaped, pairs | set(getattr(robot, "disabled_pairs", ()))
 
 
 def held_per_slice(names: Sequence[str], P: np.ndarray, declared: Sequence[Any] | None) -> np.ndarray:
@@ -189,7 +196,7 @@ def check_robot_path(scene: Any, q: np.ndarray, poses: Sequence[Mapping[str, Any
     links: list[tuple[str, int, Any, np.ndarray, np.ndarray, float]] = []
     for j in robot.joints:
         for k, sh in enumerate(j.shapes):
-            geom, rad = _geom(sh.shape, sh.size, shrink)
+            geom, rad = _geom(sh.shape, sh.size, shrink, sh.vertices, sh.faces)
             links.append((j.name, world.index[j.name], geom, np.asarray(sh.origin.R, float),
                           np.asarray(sh.origin.t, float), rad))
     obj_geom = [_geom("cylinder" if scene.objects[n].shape == "cup" else scene.objects[n].shape,

@@ -50,7 +50,7 @@ import fcl
 import numpy as np
 
 from hybrid.komo.kin import MANIP, Chain, KinState, cross
-from hybrid.world.collision import fcl_geometry, pair_distance
+from hybrid.world.collision import fcl_geometry, pair_distance, shape_geometry
 
 
 @dataclass
@@ -66,7 +66,7 @@ class Body:
 
     @property
     def half(self) -> np.ndarray:
-        if self.shape == "box":
+        if self.shape in ("box", "convex"):  # a convex hull's origin is its bounding box
             return np.asarray(self.size, float) / 2
         r, h = self.size
         return np.array([r, r, h / 2])
@@ -188,7 +188,7 @@ class Collisions:
         self.link_R = np.array([s.origin.R for _, s in links]).reshape(-1, 3, 3)
         self.link_t = np.array([s.origin.t for _, s in links]).reshape(-1, 3)
         self.link_half = np.array([Body("", s.shape, s.size, np.eye(3), np.zeros(3)).half for _, s in links]).reshape(-1, 3)
-        self.link_obj = [fcl.CollisionObject(fcl_geometry(s.shape, s.size), fcl.Transform()) for _, s in links]
+        self.link_obj = [fcl.CollisionObject(shape_geometry(s), fcl.Transform()) for _, s in links]
         self.obj_half = np.array([b.half for b in self.bodies]).reshape(-1, 3)
         self.obj_obj = [fcl.CollisionObject(fcl_geometry(b.shape, b.size), fcl.Transform()) for b in self.bodies]
         self._rL = np.linalg.norm(self.link_half, axis=1)
@@ -206,11 +206,14 @@ class Collisions:
             while a >= 0 and a not in shaped:
                 a = parent[a]
             near_anc[f] = a
+        disabled = getattr(self.chain, "disabled_pairs", frozenset())
         pa, pb = [], []
         for a in range(len(links)):
             for b in range(a + 1, len(links)):
                 fa, fb = int(self.link_frame[a]), int(self.link_frame[b])
                 if fa == fb or near_anc[fa] == fb or near_anc[fb] == fa:
+                    continue
+                if frozenset((self.chain.names[fa], self.chain.names[fb])) in disabled:
                     continue
                 pa.append(a)
                 pb.append(b)

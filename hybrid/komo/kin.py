@@ -119,6 +119,8 @@ class Chain:
         self.limits = limits if limits is not None else np.tile([[-np.inf, np.inf]], (self.n, 1))
         self.home = home if home is not None else np.zeros(self.n)
         self.gripper = gripper
+        self.disabled_pairs: frozenset = frozenset()  # link pairs never collided (an SRDF's)
+        self.grasp_depth = 0.0  # m of the gripper frame below the top face in a grasp
         self.contact_frames = tuple(contact_frames) or ((gripper,) if gripper else ())
         anc = np.zeros((len(joints), self.n), dtype=bool)
         rot = np.zeros(self.n, dtype=bool)
@@ -154,8 +156,11 @@ class Chain:
             names.append(MANIP)
             lims.append(np.tile([[-np.inf, np.inf]], (6, 1)))
             home.append(np.zeros(6))
-        return Chain(joints, names, shapes, np.concatenate(lims), np.concatenate(home), spec.gripper,
-                     tuple(getattr(spec, "contact_frames", ()) or ()))
+        chain = Chain(joints, names, shapes, np.concatenate(lims), np.concatenate(home), spec.gripper,
+                      tuple(getattr(spec, "contact_frames", ()) or ()))
+        chain.disabled_pairs = getattr(spec, "disabled_pairs", frozenset())
+        chain.grasp_depth = float(getattr(spec, "grasp_depth", 0.0))
+        return chain
 
     def manip_columns(self) -> np.ndarray:
         j = self.joints[self.index[MANIP]]

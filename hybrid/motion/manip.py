@@ -189,8 +189,11 @@ def build(
     tcols = mcols[:2]
     P.add(JointState(tcols), tg, INEQ, scale=1.0, target=np.repeat(bound, 2, axis=1), name="grasp-in-object+")
     P.add(JointState(tcols), tg, INEQ, scale=-1.0, target=-np.repeat(bound, 2, axis=1), name="grasp-in-object-")
-    P.add(JointState(mcols[2:3]), tg, EQ, target=np.array([[bodies[names[op.obj]].half[2]] for op in ops]),
-          name="grasp-on-top")
+    # the gripper frame grasp_depth below the top face (the robot entry's: 0 for a pad, a
+    # few cm for fingers whose pads must hold the sides)
+    depth = float(getattr(chain, "grasp_depth", 0.0))
+    P.add(JointState(mcols[2:3]), tg, EQ,
+          target=np.array([[bodies[names[op.obj]].half[2] - depth] for op in ops]), name="grasp-on-top")
     P.add(FrameAxis(chain, chain.gripper), tg, EQ, target=np.tile([0.0, 0.0, -1.0], (M, 1)),
           name="grasp-from-above")
     if rest_at_switches and steps > 1:
@@ -224,6 +227,73 @@ def _joint_of(chain: Chain, col: int) -> int:
     raise IndexError(col)
 
 
+def ik_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], X: np.ndarray,
+             grasp_offset: float = 0.0) -> np.ndarray:
+    """Keyframes (2M, n) by inverse kinematics, all grasps at once and then all places:
+    at a grasp the gripper frame ``grasp_depth`` below the object's top face centre, z
+    pointing down; at the place the same gripper pose relative to the object, moved with
+    it (so the manipulation frame m, the object's pose in the gripper, is constant in
+    hand, as the in-hand term wants). Why: from the home pose alone KOMO's keyframe
+    problem stalls for a 7-joint arm (every grasp and place far away at once)."""
+    from hybrid.world.rotations import matrix_to_rotvec
+
+    names = {b.name: i for i, b in enumerate(bodies)}
+    mc = chain.manip_columns()
+    depth = float(getattr(chain, "grasp_depth", 0.0))
+    X = np.array(X, float)
+    X[:, mc] = 0.0
+    g = chain.index[chain.gripper]
+    objs = [bodies[names[op.obj]] for op in ops]
+    Rp = np.array([b.R for b in objs])
+    pp = np.array([b.p for b in objs])
+    top = pp + np.array([[0.0, 0.0, b.half[2] + grasp_offset - depth] for b in objs])
+    X[0::2] = _ik(chain, X[0::2], top, None)
+    K = chain.fk(X[0::2])
+    Rg, pg = K.R[:, g], K.p[:, g]
+    Rq = np.array([np.asarray(op.R, float) for op in ops])
+    pq = np.array([np.asarray(op.p, float) for op in ops])
+    Rrel = Rq @ np.swapaxes(Rp, 1, 2)  # the object's motion from pick to place, applied to the hand
+    X[1::2] = _ik(chain, X[1::2], pq + np.einsum("mij,mj->mi", Rrel, pg - pp), Rrel @ Rg)
+    K = chain.fk(X)
+    Rg, pg = K.R[:, g], K.p[:, g]
+    Ro = np.repeat(Rp, 2, axis=0)
+    Ro[1::2] = Rq
+    po = np.repeat(pp, 2, axis=0)
+    po[1::2] = pq
+    X[:, mc[:3]] = np.einsum("bji,bj->bi", Rg, po - pg)
+    X[:, mc[3:]] = np.array([matrix_to_rotvec(Rg[k].T @ Ro[k]) for k in range(len(X))])
+    return X
+
+
+def _ik(chain: Chain, X: np.ndarray, p_tgt: np.ndarray, R_tgt: np.ndarray | None,
+        iterations: int = 80, damping: float = 0.05) -> np.ndarray:
+    """Damped least squares for the gripper frame, batched: position ``p_tgt`` and the
+    rotation ``R_tgt`` (None: only z pointing down), joints clipped to their limits."""
+    from hybrid.komo.kin import cross
+
+    mc = chain.manip_columns()
+    rc = np.setdiff1d(np.arange(chain.n), mc)
+    lo, hi = chain.limits[rc, 0], chain.limits[rc, 1]
+    g = chain.index[chain.gripper]
+    lam = damping ** 2 * np.eye(6)
+    X = np.array(X, float)
+    for _ in range(iterations):
+        K = chain.fk(X)
+        p, R = K.p[:, g], K.R[:, g]
+        if R_tgt is None:
+            er = cross(R[:, :, 2], np.array([0.0, 0.0, -1.0]))
+        else:
+            er = 0.5 * sum(cross(R[:, :, i], R_tgt[:, :, i]) for i in range(3))
+        e = np.concatenate([p_tgt - p, er], axis=1)
+        if np.abs(e).max() < 1e-5:
+            break
+        J = np.concatenate([K.pos_jac(g, p), K.ang_jac(g)], axis=1)[:, :, rc]  # (B, 6, r)
+        Jt = np.swapaxes(J, 1, 2)
+        dq = (Jt @ np.linalg.solve(J @ Jt + lam, e[..., None]))[..., 0]
+        X[:, rc] = np.clip(X[:, rc] + np.clip(dq, -0.3, 0.3), lo, hi)
+    return X
+
+
 def interpolate_keyframes(keyframes: np.ndarray, start: np.ndarray, steps: int) -> np.ndarray:
     """Full-path initialization: per phase, a linear blend from the previous keyframe
     (the start for the first) to the phase's keyframe (paper section 4.2)."""
@@ -242,8 +312,9 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
     robot): keep the arm in its home posture (which approaches from above),
     drive the base so that the gripper sits ``grasp_offset`` above the object's top face
     centre, and use one base heading per manipulation (pick -> place direction)
-    so the in-hand grasp pose m can stay constant. Other robots get ``start``
-    everywhere. Returns (2M, n).
+    so the in-hand grasp pose m can stay constant. Other robots (an arm on a
+    table): each keyframe by inverse kinematics of the same grasp from ``start``
+    (:func:`ik_guess`). Returns (2M, n).
     """
     from hybrid.world.rotations import matrix_to_rotvec, rot_z
 
@@ -251,7 +322,7 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
     X = np.repeat(np.asarray(start, float)[None], 2 * M, axis=0)
     j0, j1 = chain.joints[0], chain.joints[1] if len(chain.joints) > 1 else None
     if not (j0.type == "planar" and j1 is not None and j1.type == "prismatic" and np.allclose(j1.axis, [0, 0, 1])):
-        return X
+        return ik_guess(chain, bodies, ops, X, grasp_offset) if M else X
     names = {b.name: i for i, b in enumerate(bodies)}
     ref = np.asarray(start, float).copy()
     ref[j0.offset: j0.offset + 3] = 0.0
@@ -268,7 +339,8 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
         h = float(np.arctan2(*(c - a)[::-1])) if np.linalg.norm(c - a) > 1e-9 else 0.0
         Rz = rot_z(h)
         for r, (R_o, p_o) in enumerate(((b.R, b.p), (op.R, op.p))):
-            tgt = np.asarray(p_o, float) + np.array([0.0, 0.0, b.half[2] + grasp_offset])
+            tgt = np.asarray(p_o, float) + np.array([0.0, 0.0, b.half[2] + grasp_offset
+                                                     - float(getattr(chain, "grasp_depth", 0.0))])
             x = X[2 * i + r]
             x[j0.offset: j0.offset + 2] = tgt[:2] - (Rz @ off)[:2]
             x[j0.offset + 2] = h

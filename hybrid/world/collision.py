@@ -22,7 +22,7 @@ if TYPE_CHECKING:  # pragma: no cover
     import trimesh
 
     from hybrid.world.kinematics import FK, World
-    from hybrid.world.scene import Scene
+    from hybrid.world.scene import Scene, ShapeSpec
 
 
 def fcl_geometry(shape: str, size: Sequence[float]) -> fcl.CollisionGeometry:
@@ -32,6 +32,16 @@ def fcl_geometry(shape: str, size: Sequence[float]) -> fcl.CollisionGeometry:
     if shape in ("cylinder", "cup"):
         return fcl.Cylinder(float(size[0]), float(size[1]))
     raise ValueError(f"unknown shape '{shape}'")
+
+
+def shape_geometry(sh: "ShapeSpec") -> fcl.CollisionGeometry:
+    """A fresh fcl geometry of a frame's shape: primitives by kind, a ``convex`` shape
+    (a URDF link's hull, in its bounding box's frame) as ``fcl.Convex``."""
+    if sh.shape == "convex":
+        faces = np.asarray(sh.faces, dtype=np.int64)
+        flat = np.hstack([np.full((len(faces), 1), 3, dtype=np.int64), faces]).ravel()
+        return fcl.Convex(np.asarray(sh.vertices, dtype=np.float64), len(faces), flat)
+    return fcl_geometry(sh.shape, sh.size)
 
 
 def fcl_convex(mesh: "trimesh.Trimesh") -> fcl.Convex:
@@ -181,7 +191,7 @@ class CollisionModel:
                 specs.append(sh)
         self.owner = np.array(owner, dtype=int)  # shape -> frame index
         self.specs = specs
-        self.geoms = [fcl_geometry(sh.shape, sh.size) for sh in specs]
+        self.geoms = [shape_geometry(sh) for sh in specs]
         self._gid = {id(g): k for k, g in enumerate(self.geoms)}
         self.objects = [fcl.CollisionObject(g, fcl.Transform()) for g in self.geoms]
         self.local_R = np.array([sh.origin.R for sh in specs]).reshape(-1, 3, 3)
@@ -216,6 +226,7 @@ class CollisionModel:
         for k, f in enumerate(self.owner):
             by_frame.setdefault(int(f), []).append(k)
         bad = [(x, y) for x, ys in supports.items() for y in ys] + list(exclude)
+        bad += [tuple(p) for p in getattr(self.world, "disabled", ()) if len(p) == 2]
         if held is not None and self.world.gripper is not None:
             grip_group = group[idx[self.world.gripper]]
             bad += [(held, self.world.frames[j].name) for j in np.flatnonzero(group == grip_group)]

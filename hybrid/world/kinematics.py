@@ -212,6 +212,8 @@ class World:
     """An immutable kinematic tree. Kinematic switches return a new World."""
 
     frames: tuple[Frame, ...]
+    # frame pairs never collided with each other (a robot's SRDF disabled pairs)
+    disabled: frozenset = frozenset()
 
     def __post_init__(self) -> None:
         names = [f.name for f in self.frames]
@@ -409,7 +411,7 @@ class World:
         ]
         if manipulation_frame:
             frames.append(Frame(MANIP, robot.gripper, "free", limits=_free_limits(), home=np.zeros(6), kind="virtual"))
-        return World(tuple(frames))
+        return World(tuple(frames), getattr(robot, "disabled_pairs", frozenset()))
 
     @staticmethod
     def from_scene(scene: Scene, manipulation_frame: bool = True, robot: bool = True) -> "World":
@@ -421,7 +423,7 @@ class World:
             raise SceneError(f"object name(s) clash with robot frames: {', '.join(clash)}",
                              file=scene.path, field=f"objects.{clash[0]}")
         objs = [object_frame(o) for o in scene.objects.values()]
-        return World(base.frames + tuple(objs))
+        return World(base.frames + tuple(objs), base.disabled)
 
     @property
     def gripper(self) -> str | None:
@@ -430,7 +432,7 @@ class World:
         return None
 
     def add_frame(self, frame: Frame) -> "World":
-        return World(self.frames + (frame,))
+        return World(self.frames + (frame,), self.disabled)
 
     def q_map(self, other: "World", q_other: np.ndarray, fill: np.ndarray | None = None) -> np.ndarray:
         """Carry configuration(s) of ``other`` over to this world, joint by joint (same
@@ -488,7 +490,7 @@ class World:
                           limits=_planar_limits(), home=qj)
         frames = list(self.frames)
         frames[i] = new
-        world = World(tuple(_toposort(frames)))
+        world = World(tuple(_toposort(frames)), self.disabled)
         fill = world.home()
         fill_world = world.q_map(self, q, fill)
         # the re-parented joint's values are the new ones even if name/type match

@@ -251,14 +251,23 @@ class Origin:
         return Origin(R, np.array(m.xyz, dtype=float))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ShapeSpec:
-    """A collision/visual shape attached to a frame at a local origin."""
+    """A collision/visual shape attached to a frame at a local origin.
+
+    ``convex`` (a URDF link's collision mesh, collided by its convex hull): the
+    ``origin`` is the hull's oriented bounding box (centre and axes), ``size`` that
+    box's full extents and ``vertices`` (V, 3) / ``faces`` (F, 3) the hull in the
+    box's frame. Why the box: every consumer that culls or estimates contact with
+    oriented boxes (KOMO's separating-axis test, bounding radii) reads a convex
+    shape as a box with no special case, and fcl gets the exact hull."""
 
     shape: str
     size: tuple[float, ...]
     origin: Origin = field(default_factory=Origin)
     color: tuple[float, ...] = (0.5, 0.5, 0.5, 1.0)
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -295,6 +304,12 @@ class RobotSpec:
     gripper: str
     path: Path | None = None
     grasp_contact: tuple[str, ...] = ()  # frames that may touch the held object (default: the gripper)
+    # frame pairs never checked against each other (an SRDF's disabled collisions), besides
+    # the adjacent pairs every consumer excludes
+    disabled_pairs: frozenset[frozenset[str]] = frozenset()
+    # m: how far below the object's top face the gripper frame sits in a top grasp (0 for a
+    # pad that holds the top face; a two-finger hand reaches down so the pads hold the sides)
+    grasp_depth: float = 0.0
 
     @property
     def contact_frames(self) -> tuple[str, ...]:
@@ -624,8 +639,13 @@ def load_robot(name_or_path: str | Path, base_dir: Path | None = None,
         raise SceneError(f"unknown robot '{name_or_path}' ({p} does not exist); known: {', '.join(known)} "
                          "(or a .yaml path)", file=where[0], line=where[1], field="robot")
     data, lines = _read_yaml(p)
+    from hybrid.world import urdf
+
+    if urdf.is_urdf_entry(data):
+        return urdf.load_entry(data, p, lines)
     if not isinstance(data, dict):
-        raise SceneError("a robot file is a YAML mapping with 'joints' and 'gripper'", file=p)
+        raise SceneError("a robot file is a YAML mapping with 'joints' and 'gripper' "
+                         "(or a robot entry with 'urdf')", file=p)
     try:
         model = RobotModel.model_validate(data)
     except ValidationError as exc:
@@ -652,6 +672,11 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
 
     if isinstance(model.robot, str):
         robot = load_robot(model.robot, base_dir=path.parent, referrer=(path, lines.get(("robot",))))
+    elif "urdf" in model.robot:  # a URDF robot entry, over the known robot it names
+        from hybrid.world import urdf
+
+        entry, _known = urdf.merged_entry(model.robot, ROBOTS_DIR, (path, lines.get(("robot",))))
+        robot = urdf.load_entry(entry, path, lines, prefix=("robot",))
     else:
         try:
             robot_model = RobotModel.model_validate(model.robot)
