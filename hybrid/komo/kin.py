@@ -22,7 +22,7 @@ import numpy as np
 
 from hybrid.world.rotations import sinc_terms, skew
 
-MANIP = "manip"  # name of the virtual manipulation frame
+from hybrid.world.kinematics import MANIP  # the virtual manipulation frame: one name for both
 
 
 @dataclass(frozen=True)

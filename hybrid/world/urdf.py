@@ -250,6 +250,18 @@ def _read_urdf(path: Path, file: Path, field: str) -> Any:
         raise SceneError(f"a URDF robot needs the robots extra: {EXTRA_HINT}", file=file, field=field) from None
     if not path.is_file():
         raise SceneError(f"URDF file not found: {path}", file=file, field=field)
+    import xml.etree.ElementTree as ET
+
+    try:  # strictly first: yourdfpy's parser silently "recovers" from broken XML
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        line, col = getattr(exc, "position", (None, None))
+        raise SceneError(f"malformed URDF: {exc.msg if hasattr(exc, 'msg') else exc}", file=path,
+                         line=line, column=None if col is None else col + 1) from None
+    except OSError as exc:
+        raise SceneError(f"cannot read URDF: {exc}", file=path) from None
+    if root.tag != "robot":
+        raise SceneError(f"malformed URDF: the root element is <{root.tag}>, expected <robot>", file=path, line=1)
     try:
         u = yourdfpy.URDF.load(str(path), build_scene_graph=False, build_collision_scene_graph=False,
                                load_meshes=False, load_collision_meshes=False)
@@ -321,14 +333,13 @@ def robot_from_urdf(entry: Any, entry_file: Path, field: str = "robot") -> Any:
     root_R, root_t = np.eye(3), np.zeros(3)
     if base == "planar-lift" or hasattr(base, "planar_lift"):
         hx, hy, hyaw, hz = base.planar_lift if hasattr(base, "planar_lift") else (0.0, 0.0, 0.0, 0.6)
-        from hybrid.world.scene import ShapeSpec
-
-        plate = ShapeSpec("box", (0.24, 0.24, 0.1), Origin(np.eye(3), np.array([0.0, 0.0, -0.05])),
-                          (0.25, 0.25, 0.3, 1.0))
+        # no shape of its own: the arm's root link is the body the lift carries (a column
+        # under it would sweep through the tables the base drives between, as the default
+        # robot's abstraction has none)
         specs.append(JointSpec("base", "planar", "world", np.array([0.0, 0.0, 1.0]), Origin(),
                                np.array([[-3.0, 3.0], [-3.0, 3.0], [-math.pi, math.pi]]), np.array([hx, hy, hyaw])))
         specs.append(JointSpec("lift", "prismatic", "base", np.array([0.0, 0.0, 1.0]), Origin(),
-                               np.array([LIFT_LIMITS]), np.array([hz]), (plate,)))
+                               np.array([LIFT_LIMITS]), np.array([hz])))
         mount = "lift"
     elif base is not None:
         x, y, z, yaw = base.fixed
