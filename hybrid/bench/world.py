@@ -14,6 +14,11 @@ Rows (median of ``--repeat`` runs, after one warm-up):
 - ``distances all pairs``: the same pairs found by a plain loop over every
   allowed pair, to show what the broadphase saves;
 - ``distance gradient``: the (P, n) Jacobian of those distances.
+
+With ``--robot NAME`` (a robot file or entry, e.g. ``panda`` from the robots extra)
+the FK rows time that robot alone (with the manipulation frame; every frame's
+Jacobian, T configurations around its home) and the distance rows put it among
+the 50 objects instead of the default robot; the targets are the same.
 """
 
 from __future__ import annotations
@@ -34,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeat", type=int, default=7, help="timed runs per row (median)")
     parser.add_argument("--margin", type=float, default=0.05, help="distance margin in m (default 0.05)")
     parser.add_argument("--objects", type=int, default=50, help="objects for the distance rows (default 50)")
+    parser.add_argument("--robot", default="default",
+                        help="robot of geometry/robots (e.g. panda, with the robots extra); default: default")
 
 
 def _time(fn: Callable[[], Any], repeat: int) -> float:
@@ -50,7 +57,7 @@ def _row(name: str, t: float, target: float | None, size: str) -> dict:
     return {"name": name, "time_s": t, "target_s": target, "meets": None if target is None else t <= target, "size": size}
 
 
-def distance_world(n_objects: int, seed: int = 0):
+def distance_world(n_objects: int, seed: int = 0, robot_name: str = "default"):
     """The default robot plus n tower pieces (cylinders 0.05 x 0.2, boards) on free
     joints, scattered over the two tables' region at random orientations."""
     import numpy as np
@@ -61,7 +68,7 @@ def distance_world(n_objects: int, seed: int = 0):
     from hybrid.world.scene import ShapeSpec
 
     rng = np.random.default_rng(seed)
-    robot = World.from_robot(load_robot("default"))
+    robot = World.from_robot(load_robot(robot_name))
     frames, q = list(robot.frames), [robot.home()]
     for k in range(n_objects):
         if rng.random() < 0.6:
@@ -83,6 +90,8 @@ def run(args: argparse.Namespace) -> list[dict]:
     from hybrid.world.kinematics import World
 
     rows = []
+    if args.robot != "default":
+        return _robot_rows(args)
     scene = load_scene(REPO / "geometry" / "tower-25-s0.yaml")
     world = World.from_scene(scene)
     rng = np.random.default_rng(0)
@@ -106,7 +115,37 @@ def run(args: argparse.Namespace) -> list[dict]:
     rows.append(_row("fk+jac planar", _time(lambda: wp.fk(Qp), args.repeat), None,
                      f"T=100 F={len(wp.frames)} n={wp.n}"))
 
-    dw, dq = distance_world(args.objects)
+    rows += _distance_rows(args)
+    return rows
+
+
+def _robot_rows(args: argparse.Namespace) -> list[dict]:
+    import numpy as np
+
+    from hybrid.world import load_robot
+    from hybrid.world.kinematics import World
+
+    world = World.from_robot(load_robot(args.robot))
+    rng = np.random.default_rng(0)
+    Q = np.clip(world.home() + rng.uniform(-0.5, 0.5, size=(args.T, world.n)), world.lower, world.upper)
+    size = f"robot={args.robot} T={args.T} F={len(world.frames)} n={world.n}"
+
+    def fk_all():
+        fk = world.fk(Q)
+        return fk.Jpos, fk.Jang
+
+    target = 0.020 if args.T == 1000 else None
+    rows = [_row("fk+jac (T,F,3,n) arrays", _time(fk_all, args.repeat), target, size),
+            _row("fk+jac moving frames", _time(lambda: world.fk(Q), args.repeat), target, size),
+            _row("fk", _time(lambda: world.fk(Q, jacobians=False), args.repeat), None, size)]
+    return rows + _distance_rows(args)
+
+
+def _distance_rows(args: argparse.Namespace) -> list[dict]:
+    from hybrid.world.collision import CollisionModel, pair_distance
+
+    rows = []
+    dw, dq = distance_world(args.objects, robot_name=args.robot)
     model = CollisionModel(dw)
     fk1 = dw.fk(dq)
     res = model.signed_distances(fk1, margin=args.margin)
