@@ -26,8 +26,9 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 DESCRIPTION = "world model: batched FK + Jacobians, fcl signed distances"
 COLUMNS = ["name", "time_s", "target_s", "meets", "size"]
@@ -86,7 +87,6 @@ def run(args: argparse.Namespace) -> list[dict]:
     import numpy as np
 
     from hybrid.world import load_scene
-    from hybrid.world.collision import CollisionModel, pair_distance
     from hybrid.world.kinematics import World
 
     rows = []

@@ -55,7 +55,11 @@ def _pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
 def to_trimesh(obj: ObjectSpec | ShapeSpec, pose: np.ndarray | None = None) -> trimesh.Trimesh:
     """The mesh of a scene object at its scene pose (or at ``pose``, 4x4), colored;
     for a ShapeSpec, at its local origin (times ``pose`` if given)."""
-    mesh = _colored(shape_mesh(obj.shape, obj.size), obj.color)
+    if getattr(obj, "shape", None) == "convex":  # a link's hull, in its bounding box's frame
+        base = trimesh.Trimesh(np.asarray(obj.vertices, float), np.asarray(obj.faces, np.int64), process=False)
+    else:
+        base = shape_mesh(obj.shape, obj.size)
+    mesh = _colored(base, obj.color)
     if isinstance(obj, ObjectSpec):
         T = pose if pose is not None else _pose(obj.rotation, obj.position)
     else:
@@ -66,7 +70,7 @@ def to_trimesh(obj: ObjectSpec | ShapeSpec, pose: np.ndarray | None = None) -> t
     return mesh
 
 
-def configuration_scene(world: "World", q: np.ndarray) -> trimesh.Scene:
+def configuration_scene(world: World, q: np.ndarray) -> trimesh.Scene:
     """Every shape of the world at configuration q, one node per shape (named
     ``frame`` or ``frame/k`` for links with several shapes)."""
     fk = world.fk(np.asarray(q, dtype=float), jacobians=False)
@@ -79,7 +83,7 @@ def configuration_scene(world: "World", q: np.ndarray) -> trimesh.Scene:
     return scene
 
 
-def export_configuration(world: "World", q: np.ndarray, path: str | Path) -> Path:
+def export_configuration(world: World, q: np.ndarray, path: str | Path) -> Path:
     """Write the configuration as .glb, .gltf, .obj, .ply or .stl (atomically)."""
     from hybrid.io import atomic_write_bytes, check_writable
 

@@ -153,8 +153,7 @@ def resolve(ref: str, relative_to: Path, file: Path, element: str) -> Path:
                     else f"; no folder '{pkg}' above {relative_to} and no installed package '{pkg}'")
             raise SceneError(f"{element}: cannot resolve '{ref}'{hint}", file=file)
         return root / rest
-    if ref.startswith("file://"):
-        ref = ref[len("file://"):]
+    ref = ref.removeprefix("file://")
     p = Path(ref)
     return p if p.is_absolute() else relative_to / p
 

@@ -10,9 +10,9 @@ import pytest
 
 pytest.importorskip("yourdfpy")
 
-from hybrid.errors import SceneError  # noqa: E402
-from hybrid.world import load_robot, load_scene  # noqa: E402
-from hybrid.world import urdf as U  # noqa: E402
+from hybrid.errors import SceneError
+from hybrid.world import load_robot, load_scene
+from hybrid.world import urdf as U
 
 ROOT = Path(__file__).resolve().parents[2]
 HAVE_ERD = U._package_dir("example-robot-data") is not None
@@ -79,8 +79,8 @@ def test_planar_lift_base_is_the_default_robots(tmp_path):
     r = load_scene(_scene(tmp_path, "{urdf: arm.urdf, gripper: hand, base: {planar-lift: [0.5, 0.0, 0.3, 0.8]}}")).robot
     assert [j.type for j in r.joints[:2]] == ["planar", "prismatic"] and r.joints[2].parent == "lift"
     assert r.home()[:4].tolist() == [0.5, 0.0, 0.3, 0.8]
-    from hybrid.motion.phases import lift_column
     from hybrid.komo.kin import Chain
+    from hybrid.motion.phases import lift_column
 
     assert lift_column(Chain.from_robot(r)) == 3  # level 3's lift-traverse-lower applies
 
@@ -115,8 +115,8 @@ def test_mesh_link_is_a_convex_hull_in_its_bounding_box(tmp_path):
     assert np.all(np.abs(sh.vertices) <= np.asarray(sh.size) / 2 + 1e-9)
     # the hull in the link frame is the mesh's hull moved by the collision origin
     V = sh.vertices @ sh.origin.R.T + sh.origin.t
-    np.testing.assert_allclose(V.min(axis=0), np.array(m.bounds[0]) + [0, 0, 0.1], atol=1e-9)
-    np.testing.assert_allclose(V.max(axis=0), np.array(m.bounds[1]) + [0, 0, 0.1], atol=1e-9)
+    np.testing.assert_allclose(V.min(axis=0), np.array(m.bounds[0]) + [0, 0, 0.1], atol=1e-7)
+    np.testing.assert_allclose(V.max(axis=0), np.array(m.bounds[1]) + [0, 0, 0.1], atol=1e-7)
     # fcl distance of the hull to a ball: exact, and through the hull's diagonal (the L's notch is filled)
     import fcl
 
@@ -128,6 +128,12 @@ def test_mesh_link_is_a_convex_hull_in_its_bounding_box(tmp_path):
     assert d == pytest.approx(0.3 - 0.1 - 0.01, abs=1e-6)
     notch = fcl.CollisionObject(fcl.Sphere(0.005), fcl.Transform(np.eye(3), np.array([0.02, 0.03, 0.1])))
     assert pair_distance(hull, notch)[0] < 0  # inside the hull though outside the L
+    # exported and drawn as the hull (hybrid.world.meshes), at the shape's origin
+    from hybrid.world.meshes import to_trimesh
+
+    tm = to_trimesh(sh)
+    assert tm.volume == pytest.approx(m.convex_hull.volume, rel=1e-6)  # (the STL stores float32)
+    np.testing.assert_allclose(tm.bounds, np.array(m.bounds) + [0, 0, 0.1], atol=1e-7)
 
 
 # ----------------------------------------------------------------------------- bad input
