@@ -4,6 +4,12 @@ A :class:`Solution` is plain data so the CLI, the API and the validator agree on
 one shape. ``feasible`` is True only when every level that was run is feasible
 by its strict per-constraint tolerances; an infeasible result is reported as
 such, never as a solution.
+
+Schema 2 writes motion as arrays: joint names once, q as T x n numbers, and each
+object's pose only on the rows where it changes (:func:`object_tracks`). Why: a
+dict of named poses per path slice (schema 1) made a 20-object tower's report
+17.7 MB, almost all of it objects standing still and robot links that forward
+kinematics of q gives anyway. ``detail=True`` adds the per-slice poses back.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ from hybrid import __version__
 from hybrid.io import to_jsonable
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, LevelResult, PathResult
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 LEVELS = ("end", "keyframes", "path")
 
 
@@ -40,6 +46,73 @@ def _level_json(r: LevelResult | None) -> dict[str, Any] | None:
 
 def _poses_json(poses: dict[str, np.ndarray]) -> dict[str, list[float]]:
     return {k: [float(v) for v in np.asarray(p).ravel()] for k, p in sorted(poses.items())}
+
+
+def object_tracks(slices: list[dict[str, np.ndarray]]) -> dict[str, Any]:
+    """Per-slice poses -> the objects' poses where they change, losslessly.
+
+    ``names`` (every object, sorted), ``start`` (their poses in row 0, in that order)
+    and ``moves``: one entry per run of consecutive rows on which an object's pose
+    differs from the row before, ``{"object", "rows": [first, last], "poses"}``. An
+    object is at its last listed pose until its next move: the held object and the
+    place that ends its carry. ``robot/<frame>`` entries are left out (forward
+    kinematics of q gives them)."""
+    if not slices:
+        return {"names": [], "start": [], "moves": []}
+    names = sorted(k for k in slices[0] if not k.startswith("robot/"))
+    if not names:
+        return {"names": [], "start": [], "moves": []}
+    P = np.array([[np.asarray(d[n], float).ravel() for n in names] for d in slices])  # (T, O, 7)
+    changed = np.any(P[1:] != P[:-1], axis=2)  # (T-1, O): row t+1 differs from row t
+    moves: list[dict[str, Any]] = []
+    for i in np.flatnonzero(changed.any(axis=0)):
+        rows = np.flatnonzero(changed[:, i]) + 1
+        for run in np.split(rows, np.flatnonzero(np.diff(rows) > 1) + 1):
+            a, b = int(run[0]), int(run[-1])
+            moves.append({"object": names[i], "rows": [a, b], "poses": P[a:b + 1, i].tolist()})
+    moves.sort(key=lambda m: (m["rows"][0], m["object"]))
+    return {"names": names, "start": P[0].tolist(), "moves": moves}
+
+
+def _column_names(p: PathResult, n: int) -> list[str]:
+    """One name per column of q: the backend's ``dof_names``, else its joint names when
+    they are one per column, else ``q0`` ... (a backend that names nothing)."""
+    for names in (getattr(p, "dof_names", None), getattr(p, "joint_names", None)):
+        if names and len(names) == n:
+            return [str(v) for v in names]
+    return [f"q{i}" for i in range(n)]
+
+
+def _rows(a: Any) -> list | None:
+    return None if a is None else np.asarray(a, float).tolist()
+
+
+def _keyframes_json(kf: KeyframesResult, detail: bool) -> dict[str, Any]:
+    doc: dict[str, Any] = {"q": np.asarray(kf.q).tolist(), "objects": object_tracks(kf.poses)}
+    if detail:
+        doc["poses"] = [_poses_json(p) for p in kf.poses]
+    return doc
+
+
+def _path_json(p: PathResult, detail: bool) -> dict[str, Any]:
+    q = np.asarray(p.q, float)
+    n = q.shape[1] if q.ndim == 2 else 0
+    doc: dict[str, Any] = {
+        "joint_names": _column_names(p, n),
+        "robot_dofs": [int(c) for c in (getattr(p, "robot_dofs", None) or [])],
+        "q": q.tolist(),
+        "t": _rows(getattr(p, "times", None)),
+        "qd": _rows(getattr(p, "velocities", None)),
+        "qdd": _rows(getattr(p, "accelerations", None)),
+        "steps_per_phase": int(p.steps_per_phase),
+        "phase_steps": [int(v) for v in p.phase_steps],
+        "held": list(p.held),
+        "phases": list(p.phases),
+        "objects": object_tracks(p.poses),
+    }
+    if detail:
+        doc["poses"] = [_poses_json(s) for s in p.poses]
+    return doc
 
 
 @dataclass
@@ -68,7 +141,9 @@ class Solution:
     def objective(self) -> float | None:
         return None if self.end is None else float(self.end.score)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self, detail: bool = False) -> dict[str, Any]:
+        """The report (docs/report.md). ``detail`` adds every object's and robot link's
+        pose per keyframe and path slice (``poses``), several MB for a large tower."""
         end = self.end
         doc: dict[str, Any] = {
             "schema": SCHEMA_VERSION,
@@ -84,19 +159,8 @@ class Solution:
             },
             "levels_run": list(self.levels_run),
             "final_poses": {} if end is None else _poses_json(end.poses),
-            "keyframes": None if self.keyframes is None else {
-                "q": np.asarray(self.keyframes.q).tolist(),
-                "poses": [_poses_json(p) for p in self.keyframes.poses],
-            },
-            "path": None if self.path is None else {
-                "q": np.asarray(self.path.q).tolist(),
-                "joint_names": list(self.path.joint_names),
-                "steps_per_phase": int(self.path.steps_per_phase),
-                "phase_steps": [int(v) for v in self.path.phase_steps],
-                "held": list(self.path.held),
-                "phases": list(self.path.phases),
-                "poses": [_poses_json(p) for p in self.path.poses],
-            },
+            "keyframes": None if self.keyframes is None else _keyframes_json(self.keyframes, detail),
+            "path": None if self.path is None else _path_json(self.path, detail),
             "search": dict(self.search),
             "tried": list(self.tried),
             "stop_reason": self.stop_reason,

@@ -352,7 +352,7 @@ def validate(domain: str | Path, problem: str | Path, report: str | Path | Mappi
              tol: float = 1e-3) -> ValidationReport:
     """Check a report against its inputs. ``valid`` is False with reasons when anything fails."""
     from hybrid.symbolic.reader import read_problem
-    from hybrid.validation_schema import check_names, check_report
+    from hybrid.validation_schema import check_names, check_report, path_poses
 
     src = None if isinstance(report, Mapping) else report
     doc = load_report(report) if not isinstance(report, Mapping) else dict(report)
@@ -390,20 +390,20 @@ def validate(domain: str | Path, problem: str | Path, report: str | Path | Mappi
             out.checks["final"] = info
             out.reasons += [f"final configuration: {m}" for m in r]
             out.reasons += _moved_without_action(sc, final, doc["plan"])
-        path = doc.get("path") or {}
-        if path.get("poses") and path.get("q") is not None:
+        poses = path_poses(rep, "path", file=src)
+        if poses and rep.path.q:
             from hybrid.validation_robot import check_robot_path
 
-            r, info = check_robot_path(sc, np.asarray(path["q"], float), path["poses"],
-                                       held=path.get("held"), resolution=resolution)
+            r, info = check_robot_path(sc, np.asarray(rep.path.q, float), poses,
+                                       held=rep.path.held, resolution=resolution)
             out.checks["path"] = info
             out.reasons += r
-        elif path.get("poses"):
-            r, info = check_path(sc, path["poses"], resolution=resolution)
+        elif poses:
+            r, info = check_path(sc, poses, resolution=resolution)
             out.checks["path"] = info
             out.reasons += r
-        if path.get("poses"):
-            last = path["poses"][-1]
+        if poses:
+            last = poses[-1]
             dev = max((float(np.abs(np.asarray(last[k])[:3] - np.asarray(v)[:3]).max())
                        for k, v in final.items() if k in last), default=0.0)
             out.checks["path_end_vs_final_m"] = dev

@@ -75,7 +75,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-objects", type=int, metavar="N",
                    help="refuse problems with more objects, before parsing (default 1000, "
                         "or $HYBRID_MAX_OBJECTS)")
-    p.add_argument("--json", metavar="OUT", help="write the JSON report here")
+    p.add_argument("--json", metavar="OUT", help="write the JSON report here (docs/report.md)")
+    p.add_argument("--report-detail", action="store_true",
+                   help="the report also lists every object's and robot link's pose per keyframe "
+                        "and path slice (several MB for a large tower; default: only where an "
+                        "object moves)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--rerun", metavar="OUT.rrd", help="write a rerun recording")
     g.add_argument("--rerun-spawn", action="store_true", help="stream to a spawned rerun viewer")
@@ -182,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
         elif cut == "time-limit":
             print("hybrid plan: the time limit ran out before planning started", file=sys.stderr)
         solution.command = ["hybrid", *sys.argv[1:]] if sys.argv and "hybrid" in sys.argv[0] else []
-        doc, failed = _write_outputs(solution, problem, logger, files)
+        doc, failed = _write_outputs(solution, problem, logger, files, detail=args.report_detail)
         print(summary(doc))
         if failed:
             for opt, where, why in failed:
@@ -239,14 +243,14 @@ def _empty_solution(args: argparse.Namespace, reason: str, stage: str):  # type:
     return sol
 
 
-def _write_outputs(solution, problem, logger, files):  # type: ignore[no-untyped-def]
+def _write_outputs(solution, problem, logger, files, detail=False):  # type: ignore[no-untyped-def]
     """Recording, report, picture -> (the report, failures). Each failure is
     collected (option, path, why), so one output that cannot be written does not
     stop the others."""
     from hybrid.io import atomic_write_json
 
     failed: list[tuple[str, Path, str]] = []
-    doc = solution.to_json()
+    doc = solution.to_json(detail=detail)
     if (problem is not None and not problem.geometric and doc["feasible"]
             and solution.stop_reason != "interrupted"):
         doc["validation"] = _validate_plain(problem.task, solution.skeleton)
@@ -254,7 +258,7 @@ def _write_outputs(solution, problem, logger, files):  # type: ignore[no-untyped
             doc["feasible"] = False
     if logger is not None:
         try:
-            logger.log_solution(solution, _path_violations(doc, problem) if problem is not None else [])
+            logger.log_solution(solution, _path_violations(solution, problem) if problem is not None else [])
             logger.close()
         except OSError as exc:
             failed.append(("--rerun", files.get("--rerun"), exc.strerror or str(exc)))
@@ -273,17 +277,19 @@ def _write_outputs(solution, problem, logger, files):  # type: ignore[no-untyped
     return doc, failed
 
 
-def _path_violations(doc: dict, problem) -> list[tuple[int, str]]:
+def _path_violations(solution, problem) -> list[tuple[int, str]]:  # type: ignore[no-untyped-def]
     """The validator's first violations along the path (for the recording): where a
     path that is shown should not be trusted."""
     import re
 
-    path = doc.get("path") or {}
-    if problem.scene is None or not path.get("q"):
+    import numpy as np
+
+    path = solution.path
+    if problem.scene is None or path is None or not len(path.q) or not path.poses:
         return []
     from hybrid.validation_robot import check_robot_path
 
-    reasons, _ = check_robot_path(problem.scene, path["q"], path["poses"], held=path.get("held"))
+    reasons, _ = check_robot_path(problem.scene, np.asarray(path.q, float), path.poses, held=path.held)
     out = []
     for r in reasons:
         m = re.match(r"path step ([0-9.]+)", r)

@@ -54,11 +54,20 @@ REFUSED = {
     "pose as a string": lambda d: _set(d, ["final_poses", _first_object(d)], "0 0 0 1 0 0 0"),
     "final_poses as a list": lambda d: _set(d, ["final_poses"], list(d["final_poses"].values())),
     "pose as a dict": lambda d: _set(d, ["final_poses", _first_object(d)], {"x": 0}),
-    "NaN in a path pose": lambda d: d["path"]["poses"][3].__setitem__(_first_object(d), [math.nan] * 7),
+    "NaN in a path pose": lambda d: d["path"]["objects"]["moves"][0]["poses"].__setitem__(0, [math.nan] * 7),
+    "a move past the path's end": lambda d: _set(d["path"]["objects"]["moves"][0], ["rows"],
+                                                 [1, len(d["path"]["q"])]),
+    "a move of an unlisted object": lambda d: _set(d["path"]["objects"]["moves"][0], ["object"], "ghost"),
+    "fewer start poses than names": lambda d: d["path"]["objects"]["start"].pop(),
+    "held shorter than q": lambda d: d["path"]["held"].pop(),
+    "a joint name missing": lambda d: d["path"]["joint_names"].pop(),
+    "time stamps decreasing": lambda d: _set(d["path"], ["t"], d["path"]["t"][::-1]),
+    "schema 3": lambda d: _set(d, ["schema"], 3),
     "NaN in max_eq": lambda d: _set(d, ["levels", "path", "max_eq"], math.nan),
     "path deleted": lambda d: _set(d, ["path"], _DELETE),
     "path null": lambda d: _set(d, ["path"], None),
-    "path empty": lambda d: _set(d, ["path"], {"q": [], "steps_per_phase": 20, "poses": []}),
+    "path empty": lambda d: _set(d, ["path"], {**d["path"], "q": [], "held": [], "t": None, "qd": None,
+                                               "qdd": None, "phase_steps": []}),
     "levels deleted": lambda d: _set(d, ["levels"], _DELETE),
     "feasible deleted": lambda d: _set(d, ["feasible"], _DELETE),
     "schema deleted": lambda d: _set(d, ["schema"], _DELETE),
@@ -106,12 +115,27 @@ def test_a_resting_object_that_jumps_for_one_slice_is_invalid(report):
     held = doc["path"]["held"]
     t = next(i for i in range(1, len(held) - 1) if held[i] is None and held[i - 1] is None and held[i + 1] is None)
     name = next(n for n in sorted(doc["final_poses"]) if n not in {h for h in held if h})
-    name = name if name else _first_object(doc)
-    p = list(doc["path"]["poses"][t][name])
+    objs = doc["path"]["objects"]
+    p = list(objs["start"][objs["names"].index(name)])
     p[0] += 0.5
-    doc["path"]["poses"][t][name] = p
+    # one row away, the next row back where it stood
+    objs["moves"] += [{"object": name, "rows": [t, t + 1], "poses": [p, objs["start"][objs["names"].index(name)]]}]
+    objs["moves"].sort(key=lambda m: m["rows"][0])
     res = validate(DOMAIN, PROBLEM, doc)
     assert not res.valid and any(f"{name} moves 500.0 mm while not held" in r for r in res.reasons), res.reasons
+
+
+def test_detail_poses_that_disagree_with_the_moves_are_refused(report):
+    """``--report-detail`` poses are a second copy of the objects' poses: a tampered
+    copy must not pass because the validator reads the other one."""
+    problem = hybrid.load(DOMAIN, PROBLEM, scene=SCENE)
+    doc = hybrid.plan(problem, seed=0, levels="path").to_json(detail=True)
+    doc["inputs"]["scene"] = str(SCENE)
+    assert validate(DOMAIN, PROBLEM, doc).valid
+    name = doc["path"]["held"][next(i for i, h in enumerate(doc["path"]["held"]) if h)]
+    doc["path"]["poses"][-1][name][2] += 0.3
+    with pytest.raises(InputError, match="path.poses"):
+        validate(DOMAIN, PROBLEM, doc)
 
 
 def test_the_cli_exits_2_on_a_tampered_report(report, tmp_path):
