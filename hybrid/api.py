@@ -218,7 +218,7 @@ def plan(problem: Problem, search: str | None = None,
         "objective": problem.objective_name, "objective_options": problem.objective_options,
         "search": name, "search_options": strategy.options_dict(),
         "levels": levels, "time_limit": time_limit, "top_k": top_k,
-        "max_evaluations": max_evaluations,
+        "max_evaluations": max_evaluations, "patience": patience or None,
     }
     sol.time_s = time.perf_counter() - t0
     return sol

@@ -24,3 +24,31 @@ def test_unknown_benchmark_is_exit_2():
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
+
+
+def test_the_summary_of_plain_pddl_gives_length_and_cost(capsys):
+    assert main(["plan", "pddl/blocksworld/domain.pddl", "pddl/blocksworld/blocks-4.pddl", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    n = out.count("\n    ") + out.count("\n   1")  # numbered plan lines
+    assert n and "plan length 8, cost 8" in out
+    assert "objective" not in out and "reward" not in out
+
+
+def test_the_summary_of_a_geometric_run_names_the_objective_and_why_search_stopped(capsys):
+    import re
+
+    from hybrid.cli.plan import summary
+
+    assert main(["plan", "pddl/tower/domain.pddl", "pddl/tower/tower-6-s0.pddl", "--scene",
+                 "geometry/tower-6-s0.yaml", "--levels", "end", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    m = re.search(r"objective tower: (\S+) = reward (\S+) - f (\S+) - action cost (\S+)", out)
+    assert m, out
+    value, r, f, ac = map(float, m.groups())
+    assert abs(r - f - ac - value) < 1e-3
+    assert "terms: center" in out
+    assert "stopped: iterations: the default 100 rollouts without a time limit" in out
+    doc = {"plan": [], "objective": None, "levels": {}, "time_s": 1.0, "feasible": False,
+           "inputs": {"patience": 10.0, "scene": "s.yaml"},
+           "search": {"strategy": "mcts", "stop_reason": "stagnated", "options": {}}}
+    assert "stagnated: no better end state for 10 s (--patience S" in summary(doc)

@@ -327,26 +327,92 @@ class _named:
         self.inner(event)
 
 
+def _num(v: float) -> str:
+    return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.6g}"
+
+
+def _objective_lines(doc: dict) -> list[str]:
+    """What the plan achieves, in the user's terms: for plain PDDL its length and
+    cost (the search's score, -cost, meant nothing to a user); for a geometric
+    objective its name, value, and terms, with the value's decomposition where the
+    terms add up to it (the tower: reward r - f - action cost)."""
+    plan = doc.get("plan") or []
+    terms = doc.get("objective_terms") or {}
+    inputs = doc.get("inputs") or {}
+    if doc.get("objective") is None:
+        return []
+    if inputs.get("scene") is None:  # plain PDDL: the score is -cost
+        cost = terms.get("plan_cost", -doc["objective"])
+        return [f"plan length {len(plan)}, cost {_num(float(cost))}"]
+    name = inputs.get("objective") or "objective"
+    value = float(doc["objective"])
+    line = f"objective {name}: {value:.4f}"
+    r, f, ac = doc.get("reward"), terms.get("f"), terms.get("action_cost")
+    shown = set()
+    if r is not None and f is not None and abs(r - f - (ac or 0.0) - value) <= 1e-6 * max(1.0, abs(value)):
+        line += f" = reward {r:.4f} - f {_num(f)}" + (f" - action cost {_num(ac)}" if ac else "")
+        shown = {"f", "action_cost"}
+    elif r is not None:
+        line += f"  (reward {r:.4f})"
+    lines = [line]
+    rest = {k: v for k, v in terms.items() if k not in shown}
+    if rest:
+        lines.append("  terms: " + ", ".join(f"{k} {_num(float(v))}" for k, v in rest.items()))
+    return lines
+
+
+def _stop_words(doc: dict) -> str:
+    """Why search stopped, in words a user can act on."""
+    s = doc.get("search") or {}
+    reason = s.get("stop_reason")
+    inputs = doc.get("inputs") or {}
+    opts = s.get("options") or {}
+    if reason == "iterations":
+        n = s.get("iterations")
+        if opts.get("rollouts") == "auto":
+            return (f"iterations: the default {n} rollouts without a time limit "
+                    "(--time-limit S searches until it; --search-opt rollouts=N)")
+        return f"iterations: {n} as asked"
+    if reason == "stagnated":
+        pat = inputs.get("patience")
+        return ("stagnated: no better end state for "
+                + (f"{pat:g} s" if isinstance(pat, (int, float)) else "a while")
+                + " (--patience S; 0 searches for the whole share)")
+    if reason == "time-limit":
+        lim = s.get("plan_time_limit", inputs.get("time_limit"))
+        return "time-limit" + (f": search's share of {lim:.3g} s" if isinstance(lim, (int, float)) else "")
+    if reason == "max-evaluations":
+        return f"max-evaluations: {inputs.get('max_evaluations')} level-1 evaluations (--max-evaluations N)"
+    if reason == "exhausted":
+        return "exhausted: every action sequence was searched"
+    if reason == "goal-found":
+        return "goal-found"
+    return str(reason)
+
+
 def summary(doc: dict) -> str:
     lines = []
     plan = doc.get("plan") or []
     lines.append(f"plan ({len(plan)} actions):")
     lines += [f"  {i + 1:3d}. {a}" for i, a in enumerate(plan)]
-    if doc.get("objective") is not None:
-        lines.append(f"objective: {doc['objective']:.4f}"
-                     + (f"  (reward {doc['reward']:.4f})" if doc.get("reward") is not None else ""))
+    lines += _objective_lines(doc)
+    geometric = (doc.get("inputs") or {}).get("scene") is not None
     for lv in ("end", "keyframes", "path"):
         r = doc["levels"].get(lv)
-        if r is None:
+        if r is None or not geometric:  # plain PDDL's "end state" is the plan's cost, said above
             continue
         flag = "feasible" if r["feasible"] else "INFEASIBLE"
         lines.append(f"{lv:>10}: {flag:10}  cost {r['cost']:.4g}  max|eq| {r['max_eq']:.2e}  "
                      f"max ineq {r['max_ineq']:.2e}  {r['time_s']:.3f} s"
                      + (f"  ({r['status']})" if r.get("status") and not r["feasible"] else ""))
+    path = doc.get("path") or {}
+    if path.get("t"):
+        lines.append(f"{'motion':>10}: {len(path['q'])} slices, {path['t'][-1]:.1f} s at the joints' "
+                     "velocity and acceleration limits")
     s = doc.get("search", {})
     lines.append(f"search: {s.get('strategy')}  evaluated {s.get('evaluated')}  "
-                 f"expanded {s.get('expanded')}  stop: {s.get('stop_reason')}  "
-                 f"total {doc['time_s']:.2f} s")
+                 f"expanded {s.get('expanded')}  total {doc['time_s']:.2f} s")
+    lines.append(f"  stopped: {_stop_words(doc)}")
     why = s.get("no_plan_reason") or (
         "the search space is exhausted: no plan reaches the goal"
         if not plan and s.get("stop_reason") == "exhausted" else None)

@@ -54,7 +54,7 @@ from hybrid.search.core import (
     SearchResult,
 )
 from hybrid.search.events import Finished, NewBest
-from hybrid.search.mcts import MCTSOptions, _Run
+from hybrid.search.mcts import MCTSOptions, _Run, resolve_rollouts
 from hybrid.search.strategy import Strategy
 
 TIME_SHARE = 0.95  # of the search's time limit given to the trees' rounds
@@ -277,14 +277,15 @@ class ParallelMCTS(Strategy):
         t0 = time.perf_counter()
         k = o.workers
         lim = problem.limits
-        if o.rollouts is None and lim.time_limit is None and lim.max_evaluations is None:
+        rollouts = resolve_rollouts(o.rollouts, lim)
+        if rollouts is None and lim.time_limit is None and lim.max_evaluations is None:
             raise InputError("mcts-parallel with rollouts=none needs a time limit or "
                              "max_evaluations", field="rollouts")
         # rounds end a little early: merging, pipes and worker exit need their moment
         deadline = math.inf if lim.time_limit is None else t0 + TIME_SHARE * lim.time_limit
         base = MCTSOptions(**{f: getattr(o, f) for f in MCTSOptions.__dataclass_fields__})
         budgets: list[int | None] = (
-            [None] * k if o.rollouts is None else list(split_budget(o.rollouts, k)))
+            [None] * k if rollouts is None else list(split_budget(rollouts, k)))
         per_tree_opts = [replace(base, rollouts=b) for b in budgets]
         max_ev = None if lim.max_evaluations is None else max(1, -(-lim.max_evaluations // k))
         limits = [replace(lim, seed=s, max_evaluations=max_ev) for s in tree_seeds(lim.seed, k)]

@@ -25,6 +25,15 @@ objects (instance seeds 200-207), better on 7 and tied on one; on the 12
 instances of 3-6 objects of ``hybrid bench lgp``, the optimum on 12 against 11.
 ``backup=mean c=1.4`` gives the paper's variant (the bench's paper part runs it).
 
+How long it runs: ``rollouts=auto`` (the default) searches until the time limit
+when there is one (and stops earlier only for a reason the report names: the
+evaluation limit, the search's patience, an exhausted space), and runs
+:data:`DEFAULT_ROLLOUTS` iterations without one. Why not a fixed 100 always: with
+``--time-limit 60`` it stopped after 100 iterations, leaving most of the budget
+unused without a word; why not unbounded without a time limit: a plain ``hybrid
+plan`` (the README's first command) would then run to the 2000 evaluations the API
+allows a geometric search, several times longer for the same 6-object tower.
+
 Values are normalized to [0, 1] by the running min and max of the feasible
 scores seen (affine, so means stay exact as the range grows); infeasible
 rollouts count 0. Memory is bounded by ``node_cap``: at the cap the tree stops
@@ -36,8 +45,8 @@ enumerated exactly once and the search stops with reason ``exhausted``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
 
 from hybrid.errors import InputError
 from hybrid.search.core import (
@@ -53,10 +62,22 @@ from hybrid.search.events import Expanded
 from hybrid.search.strategy import Strategy
 
 
+DEFAULT_ROLLOUTS = 100  # what rollouts=auto means without a time limit
+
+
+def resolve_rollouts(rollouts: int | str | None, limits: Any) -> int | None:
+    """The iteration budget ``rollouts`` stands for under ``limits`` (None: until
+    the time or evaluation limit)."""
+    if rollouts == "auto":
+        return None if limits.time_limit is not None else DEFAULT_ROLLOUTS
+    return rollouts  # type: ignore[return-value]
+
+
 @dataclass
 class MCTSOptions:
-    rollouts: int | None = field(default=100, metadata={
-        "help": "iterations (one rollout each); none: until the time/evaluation limit"})
+    rollouts: int | Literal["auto"] | None = field(default="auto", metadata={
+        "help": "iterations (one rollout each); auto: until the time limit, or "
+                f"{DEFAULT_ROLLOUTS} without one; none: until the time/evaluation limit"})
     c: float = field(default=0.3, metadata={"help": "UCT exploration constant (the paper's UCT: 1.4)"})
     max_depth: int | None = field(default=None, metadata={
         "help": "rollout depth limit (default: the problem's max depth)"})
@@ -73,7 +94,7 @@ class MCTSOptions:
                 "last stop (last, the paper's), or every stop (all); value: the best"})
 
     def __post_init__(self) -> None:
-        if self.rollouts is not None and self.rollouts < 1:
+        if isinstance(self.rollouts, int) and self.rollouts < 1:
             raise InputError(f"rollouts must be >= 1, got {self.rollouts}", field="rollouts")
         if self.c < 0:
             raise InputError(f"c must be >= 0, got {self.c}", field="c")
@@ -104,11 +125,12 @@ class MCTS(Strategy):
     def search(self, problem: SearchProblem) -> SearchResult:
         o: MCTSOptions = self.options
         lim = problem.limits
-        if o.rollouts is None and lim.time_limit is None and lim.max_evaluations is None:
+        rollouts = resolve_rollouts(o.rollouts, lim)
+        if rollouts is None and lim.time_limit is None and lim.max_evaluations is None:
             raise InputError("mcts with rollouts=none needs a time limit or max_evaluations",
                              field="rollouts")
         ctx = SearchContext(problem, self.name, o.max_depth)
-        run = _Run(ctx, o)
+        run = _Run(ctx, replace(o, rollouts=rollouts))
         return ctx.result(run.loop(), self.options_dict())
 
 

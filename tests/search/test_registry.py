@@ -133,7 +133,8 @@ def test_bool_option_rejects_garbage_and_describe_lists_all():
         make_strategy("best-first", ["greedy=maybe"])
     lines = describe_options(MCTSOptions)
     assert len(lines) == len(MCTSOptions.__dataclass_fields__)
-    assert any(line.startswith("rollouts (an integer or none, default 100)") for line in lines)
+    assert any(line.startswith("rollouts (an integer or one of 'auto' or none, default 'auto')")
+               for line in lines)
 
 
 def test_limits_are_checked():

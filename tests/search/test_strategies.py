@@ -275,6 +275,23 @@ def test_mcts_unlimited_rollouts_need_a_budget():
     assert res.stop_reason == "max-evaluations" and res.iterations > 100
 
 
+def test_mcts_by_default_searches_until_the_time_limit_and_100_rollouts_without_one():
+    """The default (rollouts=auto): a time limit is used up (it used to stop after 100
+    iterations, most of a 60 s budget unused); without one, 100 iterations as before."""
+    task = TreeTask(4, 8)
+    strat = make_strategy("mcts")
+    res = strat.search(SearchProblem(task, ScoreBackend(weight_score(4, 8))))
+    assert res.stop_reason == "iterations" and res.iterations == 100
+    t0 = time.perf_counter()
+    res = strat.search(SearchProblem(task, ScoreBackend(weight_score(4, 8)), Limits(time_limit=0.5)))
+    assert res.stop_reason == "time-limit" and res.iterations > 100
+    assert 0.45 < time.perf_counter() - t0 < 1.5
+    assert res.options["rollouts"] == "auto"
+    res = make_strategy("mcts", ["rollouts=50"]).search(
+        SearchProblem(task, ScoreBackend(weight_score(4, 8)), Limits(time_limit=5)))
+    assert res.stop_reason == "iterations" and res.iterations == 50  # explicit rollouts still win
+
+
 def test_patience_stops_a_search_whose_best_no_longer_improves():
     """best-first on the 12-object tower keeps finding nothing better after its first
     seconds; with patience 1 s it stops long before its 19 s share, saying why."""
