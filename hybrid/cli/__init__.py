@@ -20,8 +20,10 @@ from hybrid.errors import EXIT_INPUT, EXIT_INTERRUPTED, HybridError
 COMMANDS = ("check", "plan", "validate", "generate", "bench", "sweep")
 
 EPILOG = """examples:
-  hybrid check pddl/tower/domain.pddl pddl/tower/tower-12.pddl --scene geometry/tower-12.yaml
-  hybrid plan pddl/tower/domain.pddl pddl/tower/tower-12.pddl --scene geometry/tower-12.yaml --json out/report.json
+  hybrid check pddl/tower/domain.pddl pddl/tower/tower-12-s0.pddl --scene geometry/tower-12-s0.yaml
+  hybrid plan pddl/tower/domain.pddl pddl/tower/tower-6-s0.pddl --scene geometry/tower-6-s0.yaml \\
+      --json out/report.json --png out/tower-6.png
+  hybrid validate pddl/tower/domain.pddl pddl/tower/tower-6-s0.pddl out/report.json
   hybrid generate tower --objects 12 --seed 0 --out out/
   hybrid bench symbolic --json out/symbolic.json
 """

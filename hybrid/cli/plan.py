@@ -30,7 +30,7 @@ from pathlib import Path
 
 EXAMPLES = """examples:
   hybrid plan pddl/tower/domain.pddl pddl/tower/tower-12-s0.pddl \\
-      --scene geometry/tower-12-s0.yaml --json out/report.json --rerun out/tower.rrd
+      --scene geometry/tower-12-s0.yaml --time-limit 30 --json out/report.json --rerun out/tower.rrd
   hybrid plan pddl/tower/domain.pddl pddl/tower/tower-6-s0.pddl --scene geometry/tower-6-s0.yaml \\
       --search beam --search-opt width=8 --levels keyframes
   hybrid plan pddl/blocksworld/domain.pddl pddl/blocksworld/blocks-4.pddl   # plain PDDL
@@ -380,7 +380,8 @@ def _stop_words(doc: dict) -> str:
                 + " (--patience S; 0 searches for the whole share)")
     if reason == "time-limit":
         lim = s.get("plan_time_limit", inputs.get("time_limit"))
-        return "time-limit" + (f": search's share of {lim:.3g} s" if isinstance(lim, (int, float)) else "")
+        return "time-limit" + (f" (planning had {lim:.3g} s; search gets 60% when levels 2/3 follow)"
+                               if isinstance(lim, (int, float)) else "")
     if reason == "max-evaluations":
         return f"max-evaluations: {inputs.get('max_evaluations')} level-1 evaluations (--max-evaluations N)"
     if reason == "exhausted":
