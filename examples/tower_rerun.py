@@ -15,7 +15,7 @@ from pathlib import Path
 
 import hybrid
 from hybrid.io import atomic_write_json
-from hybrid.viz.rerun_log import ObservedBackend, RerunLogger
+from hybrid.viz.rerun_log import ObservedBackend, RerunLogger, run_ids
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -32,7 +32,8 @@ def main(argv: list[str] | None = None) -> dict:
 
     problem = hybrid.load(ROOT / "pddl/tower/domain.pddl", ROOT / "pddl/tower/tower-6-s0.pddl",
                           scene=ROOT / "geometry/tower-6-s0.yaml")
-    logger = RerunLogger(out / "tower.rrd", recording_id=f"tower-6-seed{args.seed}")
+    app, rec = run_ids("tower-6-s0", args.seed)  # names the problem; unique per run
+    logger = RerunLogger(out / "tower.rrd", application_id=app, recording_id=rec)
     logger.log_scene(problem.scene)
     backend = ObservedBackend(problem.backend(), logger, problem.task)  # sees every end state
     solution = hybrid.plan(problem, search="mcts", search_options=[f"rollouts={args.rollouts}"],

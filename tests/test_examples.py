@@ -25,7 +25,8 @@ def test_tower_rerun(tmp_path):
     ents = read_back(tmp_path / "tower.rrd")
     assert "path" in ents["/world/objects/c1"] and "keyframe" in ents["/world/objects/c1"]
     assert "search" in ents["/search/best"]
-    assert "solver" in ents["/solver/path/sos"] and "solver" in ents["/solver/keyframes/max_eq"]
+    assert "solver" in ents["/solver/path/candidate1/sos"]
+    assert "solver" in ents["/solver/keyframes/candidate1/max_eq"]
     assert "path" in ents["/world/robot/gripper"]  # the robot moves along the path
     assert any(e.startswith("/world/robot/") and e.endswith("/geom") for e in ents)
 
@@ -47,3 +48,32 @@ def test_custom_search():
 def test_blocksworld_api_and_up():
     plan, up_len = _load("blocksworld").main()
     assert plan and up_len == len(plan)
+
+
+def test_read_recording_prints_the_candidates(tmp_path, capsys):
+    """The example reads a small recording back (rerun.chunk.RrdReader) and lists every
+    level-1 candidate and levels 2/3's verdicts, as the run's events had them."""
+    import hybrid
+    from hybrid.cli.plan import _named
+    from hybrid.viz.rerun_log import ObservedBackend, RerunLogger, run_ids
+
+    problem = hybrid.load(ROOT / "pddl/tower/domain.pddl", ROOT / "pddl/tower/tower-3.pddl",
+                          scene=ROOT / "geometry/tower-3.yaml")
+    app, rec = run_ids("tower-3", 0)
+    logger = RerunLogger(tmp_path / "t3.rrd", application_id=app, recording_id=rec)
+    logger.log_scene(problem.scene)
+    events = []
+    backend = ObservedBackend(problem.backend(), logger, problem.task)
+    sol = hybrid.plan(problem, seed=0, backend=backend,
+                      observers=[_named(logger, problem.task), events.append])
+    logger.log_solution(sol)
+    logger.close()
+    out = _load("read_recording").main([str(tmp_path / "t3.rrd")])
+    printed = capsys.readouterr().out
+    assert out["application_id"] == "hybrid tower-3" and out["recording_id"] == rec
+    assert len(out["candidates"]) == sol.search["backend"]["end_state_calls"] > 3
+    assert [s for s, _, _ in out["candidates"]] == list(range(1, len(out["candidates"]) + 1))
+    refined = [e for e in events if getattr(e, "kind", None) == "refined"]
+    assert len(out["refined"]) == len(refined) == len(sol.tried) >= 1
+    assert out["refined"][-1][2].startswith(f"candidate {len(sol.tried)} ")
+    assert sol.plan[0] in printed and "levels 2/3 tried" in printed

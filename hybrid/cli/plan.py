@@ -217,9 +217,10 @@ def _observers(args: argparse.Namespace, problem, rerun_path):  # type: ignore[n
     observers: list = []
     logger = backend = None
     if rerun_path is not None or args.rerun_spawn:
-        from hybrid.viz.rerun_log import ObservedBackend, RerunLogger
+        from hybrid.viz.rerun_log import ObservedBackend, RerunLogger, run_ids
 
-        logger = RerunLogger(rerun_path, spawn=args.rerun_spawn, recording_id=f"hybrid-seed{args.seed}")
+        app, rec = run_ids(args.problem, args.seed)
+        logger = RerunLogger(rerun_path, spawn=args.rerun_spawn, application_id=app, recording_id=rec)
         if problem.scene is not None:
             logger.log_scene(problem.scene)
         observers.append(_named(logger, problem.task))

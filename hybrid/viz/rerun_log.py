@@ -12,12 +12,24 @@ Timelines (``set_time`` is sticky in rerun, so each phase resets the others):
   pruned/failed candidates marked in the text log;
 - ``keyframe``  sequence = switch index; robot and objects at each keyframe;
 - ``path``      sequence = time step; robot and objects along the full path;
-- ``solver``    sequence = outer iteration; cost and violations per level.
+- ``solver``    sequence = outer iteration; cost and violations of every
+  candidate levels 2/3 tried (``solver/<level>/candidate<k>/<metric>``, k as in
+  the report's ``tried`` and the ``search/refined`` log).
+
+Before any candidate, every timeline shows the scene at its start and the robot
+at home (its link transforms are logged at step 0 of each), so scrubbing the
+search timeline shows the robot where it stands, not at the origin. A default
+blueprint (the 3-D view, the search score plot, the candidate log, the solver
+plots) goes with the recording, so the viewer opens on a layout made for it.
+Each recording is named for its problem: application id ``hybrid <problem>``,
+and a recording id unique per run (:func:`run_ids`), so two runs never merge.
 """
 
 from __future__ import annotations
 
 import sys
+import time
+import uuid
 import warnings
 from pathlib import Path
 from typing import Any, Mapping
@@ -25,6 +37,40 @@ from typing import Any, Mapping
 import numpy as np
 
 TIMELINES = ("search", "keyframe", "path", "solver")
+BASE_VISUAL = (0.22, 0.06)  # m: radius, height of the disc drawn for a planar base (no collision)
+
+
+def run_ids(problem: str | Path, seed: int = 0) -> tuple[str, str]:
+    """(application id, recording id) for a run of ``problem`` (a path or a name).
+
+    The application id names the problem, so the viewer groups runs of one problem;
+    the recording id adds the seed, the time and a random part, so no two runs get
+    the same id (rerun merges recordings with equal ids into one)."""
+    stem = Path(str(problem)).stem or "problem"
+    stamp = time.strftime("%Y%m%dT%H%M%S")
+    return f"hybrid {stem}", f"{stem}-seed{seed}-{stamp}-{uuid.uuid4().hex[:8]}"
+
+
+def blueprint() -> Any:
+    """The layout the viewer opens with: the scene large, beside it the search score,
+    the candidates' log and the solver plots."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(origin="/world", name="scene"),
+                rrb.TextLogView(origin="/path", name="path status"),
+                row_shares=[4, 1]),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/search", contents=["/search/score", "/search/best"],
+                                   name="search score"),
+                rrb.TextLogView(origin="/search", name="candidates"),
+                rrb.TimeSeriesView(origin="/solver/keyframes", name="solver: keyframes"),
+                rrb.TimeSeriesView(origin="/solver/path", name="solver: path"),
+                rrb.TextDocumentView(origin="/plan", name="plan")),
+            column_shares=[3, 2]),
+        collapse_panels=False)
 
 
 def _xyzw(q_wxyz: np.ndarray) -> list[float]:
@@ -40,6 +86,7 @@ class ObservedBackend:
     def __init__(self, inner: Any, observer: Any, task: Any) -> None:
         self.inner, self.observer, self.task = inner, observer, task
         self.name = getattr(inner, "name", "backend")
+        self._candidate = 0  # levels 2/3 run candidate by candidate, keyframes first
 
     def end_state(self, skeleton):
         res = self.inner.end_state(skeleton)
@@ -48,10 +95,27 @@ class ObservedBackend:
         return res
 
     def keyframes(self, skeleton, end):
-        return self.inner.keyframes(skeleton, end)
+        self._candidate += 1
+        res = self.inner.keyframes(skeleton, end)
+        self._trace("keyframes", res)
+        return res
 
     def path(self, skeleton, keyframes):
-        return self.inner.path(skeleton, keyframes)
+        res = self.inner.path(skeleton, keyframes)
+        self._trace("path", res)
+        return res
+
+    def _trace(self, level: str, res: Any) -> None:
+        self.observer({"kind": "level-trace", "level": level, "candidate": max(1, self._candidate),
+                       "history": list(getattr(res, "history", None) or []),
+                       "feasible": bool(getattr(res, "feasible", False))})
+
+    def __getattr__(self, name: str) -> Any:
+        """What else the backend offers (``build_order``: levels 2/3 must build the same
+        order with a recording as without one)."""
+        if name.startswith("__") or name in ("inner", "observer", "task"):
+            raise AttributeError(name)
+        return getattr(self.inner, name)
 
     def stats(self):
         return self.inner.stats()
@@ -67,16 +131,19 @@ class RerunLogger:
     output check removes (:func:`hybrid.io.remove_stale_temps`)."""
 
     def __init__(self, path: str | Path | None = None, *, spawn: bool = False,
-                 recording_id: str = "hybrid") -> None:
+                 application_id: str | None = None, recording_id: str | None = None) -> None:
         import rerun as rr
 
         self._rr = rr
-        self.rec = rr.RecordingStream("hybrid", recording_id=recording_id)
+        default_app, default_rec = run_ids(Path(path).stem if path else "run")
+        self.application_id = application_id or default_app
+        self.recording_id = recording_id or default_rec
+        self.rec = rr.RecordingStream(self.application_id, recording_id=self.recording_id)
         self.path = Path(path) if path else None
         self._ok = True
         self._candidates = 0
         self._best = -np.inf
-        self._solver_steps: dict[str, int] = {}
+        self._traced = False  # solver traces came per candidate (ObservedBackend)
         self._tmp: Path | None = None
         if self.path is not None:
             import os
@@ -85,9 +152,9 @@ class RerunLogger:
 
             fd, self._tmp = temp_beside(self.path)
             os.close(fd)
-            self.rec.save(str(self._tmp))
+            self.rec.save(str(self._tmp), default_blueprint=blueprint())
         elif spawn:
-            self.rec.spawn()
+            self.rec.spawn(default_blueprint=blueprint())
 
     # -- safety -----------------------------------------------------------------
     def _guard(self, fn, *args, **kw) -> None:
@@ -130,15 +197,29 @@ class RerunLogger:
                 self.rec.log(ent, rr.Transform3D(translation=np.asarray(sh.origin.t, float),
                                                  mat3x3=np.asarray(sh.origin.R, float)), static=True)
                 if sh.shape == "box":
-                    arch = rr.Boxes3D(half_sizes=[[v / 2 for v in sh.size]], colors=[rgb], fill_mode="solid")
+                    arch = rr.Boxes3D(half_sizes=[[v / 2 for v in sh.size]], colors=[rgb], fill_mode="solid",
+                                      labels=[j.name] if k == 0 else None)
+                elif sh.shape == "sphere":
+                    arch = rr.Ellipsoids3D(half_sizes=[[sh.size[0]] * 3], colors=[rgb], fill_mode="solid")
                 else:
                     arch = rr.Cylinders3D(lengths=[sh.size[1]], radii=[sh.size[0]], colors=[rgb],
                                           fill_mode="solid")
                 self.rec.log(f"{ent}/geom", arch, static=True)
+            if j.type == "planar" and not j.shapes:  # a mobile base without a shape: a disc to see it by
+                r, h = BASE_VISUAL
+                self.rec.log(f"world/robot/{j.name}/visual", rr.Transform3D(translation=[0, 0, h / 2]),
+                             static=True)
+                self.rec.log(f"world/robot/{j.name}/visual/geom", rr.Cylinders3D(
+                    lengths=[h], radii=[r], colors=[[70, 70, 90]], fill_mode="solid",
+                    labels=[f"{j.name} (visual only)"]), static=True)
+            if robot is not None and j.name == robot.gripper:  # the approach direction (gripper z)
+                self.rec.log(f"world/robot/{j.name}/approach", rr.Arrows3D(
+                    origins=[[0, 0, -0.12]], vectors=[[0, 0, 0.1]], colors=[[230, 160, 30]]), static=True)
         initial = {n: np.r_[o.position, o.quaternion] for n, o in scene.objects.items()}
-        for tl in ("search", "keyframe", "path"):
+        home = _home_poses(robot) if robot is not None else {}
+        for tl in TIMELINES:
             self._time(tl, 0)
-            self._log_poses(initial)
+            self._log_poses({**initial, **home})
         self._initial = initial
 
     def _log_poses(self, poses: Mapping[str, np.ndarray]) -> None:
@@ -194,15 +275,9 @@ class RerunLogger:
             if names:
                 reason = f"{reason}: {' '.join(names)}"
             self.rec.log("search/candidates", rr.TextLog(f"{kind}: {reason}", level="WARN"))
-        elif kind in ("solver",):  # per outer iteration of an optimizer
-            level = str(get("level", "nlp"))
-            k = self._solver_steps.get(level, 0)
-            self._solver_steps[level] = k + 1
-            self._time("solver", k)
-            for key in ("sos", "max_eq", "max_ineq"):
-                v = get(key)
-                if v is not None and np.isfinite(v):
-                    self.rec.log(f"solver/{level}/{key}", rr.Scalars(float(v)))
+        elif kind == "level-trace":  # a level-2/3 solve of one candidate (ObservedBackend)
+            self._traced = True
+            self._log_trace(str(get("level")), int(get("candidate")), get("history") or [])
 
     # -- solution ---------------------------------------------------------------
     def log_solution(self, solution: Any, violations: list[tuple[int, str]] | None = None) -> None:
@@ -237,17 +312,30 @@ class RerunLogger:
         for step, reason in getattr(self, "_violations", []):
             self._time("path", int(step))
             self.rec.log("path/violations", rr.TextLog(reason, level="ERROR"))
-        for level in ("keyframes", "path"):  # solver cost and violations per outer iteration
-            hist = getattr(getattr(solution, level, None), "history", None) or []
-            for i, h in enumerate(hist):
-                self._time("solver", i)
-                for key in ("sos", "max_eq", "max_ineq"):
-                    v = h.get(key)
-                    if v is not None and np.isfinite(v):
-                        self.rec.log(f"solver/{level}/{key}", rr.Scalars(float(v)))
+        if not self._traced:  # no backend proxy saw the candidates: the chosen one's traces
+            k = max(1, len(getattr(solution, "tried", None) or []))
+            for level in ("keyframes", "path"):
+                hist = getattr(getattr(solution, level, None), "history", None) or []
+                self._log_trace(level, k, hist)
         plan = getattr(solution, "plan", None)
         if plan:
             self.rec.log("plan", rr.TextDocument("\n".join(plan)), static=True)
+
+    def _log_trace(self, level: str, candidate: int, history: list[dict]) -> None:
+        """Cost and violations per outer iteration of one candidate's solve, one
+        series per metric: ``solver/<level>/candidate<k>/<metric>``."""
+        rr = self._rr
+        keys = ("sos", "max_eq", "max_ineq")
+        if not history:
+            return
+        steps = np.arange(len(history))
+        for key in keys:
+            v = np.array([float(h.get(key, np.nan)) if h.get(key) is not None else np.nan for h in history])
+            ok = np.isfinite(v)
+            if ok.any():
+                self.rec.send_columns(f"solver/{level}/candidate{candidate}/{key}",
+                                      indexes=[rr.TimeColumn("solver", sequence=steps[ok])],
+                                      columns=rr.Scalars.columns(scalars=v[ok]))
 
     def close(self) -> None:
         """Finish the recording and (for a file) move it into place. Raises OSError
@@ -278,6 +366,18 @@ class RerunLogger:
                 tmp.unlink()
             except OSError:
                 pass
+
+
+def _home_poses(robot: Any) -> dict[str, np.ndarray]:
+    """``robot/<frame>`` -> pose (x y z qw qx qy qz) of every robot frame at home, by
+    the general forward kinematics (the poses a path's slices carry)."""
+    from hybrid.world.kinematics import World
+    from hybrid.world.rotations import matrices_to_quats
+
+    world = World.from_robot(robot, manipulation_frame=False)
+    K = world.fk(np.asarray(robot.home(), float)[None, : world.n], jacobians=False)
+    quats = matrices_to_quats(K.rot[0])
+    return {f"robot/{n}": np.r_[K.pos[0, i], quats[i]] for i, n in enumerate(world.names)}
 
 
 def read_back(path: str | Path) -> dict[str, set[str]]:

@@ -33,6 +33,77 @@ def test_the_recording_shows_refined_candidates_and_an_infeasible_path(tmp_path)
     assert "path" in ents["/path/status"] and "path" in ents["/path/violations"]
 
 
+class _FirstKeyframesFail:
+    """A backend whose first keyframes come back infeasible: levels 2/3 then try a
+    second candidate, and the recording must show both solves."""
+
+    def __init__(self, inner):
+        self.inner, self.calls = inner, 0
+        self.name = inner.name
+
+    def end_state(self, skeleton):
+        return self.inner.end_state(skeleton)
+
+    def keyframes(self, skeleton, end):
+        self.calls += 1
+        res = self.inner.keyframes(skeleton, end)
+        return replace(res, feasible=False, status="failed for the test") if self.calls == 1 else res
+
+    def path(self, skeleton, keyframes):
+        return self.inner.path(skeleton, keyframes)
+
+    def stats(self):
+        return self.inner.stats()
+
+
+def test_the_recording_names_its_run_shows_the_robot_everywhere_and_every_candidates_solve(tmp_path):
+    from rerun.chunk import RrdReader
+
+    from hybrid.viz.rerun_log import ObservedBackend, RerunLogger, read_back, run_ids
+
+    problem = hybrid.load(DOMAIN, PROBLEM, scene=SCENE)
+    app, rec = run_ids(PROBLEM, 0)
+    assert app == "hybrid tower-6-s0" and rec.startswith("tower-6-s0-seed0-")
+    assert run_ids(PROBLEM, 0)[1] != rec  # unique per run
+    logger = RerunLogger(tmp_path / "a.rrd", application_id=app, recording_id=rec)
+    logger.log_scene(problem.scene)
+    backend = ObservedBackend(_FirstKeyframesFail(problem.backend()), logger, problem.task)
+    sol = hybrid.plan(problem, seed=0, backend=backend, observers=[_named(logger, problem.task)])
+    assert len(sol.tried) >= 2 and sol.tried[0]["pruned"] == "keyframes infeasible"
+    logger.log_solution(sol)
+    logger.close()
+    reader = RrdReader(str(tmp_path / "a.rrd"))
+    (store,) = reader.recordings()
+    assert (store.application_id, store.recording_id) == (app, rec)
+    assert reader.blueprints(), "a default blueprint goes with the recording"
+    ents = read_back(tmp_path / "a.rrd")
+    for j in problem.scene.robot.joints:  # every link with shapes has geometry
+        for k in range(len(j.shapes)):
+            assert f"/world/robot/{j.name}/shape{k}/geom" in ents
+        # and a transform on every timeline that shows the robot
+        assert {"search", "keyframe", "path", "solver"} <= ents[f"/world/robot/{j.name}"], j.name
+    assert "/world/robot/base/visual/geom" in ents  # the base has no shape: a visual disc
+    for k in range(1, len(sol.tried) + 1):  # the solver traces of every candidate tried
+        assert "solver" in ents[f"/solver/keyframes/candidate{k}/sos"]
+    assert "solver" in ents[f"/solver/path/candidate{len(sol.tried)}/sos"]
+
+
+def test_the_robot_starts_at_home_on_the_search_timeline():
+    """The transforms logged at step 0 are the robot file's home pose by forward
+    kinematics: the gripper above the table in front of the base, not at the origin."""
+    from hybrid.viz.rerun_log import _home_poses
+
+    problem = hybrid.load(DOMAIN, PROBLEM, scene=SCENE)
+    home = _home_poses(problem.scene.robot)
+    g = home["robot/gripper"]
+    base = home["robot/base"]
+    assert g[0] - base[0] > 0.3 and g[2] > 0.5  # in front of the base, above the table
+    sol = hybrid.plan(problem, seed=0, levels="path", search_options=["rollouts=20"])
+    first = sol.path.poses[0]  # the path starts at the start configuration: home
+    for k, v in home.items():
+        assert abs(first[k] - v).max() < 1e-9, k
+
+
 def _red(png: Path) -> int:
     import matplotlib.image as mpimg
 
