@@ -1,15 +1,24 @@
-"""A picture of a configuration (matplotlib, off-screen): `hybrid plan --png`.
+"""A picture of a run (matplotlib, off-screen): `hybrid plan --png`.
 
-Draws every object of the scene at its final pose as shaded 3-D solids, so a
-README can show a built tower and a user can look instead of read.
+Draws every object of the scene at its final pose as shaded 3-D solids, the robot
+at the final keyframe (its link shapes by forward kinematics of the report's last
+configuration), the gripper's path as a line, and the whole scene in frame (tables
+and walls included: a picture that crops them hides where things stand). A plan
+that is not feasible gets INFEASIBLE stamped across it, so a failed run never looks
+like a success. What is drawn is computed first (:func:`drawing`), so tests can
+check it without reading pixels.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+
+PATH_COLOR = (0.1, 0.45, 0.95)  # the gripper's path (blue)
+ROBOT_ALPHA = 0.85
 
 
 def _rot(q: np.ndarray) -> np.ndarray:
@@ -38,8 +47,83 @@ def _cylinder_faces(r, h, R, p, n: int = 24) -> list[np.ndarray]:
     return sides + [lo[:-1], hi[:-1]]
 
 
-def render_configuration(scene: Any, poses: Mapping[str, Any], path: str | Path,
-                         title: str = "", focus: str | None = "target", stamp: str | None = None) -> Path:
+def _faces(shape: str, size, R, p) -> list[np.ndarray]:
+    if shape == "box":
+        return _box_faces(size, R, p)
+    if shape == "sphere":
+        return _cylinder_faces(size[0], 2 * size[0], R, p)  # drawn as its bounding cylinder
+    return _cylinder_faces(size[0], size[1], R, p)
+
+
+@dataclass
+class Drawing:
+    """What the picture shows: faces and their colours, the gripper's path, the box
+    the axes span (every object and robot face, and the path, inside it)."""
+
+    faces: list[np.ndarray] = field(default_factory=list)
+    colors: list[tuple[float, ...]] = field(default_factory=list)
+    robot_faces: int = 0
+    gripper_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    lo: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    hi: np.ndarray = field(default_factory=lambda: np.ones(3))
+
+
+def _robot_fk(robot: Any, Q: np.ndarray):  # type: ignore[no-untyped-def]
+    from hybrid.world.kinematics import World
+
+    world = World.from_robot(robot, manipulation_frame=False)
+    Q = np.atleast_2d(np.asarray(Q, float))
+    return world, world.fk(Q[:, : world.n], jacobians=False)
+
+
+def _motion_q(doc: Mapping[str, Any]) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(the final keyframe's configuration, the path's configurations) from a report
+    of schema 1 or 2 (both carry ``q``); None where the report has none."""
+    path = doc.get("path") or {}
+    kf = doc.get("keyframes") or {}
+    Qp = np.asarray(path["q"], float) if path.get("q") else None
+    final = Qp[-1] if Qp is not None else (np.asarray(kf["q"], float)[-1] if kf.get("q") else None)
+    return final, Qp
+
+
+def drawing(scene: Any, poses: Mapping[str, Any], final_q: np.ndarray | None = None,
+            path_q: np.ndarray | None = None) -> Drawing:
+    """Objects at ``poses`` (missing ones where the scene puts them), the robot at
+    ``final_q`` and the gripper along ``path_q`` (rows of q)."""
+    d = Drawing()
+    for name, obj in scene.objects.items():
+        v = np.asarray(poses.get(name, np.r_[obj.position, obj.quaternion]), float)
+        f = _faces("cylinder" if obj.shape == "cup" else obj.shape, obj.size, _rot(v[3:7]), v[:3])
+        color = tuple(obj.color[:3]) if getattr(obj, "color", None) else (0.7, 0.7, 0.7)
+        d.faces += f
+        d.colors += [(*color, 0.6 if obj.fixed else 1.0)] * len(f)
+    robot = getattr(scene, "robot", None)
+    if robot is not None:
+        q = np.asarray(robot.home(), float) if final_q is None else np.asarray(final_q, float)
+        world, K = _robot_fk(robot, q)
+        for j in robot.joints:
+            fi = world.index[j.name]
+            Rf, pf = K.rot[0, fi], K.pos[0, fi]
+            for sh in j.shapes:
+                R = Rf @ np.asarray(sh.origin.R, float)
+                p = pf + Rf @ np.asarray(sh.origin.t, float)
+                f = _faces(sh.shape, sh.size, R, p)
+                d.faces += f
+                d.colors += [(*sh.color[:3], ROBOT_ALPHA)] * len(f)
+                d.robot_faces += len(f)
+        if path_q is not None and len(path_q):
+            _, Kp = _robot_fk(robot, path_q)
+            d.gripper_path = Kp.pos[:, world.index[robot.gripper]]
+    pts = np.concatenate([np.concatenate(d.faces), d.gripper_path]) if d.faces else d.gripper_path
+    if len(pts) == 0:
+        pts = np.zeros((1, 3))
+    d.lo, d.hi = pts.min(axis=0), pts.max(axis=0)
+    return d
+
+
+def render_configuration(scene: Any, poses: Mapping[str, Any], path: str | Path, title: str = "",
+                         stamp: str | None = None, final_q: np.ndarray | None = None,
+                         path_q: np.ndarray | None = None) -> Path:
     """``stamp`` (e.g. "INFEASIBLE") is written across the picture in red."""
     import matplotlib
 
@@ -49,44 +133,31 @@ def render_configuration(scene: Any, poses: Mapping[str, Any], path: str | Path,
 
     from hybrid.io import atomic_write_bytes
 
-    fig = plt.figure(figsize=(7, 7))
+    d = drawing(scene, poses, final_q, path_q)
+    fig = plt.figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
-    pts = []
-    faces_all, colors = [], []
-    fc = np.asarray(scene.objects[focus].position[:2]) if focus in scene.objects else None
-    for name, obj in scene.objects.items():
-        v = np.asarray(poses.get(name, np.r_[obj.position, obj.quaternion]), float)
-        R, p = _rot(v[3:7]), v[:3]
-        near = fc is None or name == focus or np.linalg.norm(p[:2] - fc) < 0.8
-        if not near:  # the side table and what still lies on it: off the picture
-            continue
-        faces = (_box_faces(obj.size, R, p) if obj.shape == "box"
-                 else _cylinder_faces(obj.size[0], obj.size[1], R, p))
-        color = tuple(obj.color[:3]) if getattr(obj, "color", None) else (0.7, 0.7, 0.7)
-        faces_all += faces
-        colors += [(*color, 0.6 if obj.fixed else 1.0)] * len(faces)
-        if not obj.fixed:
-            pts.append(p)
     # one collection: matplotlib depth-sorts faces within a collection only
-    ax.add_collection3d(Poly3DCollection(faces_all, facecolors=colors, edgecolors=(0, 0, 0, 0.3),
+    ax.add_collection3d(Poly3DCollection(d.faces, facecolors=d.colors, edgecolors=(0, 0, 0, 0.3),
                                          linewidths=0.3))
-    if focus is not None and focus in scene.objects:
-        pts.append(scene.objects[focus].position)
-    P = np.array(pts) if pts else np.zeros((1, 3))
-    c = P.mean(0)
-    span = max(0.6, float(np.ptp(P, axis=0).max()) * 0.7)
+    if len(d.gripper_path):
+        g = d.gripper_path
+        ax.plot(g[:, 0], g[:, 1], g[:, 2], color=PATH_COLOR, linewidth=1.6, label="gripper path")
+        ax.legend(loc="upper left", fontsize=8)
+    c = (d.lo + d.hi) / 2
+    half = np.maximum((d.hi - d.lo) / 2 * 1.05, 0.05)
+    span = float(half[:2].max())  # equal x and y scale; z as tall as it needs
     ax.set_xlim(c[0] - span, c[0] + span)
     ax.set_ylim(c[1] - span, c[1] + span)
-    ax.set_zlim(max(0.0, c[2] - span), c[2] + span)
-    ax.set_box_aspect((1, 1, 1))
+    ax.set_zlim(c[2] - half[2], c[2] + half[2])
+    ax.set_box_aspect((1, 1, max(0.3, float(half[2] / span))))
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     if title:
         ax.set_title(title)
     if stamp:
-        fig.text(0.5, 0.5, stamp, ha="center", va="center", rotation=30, fontsize=48, color=(0.85, 0.1, 0.1),
-                 alpha=0.55, weight="bold")
+        fig.text(0.5, 0.5, stamp, ha="center", va="center", rotation=30, fontsize=56, color=(0.85, 0.1, 0.1),
+                 alpha=0.8, weight="bold")
     import io
 
     buf = io.BytesIO()
@@ -106,5 +177,6 @@ def render_report(doc: Mapping[str, Any], scene: Any, path: str | Path) -> Path:
     if not feasible:
         failed = [lv for lv, r in (doc.get("levels") or {}).items() if r is not None and not r.get("feasible")]
         title += f" - {failed[0]} infeasible" if failed else " - no feasible plan"
+    final_q, path_q = _motion_q(doc)
     return render_configuration(scene, doc.get("final_poses") or {}, path, title=title,
-                                stamp=None if feasible else "INFEASIBLE")
+                                stamp=None if feasible else "INFEASIBLE", final_q=final_q, path_q=path_q)

@@ -6,6 +6,8 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 import hybrid
 from hybrid.cli.plan import _named
 
@@ -122,3 +124,39 @@ def test_the_picture_says_infeasible_when_the_plan_is(tmp_path):
     doc["levels"]["end"]["feasible"] = False
     render_report(doc, problem.scene, tmp_path / "bad.png")
     assert _red(tmp_path / "bad.png") > 20 * max(1, _red(tmp_path / "ok.png"))
+
+
+def _blue(png: Path) -> int:
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(png)[..., :3]
+    return int(((img[..., 2] > 0.8) & (img[..., 0] < 0.3) & (img[..., 1] > 0.3) & (img[..., 1] < 0.6)).sum())
+
+
+def test_the_picture_shows_the_robot_its_path_and_the_whole_scene(tmp_path):
+    from hybrid.viz.render import drawing, render_report
+    from hybrid.world.kinematics import World
+
+    problem = hybrid.load(DOMAIN, PROBLEM, scene=SCENE)
+    sol = hybrid.plan(problem, seed=0, search_options=["rollouts=30"])
+    doc = sol.to_json()
+    assert doc["feasible"]
+    q = doc["path"]["q"]
+    d = drawing(problem.scene, doc["final_poses"], q[-1], q)
+    # every object, the far side table included, inside the axes' box
+    for name, o in problem.scene.objects.items():
+        reach = np.linalg.norm(o.size) / 2 if o.shape == "box" else np.hypot(o.size[0], o.size[1] / 2)
+        p = np.asarray(doc["final_poses"].get(name, o.position))[:3]
+        assert np.all(p - reach <= d.hi + 1e-9) and np.all(p + reach >= d.lo - 1e-9), name
+    # the robot at the final keyframe: its gripper pad where FK of the last row puts the gripper
+    world = World.from_robot(problem.scene.robot, manipulation_frame=False)
+    K = world.fk(np.asarray(q)[:, :world.n], jacobians=False)
+    g = world.index[problem.scene.robot.gripper]
+    assert d.robot_faces >= 6 * sum(len(j.shapes) for j in problem.scene.robot.joints)
+    pad = np.concatenate(d.faces[-6:])  # the gripper is the robot file's last shape
+    assert np.linalg.norm(pad.mean(0) - K.pos[-1, g]) < 0.06
+    # the gripper's path, row by row
+    np.testing.assert_allclose(d.gripper_path, K.pos[:, g])
+    out = render_report(doc, problem.scene, tmp_path / "run.png")
+    assert _blue(out) > 100  # the path's line is in the picture
+    assert _red(out) < 50  # and no INFEASIBLE stamp on a feasible plan
