@@ -65,3 +65,40 @@ def test_corpus_blocks():
         res = planner.solve(p)
     assert res.status.name == "SOLVED_SATISFICING"
     assert _validate(p, res.plan) == "VALID"
+
+
+def test_a_tower_problem_without_its_scene_is_refused_with_a_reason():
+    """unified-planning drops the ';; hybrid:' declarations and knows no scene: the
+    tower's goal (handempty) holds initially, and the empty plan is no answer."""
+    from unified_planning.io import PDDLReader
+
+    p = PDDLReader().parse_problem(str(ROOT / "pddl/tower/domain.pddl"),
+                                   str(ROOT / "pddl/tower/tower-6-s0.pddl"))
+    with OneshotPlanner(name="hybrid") as planner:
+        res = planner.solve(p)
+    assert res.status.name == "UNSUPPORTED_PROBLEM" and res.plan is None
+    assert any("scene" in m.message for m in res.log_messages)
+
+
+def test_a_tower_problem_with_its_scene_is_planned_geometrically():
+    from unified_planning.io import PDDLReader
+
+    files = {"domain": str(ROOT / "pddl/tower/domain.pddl"),
+             "problem": str(ROOT / "pddl/tower/tower-3.pddl"),
+             "scene": str(ROOT / "geometry/tower-3.yaml")}
+    p = PDDLReader().parse_problem(files["domain"], files["problem"])
+    with OneshotPlanner(name="hybrid", params=files) as planner:
+        res = planner.solve(p)
+    assert res.status.name == "SOLVED_SATISFICING"
+    assert len(res.plan.actions) == 6  # the 3-piece tower: post, board, post
+    assert float(res.metrics["objective"]) > 20
+    assert _validate(p, res.plan) == "VALID"
+
+
+def test_unknown_or_incomplete_parameters_are_refused():
+    from hybrid.errors import InputError
+
+    with pytest.raises(InputError, match="unknown parameter"):
+        OneshotPlanner(name="hybrid", params={"seeed": 1})
+    with pytest.raises(InputError, match="domain=FILE"):
+        OneshotPlanner(name="hybrid", params={"scene": "geometry/tower-3.yaml"})
