@@ -62,7 +62,7 @@ class HybridPlanner(Engine, OneshotPlannerMixin):
             from hybrid.errors import InputError
 
             raise InputError(f"unknown parameter(s) of the hybrid engine: {', '.join(sorted(unknown))} "
-                             f"(known: {', '.join(PARAMS)})", field=sorted(unknown)[0])
+                             f"(known: {', '.join(PARAMS)})", field=min(unknown))
         if scene is not None and (domain is None or problem is None):
             from hybrid.errors import InputError
 

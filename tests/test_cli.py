@@ -2,8 +2,11 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 from hybrid.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_help_lists_commands(capsys):
@@ -27,10 +30,10 @@ def test_unknown_benchmark_is_exit_2():
 
 
 def test_the_summary_of_plain_pddl_gives_length_and_cost(capsys):
-    assert main(["plan", "pddl/blocksworld/domain.pddl", "pddl/blocksworld/blocks-4.pddl", "--quiet"]) == 0
+    assert main(["plan", str(ROOT / "pddl/blocksworld/domain.pddl"),
+                 str(ROOT / "pddl/blocksworld/blocks-4.pddl"), "--quiet"]) == 0
     out = capsys.readouterr().out
-    n = out.count("\n    ") + out.count("\n   1")  # numbered plan lines
-    assert n and "plan length 8, cost 8" in out
+    assert "  8. " in out and "plan length 8, cost 8" in out
     assert "objective" not in out and "reward" not in out
 
 
@@ -39,8 +42,8 @@ def test_the_summary_of_a_geometric_run_names_the_objective_and_why_search_stopp
 
     from hybrid.cli.plan import summary
 
-    assert main(["plan", "pddl/tower/domain.pddl", "pddl/tower/tower-6-s0.pddl", "--scene",
-                 "geometry/tower-6-s0.yaml", "--levels", "end", "--quiet"]) == 0
+    assert main(["plan", str(ROOT / "pddl/tower/domain.pddl"), str(ROOT / "pddl/tower/tower-6-s0.pddl"),
+                 "--scene", str(ROOT / "geometry/tower-6-s0.yaml"), "--levels", "end", "--quiet"]) == 0
     out = capsys.readouterr().out
     m = re.search(r"objective tower: (\S+) = reward (\S+) - f (\S+) - action cost (\S+)", out)
     assert m, out

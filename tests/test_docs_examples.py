@@ -54,11 +54,11 @@ CHANGED = {
 SHORTENED = {
     r"--search (beam|best-first)\b(?!.*--levels)": (
         "", "--max-evaluations 150",
-        "without a time limit beam and best-first spend the default 2000 level-1 evaluations "
-        "(35-45 s here); 150 still give a tower with its full path"),
+        ("without a time limit beam and best-first spend the default 2000 level-1 evaluations "
+        "(35-45 s here); 150 still give a tower with its full path")),
     r"--time-limit 30": ("--time-limit 30", "--time-limit 30 --patience 2",
-                         "MCTS searches until the limit or until its best has not improved for "
-                         "the patience (10 s by default); 2 s of it leave the same 30 s budget"),
+                         ("MCTS searches until the limit or until its best has not improved for "
+                         "the patience (10 s by default); 2 s of it leave the same 30 s budget")),
     r"^hybrid bench symbolic": ("", "--objects 10 20",
                                 "the default sizes go to 100 objects (10 s); tests/symbolic cover it"),
 }
@@ -121,10 +121,10 @@ def readme_commands() -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
     text = README.read_text()
     run: list[tuple[str, str]] = []
     parse: list[tuple[str, str]] = []
-    blocks = re.split(r"^```.*$", text, flags=re.M)
+    blocks = re.split(r"^```.*$", text, flags=re.MULTILINE)
     for i, chunk in enumerate(blocks):
         if i % 2 == 1:  # inside a fence
-            fence = re.findall(r"^```(.*)$", text, flags=re.M)[i - 1].strip()
+            fence = re.findall(r"^```(.*)$", text, flags=re.MULTILINE)[i - 1].strip()
             if fence == "bash":
                 for c in _commands_in(chunk):
                     for part in (p.strip() for p in c.split("&&")):
@@ -221,7 +221,7 @@ def test_the_readme_and_help_examples_run(scratch):
         assert r.returncode == 0, f"{where}: {cmd}\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
         assert "Traceback" not in r.stderr, cmd
     # the Python API block, as a script
-    api = re.search(r"### Python API\s+```python\n(.*?)```", README.read_text(), flags=re.S)
+    api = re.search(r"### Python API\s+```python\n(.*?)```", README.read_text(), flags=re.DOTALL)
     assert api, "the README's Python API block"
     (scratch / "api_example.py").write_text(api.group(1))
     t0 = time.perf_counter()

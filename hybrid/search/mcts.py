@@ -61,7 +61,6 @@ from hybrid.search.core import (
 from hybrid.search.events import Expanded
 from hybrid.search.strategy import Strategy
 
-
 DEFAULT_ROLLOUTS = 100  # what rollouts=auto means without a time limit
 
 

@@ -82,7 +82,8 @@ def test_planned_path_is_timed_within_the_robot_limits():
 
     problem = load(ROOT / "pddl/tower/domain.pddl", ROOT / "pddl/tower/tower-6-s0.pddl",
                    scene=ROOT / "geometry/tower-6-s0.yaml")
-    sol = plan(problem, levels="path", time_limit=20, seed=0)
+    # 100 rollouts: the path and its timing are under test, not how long MCTS searches
+    sol = plan(problem, levels="path", time_limit=20, seed=0, search_options=["rollouts=100"])
     p = sol.path
     assert p is not None and p.feasible and p.times is not None
     T = len(p.q)
