@@ -138,7 +138,7 @@ def render_configuration(scene: Any, poses: Mapping[str, Any], path: str | Path,
     ax = fig.add_subplot(projection="3d")
     # one collection: matplotlib depth-sorts faces within a collection only
     ax.add_collection3d(Poly3DCollection(d.faces, facecolors=d.colors, edgecolors=(0, 0, 0, 0.3),
-                                         linewidths=0.3))
+                                         linewidths=0.3), autolim=False)  # limits: set below
     if len(d.gripper_path):
         g = d.gripper_path
         ax.plot(g[:, 0], g[:, 1], g[:, 2], color=PATH_COLOR, linewidth=1.6, label="gripper path")
