@@ -55,7 +55,7 @@ SHORTENED = {
     r"--search (beam|best-first)\b(?!.*--levels)": (
         "", "--max-evaluations 150",
         ("without a time limit beam and best-first spend the default 2000 level-1 evaluations "
-        "(35-45 s here); 150 still give a tower with its full path")),
+        "(10 s unloaded, 45 s on a busy machine); 150 still give a tower with its full path")),
     r"--time-limit 30": ("--time-limit 30", "--time-limit 30 --patience 2",
                          ("MCTS searches until the limit or until its best has not improved for "
                          "the patience (10 s by default); 2 s of it leave the same 30 s budget")),
