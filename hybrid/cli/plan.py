@@ -30,7 +30,7 @@ from pathlib import Path
 
 EXAMPLES = """examples:
   hybrid plan pddl/tower/domain.pddl pddl/tower/tower-12-s0.pddl \\
-      --scene geometry/tower-12-s0.yaml --json out/report.json --rerun out/tower.rrd
+      --scene geometry/tower-12-s0.yaml --time-limit 30 --json out/report.json --rerun out/tower.rrd
   hybrid plan pddl/tower/domain.pddl pddl/tower/tower-6-s0.pddl --scene geometry/tower-6-s0.yaml \\
       --search beam --search-opt width=8 --levels keyframes
   hybrid plan pddl/blocksworld/domain.pddl pddl/blocksworld/blocks-4.pddl   # plain PDDL
@@ -75,7 +75,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-objects", type=int, metavar="N",
                    help="refuse problems with more objects, before parsing (default 1000, "
                         "or $HYBRID_MAX_OBJECTS)")
-    p.add_argument("--json", metavar="OUT", help="write the JSON report here")
+    p.add_argument("--json", metavar="OUT", help="write the JSON report here (docs/report.md)")
+    p.add_argument("--report-detail", action="store_true",
+                   help="the report also lists every object's and robot link's pose per keyframe "
+                        "and path slice (several MB for a large tower; default: only where an "
+                        "object moves)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--rerun", metavar="OUT.rrd", help="write a rerun recording")
     g.add_argument("--rerun-spawn", action="store_true", help="stream to a spawned rerun viewer")
@@ -182,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
         elif cut == "time-limit":
             print("hybrid plan: the time limit ran out before planning started", file=sys.stderr)
         solution.command = ["hybrid", *sys.argv[1:]] if sys.argv and "hybrid" in sys.argv[0] else []
-        doc, failed = _write_outputs(solution, problem, logger, files)
+        doc, failed = _write_outputs(solution, problem, logger, files, detail=args.report_detail)
         print(summary(doc))
         if failed:
             for opt, where, why in failed:
@@ -213,9 +217,10 @@ def _observers(args: argparse.Namespace, problem, rerun_path):  # type: ignore[n
     observers: list = []
     logger = backend = None
     if rerun_path is not None or args.rerun_spawn:
-        from hybrid.viz.rerun_log import ObservedBackend, RerunLogger
+        from hybrid.viz.rerun_log import ObservedBackend, RerunLogger, run_ids
 
-        logger = RerunLogger(rerun_path, spawn=args.rerun_spawn, recording_id=f"hybrid-seed{args.seed}")
+        app, rec = run_ids(args.problem, args.seed)
+        logger = RerunLogger(rerun_path, spawn=args.rerun_spawn, application_id=app, recording_id=rec)
         if problem.scene is not None:
             logger.log_scene(problem.scene)
         observers.append(_named(logger, problem.task))
@@ -239,14 +244,14 @@ def _empty_solution(args: argparse.Namespace, reason: str, stage: str):  # type:
     return sol
 
 
-def _write_outputs(solution, problem, logger, files):  # type: ignore[no-untyped-def]
+def _write_outputs(solution, problem, logger, files, detail=False):  # type: ignore[no-untyped-def]
     """Recording, report, picture -> (the report, failures). Each failure is
     collected (option, path, why), so one output that cannot be written does not
     stop the others."""
     from hybrid.io import atomic_write_json
 
     failed: list[tuple[str, Path, str]] = []
-    doc = solution.to_json()
+    doc = solution.to_json(detail=detail)
     if (problem is not None and not problem.geometric and doc["feasible"]
             and solution.stop_reason != "interrupted"):
         doc["validation"] = _validate_plain(problem.task, solution.skeleton)
@@ -254,7 +259,7 @@ def _write_outputs(solution, problem, logger, files):  # type: ignore[no-untyped
             doc["feasible"] = False
     if logger is not None:
         try:
-            logger.log_solution(solution, _path_violations(doc, problem) if problem is not None else [])
+            logger.log_solution(solution, _path_violations(solution, problem) if problem is not None else [])
             logger.close()
         except OSError as exc:
             failed.append(("--rerun", files.get("--rerun"), exc.strerror or str(exc)))
@@ -273,17 +278,19 @@ def _write_outputs(solution, problem, logger, files):  # type: ignore[no-untyped
     return doc, failed
 
 
-def _path_violations(doc: dict, problem) -> list[tuple[int, str]]:
+def _path_violations(solution, problem) -> list[tuple[int, str]]:  # type: ignore[no-untyped-def]
     """The validator's first violations along the path (for the recording): where a
     path that is shown should not be trusted."""
     import re
 
-    path = doc.get("path") or {}
-    if problem.scene is None or not path.get("q"):
+    import numpy as np
+
+    path = solution.path
+    if problem.scene is None or path is None or not len(path.q) or not path.poses:
         return []
     from hybrid.validation_robot import check_robot_path
 
-    reasons, _ = check_robot_path(problem.scene, path["q"], path["poses"], held=path.get("held"))
+    reasons, _ = check_robot_path(problem.scene, np.asarray(path.q, float), path.poses, held=path.held)
     out = []
     for r in reasons:
         m = re.match(r"path step ([0-9.]+)", r)
@@ -321,26 +328,93 @@ class _named:
         self.inner(event)
 
 
+def _num(v: float) -> str:
+    return f"{v:.4g}" if abs(v) < 1e4 else f"{v:.6g}"
+
+
+def _objective_lines(doc: dict) -> list[str]:
+    """What the plan achieves, in the user's terms: for plain PDDL its length and
+    cost (the search's score, -cost, meant nothing to a user); for a geometric
+    objective its name, value, and terms, with the value's decomposition where the
+    terms add up to it (the tower: reward r - f - action cost)."""
+    plan = doc.get("plan") or []
+    terms = doc.get("objective_terms") or {}
+    inputs = doc.get("inputs") or {}
+    if doc.get("objective") is None:
+        return []
+    if inputs.get("scene") is None:  # plain PDDL: the score is -cost
+        cost = terms.get("plan_cost", -doc["objective"])
+        return [f"plan length {len(plan)}, cost {_num(float(cost))}"]
+    name = inputs.get("objective") or "objective"
+    value = float(doc["objective"])
+    line = f"objective {name}: {value:.4f}"
+    r, f, ac = doc.get("reward"), terms.get("f"), terms.get("action_cost")
+    shown = set()
+    if r is not None and f is not None and abs(r - f - (ac or 0.0) - value) <= 1e-6 * max(1.0, abs(value)):
+        line += f" = reward {r:.4f} - f {_num(f)}" + (f" - action cost {_num(ac)}" if ac else "")
+        shown = {"f", "action_cost"}
+    elif r is not None:
+        line += f"  (reward {r:.4f})"
+    lines = [line]
+    rest = {k: v for k, v in terms.items() if k not in shown}
+    if rest:
+        lines.append("  terms: " + ", ".join(f"{k} {_num(float(v))}" for k, v in rest.items()))
+    return lines
+
+
+def _stop_words(doc: dict) -> str:
+    """Why search stopped, in words a user can act on."""
+    s = doc.get("search") or {}
+    reason = s.get("stop_reason")
+    inputs = doc.get("inputs") or {}
+    opts = s.get("options") or {}
+    if reason == "iterations":
+        n = s.get("iterations")
+        if opts.get("rollouts") == "auto":
+            return (f"iterations: the default {n} rollouts without a time limit "
+                    "(--time-limit S searches until it; --search-opt rollouts=N)")
+        return f"iterations: {n} as asked"
+    if reason == "stagnated":
+        pat = inputs.get("patience")
+        return ("stagnated: no better end state for "
+                + (f"{pat:g} s" if isinstance(pat, (int, float)) else "a while")
+                + " (--patience S; 0 searches for the whole share)")
+    if reason == "time-limit":
+        lim = s.get("plan_time_limit", inputs.get("time_limit"))
+        return "time-limit" + (f" (planning had {lim:.3g} s; search gets 60% when levels 2/3 follow)"
+                               if isinstance(lim, (int, float)) else "")
+    if reason == "max-evaluations":
+        return f"max-evaluations: {inputs.get('max_evaluations')} level-1 evaluations (--max-evaluations N)"
+    if reason == "exhausted":
+        return "exhausted: every action sequence was searched"
+    if reason == "goal-found":
+        return "goal-found"
+    return str(reason)
+
+
 def summary(doc: dict) -> str:
     lines = []
     plan = doc.get("plan") or []
     lines.append(f"plan ({len(plan)} actions):")
     lines += [f"  {i + 1:3d}. {a}" for i, a in enumerate(plan)]
-    if doc.get("objective") is not None:
-        lines.append(f"objective: {doc['objective']:.4f}"
-                     + (f"  (reward {doc['reward']:.4f})" if doc.get("reward") is not None else ""))
+    lines += _objective_lines(doc)
+    geometric = (doc.get("inputs") or {}).get("scene") is not None
     for lv in ("end", "keyframes", "path"):
         r = doc["levels"].get(lv)
-        if r is None:
+        if r is None or not geometric:  # plain PDDL's "end state" is the plan's cost, said above
             continue
         flag = "feasible" if r["feasible"] else "INFEASIBLE"
         lines.append(f"{lv:>10}: {flag:10}  cost {r['cost']:.4g}  max|eq| {r['max_eq']:.2e}  "
                      f"max ineq {r['max_ineq']:.2e}  {r['time_s']:.3f} s"
                      + (f"  ({r['status']})" if r.get("status") and not r["feasible"] else ""))
+    path = doc.get("path") or {}
+    if path.get("t"):
+        lines.append(f"{'motion':>10}: {len(path['q'])} slices, {path['t'][-1]:.1f} s at the joints' "
+                     "velocity and acceleration limits")
     s = doc.get("search", {})
     lines.append(f"search: {s.get('strategy')}  evaluated {s.get('evaluated')}  "
-                 f"expanded {s.get('expanded')}  stop: {s.get('stop_reason')}  "
-                 f"total {doc['time_s']:.2f} s")
+                 f"expanded {s.get('expanded')}  total {doc['time_s']:.2f} s")
+    lines.append(f"  stopped: {_stop_words(doc)}")
     why = s.get("no_plan_reason") or (
         "the search space is exhausted: no plan reaches the goal"
         if not plan and s.get("stop_reason") == "exhausted" else None)
