@@ -42,16 +42,16 @@ class Trajectory:
     held: list[str | None]  # per waypoint, the object in the gripper
 
     def gripper_events(self) -> list[dict[str, Any]]:
-        """A grasp where the held object changes to one, a release where it changes from one."""
+        """A grasp on the first row an object is held (the pick keyframe, at rest), a release
+        on the last (the place keyframe): the rows where the gripper must close and open."""
         out: list[dict[str, Any]] = []
-        prev: str | None = None
-        for i, h in enumerate(self.held):
-            if h != prev:
-                if prev is not None:
-                    out.append({"time_from_start": float(self.t[i]), "index": i, "action": "release", "object": prev})
-                if h is not None:
-                    out.append({"time_from_start": float(self.t[i]), "index": i, "action": "grasp", "object": h})
-                prev = h
+        held = [*self.held, None]  # whatever is held on the last row is released there
+        for i in range(len(self.held)):
+            before, now, after = held[i - 1] if i else None, held[i], held[i + 1]
+            if now is not None and now != before:
+                out.append({"time_from_start": float(self.t[i]), "index": i, "action": "grasp", "object": now})
+            if now is not None and now != after:
+                out.append({"time_from_start": float(self.t[i]), "index": i, "action": "release", "object": now})
         return out
 
 
@@ -79,3 +79,20 @@ def to_csv(tr: Trajectory) -> str:
 
 
 FORMATS = {"json-trajectory": to_json_trajectory, "csv": lambda tr, source=None: to_csv(tr)}
+
+
+def trajectory_from_report(doc: dict[str, Any], file: Any = None) -> Trajectory | None:
+    """The robot's timed path of a report (checked by :func:`hybrid.validation_schema.check_report`
+    first, so a tampered report is refused with its field), or None when it has no timed path."""
+    from hybrid.validation_schema import ReportDocV2, check_report
+
+    rep = check_report(doc, file=file)
+    p = rep.path
+    if not isinstance(rep, ReportDocV2) or p is None or p.t is None or p.qd is None or p.qdd is None:
+        return None
+    cols = list(p.robot_dofs)
+    q = np.asarray(p.q, float)
+    T = len(q)
+    return Trajectory([p.joint_names[c] for c in cols], np.asarray(p.t, float), q[:, cols].reshape(T, len(cols)),
+                      np.asarray(p.qd, float).reshape(T, len(cols)), np.asarray(p.qdd, float).reshape(T, len(cols)),
+                      list(p.held))

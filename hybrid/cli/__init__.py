@@ -17,7 +17,7 @@ import time
 from hybrid import __version__
 from hybrid.errors import EXIT_INPUT, EXIT_INTERRUPTED, HybridError
 
-COMMANDS = ("check", "plan", "validate", "generate", "bench", "sweep")
+COMMANDS = ("check", "plan", "validate", "export", "generate", "bench", "sweep")
 
 EPILOG = """examples:
   hybrid check pddl/tower/domain.pddl pddl/tower/tower-12-s0.pddl --scene geometry/tower-12-s0.yaml

@@ -100,8 +100,8 @@ def test_the_shelf_with_a_wall_obstacle_plans_and_validates(tmp_path):
     dom, prob, scene = CASES / "shelf/domain.pddl", CASES / "shelf/shelf-3.pddl", CASES / "shelf/shelf-3-wall.yaml"
     run = [sys.executable, "-m", "hybrid"]
     r = subprocess.run(run + ["plan", str(dom), str(prob), "--scene", str(scene), "--levels", "path",
-                              "--time-limit", "30", "--json", str(out)], capture_output=True, text=True, timeout=300)
+                              "--time-limit", "30", "--json", str(out)], check=False, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     v = subprocess.run(run + ["validate", str(dom), str(prob), str(out), "--scene", str(scene)],
-                       capture_output=True, text=True, timeout=300)
+                       check=False, capture_output=True, text=True, timeout=300)
     assert v.returncode == 0 and v.stdout.startswith("valid"), v.stdout + v.stderr
