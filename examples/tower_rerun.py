@@ -33,9 +33,9 @@ def main(argv: list[str] | None = None) -> dict:
     problem = hybrid.load(ROOT / "pddl/tower/domain.pddl", ROOT / "pddl/tower/tower-6-s0.pddl",
                           scene=ROOT / "geometry/tower-6-s0.yaml")
     app, rec = run_ids("tower-6-s0", args.seed)  # names the problem; unique per run
-    logger = RerunLogger(out / "tower.rrd", application_id=app, recording_id=rec)
+    logger = RerunLogger(out / "tower.rrd", application_id=app, recording_id=rec, task=problem.task)
     logger.log_scene(problem.scene)
-    backend = ObservedBackend(problem.backend(), logger, problem.task)  # sees every end state
+    backend = ObservedBackend(problem.backend(), logger)  # sees every end state
     solution = hybrid.plan(problem, search="mcts", search_options=[f"rollouts={args.rollouts}"],
                            seed=args.seed, levels=args.levels, backend=backend, observers=[logger])
     logger.log_solution(solution)

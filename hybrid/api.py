@@ -38,10 +38,17 @@ from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hybrid.errors import InputError
 from hybrid.report import LEVELS, Solution
+
+if TYPE_CHECKING:
+    from hybrid.lgp.backend import Backend
+    from hybrid.objectives.base import Objective
+    from hybrid.search.events import Observer, SearchEvent
+    from hybrid.symbolic.task import Task
+    from hybrid.world.scene import Scene
 
 # Share of the time limit given to search when later levels also run: the rest is
 # kept for keyframes and path so a time limit bounds the whole run.
@@ -61,9 +68,9 @@ class Problem:
     """A loaded planning problem: the grounded task, its scene and objective (or None
     for plain PDDL), and where they came from."""
 
-    task: Any
-    scene: Any = None
-    objective: Any = None
+    task: Task
+    scene: Scene | None = None
+    objective: Objective | None = None
     objective_name: str | None = None
     domain: Path | None = None
     problem: Path | None = None
@@ -74,11 +81,13 @@ class Problem:
     def geometric(self) -> bool:
         return self.scene is not None
 
-    def backend(self) -> Any:
+    def backend(self) -> Backend:
         from hybrid.lgp.default import DefaultBackend, SymbolicBackend
 
         if self.scene is None:
             return SymbolicBackend(self.task)
+        if self.objective is None:
+            raise InputError("a problem with a scene needs an objective", field="objective")
         return DefaultBackend(self.task, self.scene, self.objective)
 
 
@@ -102,6 +111,8 @@ def load(domain: str | Path, problem: str | Path, scene: str | Path | None = Non
 
         sc = load_scene(scene, task=task)
         name = objective or default_objective(_declared_objective(task, domain), geometric=True)
+        if name is None:  # geometric=True always names one (UNDECLARED at worst)
+            raise InputError("no objective for a scene", field="objective")
         obj = create(name, dict(objective_options or {}))
     elif objective is not None:
         raise InputError("an objective needs a scene (--scene FILE): plain PDDL has no geometry",
@@ -112,7 +123,7 @@ def load(domain: str | Path, problem: str | Path, scene: str | Path | None = Non
                    objective_options=dict(objective_options or {}))
 
 
-def _declared_objective(task: Any, domain: str | Path) -> str | None:
+def _declared_objective(task: Task, domain: str | Path) -> str | None:
     """The domain's declared objective, checked against the installed ones (a
     PluginError at the declaration's line when unknown)."""
     from hybrid.errors import PluginError
@@ -141,7 +152,7 @@ def plan(problem: Problem, search: str | None = None,
          search_options: Sequence[str] | Mapping[str, Any] | None = None, *,
          seed: int = 0, time_limit: float | None = None, levels: str = "path",
          top_k: int = 5, observers: Sequence[Callable[[Any], None]] = (),
-         backend: Any = None, max_depth: int | None = None,
+         backend: Backend | None = None, max_depth: int | None = None,
          max_evaluations: int | None = None, patience: float | None = None) -> Solution:
     """Search, then refine the best candidates level by level.
 
@@ -245,7 +256,7 @@ def plan(problem: Problem, search: str | None = None,
     return sol
 
 
-def _needs_goal(task: Any) -> bool:
+def _needs_goal(task: Task) -> bool:
     """Whether the problem's goal must be achieved (it does not hold initially)."""
     return bool(getattr(task, "has_goal", False)) and not task.is_goal(task.init)
 
@@ -489,6 +500,6 @@ def _partial_result(name: str, tracker: _BestSoFar | None, be: Any, reason: str,
         iterations=0, time_s=time.perf_counter() - t0, stop_reason=reason)
 
 
-def _emit(observers: Sequence[Callable[[Any], None]], event: dict) -> None:
+def _emit(observers: Sequence[Observer], event: SearchEvent) -> None:
     for ob in observers:
         ob(event)

@@ -87,8 +87,10 @@ def trajectory_from_report(doc: dict[str, Any], file: Any = None) -> Trajectory 
     from hybrid.validation_schema import ReportDocV2, check_report
 
     rep = check_report(doc, file=file)
+    if not isinstance(rep, ReportDocV2):
+        return None
     p = rep.path
-    if not isinstance(rep, ReportDocV2) or p is None or p.t is None or p.qd is None or p.qdd is None:
+    if p is None or p.t is None or p.qd is None or p.qdd is None:
         return None
     cols = list(p.robot_dofs)
     q = np.asarray(p.q, float)

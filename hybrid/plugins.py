@@ -385,7 +385,7 @@ def parse_options(cls: type[T], items: Sequence[str] | Mapping[str, Any] | None 
 
 
 def options_dict(opts: Any) -> dict[str, Any]:
-    return dataclasses.asdict(opts) if dataclasses.is_dataclass(opts) else {}
+    return dataclasses.asdict(opts) if dataclasses.is_dataclass(opts) and not isinstance(opts, type) else {}
 
 
 def describe_options(cls: type) -> list[str]:

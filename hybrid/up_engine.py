@@ -31,8 +31,9 @@ from __future__ import annotations
 
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import IO, Any, Callable, Optional
+from typing import IO, Any
 
 import unified_planning as up
 from unified_planning.engines import Engine, LogLevel, LogMessage, PlanGenerationResult
@@ -71,7 +72,9 @@ class HybridPlanner(Engine, OneshotPlannerMixin):
         self._search = search
         self._search_options = list(search_options or [])
         self._seed = seed
-        self._files = None if scene is None else (domain, problem, scene)
+        self._files: tuple[str, str, str] | None = None
+        if scene is not None and domain is not None and problem is not None:
+            self._files = (domain, problem, scene)
         self._objective = objective
         self._levels = levels
 
@@ -94,10 +97,10 @@ class HybridPlanner(Engine, OneshotPlannerMixin):
     def supports(problem_kind: ProblemKind) -> bool:
         return problem_kind <= HybridPlanner.supported_kind()
 
-    def _solve(self, problem: "up.model.AbstractProblem",
-               heuristic: Optional[Callable[["up.model.state.State"], Optional[float]]] = None,
-               timeout: Optional[float] = None,
-               output_stream: Optional[IO[str]] = None) -> PlanGenerationResult:
+    def _solve(self, problem: up.model.AbstractProblem,
+               heuristic: Callable[[up.model.state.State], float | None] | None = None,
+               timeout: float | None = None,
+               output_stream: IO[str] | None = None) -> PlanGenerationResult:
         from unified_planning.io import PDDLWriter
 
         from hybrid.api import Problem, load, plan
@@ -170,7 +173,7 @@ def _plan(texts: list[str], lookup: Callable[[str], Any]) -> Any:
     return SequentialPlan(steps)
 
 
-def register(env: "up.environment.Environment | None" = None) -> None:
+def register(env: up.environment.Environment | None = None) -> None:
     """Make ``OneshotPlanner(name="hybrid")`` available in ``env`` (default: the global one).
 
     unified-planning has no plugin entry points, so registration is one explicit call.

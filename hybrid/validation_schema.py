@@ -19,7 +19,7 @@ reading it as a known one would be a guess.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from pydantic import (
@@ -28,8 +28,8 @@ from pydantic import (
     StrictBool,
     StrictInt,
     StrictStr,
+    Field,
     ValidationError,
-    conlist,
 )
 from pydantic.types import FiniteFloat
 
@@ -37,7 +37,8 @@ from hybrid.errors import InputError
 
 LEVELS = ("end", "keyframes", "path")
 SCHEMAS = (1, 2)
-Pose = conlist(FiniteFloat, min_length=7, max_length=7)  # x y z qw qx qy qz
+Pose = Annotated[list[FiniteFloat], Field(min_length=7, max_length=7)]  # x y z qw qx qy qz
+Rows = Annotated[list[StrictInt], Field(min_length=2, max_length=2)]  # first, last (inclusive)
 
 
 class _Model(BaseModel):
@@ -76,7 +77,7 @@ class PathDoc(_Model):
 
 class Move(_Model):
     object: StrictStr
-    rows: conlist(StrictInt, min_length=2, max_length=2)  # first, last (inclusive)
+    rows: Rows
     poses: list[Pose]
 
 
@@ -170,7 +171,7 @@ def check_report(doc: Any, file: Any = None) -> ReportDoc | ReportDocV2:
         if "keyframes" in rep.levels_run and rep.keyframes is None:
             raise InputError("the report claims feasible keyframes, but 'keyframes' is missing",
                              file=file, field="keyframes")
-    if version == 2:
+    if isinstance(rep, ReportDocV2):
         _check_v2(rep, file)
         return rep
     p = rep.path
@@ -298,8 +299,9 @@ def path_poses(rep: Any, level: str = "path", file: Any = None) -> list[dict[str
 def check_names(rep: ReportDoc | ReportDocV2, scene: Any, file: Any = None) -> None:
     """Every object the report names is one of the scene's."""
     known = set(scene.objects)
-    if rep.schema_ == 1:
-        slice_names = rep.path.poses[0].keys() if rep.path and rep.path.poses else ()
+    slice_names: list[str]
+    if isinstance(rep, ReportDoc):
+        slice_names = list(rep.path.poses[0]) if rep.path and rep.path.poses else []
     else:
         slice_names = [*(rep.path.objects.names if rep.path else ()),
                        *(rep.path.poses[0].keys() if rep.path and rep.path.poses else ())]

@@ -54,18 +54,17 @@ def test_read_recording_prints_the_candidates(tmp_path, capsys):
     """The example reads a small recording back (rerun.chunk.RrdReader) and lists every
     level-1 candidate and levels 2/3's verdicts, as the run's events had them."""
     import hybrid
-    from hybrid.cli.plan import _named
     from hybrid.viz.rerun_log import ObservedBackend, RerunLogger, run_ids
 
     problem = hybrid.load(ROOT / "pddl/tower/domain.pddl", ROOT / "pddl/tower/tower-3.pddl",
                           scene=ROOT / "geometry/tower-3.yaml")
     app, rec = run_ids("tower-3", 0)
-    logger = RerunLogger(tmp_path / "t3.rrd", application_id=app, recording_id=rec)
+    logger = RerunLogger(tmp_path / "t3.rrd", application_id=app, recording_id=rec, task=problem.task)
     logger.log_scene(problem.scene)
     events = []
-    backend = ObservedBackend(problem.backend(), logger, problem.task)
+    backend = ObservedBackend(problem.backend(), logger)
     sol = hybrid.plan(problem, seed=0, backend=backend,
-                      observers=[_named(logger, problem.task), events.append])
+                      observers=[logger, events.append])
     logger.log_solution(sol)
     logger.close()
     out = _load("read_recording").main([str(tmp_path / "t3.rrd")])

@@ -25,6 +25,7 @@ import tempfile
 import time
 from collections import deque
 from pathlib import Path
+from typing import Any
 
 DESCRIPTION = "LGP end to end: optimality vs exhaustive, the paper's distribution, a validated path"
 COLUMNS = ["part", "instance", "objects", "strategy", "score", "optimum", "optimal", "time_s",
@@ -59,7 +60,7 @@ def _rf(res) -> float:
 def exhaustive(task, backend, limit: int = 200_000) -> tuple[float, int]:
     """Best r - f over every reachable candidate end state, and how many there were."""
     best, seen, n = float("-inf"), {task.init}, 0
-    queue = deque([(task.init, ())])
+    queue: deque[tuple[Any, tuple[int, ...]]] = deque([(task.init, ())])
     while queue:
         s, skel = queue.popleft()
         if task.is_goal(s):

@@ -25,6 +25,7 @@ import argparse
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 DESCRIPTION = "level-1 (end-state) time, iterations and scores vs objects, with/without the warm start"
 COLUMNS = ["objects", "end_states", "optimized", "median_placed", "method", "warm_start", "median_time_s",
@@ -152,7 +153,8 @@ def instance(n: int, seed: int, tmp: Path, domain: Path):
     top = tw.TABLE_TOP
     for p in pieces:
         if p.shape == "box":
-            geo[p.name] = Body.box(p.name, *p.size, (x, y, top + p.height / 2))
+            sx, sy, sz = p.size
+            geo[p.name] = Body.box(p.name, sx, sy, sz, (x, y, top + p.height / 2))
         else:
             geo[p.name] = Body.cylinder(p.name, p.size[0], p.size[1], (x, y, top + p.height / 2))
     return load_task(domain, prob), geo
@@ -188,8 +190,8 @@ def run(args: argparse.Namespace) -> list[dict]:
             # random starts draw from their own stream, so the end states do not depend
             # on which starts (or methods) are compared
             start_rng = np.random.default_rng([args.seed, n, 1])
-            rec = {s[0]: [] for s in starts}
-            placed = []
+            rec: dict[Any, list[Any]] = {s[0]: [] for s in starts}
+            placed: list[Any] = []
             for inst in range(args.instances):
                 task, geo = instance(n, args.seed + inst, Path(tmp), domain)
                 for _ in range(per_inst):

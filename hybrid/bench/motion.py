@@ -73,7 +73,7 @@ def _cases(root: Path) -> list[tuple[str, str, str, str]]:
             prob = max(cands, key=lambda p: len(p.stem))
         text = prob.read_text(errors="replace").lower()
         doms = [d for d in sorted(scene.parent.glob("domain*.pddl"))
-                if _domain_name(d) and f"(:domain {_domain_name(d).lower()})" in text]
+                if (dn := _domain_name(d)) and f"(:domain {dn.lower()})" in text]
         # several files declare the same domain: the one whose suffix names the problem
         # (domain-colors.pddl for sort-6-colors), else the plain domain.pddl
         named = [d for d in doms if d.stem != "domain" and d.stem.split("-", 1)[-1] in stem]

@@ -25,7 +25,10 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from hybrid.symbolic.task import Task
 
 DESCRIPTION = "plain-PDDL corpus: our strategies vs Fast Downward (length, cost, time)"
 
@@ -109,7 +112,7 @@ def fast_downward(domain: Path, problem: Path, time_limit: float, alias: str = "
     return plan, (float(m.group(1)) if m else float(len(plan))), dt
 
 
-def _plan_cost(task: Any, names: list[str]) -> float | None:
+def _plan_cost(task: Task, names: list[str]) -> float | None:
     try:
         return float(sum(task.action_cost(task.action_index(n)) for n in names))
     except KeyError:

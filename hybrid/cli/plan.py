@@ -220,11 +220,12 @@ def _observers(args: argparse.Namespace, problem, rerun_path):  # type: ignore[n
         from hybrid.viz.rerun_log import ObservedBackend, RerunLogger, run_ids
 
         app, rec = run_ids(args.problem, args.seed)
-        logger = RerunLogger(rerun_path, spawn=args.rerun_spawn, application_id=app, recording_id=rec)
+        logger = RerunLogger(rerun_path, spawn=args.rerun_spawn, application_id=app, recording_id=rec,
+                             task=problem.task)
         if problem.scene is not None:
             logger.log_scene(problem.scene)
-        observers.append(_named(logger, problem.task))
-        backend = ObservedBackend(problem.backend(), logger, problem.task)
+        observers.append(logger)
+        backend = ObservedBackend(problem.backend(), logger)
     return observers, logger, backend
 
 
@@ -310,22 +311,6 @@ def _validate_plain(task, skeleton) -> dict:
 
     v = validate_plan(task, skeleton)
     return {"validator": validator, "valid": bool(v.valid), "reason": v.reason}
-
-
-class _named:
-    """Adds PDDL action names to search events for loggers that show them."""
-
-    def __init__(self, inner, task):
-        self.inner, self.task = inner, task
-
-    def __call__(self, event):
-        skel = getattr(event, "skeleton", None)
-        if skel is not None and not isinstance(event, dict):
-            d = event.as_dict() if hasattr(event, "as_dict") else dict(vars(event))
-            d["kind"] = event.kind
-            d["actions"] = [self.task.action_name(a) for a in skel]
-            event = d
-        self.inner(event)
 
 
 def _num(v: float) -> str:

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import time
-from typing import Any
+
+from hybrid.search.events import NewBest, Scored, SearchEvent
 
 
 class SearchProgress:
@@ -18,12 +19,11 @@ class SearchProgress:
         self._live = Live("", console=Console(stderr=True), refresh_per_second=8, transient=True)
         self._live.start()
 
-    def __call__(self, event: Any) -> None:
-        kind = getattr(event, "kind", None) or (event.get("kind") if isinstance(event, dict) else None)
-        if kind == "scored":
+    def __call__(self, event: SearchEvent) -> None:
+        if isinstance(event, Scored):
             self._evals += 1
-        elif kind == "new-best":
-            self._best = float(getattr(event, "score", 0.0))
+        elif isinstance(event, NewBest):
+            self._best = float(event.score)
         el = time.perf_counter() - self._t0
         budget = f"/{self._limit:.0f}" if self._limit else ""
         best = "-" if self._best is None else f"{self._best:.3f}"

@@ -147,6 +147,7 @@ class BandedGram:
         u_blk = 0
         self.bpos = None
         if blocked.any():
+            assert block is not None  # rows are blocked only with a block size
             bs = int(block)
             rows_b = np.flatnonzero(blocked)
             k_of_row = np.full(nrows, -1, np.int64)

@@ -638,6 +638,7 @@ class _SQP:
         act, d, flag, lam, lin_g = self.step_qp(lin, near, H, fq)
         restoration = flag != 1
         if not restoration:
+            assert lin_g is not None  # a solved step QP comes with its linearized rows
             m0, pred = self.step_model(lin, d, lam, lin_g)
             if pred <= opt.rel_decrease_tol * (1.0 + abs(m0)):
                 self.history.append(_entry(its, _viol(self.phi, self.rows), self.delta, "opt"))
@@ -747,7 +748,7 @@ class _SQP:
                 self.rest_model = (self.npoints, Cr, Hr)
             _, Cr, Hr = self.rest_model
             Ar = Jg[ract]
-            Ar = Ar.toarray() if sp.issparse(Ar) else Ar
+            Ar = Ar.toarray() if sp.issparse(Ar) else Ar  # type: ignore[attr-defined]
             d = _newton_restoration(Hr, Ar, -gg[ract], lin.dlo, lin.dhi, opt.newton_restoration_steps)
             lin_g, flag = gg + np.asarray(Jg @ d).ravel(), 2
         else:

@@ -15,15 +15,20 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hybrid.lgp.backend import BackendBase, EndStateResult, KeyframesResult, PathResult
 from hybrid.lgp.level1.solve import Level1Options, solve_end_state
 
+if TYPE_CHECKING:
+    from hybrid.objectives.base import Objective
+    from hybrid.symbolic.task import Task
+    from hybrid.world.scene import Scene
 
-def rollout_state(task: Any, skeleton: Sequence[int]):
+
+def rollout_state(task: Task, skeleton: Sequence[int]):
     """The symbolic state after applying ``skeleton`` from ``task.init``; raises
     ValueError on an inapplicable action (a search bug, not user input)."""
     s = task.init
@@ -47,7 +52,7 @@ def _komo_level(name: str) -> Callable[..., Any]:
     return fn
 
 
-def shape_classes(geometry: Any, task: Any = None) -> dict[str, tuple]:
+def shape_classes(geometry: Any, task: Task | None = None) -> dict[str, tuple]:
     """Movable objects by what makes them interchangeable in an end geometry: shape,
     extents and PDDL type (fixed objects, such as tables, are only themselves).
     :meth:`hybrid.symbolic.kinematics.KinematicStructure.shape_key` reads these."""
@@ -62,7 +67,7 @@ class DefaultBackend(BackendBase):
 
     name = "default"
 
-    def __init__(self, task: Any, scene: Any, objective: Any,
+    def __init__(self, task: Task, scene: Scene, objective: Objective,
                  level1: Level1Options | None = None,
                  keyframes_fn: Callable[..., KeyframesResult] | None = None,
                  path_fn: Callable[..., PathResult] | None = None,
@@ -168,7 +173,7 @@ class SymbolicBackend(BackendBase):
     name = "symbolic"
     symbolic_only = True  # no geometric objective: a goal state ends its search branch
 
-    def __init__(self, task: Any, goal_penalty: float = 1e4):  # > any plan cost: goals first
+    def __init__(self, task: Task, goal_penalty: float = 1e4):  # > any plan cost: goals first
         self.task = task
         self.goal_penalty = goal_penalty
         self._stats = {"end_state_calls": 0}

@@ -16,10 +16,13 @@ the same symbolic state, else the skeleton is returned unchanged.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hybrid.symbolic.task import Task
 
 
-def bottom_up(task: Any, skeleton: Sequence[int], poses: Mapping[str, Any]) -> tuple[int, ...]:
+def bottom_up(task: Task, skeleton: Sequence[int], poses: Mapping[str, Any]) -> tuple[int, ...]:
     """``skeleton`` with its pick-and-place runs sorted by the final height of the
     object each run places (``poses[name][2]``; stable, so equal heights keep
     their order)."""
@@ -36,7 +39,7 @@ def bottom_up(task: Any, skeleton: Sequence[int], poses: Mapping[str, Any]) -> t
     return out if _same_end(task, skel, out) else skel
 
 
-def _runs(task: Any, skel: tuple[int, ...]) -> list[tuple[str, tuple[int, ...]]] | None:
+def _runs(task: Task, skel: tuple[int, ...]) -> list[tuple[str, tuple[int, ...]]] | None:
     """(object, its actions from grasp to release) per run, or None when the plan
     is not only such runs or moves an object twice."""
     s = task.init
@@ -64,7 +67,7 @@ def _runs(task: Any, skel: tuple[int, ...]) -> list[tuple[str, tuple[int, ...]]]
     return runs
 
 
-def _same_end(task: Any, skel: tuple[int, ...], other: tuple[int, ...]) -> bool:
+def _same_end(task: Task, skel: tuple[int, ...], other: tuple[int, ...]) -> bool:
     def end(seq: tuple[int, ...]) -> Any:
         s = task.init
         for a in seq:

@@ -61,7 +61,7 @@ class BeamOptions:
             raise InputError(f"max_depth must be >= 0, got {self.max_depth}", field="max_depth")
 
 
-class Beam(Strategy):
+class Beam(Strategy[BeamOptions]):
     name = "beam"
     Options = BeamOptions
     # measured on 11 unseen towers at 60 s: with a 10 s patience beam stopped before a

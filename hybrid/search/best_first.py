@@ -21,7 +21,7 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 from hybrid.errors import InputError
 from hybrid.search.core import (
@@ -38,6 +38,7 @@ from hybrid.search.core import (
 from hybrid.search.events import Expanded, Pruned
 from hybrid.search.heuristics import make_heuristic
 from hybrid.search.strategy import Strategy
+from hybrid.symbolic.task import Task
 
 Heuristic = Literal["auto", "score", "ff", "add", "blind"]
 
@@ -85,7 +86,7 @@ class BestFirstOptions:
             raise InputError(f"goals must be >= 1, got {self.goals}", field="goals")
 
 
-class BestFirst(Strategy):
+class BestFirst(Strategy[BestFirstOptions]):
     name = "best-first"
     Options = BestFirstOptions
 
@@ -96,7 +97,7 @@ class BestFirst(Strategy):
         if h == "score":
             return ctx.result(self._by_score(ctx), opts)
         if h == "ff" and self.options.greedy and self.options.preferred and self.options.goals == 1 \
-                and ctx.goal_terminal and hasattr(ctx.task, "relaxed_arrays"):
+                and ctx.goal_terminal and isinstance(ctx.task, Task):
             from hybrid.search.heuristics import make_ff_helpful
 
             lmc = None
@@ -197,7 +198,7 @@ class BestFirst(Strategy):
 
         o: BestFirstOptions = self.options
         observe = bool(ctx.observers)
-        task = ctx.task
+        task = cast(Task, ctx.task)  # search() chose this path for a grounded Task only
         root = ctx.root()
         if root.is_candidate:
             ctx.evaluate_node(root)
@@ -294,7 +295,10 @@ class BestFirst(Strategy):
         o: BestFirstOptions = self.options
         observe = bool(ctx.observers)
         root = ctx.root()
-        root.priority = self._score(ctx, root, -math.inf)
+        p0 = self._score(ctx, root, -math.inf)
+        if p0 is None:  # the root's own end state is infeasible: nothing to search from
+            return STOP_EXHAUSTED
+        root.priority = p0
         counter = 0
         heap: list[tuple[float, int, int, SearchNode]] = [(-root.priority, 0, counter, root)]
         seen = {root.state}

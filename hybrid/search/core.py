@@ -56,7 +56,9 @@ STOP_DEPTH = "depth-limit"
 class SymbolicTask(Protocol):
     """The part of ``hybrid.symbolic.Task`` search uses (states are hashable)."""
 
-    init: Hashable
+    @property
+    def init(self) -> Hashable: ...
+
     has_goal: bool
 
     def applicable(self, state: Any) -> Sequence[int]: ...
@@ -221,7 +223,7 @@ class SearchNode:
         self.state = state
         self.parent = parent
         self.action = action
-        self.depth = 0 if parent is None else parent.depth + 1
+        self.depth: int = 0 if parent is None else parent.depth + 1
         self.g = g
         self.children: dict[int, SearchNode] = {}
         self.end: EndStateResult | None = None

@@ -1,7 +1,9 @@
 """Events a search emits to its observers (it never prints).
 
 Observers are plain callables ``observer(event) -> None`` (a rerun logger, a
-progress bar, a JSON trace). Events are small frozen dataclasses; ``kind``
+progress bar, a JSON trace). Events are small frozen dataclasses, the only
+channel there is: search's own, ``Refined`` from :func:`hybrid.api.plan`, and the
+two a logging backend proxy emits (``EndStateSolved``, ``LevelTrace``). ``kind``
 names them for consumers that dispatch on a string, ``as_dict()`` gives a
 JSON-ready form. Skeletons are tuples of ground action indices
 (``task.action_name`` names them), so events stay cheap to build and to store.
@@ -91,6 +93,26 @@ class Finished(SearchEvent):
     evaluated: int
     best_score: float | None
     time_s: float
+
+
+@dataclass(frozen=True)
+class EndStateSolved(SearchEvent):
+    """Level 1's result for a skeleton, as a logging backend proxy saw it (with poses)."""
+
+    kind: ClassVar[str] = "end-state"
+    skeleton: Skeleton
+    result: Any  # hybrid.lgp.backend.EndStateResult (search does not import lgp)
+
+
+@dataclass(frozen=True)
+class LevelTrace(SearchEvent):
+    """One level-2/3 solve of one candidate: its solver iterations (``history``)."""
+
+    kind: ClassVar[str] = "level-trace"
+    level: str  # keyframes | path
+    candidate: int  # 1 for the first candidate refined
+    history: tuple[dict[str, Any], ...]
+    feasible: bool
 
 
 Observer = Callable[[SearchEvent], None]

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 from hybrid.errors import InputError, PluginError
 from hybrid.search.core import (
@@ -26,6 +25,7 @@ from hybrid.search.core import (
     SearchResult,
 )
 from hybrid.search.strategy import Strategy
+from hybrid.symbolic.task import Task
 
 
 @dataclass
@@ -41,7 +41,7 @@ class FastDownwardOptions:
             raise InputError(f"via must be auto, up or driver, got {self.via!r}", field="via")
 
 
-class FastDownward(Strategy):
+class FastDownward(Strategy[FastDownwardOptions]):
     name = "fast-downward"
     Options = FastDownwardOptions
 
@@ -51,6 +51,9 @@ class FastDownward(Strategy):
             raise InputError("search 'fast-downward' plans plain PDDL only (no scene, no "
                              "objective): Fast Downward has no geometry", field="search")
         task = ctx.task
+        if not isinstance(task, Task):
+            raise InputError("search 'fast-downward' needs a grounded PDDL task (hybrid.symbolic.load_task): "
+                             "it hands the task's files to Fast Downward", field="search")
         limit = problem.limits.time_limit
         via = self.options.via
         if via == "auto":
@@ -78,7 +81,7 @@ class FastDownward(Strategy):
         return ctx.result(STOP_GOAL, opts)
 
     @staticmethod
-    def _via_up(task: Any, limit: float | None) -> tuple[list[str] | None, str]:
+    def _via_up(task: Task, limit: float | None) -> tuple[list[str] | None, str]:
         try:
             from unified_planning.engines import PlanGenerationResultStatus as S
             from unified_planning.shortcuts import OneshotPlanner
@@ -97,7 +100,7 @@ class FastDownward(Strategy):
                      + ")") for ai in res.plan.actions], STOP_GOAL
         return None, STOP_TIME if res.status.name == "TIMEOUT" else STOP_EXHAUSTED
 
-    def _via_driver(self, task: Any, limit: float | None) -> tuple[list[str] | None, str]:
+    def _via_driver(self, task: Task, limit: float | None) -> tuple[list[str] | None, str]:
         from hybrid.bench.search_pddl import fast_downward, fast_downward_driver
 
         if fast_downward_driver() is None:

@@ -8,14 +8,18 @@ importing lazily so strategies load without the symbolic layer's cost.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hybrid.errors import InputError
+
+if TYPE_CHECKING:
+    from hybrid.search.core import SymbolicTask
+    from hybrid.symbolic.task import Task
 
 GOAL_HEURISTICS = ("ff", "add", "blind")
 
 
-def make_heuristic(name: str, task: Any) -> Callable[[Any], float]:
+def make_heuristic(name: str, task: SymbolicTask) -> Callable[[Any], float]:
     """``h(state) -> float`` (``inf`` marks a dead end)."""
     if name == "blind":
         return lambda state: 0.0
@@ -27,11 +31,17 @@ def make_heuristic(name: str, task: Any) -> Callable[[Any], float]:
     except ImportError as exc:  # pragma: no cover - the symbolic layer is part of the package
         raise InputError(f"heuristic '{name}' needs hybrid.symbolic.heuristics: {exc}",
                          field="heuristic") from exc
+    from hybrid.symbolic.task import Task
+
+    if not isinstance(task, Task):
+        raise InputError(f"heuristic '{name}' needs a grounded PDDL task (hybrid.symbolic.load_task)",
+                         field="heuristic")
     fn = hs.h_ff if name == "ff" else hs.h_add
-    return lambda state: float(fn(task, state))
+    grounded = task
+    return lambda state: float(fn(grounded, state))
 
 
-def make_ff_helpful(task: Any) -> Callable[[Any], tuple[float, frozenset[int]]]:
+def make_ff_helpful(task: Task) -> Callable[[Any], tuple[float, frozenset[int]]]:
     """``state -> (h_ff, helpful actions)`` for searches with preferred operators."""
     from hybrid.symbolic import heuristics as hs
 

@@ -117,7 +117,7 @@ class MCTSNode(SearchNode):
         self.n_exhausted = 0
 
 
-class MCTS(Strategy):
+class MCTS(Strategy[MCTSOptions]):
     name = "mcts"
     Options = MCTSOptions
 
@@ -162,7 +162,8 @@ class MCTSRun:
     # --- the loop --------------------------------------------------------------
     def loop(self) -> str:
         ctx, o = self.ctx, self.o
-        rollouts = math.inf if o.rollouts is None else o.rollouts
+        # MCTS.search resolved "auto" (resolve_rollouts) before this loop runs
+        rollouts: float = math.inf if o.rollouts is None or o.rollouts == "auto" else o.rollouts
         while True:
             if ctx.iterations >= rollouts:
                 return STOP_ITERATIONS
@@ -218,7 +219,7 @@ class MCTSRun:
         for child in node.children.values():  # insertion order: deterministic
             if child.exhausted:  # type: ignore[attr-defined]
                 continue
-            u = self._q(child) + c * math.sqrt(log_n / max(child.visits, 1))  # type: ignore[arg-type]
+            u = self._q(child) + c * math.sqrt(log_n / max(child.visits, 1))  # type: ignore[attr-defined,arg-type]
             if u > best_u:
                 best, best_u = child, u
         assert best is not None, "a node that is not exhausted has a live child"

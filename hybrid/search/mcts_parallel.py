@@ -35,7 +35,7 @@ import pickle
 import time
 from copy import copy
 from dataclasses import dataclass, field, replace
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -55,6 +55,10 @@ from hybrid.search.core import (
 from hybrid.search.events import Finished, NewBest
 from hybrid.search.mcts import MCTSOptions, MCTSRun, resolve_rollouts
 from hybrid.search.strategy import Strategy
+
+if TYPE_CHECKING:
+    from hybrid.lgp.backend import Backend
+    from hybrid.search.core import SymbolicTask
 
 TIME_SHARE = 0.95  # of the search's time limit given to the trees' rounds
 
@@ -140,13 +144,13 @@ class Tree:
     when its space is exhausted.
     """
 
-    def __init__(self, task: Any, backend: Any, stop_at_goal: bool, limits: Limits,
+    def __init__(self, task: SymbolicTask, backend: Backend, stop_at_goal: bool, limits: Limits,
                  opts: MCTSOptions) -> None:
         self.view = CacheView(backend)
         sp = SearchProblem(task=task, backend=self.view, limits=limits,
                            stop_at_goal=stop_at_goal)
         self.opts = copy(opts)
-        self.final: int | None = self.opts.rollouts
+        self.final: int | None = resolve_rollouts(self.opts.rollouts, limits)
         self.ctx = SearchContext(sp, "mcts", self.opts.max_depth)
         self.max_ev = None if math.isinf(self.ctx.max_evaluations) else int(self.ctx.max_evaluations)
         self.run = MCTSRun(self.ctx, self.opts)
@@ -194,7 +198,7 @@ def _stop_reason(reasons: list[str | None]) -> str:
     return STOP_ITERATIONS
 
 
-class ParallelMCTS(Strategy):
+class ParallelMCTS(Strategy[ParallelMCTSOptions]):
     name = "mcts-parallel"
     Options = ParallelMCTSOptions
 
@@ -204,7 +208,7 @@ class ParallelMCTS(Strategy):
         self.mode = ""
 
     def search(self, problem: SearchProblem) -> SearchResult:
-        o = cast(ParallelMCTSOptions, self.options)
+        o = self.options
         t0 = time.perf_counter()
         k = o.workers
         lim = problem.limits
@@ -254,7 +258,7 @@ class ParallelMCTS(Strategy):
 
     def _rounds(self, problem: SearchProblem, trees: list[Any], remote: bool,
                 deadline: float, t0: float) -> SearchResult:
-        o = cast(ParallelMCTSOptions, self.options)
+        o = self.options
         k = len(trees)
         merged: dict[Any, EndStateResult] = {}
         outgoing: dict[Any, EndStateResult] = {}

@@ -10,9 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hybrid.errors import InputError
+
+if TYPE_CHECKING:
+    from hybrid.symbolic.task import Task
 
 
 def _split(name: str) -> list[str]:
@@ -25,7 +28,7 @@ def _split(name: str) -> list[str]:
     return parts
 
 
-def up_plan(task: Any, skeleton: Sequence[int]) -> Any:
+def up_plan(task: Task, skeleton: Sequence[int]) -> Any:
     """A ``unified_planning.plans.SequentialPlan`` of the skeleton's ground actions."""
     from unified_planning.plans import ActionInstance, SequentialPlan
 
@@ -53,7 +56,7 @@ class Validation:
     reason: str = ""
 
 
-def validate_plan(task: Any, skeleton: Sequence[int]) -> Validation:
+def validate_plan(task: Task, skeleton: Sequence[int]) -> Validation:
     """Check a plan with unified-planning's sequential plan validator."""
     from unified_planning.engines import ValidationResultStatus
     from unified_planning.shortcuts import PlanValidator

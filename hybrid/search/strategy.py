@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Generic, TypeVar, cast
 
 from hybrid.plugins import Registry, options_dict, parse_options, strategies
 from hybrid.search.core import SearchProblem, SearchResult
@@ -22,19 +22,25 @@ class NoOptions:
     pass
 
 
-class Strategy:
+O = TypeVar("O")
+
+
+class Strategy(Generic[O]):
+    """``Strategy[BestFirstOptions]``: ``self.options`` is typed by the strategy's own options."""
+
     name: ClassVar[str] = "strategy"
-    Options: ClassVar[type] = NoOptions
+    Options: ClassVar[type[Any]] = NoOptions
+    options: O
     # whether hybrid.plan's default patience (stop once the best stops improving) suits
     # it: a strategy whose improvements come in late bursts (beam, as it widens) says no
     patient: ClassVar[bool] = True
 
     def __init__(self, options: Any | Sequence[str] | Mapping[str, Any] | None = None) -> None:
         if isinstance(options, self.Options):
-            self.options = options
+            self.options = cast(O, options)
         else:
-            self.options = parse_options(self.Options, options,
-                                         owner=f"search strategy '{self.name}'")
+            self.options = cast(O, parse_options(self.Options, options,
+                                                 owner=f"search strategy '{self.name}'"))
 
     def options_dict(self) -> dict[str, Any]:
         return options_dict(self.options)

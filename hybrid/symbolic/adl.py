@@ -238,7 +238,7 @@ class Instantiator:
             return False
         if k in ("and", "all"):
             parts = self._children(f, env)
-            out = []
+            out: list[Any] = []
             for c in parts:
                 if c is False:
                     return False
@@ -282,7 +282,9 @@ def split_literals(g) -> tuple[list[int], list[int], Any]:
     if g is True:
         return [], [], None
     parts = g[1] if g[0] == "and" else (g,)
-    pos, neg, rest = [], [], []
+    pos: list[Any] = []
+    neg: list[Any] = []
+    rest: list[Any] = []
     for c in parts:
         if c[0] == "l":
             (pos if c[2] else neg).append(c[1])

@@ -83,7 +83,7 @@ def parse_extension(src: SourceText) -> Extension:
         found[role].append(name)
         lines[f"{role} {name}"] = lineno
     return Extension(tuple(found["support"]), tuple(found["grasp"]), tuple(found["movable"]),
-                     tuple(found["fixed"]), (found["objective"] or [None])[0], tuple(found["abstract"]),
+                     tuple(found["fixed"]), (found["objective"][0] if found["objective"] else None), tuple(found["abstract"]),
                      lines)
 
 

@@ -575,7 +575,7 @@ class _Rows:
         m = np.full((n, len(cols) + w_ex), -1, dtype=np.int64)
         for j, k in enumerate(cols):
             m[:, j] = k
-        if w_ex:
+        if w_ex and ex:
             for r, row in enumerate(ex):
                 m[r, len(cols):len(cols) + len(row)] = row
         return m
@@ -956,7 +956,7 @@ def _ground_adl(sc: Schema, inst: Instantiator, key_py) -> dict[str, list]:
         dels: list[int] = []
         conds: dict[Any, tuple[list[int], list[int]]] = {}
         for (vs, cond, lit, is_add), vs_d in zip(sc.ceffs, doms):
-            for combo in itertools.product(*vs_d):
+            for combo in itertools.product(*(d or () for d in vs_d)):
                 e = env
                 if vs:
                     e = dict(env)
@@ -1117,8 +1117,8 @@ def _ground_derived(rules, pid, arity, oid, type_names, dom, static, inst, key_p
     out = []
     for st in sorted(out_by):
         h, P, N, other = out_by[st]
-        head = np.concatenate(h) if h else np.zeros(0, np.int64)
-        out.append((st, head, _hcat(P, len(head)), _hcat(N, len(head)), other))
+        heads_st = np.concatenate(h) if h else np.zeros(0, np.int64)
+        out.append((st, heads_st, _hcat(P, len(heads_st)), _hcat(N, len(heads_st)), other))
     return out
 
 

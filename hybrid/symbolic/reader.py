@@ -388,8 +388,9 @@ def _refuse_features(dom: SourceText, prob: SourceText) -> None:
             raise _error(dom, f"unsupported PDDL feature: numeric effect on '{m.group(1)}' "
                          "(:numeric-fluents); only (increase (total-cost) ...) is read, as "
                          "action costs", dom.position(m.start()))
-    m = re.search(r"\(\s*:metric\s+(\S+)\s*(.*?)\)\s*\)", prob.code, re.IGNORECASE | re.DOTALL)
-    if m is not None:
+    metric = re.search(r"\(\s*:metric\s+(\S+)\s*(.*?)\)\s*\)", prob.code, re.IGNORECASE | re.DOTALL)
+    if metric is not None:
+        m = metric
         sense, expr = m.group(1).lower(), re.sub(r"\s+", "", m.group(2).lower())
         if sense == "maximize":
             raise _error(prob, "(:metric maximize ...) is not supported: hybrid minimizes "

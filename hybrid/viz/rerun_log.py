@@ -31,10 +31,22 @@ import sys
 import time
 import uuid
 import warnings
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
+
+from hybrid.lgp.backend import (
+    BackendProxy,
+    EndStateResult,
+    KeyframesResult,
+    LevelResult,
+    PathResult,
+)
+from hybrid.search.events import EndStateSolved, LevelTrace, Pruned, Refined, SearchEvent
+
+Observer = Callable[[SearchEvent], None]
 
 TIMELINES = ("search", "keyframe", "path", "solver")
 BASE_VISUAL = (0.22, 0.06)  # m: radius, height of the disc drawn for a planar base (no collision)
@@ -78,46 +90,39 @@ def _xyzw(q_wxyz: np.ndarray) -> list[float]:
     return [x, y, z, w]
 
 
-class ObservedBackend:
+class ObservedBackend(BackendProxy):
     """Wraps a backend so every level-1 result reaches ``observer`` as an
-    ``end-state`` event (with poses), without extra backend calls: the inner
-    backend's counters stay exactly what they would be without logging."""
+    :class:`EndStateSolved` event (with poses) and every level-2/3 solve as a
+    :class:`LevelTrace`, without extra backend calls: the inner backend's counters
+    stay exactly what they would be without logging, and what else it declares
+    (``build_order``) is forwarded, so a recorded run plans what an unrecorded one does."""
 
-    def __init__(self, inner: Any, observer: Any, task: Any) -> None:
-        self.inner, self.observer, self.task = inner, observer, task
-        self.name = getattr(inner, "name", "backend")
+    def __init__(self, inner: Any, observer: Observer) -> None:
+        super().__init__(inner)
+        self.observer = observer
         self._candidate = 0  # levels 2/3 run candidate by candidate, keyframes first
 
-    def end_state(self, skeleton):
+    def end_state(self, skeleton: Sequence[int]) -> EndStateResult:
         res = self.inner.end_state(skeleton)
-        self.observer({"kind": "end-state", "result": res,
-                       "actions": [self.task.action_name(a) for a in skeleton]})
+        self.observer(EndStateSolved(tuple(skeleton), res))
         return res
 
-    def keyframes(self, skeleton, end):
+    def keyframes(self, skeleton: Sequence[int], end: EndStateResult) -> KeyframesResult:
         self._candidate += 1
         res = self.inner.keyframes(skeleton, end)
         self._trace("keyframes", res)
         return res
 
-    def path(self, skeleton, keyframes):
+    def path(self, skeleton: Sequence[int], keyframes: KeyframesResult) -> PathResult:
         res = self.inner.path(skeleton, keyframes)
         self._trace("path", res)
         return res
 
-    def _trace(self, level: str, res: Any) -> None:
-        self.observer({"kind": "level-trace", "level": level, "candidate": max(1, self._candidate),
-                       "history": list(getattr(res, "history", None) or []),
-                       "feasible": bool(getattr(res, "feasible", False))})
+    def _trace(self, level: str, res: LevelResult) -> None:
+        self.observer(LevelTrace(level, max(1, self._candidate), tuple(getattr(res, "history", None) or ()),
+                                 bool(res.feasible)))
 
-    def __getattr__(self, name: str) -> Any:
-        """What else the backend offers (``build_order``: levels 2/3 must build the same
-        order with a recording as without one)."""
-        if name.startswith("__") or name in ("inner", "observer", "task"):
-            raise AttributeError(name)
-        return getattr(self.inner, name)
-
-    def stats(self):
+    def stats(self) -> dict[str, Any]:
         return self.inner.stats()
 
 
@@ -131,7 +136,9 @@ class RerunLogger:
     output check removes (:func:`hybrid.io.remove_stale_temps`)."""
 
     def __init__(self, path: str | Path | None = None, *, spawn: bool = False,
-                 application_id: str | None = None, recording_id: str | None = None) -> None:
+                 application_id: str | None = None, recording_id: str | None = None,
+                 task: Any = None) -> None:
+        """``task`` (a :class:`hybrid.symbolic.Task`) names the skeletons' actions in the logs."""
         import rerun as rr
 
         self._rr = rr
@@ -144,6 +151,7 @@ class RerunLogger:
         self._candidates = 0
         self._best = -np.inf
         self._traced = False  # solver traces came per candidate (ObservedBackend)
+        self._task = task
         self._tmp: Path | None = None
         if self.path is not None:
             import os
@@ -182,11 +190,11 @@ class RerunLogger:
             rgb = [int(255 * c) if max(color) <= 1.0 else int(c) for c in color][:3] if color is not None else None
             ent = f"world/objects/{name}"
             if obj.shape == "box":
-                arch = rr.Boxes3D(half_sizes=[[s / 2 for s in obj.size]], colors=rgb and [rgb],
+                arch = rr.Boxes3D(half_sizes=[[s / 2 for s in obj.size]], colors=None if rgb is None else [rgb],
                                   fill_mode="solid", labels=[name])
             else:
                 r, h = obj.size[0], obj.size[1]
-                arch = rr.Cylinders3D(lengths=[h], radii=[r], colors=rgb and [rgb],
+                arch = rr.Cylinders3D(lengths=[h], radii=[r], colors=None if rgb is None else [rgb],
                                       fill_mode="solid", labels=[name])
             self.rec.log(f"{ent}/shape", arch, static=True)
         robot = getattr(scene, "robot", None)
@@ -233,51 +241,50 @@ class RerunLogger:
                 self.rec.log(ent, rr.Transform3D(translation=p[:3]))
 
     # -- search events ----------------------------------------------------------
-    def __call__(self, event: Any) -> None:
+    def __call__(self, event: SearchEvent) -> None:
         self._guard(self._on_event, event)
 
-    def _on_event(self, event: Any) -> None:
+    def _names(self, skeleton: Sequence[int]) -> list[str]:
+        return [self._task.action_name(a) for a in skeleton] if self._task is not None else []
+
+    def _on_event(self, event: SearchEvent) -> None:
         rr = self._rr
-        kind = getattr(event, "kind", None) or (event.get("kind") if isinstance(event, dict) else None)
-        get = (lambda k, d=None: event.get(k, d)) if isinstance(event, dict) else (lambda k, d=None: getattr(event, k, d))
-        if kind == "end-state":
+        if isinstance(event, EndStateSolved):
             self._candidates += 1
             i = self._candidates
             self._time("search", i)
-            result = get("result")
-            score = float(getattr(result, "score", get("score", np.nan)) if result is not None else get("score", np.nan))
-            names = get("actions") or []
-            feasible = bool(getattr(result, "feasible", True)) if result is not None else True
+            result = event.result
+            score = float(getattr(result, "score", np.nan))
+            feasible = bool(getattr(result, "feasible", True))
             tag = "" if feasible else " [infeasible]"
-            self.rec.log("search/candidates", rr.TextLog(f"#{i} score={score:.4g}{tag}: " + " ".join(names),
-                                                         level="INFO" if feasible else "WARN"))
+            self.rec.log("search/candidates", rr.TextLog(
+                f"#{i} score={score:.4g}{tag}: " + " ".join(self._names(event.skeleton)),
+                level="INFO" if feasible else "WARN"))
             if np.isfinite(score):
                 self.rec.log("search/score", rr.Scalars(score))
                 if feasible and score > self._best:
                     self._best = score
             if np.isfinite(self._best):
                 self.rec.log("search/best", rr.Scalars(self._best))
-            poses = getattr(result, "poses", None) if result is not None else None
+            poses = getattr(result, "poses", None)
             if poses:
                 self._log_poses(poses)
-        elif kind == "refined":  # a candidate after levels 2/3, with its outcome
+        elif isinstance(event, Refined):  # a candidate after levels 2/3, with its outcome
             self._time("search", self._candidates)
-            ok = get("outcome") == "feasible"
-            names = get("actions") or []
-            why = f" ({get('status')})" if get("status") else ""
+            ok = event.outcome == "feasible"
+            names = self._names(event.skeleton)
+            why = f" ({event.status})" if event.status else ""
             self.rec.log("search/refined", rr.TextLog(
-                f"candidate {get('index')} score={float(get('score')):.4g}: {get('outcome')}{why}"
+                f"candidate {event.index} score={float(event.score):.4g}: {event.outcome}{why}"
                 + (": " + " ".join(names) if names else ""), level="INFO" if ok else "WARN"))
-        elif kind in ("pruned", "failed"):
+        elif isinstance(event, Pruned):
             self._time("search", self._candidates)
-            reason = get("reason", "")
-            names = get("actions")
-            if names:
-                reason = f"{reason}: {' '.join(names)}"
-            self.rec.log("search/candidates", rr.TextLog(f"{kind}: {reason}", level="WARN"))
-        elif kind == "level-trace":  # a level-2/3 solve of one candidate (ObservedBackend)
+            names = self._names(event.skeleton)
+            reason = f"{event.reason}: {' '.join(names)}" if names else event.reason
+            self.rec.log("search/candidates", rr.TextLog(f"pruned: {reason}", level="WARN"))
+        elif isinstance(event, LevelTrace):  # a level-2/3 solve of one candidate (ObservedBackend)
             self._traced = True
-            self._log_trace(str(get("level")), int(get("candidate")), get("history") or [])
+            self._log_trace(event.level, event.candidate, list(event.history))
 
     # -- solution ---------------------------------------------------------------
     def log_solution(self, solution: Any, violations: list[tuple[int, str]] | None = None) -> None:

@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 
 import hybrid
-from hybrid.cli.plan import _named
 
 ROOT = Path(__file__).resolve().parents[2]
 DOMAIN = ROOT / "pddl/tower/domain.pddl"
@@ -22,9 +21,9 @@ def test_the_recording_shows_refined_candidates_and_an_infeasible_path(tmp_path)
 
     problem = hybrid.load(DOMAIN, PROBLEM, scene=SCENE)
     events = []
-    logger = RerunLogger(tmp_path / "a.rrd")
+    logger = RerunLogger(tmp_path / "a.rrd", task=problem.task)
     logger.log_scene(problem.scene)
-    sol = hybrid.plan(problem, seed=0, observers=[_named(logger, problem.task), events.append])
+    sol = hybrid.plan(problem, seed=0, observers=[logger, events.append])
     refined = [e for e in events if getattr(e, "kind", None) == "refined"]
     assert refined and refined[-1].outcome == "feasible" and refined[-1].index == len(sol.tried)
     bad = replace(sol, path=replace(sol.path, feasible=False, status="1 of 8 phases infeasible (test)"))
@@ -67,10 +66,10 @@ def test_the_recording_names_its_run_shows_the_robot_everywhere_and_every_candid
     app, rec = run_ids(PROBLEM, 0)
     assert app == "hybrid tower-6-s0" and rec.startswith("tower-6-s0-seed0-")
     assert run_ids(PROBLEM, 0)[1] != rec  # unique per run
-    logger = RerunLogger(tmp_path / "a.rrd", application_id=app, recording_id=rec)
+    logger = RerunLogger(tmp_path / "a.rrd", application_id=app, recording_id=rec, task=problem.task)
     logger.log_scene(problem.scene)
-    backend = ObservedBackend(_FirstKeyframesFail(problem.backend()), logger, problem.task)
-    sol = hybrid.plan(problem, seed=0, backend=backend, observers=[_named(logger, problem.task)])
+    backend = ObservedBackend(_FirstKeyframesFail(problem.backend()), logger)
+    sol = hybrid.plan(problem, seed=0, backend=backend, observers=[logger])
     assert len(sol.tried) >= 2 and sol.tried[0]["pruned"] == "keyframes infeasible"
     logger.log_solution(sol)
     logger.close()

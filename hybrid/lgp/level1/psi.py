@@ -32,7 +32,7 @@ class PsiNLP(NLPBase):
         self._dim = space.dim
         n_rows = [b.n_rows for b in self.blocks]
         offs = np.cumsum([0] + n_rows).tolist()
-        self.row_slices = {}
+        self.row_slices: dict[str, list[tuple[int, int]]] = {}
         for b, lo, hi in zip(self.blocks, offs[:-1], offs[1:]):
             self.row_slices.setdefault(b.name, []).append((lo, hi))
         self.m = offs[-1]

@@ -33,7 +33,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -45,6 +45,9 @@ from hybrid.lgp.level1.geometry import Geometry
 from hybrid.lgp.level1.space import EndSpace, build_space
 from hybrid.lgp.level1.starts import naive_start, random_start, untangle
 from hybrid.symbolic.kinematics import KinematicStructure
+
+if TYPE_CHECKING:
+    from hybrid.objectives.base import Objective
 
 
 @dataclass
@@ -114,7 +117,13 @@ def _solve_options(opt: Level1Options, algorithm: Algorithm) -> SolveOptions:
     mine = None if given is None else (given.sqp if algorithm is Algorithm.SQP else given.al)
     settings = mine if mine is not None else level1_solver_options(opt.precision, algorithm)
     if algorithm is Algorithm.SQP:
+        from hybrid.komo.sqp import SQPOptions
+
+        assert isinstance(settings, SQPOptions)
         return SolveOptions(sqp=settings, algorithm=algorithm)
+    from hybrid.komo.solver import SolverOptions
+
+    assert isinstance(settings, SolverOptions)
     return SolveOptions(al=settings, algorithm=algorithm)
 
 
@@ -148,7 +157,7 @@ def _poses(space: EndSpace, geometry: Geometry, x: np.ndarray | None, held: str 
 def solve_end_state(
     structure: KinematicStructure,
     geometry: Geometry,
-    objective: Any,
+    objective: Objective,
     options: Level1Options | None = None,
     solver: Callable[..., Any] | None = None,
 ) -> EndStateResult:

@@ -207,11 +207,11 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
             z[i] = max(tops) + 0.5 * hl[i]
     P0 = np.array(pos, float).reshape(N, 3)
     P0[:, 2] = z
-    col = np.array(col, np.int64).reshape(N, 3)
+    col_arr = np.array(col, np.int64).reshape(N, 3)
     ignored = (held,) if held and held in structure.movable else ()
     return EndSpace(
         names=names, index=index, code=code, half=half, height=height, P0=P0, yaw0=yaw0,
-        col=col, dim=k, supports=supports, variables=tuple(variables), ignored=ignored,
+        col=col_arr, dim=k, supports=supports, variables=tuple(variables), ignored=ignored,
         mismatch=mismatch, geometry=geometry, depth=tuple(depth[x] for x in names),
     )
 

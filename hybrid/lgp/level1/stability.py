@@ -85,7 +85,7 @@ def _group_sums(vol: np.ndarray, M: np.ndarray) -> np.ndarray:
     return out
 
 
-def _supporters_first(sups: list[tuple[int, ...]]) -> list[int]:
+def _supporters_first(sups: Sequence[tuple[int, ...]]) -> list[int]:
     """Object indices with every supporter before what it supports: the index order
     itself when it already is one (build_space sorts by depth), else a DFS order."""
     if all(s < z for z, ss in enumerate(sups) for s in ss):

@@ -133,16 +133,26 @@ def stable_structure_blocks(space: EndSpace, p: StructureParams) -> list[Block]:
         for s in sup:
             kids[s].append(iy)
         if len(sup) >= 2:
-            s_groups.append(sup), s_w.append(p.spread_below)
-            anchors.append(iy), o_groups.append(sup), o_w.append(p.center_below)
+            s_groups.append(sup)
+            s_w.append(p.spread_below)
+            anchors.append(iy)
+            o_groups.append(sup)
+            o_w.append(p.center_below)
         elif len(sup) == 1 and (box[iy] or p.align_single_all):
-            anchors.append(iy), o_groups.append(sup), o_w.append(p.align_single)
+            anchors.append(iy)
+            o_groups.append(sup)
+            o_w.append(p.align_single)
     for ix, kk in enumerate(kids):  # above: objects directly on x, ascending (as space.children())
         if len(kk) >= 2:
-            s_groups.append(tuple(kk)), s_w.append(p.spread_above)
-            anchors.append(ix), o_groups.append(tuple(kk)), o_w.append(p.center_above)
+            s_groups.append(tuple(kk))
+            s_w.append(p.spread_above)
+            anchors.append(ix)
+            o_groups.append(tuple(kk))
+            o_w.append(p.center_above)
         elif len(kk) == 1 and box[ix]:
-            anchors.append(ix), o_groups.append(tuple(kk)), o_w.append(p.align_single)
+            anchors.append(ix)
+            o_groups.append(tuple(kk))
+            o_w.append(p.align_single)
     if s_groups:
         blocks.append(SpreadBlock(s_groups, np.array(s_w), space))
     if anchors:
