@@ -92,17 +92,22 @@ class Problem:
 
 
 def load(domain: str | Path, problem: str | Path, scene: str | Path | None = None,
-         objective: str | None = None, objective_options: Mapping[str, Any] | None = None) -> Problem:
+         objective: str | None = None, objective_options: Mapping[str, Any] | None = None,
+         max_objects: int | None = None) -> Problem:
     """Parse and ground the PDDL, load and cross-check the scene, build the objective.
 
     The objective is ``objective``, else the domain's ``;; hybrid: objective NAME``
     declaration, else (:func:`hybrid.objectives.registry.default_objective`) the
     one every undeclared geometric domain gets; plain PDDL has none (its goal).
+    A problem declaring more objects than ``max_objects`` (else ``HYBRID_MAX_OBJECTS``,
+    else :data:`hybrid.io.MAX_OBJECTS`) is refused before it is parsed, as on the CLI.
     Raises :class:`hybrid.errors.InputError` (with file / line / field) on bad input.
     """
+    from hybrid.io import check_problem_size
     from hybrid.objectives.registry import create, default_objective
     from hybrid.symbolic import load_task
 
+    check_problem_size(problem, max_objects)
     task = load_task(domain, problem)
     sc = obj = None
     name = None

@@ -7,6 +7,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import pytest
+
 from hybrid.cli import main
 from hybrid.io import MAX_OBJECTS, count_pddl_objects
 
@@ -50,6 +52,20 @@ def test_cap_by_option_and_environment(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("HYBRID_MAX_OBJECTS", "lots")
     assert main(["check", str(DOMAIN), str(p)]) == 2
     assert "HYBRID_MAX_OBJECTS='lots'" in capsys.readouterr().err
+
+
+def test_the_python_api_honours_the_cap(tmp_path, monkeypatch):
+    import hybrid
+    from hybrid.errors import InputError
+
+    p = _problem(tmp_path, 4)
+    with pytest.raises(InputError, match="6 objects; more than 5") as e:
+        hybrid.load(DOMAIN, p, max_objects=5)
+    assert e.value.line == 3
+    monkeypatch.setenv("HYBRID_MAX_OBJECTS", "5")
+    with pytest.raises(InputError, match="more than 5"):
+        hybrid.load(DOMAIN, p)
+    assert hybrid.load(DOMAIN, p, max_objects=6).task is not None
 
 
 def test_sweep_units_honour_the_cap(tmp_path, monkeypatch):
