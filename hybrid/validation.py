@@ -87,7 +87,7 @@ def _rot(q: np.ndarray) -> np.ndarray:
 
 
 def _fcl_geom(obj: Any, shrink: float = 0.0):
-    """fcl primitive of an object, every face moved inward by ``shrink``.
+    """fcl geometry of an object, every face moved inward by ``shrink``.
 
     Why shrink: fcl's signed distance (EPA) is erratic for shapes in exact
     contact (a cylinder standing on a table can come back as -0.8 m after a
@@ -95,12 +95,56 @@ def _fcl_geom(obj: Any, shrink: float = 0.0):
     robust. Two objects penetrate by more than ``2 * shrink`` iff their shrunk
     shapes still intersect.
     """
+    return object_geometry(obj, shrink)[0]
+
+
+def _shrunk_part(shape: str, size: Any, shrink: float, vertices: Any = None, faces: Any = None):
     import fcl
 
-    if obj.shape == "box":
-        return fcl.Box(*(max(1e-6, v - 2 * shrink) for v in obj.size))
-    r, h = obj.size
+    if shape == "box":
+        return fcl.Box(*(max(1e-6, float(v) - 2 * shrink) for v in size))
+    if shape == "sphere":
+        return fcl.Sphere(max(1e-6, float(size[0]) - shrink))
+    if shape == "convex":  # scaled about its bounding box's centre: each extent less 2 x shrink
+        ext = np.asarray(size, float)
+        V = np.asarray(vertices, float) * (np.maximum(ext - 2 * shrink, 1e-6) / ext)
+        F = np.asarray(faces, np.int64)
+        return fcl.Convex(V, len(F), np.hstack([np.full((len(F), 1), 3, np.int64), F]).ravel())
+    r, h = float(size[0]), float(size[1])
     return fcl.Cylinder(max(1e-6, r - shrink), max(1e-6, h - 2 * shrink))
+
+
+def object_geometry(obj: Any, shrink: float = 0.0) -> tuple[Any, float]:
+    """(fcl geometry shrunk by ``shrink``, bounding radius) of a scene object, for
+    boolean collision tests. An object of several convex parts (a bin's floor and
+    walls, a mesh's decomposition) is one triangle mesh (``fcl.BVHModel``) of its
+    shrunk parts: fcl has no compound shape, and a boolean test between a triangle
+    mesh and a convex shape is exact for surfaces that cross (a part thinner than
+    what it would swallow whole is the case this misses)."""
+    import fcl
+    import trimesh
+
+    parts = obj.parts()
+    rad = 0.5 * float(np.linalg.norm(obj.extents))
+    if len(parts) == 1:
+        sh = parts[0]
+        return _shrunk_part(sh.shape, sh.size, shrink, sh.vertices, sh.faces), rad
+    meshes = []
+    for sh in parts:
+        ext = np.maximum(np.asarray(sh.size, float) - 2 * shrink, 1e-6)
+        if sh.shape == "box":
+            m = trimesh.creation.box(extents=ext)
+        else:
+            m = trimesh.Trimesh(np.asarray(sh.vertices, float) * (ext / np.asarray(sh.size, float)),
+                                np.asarray(sh.faces, np.int64), process=False)
+        m.apply_translation(np.asarray(sh.origin.t, float))
+        meshes.append(m)
+    mesh = trimesh.util.concatenate(meshes)
+    bvh = fcl.BVHModel()
+    bvh.beginModel(len(mesh.vertices), len(mesh.faces))
+    bvh.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))
+    bvh.endModel()
+    return bvh, rad
 
 
 def _colliding_pairs(names: list[str], geoms: dict, R: Mapping, P: Mapping) -> list[tuple[str, str]]:
@@ -116,15 +160,42 @@ def _colliding_pairs(names: list[str], geoms: dict, R: Mapping, P: Mapping) -> l
     return out
 
 
-def _footprint(obj: Any, p: np.ndarray, R: np.ndarray, n: int = 24) -> np.ndarray:
-    """World xy polygon (vertices) of an upright object's footprint."""
-    if obj.shape == "box":
+def _footprint(obj: Any, p: np.ndarray, R: np.ndarray, n: int = 24, support: bool = False) -> np.ndarray:
+    """World xy polygon (vertices) of an upright object's footprint: where it touches
+    what it rests on, or with ``support`` where things rest on it (a bin's floor inside
+    its walls; a mesh's bottom or top face; a sphere's contact point, a tiny disc, and
+    nothing rests on it)."""
+    if obj.shape in ("box", "bin"):
         hx, hy = obj.size[0] / 2, obj.size[1] / 2
+        if support and obj.shape == "bin":
+            hx, hy = hx - obj.wall, hy - obj.wall
         local = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    elif obj.shape == "mesh":
+        V = obj.hull_vertices
+        z = V[:, 2]
+        face = V[z >= z.max() - CONTACT_TOL] if support else V[z <= z.min() + CONTACT_TOL]
+        local = _convex_polygon(face[:, :2])
+    elif obj.shape == "sphere":
+        if support:
+            return np.zeros((0, 2))
+        a = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+        local = 2 * STABILITY_MARGIN * np.c_[np.cos(a), np.sin(a)]
     else:
         a = np.linspace(0, 2 * np.pi, n, endpoint=False)
         local = obj.size[0] * np.c_[np.cos(a), np.sin(a)]
     return p[:2] + local @ R[:2, :2].T
+
+
+def _convex_polygon(pts: np.ndarray) -> np.ndarray:
+    """The convex hull of xy points; a tiny square around them where they are fewer
+    than 3 or in a line (a mesh standing on an edge or a point)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except (QhullError, ValueError):
+        c, e = pts.mean(axis=0), STABILITY_MARGIN
+        return c + np.array([[e, e], [-e, e], [-e, -e], [e, -e]])
 
 
 def _inside(poly: np.ndarray, pts: np.ndarray, margin: float = 0.0) -> np.ndarray:
@@ -180,12 +251,36 @@ def _depth_inside(poly: np.ndarray, pt: np.ndarray) -> float:
 
 
 def _height(obj: Any) -> float:
-    return float(obj.size[2] if obj.shape == "box" else obj.size[1])
+    if obj.shape in ("box", "bin"):
+        return float(obj.size[2])
+    if obj.shape == "sphere":
+        return 2.0 * float(obj.size[0])
+    if obj.shape == "mesh":
+        z = obj.hull_vertices[:, 2]
+        return float(z.max() - z.min())
+    return float(obj.size[1])
+
+
+def _top(obj: Any, z: float) -> float:
+    """Height of the surface things rest on, for the object's centre at ``z``."""
+    if obj.shape == "bin":
+        return z - _height(obj) / 2 + obj.wall
+    return z + _height(obj) / 2
 
 
 def _volume(obj: Any) -> float:
     if obj.shape == "box":
         return float(np.prod(obj.size))
+    if obj.shape == "sphere":
+        return 4.0 / 3.0 * math.pi * float(obj.size[0]) ** 3
+    if obj.shape in ("bin", "mesh"):  # its convex parts (a bin's walls)
+        from scipy.spatial import ConvexHull
+
+        vol = 0.0
+        for sh in obj.parts():
+            vol += float(np.prod(sh.size)) if sh.shape == "box" else \
+                float(ConvexHull(np.asarray(sh.vertices, float)).volume)
+        return vol
     r, h = obj.size
     return math.pi * r * r * h
 
@@ -224,10 +319,10 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
         for m in names:
             if m == n:
                 continue
-            top = P[m][2] + _height(scene.objects[m]) / 2
+            top = _top(scene.objects[m], P[m][2])
             if abs(top - bottom) <= tol:
-                fm = _footprint(scene.objects[m], P[m], R[m])
-                if _inside(fm, fp).any() or _inside(fp, fm).any():
+                fm = _footprint(scene.objects[m], P[m], R[m], support=True)
+                if len(fm) and (_inside(fm, fp).any() or _inside(fp, fm).any()):
                     sup.append(m)
         if not sup:
             reasons.append(f"{n} floats: nothing supports it at z = {bottom:.4f}")
@@ -247,6 +342,7 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
     # objects outside G (n's supporters, and the other supporters of a board
     # that n shares): its centre of mass must lie inside their convex hull.
     fps = {n: _footprint(scene.objects[n], P[n], R[n]) for n in names}
+    sfps = {n: _footprint(scene.objects[n], P[n], R[n], support=True) for n in names}
     unstable = 0
     margins: dict[str, float] = {}
     for n, sups in supporters.items():
@@ -262,7 +358,7 @@ def check_configuration(scene: Any, poses: Mapping[str, Any], tol: float = CONTA
                 if s in gset:
                     continue
                 held_by.add(s)
-                pts.append(_intersection(fps[g], fps[s]))
+                pts.append(_intersection(fps[g], sfps[s]))
         pts_a = np.concatenate(pts) if pts else np.zeros((0, 2))
         depth = -np.inf
         if len(pts_a) >= 3:

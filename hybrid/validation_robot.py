@@ -199,8 +199,9 @@ def check_robot_path(scene: Any, q: np.ndarray, poses: Sequence[Mapping[str, Any
             geom, rad = _geom(sh.shape, sh.size, shrink, sh.vertices, sh.faces)
             links.append((j.name, world.index[j.name], geom, np.asarray(sh.origin.R, float),
                           np.asarray(sh.origin.t, float), rad))
-    obj_geom = [_geom("cylinder" if scene.objects[n].shape == "cup" else scene.objects[n].shape,
-                      scene.objects[n].size, shrink) for n in names]
+    from hybrid.validation import object_geometry  # every shape kind (a bin's walls, a mesh's hull)
+
+    obj_geom = [object_geometry(scene.objects[n], shrink) for n in names]
     grasp = set(robot.contact_frames)
     # the object each slice may touch with the grasp links: held, about to be, just released
     near = np.stack([h[src], h[np.minimum(src + 1, T - 1)], h[np.maximum(src - 1, 0)]], 1)

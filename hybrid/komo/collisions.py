@@ -55,7 +55,11 @@ from hybrid.world.collision import fcl_geometry, pair_distance, shape_geometry
 
 @dataclass
 class Body:
-    """A scene object for KOMO: shape, size (box full sizes, cylinder (r, h)), pose."""
+    """A scene object for KOMO: shape, size (box full sizes, cylinder (r, h), sphere
+    (r,), convex: its bounding box's full sizes with ``vertices``/``faces`` in that
+    box's frame), pose. ``part_of`` names the scene object a wall of a container
+    belongs to (its floor is the body named like the object): such parts are fixed
+    bodies of their own, and not objects of the report."""
 
     name: str
     shape: str
@@ -63,13 +67,49 @@ class Body:
     R: np.ndarray
     p: np.ndarray
     fixed: bool = False
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
+    part_of: str = ""
+    # (R, p) of the scene object when this body (a container's floor) is not at its pose
+    object_pose: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def half(self) -> np.ndarray:
         if self.shape in ("box", "convex"):  # a convex hull's origin is its bounding box
             return np.asarray(self.size, float) / 2
+        if self.shape == "sphere":
+            return np.full(3, float(self.size[0]))
         r, h = self.size
         return np.array([r, r, h / 2])
+
+    def geometry(self) -> fcl.CollisionGeometry:
+        if self.shape == "convex":
+            from hybrid.world.scene import ShapeSpec
+
+            return shape_geometry(ShapeSpec("convex", self.size, vertices=self.vertices, faces=self.faces))
+        return fcl_geometry("cylinder" if self.shape == "cup" else self.shape, self.size)
+
+
+def object_bodies(o) -> list[Body]:  # type: ignore[no-untyped-def]
+    """The KOMO bodies of a scene object (:class:`hybrid.world.scene.ObjectSpec`).
+
+    A single convex part is one body at the object's pose. Several parts (a bin's
+    floor and walls, a mesh's decomposition) are one body per part when the object is
+    fixed, the first (the floor) named like the object; a movable one is one body, its
+    bounding box (KOMO moves one body per object), conservative: nothing goes inside it
+    while it can move."""
+    R, p = np.asarray(o.rotation, float), np.asarray(o.position, float)
+    parts = o.parts()
+    if len(parts) > 1 and not o.fixed:
+        parts = (type(parts[0])("box", tuple(float(v) for v in o.extents)),)
+    out = []
+    for k, sh in enumerate(parts):
+        Rk, pk = R @ sh.origin.R, p + R @ sh.origin.t
+        moved = k == 0 and (np.abs(sh.origin.t).max() > 0 or np.abs(sh.origin.R - np.eye(3)).max() > 0)
+        out.append(Body(o.name if k == 0 else f"{o.name}/part{k}", sh.shape, tuple(sh.size), Rk, pk,
+                        fixed=o.fixed, vertices=sh.vertices, faces=sh.faces, part_of="" if k == 0 else o.name,
+                        object_pose=(R, p) if moved else None))
+    return out
 
     @property
     def radius(self) -> float:
@@ -190,7 +230,7 @@ class Collisions:
         self.link_half = np.array([Body("", s.shape, s.size, np.eye(3), np.zeros(3)).half for _, s in links]).reshape(-1, 3)
         self.link_obj = [fcl.CollisionObject(shape_geometry(s), fcl.Transform()) for _, s in links]
         self.obj_half = np.array([b.half for b in self.bodies]).reshape(-1, 3)
-        self.obj_obj = [fcl.CollisionObject(fcl_geometry(b.shape, b.size), fcl.Transform()) for b in self.bodies]
+        self.obj_obj = [fcl.CollisionObject(b.geometry(), fcl.Transform()) for b in self.bodies]
         self._rL = np.linalg.norm(self.link_half, axis=1)
         self._rO = np.linalg.norm(self.obj_half, axis=1)
         cf = self.contact_frames if self.contact_frames is not None else getattr(

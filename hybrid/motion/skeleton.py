@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from hybrid.komo.collisions import Body
+from hybrid.komo.collisions import Body, object_bodies
 from hybrid.komo.front import SolveOptions, solve
 from hybrid.komo.kin import MANIP, Chain
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
@@ -55,9 +55,7 @@ def _chain(scene: Any) -> Chain:
 def bodies_from_scene(scene: Any) -> list[Body]:
     out = []
     for name in sorted(scene.objects, key=lambda n: (not scene.objects[n].fixed, n)):
-        o = scene.objects[name]
-        out.append(Body(name, "box" if o.shape == "box" else "cylinder", tuple(o.size),
-                        np.asarray(o.rotation, float), np.asarray(o.position, float), fixed=o.fixed))
+        out.extend(object_bodies(scene.objects[name]))  # a bin: its floor and walls
     return out
 
 
@@ -269,7 +267,8 @@ def _timed(m: SkeletonMotion, scene: Any, X: np.ndarray, phase_steps: list[int])
 
 
 def _rest_poses(m: SkeletonMotion) -> list[dict[str, np.ndarray]]:
-    return [{b.name: np.r_[b.p, matrix_to_quat(b.R)] for b in m.bodies}]
+    return [{b.name: np.r_[(b.object_pose or (b.R, b.p))[1], matrix_to_quat((b.object_pose or (b.R, b.p))[0])]
+             for b in m.bodies if not b.part_of}]
 
 
 def _slice_poses(m: SkeletonMotion, X: np.ndarray, holder: np.ndarray, R: np.ndarray,
@@ -284,6 +283,10 @@ def _slice_poses(m: SkeletonMotion, X: np.ndarray, holder: np.ndarray, R: np.nda
     Po = np.concatenate([p, matrices_to_quats(R)], axis=2)  # (T, O, 7)
     hb = np.flatnonzero(holder >= 0)
     Po[hb, holder[hb]] = np.concatenate([K.p[hb, f], matrices_to_quats(K.R[hb, f])], axis=1)
-    keys = [f"robot/{name}" for _, name in frames] + [b.name for b in m.bodies]
-    V = np.concatenate([Pf, Po], axis=1)
+    for i, b in enumerate(m.bodies):  # a container's floor body: report the container's pose
+        if b.object_pose is not None:
+            Po[:, i] = np.r_[b.object_pose[1], matrix_to_quat(b.object_pose[0])]
+    keep = [i for i, b in enumerate(m.bodies) if not b.part_of]  # walls are not objects
+    keys = [f"robot/{name}" for _, name in frames] + [m.bodies[i].name for i in keep]
+    V = np.concatenate([Pf, Po[:, keep]], axis=1)
     return [dict(zip(keys, V[t])) for t in range(T)]

@@ -1,7 +1,7 @@
 """Collision and signed distance with python-fcl.
 
-Shapes are fcl primitives (Box, Cylinder; a cup is collided as its closed
-cylinder) or ``fcl.Convex`` hulls for meshes: fcl's signed distance is exact only
+Shapes are fcl primitives (Box, Cylinder, Sphere; a cup is collided as its closed
+cylinder, a bin as its floor and walls) or ``fcl.Convex`` hulls for meshes: fcl's signed distance is exact only
 for primitives and convex shapes (it returns 0 for overlapping general meshes),
 so nothing here hands fcl a non-convex BVH.
 
@@ -31,6 +31,8 @@ def fcl_geometry(shape: str, size: Sequence[float]) -> fcl.CollisionGeometry:
         return fcl.Box(float(size[0]), float(size[1]), float(size[2]))
     if shape in ("cylinder", "cup"):
         return fcl.Cylinder(float(size[0]), float(size[1]))
+    if shape == "sphere":
+        return fcl.Sphere(float(size[0]))
     raise ValueError(f"unknown shape '{shape}'")
 
 
@@ -96,28 +98,34 @@ def scene_penetrations(scene: "Scene", tol: float = 2e-3) -> list[tuple[str, str
     has d ~ 0, which is contact, not penetration.
     """
     names = list(scene.objects)
-    geoms = [fcl_geometry(scene.objects[n].shape, scene.objects[n].size) for n in names]
-    gid = {id(g): i for i, g in enumerate(geoms)}
-    objs = []
-    for n, g in zip(names, geoms):
+    geoms, owner, objs = [], [], []
+    for i, n in enumerate(names):  # one fcl object per convex part, mapped back to its object
         o = scene.objects[n]
-        objs.append(fcl.CollisionObject(g, fcl.Transform(np.asarray(o.rotation, float), np.asarray(o.position, float))))
+        R, p = np.asarray(o.rotation, float), np.asarray(o.position, float)
+        for part in o.parts():
+            g = shape_geometry(part)
+            geoms.append(g)
+            owner.append(i)
+            objs.append(fcl.CollisionObject(g, fcl.Transform(R @ part.origin.R, p + R @ part.origin.t)))
+    gid = {id(g): k for k, g in enumerate(geoms)}
     mgr = fcl.DynamicAABBTreeCollisionManager()
     mgr.registerObjects(objs)
     mgr.setup()
-    out: list[tuple[str, str, float]] = []
 
     def cb(a: fcl.CollisionObject, b: fcl.CollisionObject, _data: object) -> bool:
         res = fcl.DistanceResult()
         fcl.distance(a, b, fcl.DistanceRequest(), res)  # cheap: only to name the pair
+        i, j = sorted((owner[gid[id(res.o1)]], owner[gid[id(res.o2)]]))
+        if i == j:  # parts of one object
+            return False
         d, _, _ = pair_distance(a, b)
         if d < -tol:
-            i, j = sorted((gid[id(res.o1)], gid[id(res.o2)]))
-            out.append((names[i], names[j], -float(d)))
+            deepest[(names[i], names[j])] = max(deepest.get((names[i], names[j]), 0.0), -float(d))
         return False
 
+    deepest: dict[tuple[str, str], float] = {}
     mgr.collide(None, cb)
-    return sorted(out)
+    return sorted((a, b, d) for (a, b), d in deepest.items())
 
 
 # ----------------------------------------------------------------------------- world model

@@ -521,7 +521,7 @@ class World:
 def object_frame(o: ObjectSpec, parent: str | None = None) -> Frame:
     """A scene object as a fixed frame at its pose (centre of its shape)."""
     return Frame(o.name, parent, "fixed", origin_R=o.rotation, origin_t=np.array(o.position, dtype=float),
-                 shapes=(o.shape_spec(),), kind="object")
+                 shapes=o.parts(), kind="object")
 
 
 def _toposort(frames: Sequence[Frame]) -> list[Frame]:

@@ -9,7 +9,9 @@ A scene file holds the geometry that the PDDL problem leaves out::
 
 Conventions (documented once, used everywhere): ``position`` is the centre of the
 shape; box ``size`` is the FULL extent (sx, sy, sz); cylinder and cup ``size`` is
-(radius, height); orientation is ``yaw`` (about world z) or ``quaternion``
+(radius, height), sphere ``size`` (radius); a bin (an open box) has outer ``size``
+(sx, sy, sz) and ``wall`` thickness; a mesh has ``file`` (relative to the scene file)
+and ``scale``, and its position is the centre of its bounding box; orientation is ``yaw`` (about world z) or ``quaternion``
 (w, x, y, z), never both. Pieces stand upright; an object resting on a supporter
 has centre z = supporter top + own height / 2.
 
@@ -62,7 +64,7 @@ from pydantic import (
 from hybrid.errors import SceneError
 from hybrid.world.rotations import quat_to_matrix, rpy_to_matrix
 
-SHAPES = ("box", "cylinder", "cup")
+SHAPES = ("box", "cylinder", "cup", "sphere", "bin", "mesh")
 JOINT_TYPES = ("fixed", "revolute", "prismatic", "planar", "free")
 JOINT_DOFS = {"fixed": 0, "revolute": 1, "prismatic": 1, "planar": 3, "free": 6}
 ROBOTS_DIR = Path(__file__).resolve().parents[2] / "geometry" / "robots"
@@ -99,10 +101,15 @@ class _FieldError(ValueError):
         self.field = field
 
 
+#: m: a bin's wall and floor thickness when the scene gives none
+BIN_WALL = 0.01
+_SIZE_WANT = {"box": (3, "(sx, sy, sz) full sizes"), "bin": (3, "(sx, sy, sz) full outer sizes"),
+              "sphere": (1, "(radius)"), "cylinder": (2, "(radius, height)"), "cup": (2, "(radius, height)")}
+
+
 def _check_size(shape: str, size: list[float]) -> None:
-    want = 3 if shape == "box" else 2
+    want, what = _SIZE_WANT.get(shape, (2, "(radius, height)"))
     if len(size) != want:
-        what = "(sx, sy, sz) full sizes" if shape == "box" else "(radius, height)"
         raise _FieldError("size", f"a {shape} needs {want} numbers {what}, got {len(size)}")
     for v in size:
         if not v > 0:
@@ -205,17 +212,48 @@ class RobotModel(_Model):
 
 
 class ObjectModel(_Model):
-    shape: Literal["box", "cylinder", "cup"]
-    size: list[FiniteFloat]
+    shape: Literal["box", "cylinder", "cup", "sphere", "bin", "mesh"]
+    size: list[FiniteFloat] | None = None  # every shape but mesh (a mesh's size is its file's)
     position: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
     yaw: FiniteFloat | None = None
     quaternion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
     fixed: StrictBool = False
     color: tuple[FiniteFloat, ...] | None = None
+    # bin: wall and floor thickness (m)
+    wall: FiniteFloat | None = None
+    # mesh: the file (obj, stl, glb, ply; relative to the scene file), a uniform scale
+    # (0.001 for a file in mm) and how it is collided: its convex hull, or a convex
+    # decomposition (several hulls, for a non-convex shape; needs the 'mesh' extra)
+    file: StrictStr | None = None
+    scale: FiniteFloat = 1.0
+    collision: Literal["hull", "decomposition"] = "hull"
 
     @model_validator(mode="after")
     def _valid(self) -> ObjectModel:
-        _check_size(self.shape, self.size)
+        if self.shape == "mesh":
+            if self.file is None:
+                raise _FieldError("file", "a mesh object needs 'file' (an obj, stl, glb or ply file "
+                                  "relative to the scene file)")
+            if self.size is not None:
+                raise _FieldError("size", "a mesh's size is its file's: give 'scale' instead")
+            if not self.scale > 0:
+                raise _FieldError("scale", f"scale must be positive, got {self.scale}")
+        else:
+            if self.size is None:
+                raise _FieldError("size", f"required field is missing: a {self.shape} needs 'size' {_SIZE_WANT[self.shape][1]}")
+            _check_size(self.shape, self.size)
+            for key in ("file", "collision"):
+                if key in self.model_fields_set:
+                    raise _FieldError(key, f"'{key}' is for shape: mesh only")
+        if self.wall is not None and self.shape != "bin":
+            raise _FieldError("wall", "'wall' is for shape: bin only")
+        if self.shape == "bin":
+            assert self.size is not None
+            w = BIN_WALL if self.wall is None else self.wall
+            if not (0 < w and 2 * w < min(self.size[0], self.size[1]) and w < self.size[2]):
+                raise _FieldError("wall" if self.wall is not None else "size",
+                                  f"a bin's wall ({w} m) must be positive, less than half its width "
+                                  f"and less than its height (size {list(self.size)})")
         if self.yaw is not None and self.quaternion is not None:
             raise ValueError("give yaw or quaternion, not both")
         if self.quaternion is not None and math.hypot(*self.quaternion) < 1e-9:
@@ -370,9 +408,19 @@ def _rgba(c: tuple[float, ...] | None, default: tuple[float, ...]) -> tuple[floa
     return c if len(c) == 4 else (*c, 1.0)
 
 
+ROUND = ("cylinder", "cup")  # round footprint, size (radius, height)
+
+
 @dataclass(frozen=True)
 class ObjectSpec:
-    """One object of the scene; names match PDDL objects."""
+    """One object of the scene; names match PDDL objects.
+
+    Every object is collided as :meth:`parts`, convex shapes in its own frame: one
+    primitive for a box, cylinder, cup (its closed cylinder) or sphere; a bin's floor
+    and four walls (an open box: what is placed inside rests on the floor, the walls
+    are collided); a mesh's convex hull, or the pieces of its convex decomposition.
+    ``top_z`` and ``half_xy`` describe the surface things rest on: a bin's floor, not
+    its rim; nothing rests on a sphere."""
 
     name: str
     shape: str
@@ -381,6 +429,12 @@ class ObjectSpec:
     quaternion: np.ndarray  # (w, x, y, z)
     fixed: bool = False
     color: tuple[float, ...] = (0.7, 0.7, 0.7, 1.0)
+    wall: float = 0.0  # bin: wall and floor thickness
+    # mesh: the convex parts (hull or decomposition) in the object's frame, whose origin is
+    # the centre of the mesh's bounding box; ``mesh`` (vertices, faces) what is drawn
+    convex: tuple[ShapeSpec, ...] = ()
+    mesh: tuple[np.ndarray, np.ndarray] | None = None
+    file: Path | None = None
 
     @property
     def rotation(self) -> np.ndarray:
@@ -392,24 +446,56 @@ class ObjectSpec:
         return float(np.arctan2(R[1, 0], R[0, 0]))
 
     @property
+    def extents(self) -> np.ndarray:
+        """Full extents of the object's bounding box in its own frame."""
+        if self.shape in ("box", "bin"):
+            return np.array(self.size, float)
+        if self.shape == "sphere":
+            return np.full(3, 2 * self.size[0])
+        if self.shape == "mesh":
+            V = self.hull_vertices
+            return V.max(axis=0) - V.min(axis=0)
+        r, h = self.size
+        return np.array([2 * r, 2 * r, h])
+
+    @property
+    def hull_vertices(self) -> np.ndarray:
+        """(V, 3) vertices of the convex parts in the object's frame (mesh objects)."""
+        return np.concatenate([np.asarray(p.vertices, float) + p.origin.t for p in self.convex])
+
+    @property
     def height(self) -> float:
         """Vertical extent of the (possibly tilted) shape."""
         R = self.rotation
-        if self.shape == "box":
+        if self.shape in ("box", "bin"):
             return float(np.abs(R[2, :]) @ np.array(self.size))
+        if self.shape == "sphere":
+            return 2.0 * self.size[0]
+        if self.shape == "mesh":
+            z = self.hull_vertices @ R[2]
+            return float(z.max() - z.min())
         r, h = self.size
         c = abs(R[2, 2])
         return float(c * h + 2 * r * math.sqrt(max(0.0, 1 - c * c)))
 
     @property
     def half_xy(self) -> tuple[float, float]:
-        """Support-area half extents in the object's own frame."""
+        """Support-area half extents in the object's own frame (a bin's floor inside
+        its walls; a mesh's bounding box)."""
         if self.shape == "box":
             return (self.size[0] / 2, self.size[1] / 2)
+        if self.shape == "bin":
+            return (self.size[0] / 2 - self.wall, self.size[1] / 2 - self.wall)
+        if self.shape == "mesh":
+            e = self.extents
+            return (float(e[0]) / 2, float(e[1]) / 2)
         return (self.size[0], self.size[0])
 
     @property
     def top_z(self) -> float:
+        """Height of the surface things rest on (a bin's floor, not its rim)."""
+        if self.shape == "bin":
+            return float(self.position[2] - self.height / 2 + self.wall)
         return float(self.position[2] + self.height / 2)
 
     @property
@@ -419,11 +505,42 @@ class ObjectSpec:
     @property
     def radius(self) -> float:
         """Bounding circle radius in xy (upright object)."""
-        hx, hy = self.half_xy
-        return math.hypot(hx, hy) if self.shape == "box" else self.size[0]
+        if self.shape in ("box", "bin", "mesh"):
+            e = self.extents
+            return float(math.hypot(e[0] / 2, e[1] / 2))
+        return self.size[0]
+
+    def parts(self) -> tuple[ShapeSpec, ...]:
+        """The convex shapes the object is collided as, in its own frame (the first
+        is the one things rest on)."""
+        if self.shape == "mesh":
+            return self.convex
+        if self.shape == "bin":
+            return bin_parts(self.size, self.wall, self.color)
+        return (ShapeSpec(self.shape, self.size, Origin(), self.color),)
 
     def shape_spec(self) -> ShapeSpec:
-        return ShapeSpec(self.shape, self.size, Origin(), self.color)
+        """The one shape of a single-part object (see :meth:`parts` for all)."""
+        parts = self.parts()
+        if len(parts) != 1:
+            raise ValueError(f"'{self.name}' ({self.shape}) has {len(parts)} parts: use parts()")
+        return parts[0]
+
+
+def bin_parts(size: tuple[float, ...], wall: float, color: tuple[float, ...] = (0.5, 0.5, 0.5, 1.0)
+              ) -> tuple[ShapeSpec, ...]:
+    """An open box of outer ``size`` (sx, sy, sz): floor (first), then the walls at
+    +-y (full length) and +-x (between them), all ``wall`` thick."""
+    sx, sy, sz = size
+    hw = sz - wall  # wall height above the floor
+    zw = -sz / 2 + wall + hw / 2
+    out = [ShapeSpec("box", (sx, sy, wall), Origin(t=np.array([0.0, 0.0, -sz / 2 + wall / 2])), color)]
+    for sgn in (1.0, -1.0):
+        out.append(ShapeSpec("box", (sx, wall, hw), Origin(t=np.array([0.0, sgn * (sy - wall) / 2, zw])), color))
+    for sgn in (1.0, -1.0):
+        out.append(ShapeSpec("box", (wall, sy - 2 * wall, hw),
+                             Origin(t=np.array([sgn * (sx - wall) / 2, 0.0, zw])), color))
+    return tuple(out)
 
 
 @dataclass(frozen=True, repr=False)
@@ -693,9 +810,19 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
             yaw = o.yaw or 0.0
             q = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
         default = (0.45, 0.35, 0.25) if o.fixed else (0.8, 0.6, 0.2)
-        objects[name] = ObjectSpec(
-            name, o.shape, tuple(float(s) for s in o.size), np.array(o.position, dtype=float), q, o.fixed, _rgba(o.color, default)
-        )
+        color = _rgba(o.color, default)
+        extra: dict[str, Any] = {}
+        if o.shape == "bin":
+            extra["wall"] = BIN_WALL if o.wall is None else float(o.wall)
+        if o.shape == "mesh":
+            from hybrid.world.meshes import load_mesh_object
+
+            assert o.file is not None
+            extra = load_mesh_object(path, o.file, o.scale, o.collision, color,
+                                     line=lines.get(("objects", name, "file")), field=f"objects.{name}.file")
+        size = tuple(float(s) for s in o.size) if o.size is not None else ()
+        objects[name] = ObjectSpec(name, o.shape, size, np.array(o.position, dtype=float), q, o.fixed, color,
+                                   **extra)
     reserved = {j.name for j in robot.joints} | {"world", "manip"}
     for name in objects:
         if name in reserved:
@@ -716,9 +843,11 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
 
 def _inside_support(o: ObjectSpec, s: ObjectSpec, tol: float, reach: float = 0.0) -> bool:
     """Is o's centre (xy) within s's support area grown by ``reach``, in s's frame?"""
+    if s.shape == "sphere":  # nothing rests on a ball
+        return False
     d = s.rotation.T @ (o.position - s.position)
     hx, hy = s.half_xy
-    if s.shape == "box":
+    if s.shape not in ROUND:
         return abs(d[0]) <= hx + reach + tol and abs(d[1]) <= hy + reach + tol
     return math.hypot(d[0], d[1]) <= hx + reach + tol
 

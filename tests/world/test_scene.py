@@ -68,7 +68,7 @@ def test_board_on_two_posts_rests_on_both(tmp_path):
 
 @pytest.mark.parametrize("old,new,field,words", [
     ("size: [0.05, 0.2], position: [-1.0, 0.3, 0.7]", "position: [-1.0, 0.3, 0.7]", "objects.c1.size", "missing"),
-    ("c1: {shape: cylinder", "c1: {shape: sphere", "objects.c1.shape", "sphere"),
+    ("c1: {shape: cylinder", "c1: {shape: cone", "objects.c1.shape", "cone"),
     ("[0.05, 0.2], position: [-1.0, 0.3", "[0.0, 0.2], position: [-1.0, 0.3", "objects.c1.size", "positive"),
     ("[0.05, 0.2], position: [-1.0, 0.3", "[-0.05, 0.2], position: [-1.0, 0.3", "objects.c1.size", "positive"),
     ("[0.05, 0.2], position: [-1.0, 0.3", "[.nan, 0.2], position: [-1.0, 0.3", "objects.c1.size[0]", "finite"),

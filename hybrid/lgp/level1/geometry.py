@@ -1,7 +1,8 @@
 """The geometry an objective needs: per-object footprint, height and pose.
 
 Why a small type of its own: objectives and level 1 only need upright prisms
-(box, cylinder, cup) and their initial poses; reading them once from a
+(box, cylinder, cup) and their initial poses (a sphere is its bounding cylinder, a
+mesh its bounding box, a bin its floor: see :func:`geometry_from_scene`); reading them once from a
 :class:`hybrid.world` scene into flat numbers keeps the objective code free of
 scene details and lets tests build geometry by hand.
 """
@@ -19,7 +20,11 @@ from hybrid.errors import SceneError
 
 BOX = 0
 CYLINDER = 1  # rotationally symmetric footprint (cylinders, cups): no yaw DOF
-SHAPE_CODES = {"box": BOX, "cylinder": CYLINDER, "cup": CYLINDER}
+SHAPE_CODES = {"box": BOX, "cylinder": CYLINDER, "cup": CYLINDER, "sphere": CYLINDER, "bin": BOX, "mesh": BOX}
+#: m: a bin's floor area for level 1 is its inside less this on every side, so that an
+#: object placed there keeps the path's collision margin (hybrid.motion.skeleton.PATH_MARGIN,
+#: 0.02) from the walls, with room for the solver's slack
+BIN_CLEARANCE = 0.025
 
 
 @dataclass(frozen=True)
@@ -34,6 +39,8 @@ class Body:
     position: tuple[float, float, float]  # centre, world frame
     yaw: float = 0.0
     fixed: bool = False
+    # z from this body's centre to the scene object's (a bin's body is its floor)
+    centre_dz: float = 0.0
 
     @property
     def code(self) -> int:
@@ -80,11 +87,24 @@ def geometry_from_scene(scene: Any) -> dict[str, Body]:
                 f"object '{name}' has shape '{shape}'; level 1 supports {sorted(SHAPE_CODES)}",
                 field=f"objects.{name}.shape",
             )
-        size = [float(v) for v in obj.size]
         pos = tuple(float(v) for v in np.asarray(obj.position, float).ravel()[:3])
         fixed = bool(getattr(obj, "fixed", False))
-        if shape == "box":
+        if shape == "bin":  # things rest on its floor, kept clear of the walls
+            sx, sy, sz = (float(v) for v in obj.size)
+            w = float(obj.wall)
+            floor = (pos[0], pos[1], pos[2] - 0.5 * sz + 0.5 * w)
+            hx, hy = (max(0.5 * v - w - BIN_CLEARANCE, 1e-3) for v in (sx, sy))
+            out[name] = Body(name, shape, hx, hy, w, floor, _yaw_of(obj), fixed, centre_dz=0.5 * sz - 0.5 * w)
+        elif shape == "mesh":  # its bounding box (hybrid.world.scene.ObjectSpec.extents)
+            ex, ey, ez = (float(v) for v in obj.extents)
+            out[name] = Body(name, shape, 0.5 * ex, 0.5 * ey, ez, pos, _yaw_of(obj), fixed)
+        elif shape == "sphere":  # its bounding cylinder (nothing rests on it: no supporter)
+            r = float(obj.size[0])
+            out[name] = Body.cylinder(name, r, 2 * r, pos, fixed, shape=shape)
+        elif shape == "box":
+            size = [float(v) for v in obj.size]
             out[name] = Body.box(name, size[0], size[1], size[2], pos, _yaw_of(obj), fixed)
         else:
+            size = [float(v) for v in obj.size]
             out[name] = Body.cylinder(name, size[0], size[1], pos, fixed, shape=shape)
     return out

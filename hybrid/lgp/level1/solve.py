@@ -141,6 +141,9 @@ def _poses(space: EndSpace, geometry: Geometry, x: np.ndarray | None, held: str 
             i = index.get(name)
             if i is not None:
                 pos[k], ang[k] = Pl[i], yl[i]
+    dz = [geometry[name].centre_dz for name in names]  # a bin's body is its floor: report the bin
+    if any(dz):
+        pos = [(p[0], p[1], p[2] + d) for p, d in zip(pos, dz)]
     M = np.concatenate([np.array(pos, float).reshape(-1, 3), yaw_quaternion(np.array(ang, float))], axis=1)
     return dict(zip(names, M))
 
