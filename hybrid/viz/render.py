@@ -47,12 +47,36 @@ def _cylinder_faces(r, h, R, p, n: int = 24) -> list[np.ndarray]:
     return sides + [lo[:-1], hi[:-1]]
 
 
-def _faces(shape: str, size, R, p) -> list[np.ndarray]:
+def _mesh_faces(V, F, R, p) -> list[np.ndarray]:
+    """Triangles of a mesh (vertices in the shape's frame) in the world."""
+    W = np.asarray(V, float) @ np.asarray(R, float).T + p
+    return list(W[np.asarray(F, np.int64)])
+
+
+def _faces(shape: str, size, R, p, vertices=None, faces=None) -> list[np.ndarray]:
     if shape == "box":
         return _box_faces(size, R, p)
     if shape == "sphere":
-        return _cylinder_faces(size[0], 2 * size[0], R, p)  # drawn as its bounding cylinder
+        import trimesh
+
+        ico = trimesh.creation.icosphere(subdivisions=1, radius=size[0])
+        return _mesh_faces(ico.vertices, ico.faces, R, p)
+    if shape == "convex":  # a link's or mesh's hull, in its bounding box's frame
+        return _mesh_faces(vertices, faces, R, p)
     return _cylinder_faces(size[0], size[1], R, p)
+
+
+def _object_faces(obj: Any, R: np.ndarray, p: np.ndarray) -> list[np.ndarray]:
+    """A scene object's faces: a mesh as its file's triangles, a bin as its floor and
+    walls, every other shape as itself (a cup as its closed cylinder)."""
+    if obj.shape == "mesh" and getattr(obj, "mesh", None) is not None:
+        return _mesh_faces(obj.mesh[0], obj.mesh[1], R, p)
+    if obj.shape == "bin":
+        out: list[np.ndarray] = []
+        for sh in obj.parts():
+            out += _box_faces(sh.size, R @ sh.origin.R, p + R @ sh.origin.t)
+        return out
+    return _faces("cylinder" if obj.shape == "cup" else obj.shape, obj.size, R, p)
 
 
 @dataclass
@@ -93,7 +117,7 @@ def drawing(scene: Any, poses: Mapping[str, Any], final_q: np.ndarray | None = N
     d = Drawing()
     for name, obj in scene.objects.items():
         v = np.asarray(poses.get(name, np.r_[obj.position, obj.quaternion]), float)
-        f = _faces("cylinder" if obj.shape == "cup" else obj.shape, obj.size, _rot(v[3:7]), v[:3])
+        f = _object_faces(obj, _rot(v[3:7]), v[:3])
         color = tuple(obj.color[:3]) if getattr(obj, "color", None) else (0.7, 0.7, 0.7)
         d.faces += f
         d.colors += [(*color, 0.6 if obj.fixed else 1.0)] * len(f)
@@ -107,7 +131,7 @@ def drawing(scene: Any, poses: Mapping[str, Any], final_q: np.ndarray | None = N
             for sh in j.shapes:
                 R = Rf @ np.asarray(sh.origin.R, float)
                 p = pf + Rf @ np.asarray(sh.origin.t, float)
-                f = _faces(sh.shape, sh.size, R, p)
+                f = _faces(sh.shape, sh.size, R, p, sh.vertices, sh.faces)
                 d.faces += f
                 d.colors += [(*sh.color[:3], ROBOT_ALPHA)] * len(f)
                 d.robot_faces += len(f)

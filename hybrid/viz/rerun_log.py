@@ -184,6 +184,14 @@ class RerunLogger:
             if obj.shape == "box":
                 arch = rr.Boxes3D(half_sizes=[[s / 2 for s in obj.size]], colors=rgb and [rgb],
                                   fill_mode="solid", labels=[name])
+            elif obj.shape == "sphere":
+                arch = rr.Ellipsoids3D(half_sizes=[[obj.size[0]] * 3], colors=rgb and [rgb],
+                                       fill_mode="solid", labels=[name])
+            elif obj.shape in ("mesh", "bin"):  # the file's triangles; a bin's floor and walls
+                from hybrid.world.meshes import to_trimesh
+
+                m = to_trimesh(obj, np.eye(4))
+                arch = _mesh3d(rr, m.vertices, m.faces, rgb)
             else:
                 r, h = obj.size[0], obj.size[1]
                 arch = rr.Cylinders3D(lengths=[h], radii=[r], colors=rgb and [rgb],
@@ -201,6 +209,8 @@ class RerunLogger:
                                       labels=[j.name] if k == 0 else None)
                 elif sh.shape == "sphere":
                     arch = rr.Ellipsoids3D(half_sizes=[[sh.size[0]] * 3], colors=[rgb], fill_mode="solid")
+                elif sh.shape == "convex":  # a URDF link's hull, in its bounding box's frame
+                    arch = _mesh3d(rr, sh.vertices, sh.faces, rgb)
                 else:
                     arch = rr.Cylinders3D(lengths=[sh.size[1]], radii=[sh.size[0]], colors=[rgb],
                                           fill_mode="solid")
@@ -390,3 +400,10 @@ def read_back(path: str | Path) -> dict[str, set[str]]:
         tls = set(chunk.timeline_names) if not chunk.is_static else {"static"}
         out.setdefault(ent, set()).update(tls)
     return out
+
+
+def _mesh3d(rr: Any, vertices: Any, faces: Any, rgb: list[int] | None) -> Any:
+    """A triangle mesh archetype, one colour for every vertex."""
+    V = np.asarray(vertices, np.float32)
+    kw = {"vertex_colors": np.tile(np.asarray(rgb, np.uint8), (len(V), 1))} if rgb else {}
+    return rr.Mesh3D(vertex_positions=V, triangle_indices=np.asarray(faces, np.uint32), **kw)
