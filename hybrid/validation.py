@@ -129,7 +129,7 @@ def object_geometry(obj: Any, shrink: float = 0.0) -> tuple[Any, float]:
     if len(parts) == 1:
         sh = parts[0]
         return _shrunk_part(sh.shape, sh.size, shrink, sh.vertices, sh.faces), rad
-    meshes = []
+    meshes: list[Any] = []
     for sh in parts:
         ext = np.maximum(np.asarray(sh.size, float) - 2 * shrink, 1e-6)
         if sh.shape == "box":
@@ -139,7 +139,7 @@ def object_geometry(obj: Any, shrink: float = 0.0) -> tuple[Any, float]:
                                 np.asarray(sh.faces, np.int64), process=False)
         m.apply_translation(np.asarray(sh.origin.t, float))
         meshes.append(m)
-    mesh = trimesh.util.concatenate(meshes)
+    mesh: Any = trimesh.util.concatenate(meshes)
     bvh = fcl.BVHModel()
     bvh.beginModel(len(mesh.vertices), len(mesh.faces))
     bvh.addSubModel(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))

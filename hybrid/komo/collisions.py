@@ -82,6 +82,10 @@ class Body:
         r, h = self.size
         return np.array([r, r, h / 2])
 
+    @property
+    def radius(self) -> float:
+        return float(np.linalg.norm(self.half))
+
     def geometry(self) -> fcl.CollisionGeometry:
         if self.shape == "convex":
             from hybrid.world.scene import ShapeSpec
@@ -110,10 +114,6 @@ def object_bodies(o) -> list[Body]:  # type: ignore[no-untyped-def]
                         fixed=o.fixed, vertices=sh.vertices, faces=sh.faces, part_of="" if k == 0 else o.name,
                         object_pose=(R, p) if moved else None))
     return out
-
-    @property
-    def radius(self) -> float:
-        return float(np.linalg.norm(self.half))
 
 
 @dataclass

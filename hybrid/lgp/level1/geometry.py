@@ -97,7 +97,7 @@ def geometry_from_scene(scene: Any) -> dict[str, Body]:
             out[name] = Body(name, shape, hx, hy, w, floor, _yaw_of(obj), fixed, centre_dz=0.5 * sz - 0.5 * w)
         elif shape == "mesh":  # its bounding box (hybrid.world.scene.ObjectSpec.extents)
             ex, ey, ez = (float(v) for v in obj.extents)
-            out[name] = Body(name, shape, 0.5 * ex, 0.5 * ey, ez, pos, _yaw_of(obj), fixed)
+            out[name] = Body(name, shape, 0.5 * ex, 0.5 * ey, ez, (pos[0], pos[1], pos[2]), _yaw_of(obj), fixed)
         elif shape == "sphere":  # its bounding cylinder (nothing rests on it: no supporter)
             r = float(obj.size[0])
             out[name] = Body.cylinder(name, r, 2 * r, pos, fixed, shape=shape)
