@@ -193,7 +193,7 @@ class RerunLogger:
                 arch = rr.Boxes3D(half_sizes=[[s / 2 for s in obj.size]], colors=None if rgb is None else [rgb],
                                   fill_mode="solid", labels=[name])
             elif obj.shape == "sphere":
-                arch = rr.Ellipsoids3D(half_sizes=[[obj.size[0]] * 3], colors=rgb and [rgb],
+                arch = rr.Ellipsoids3D(half_sizes=[[obj.size[0]] * 3], colors=None if rgb is None else [rgb],
                                        fill_mode="solid", labels=[name])
             elif obj.shape in ("mesh", "bin"):  # the file's triangles; a bin's floor and walls
                 from hybrid.world.meshes import to_trimesh
