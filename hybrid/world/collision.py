@@ -354,7 +354,7 @@ class CollisionModel:
 
 def _point_jac(fk: "FK", t: int, frames: np.ndarray, p: np.ndarray) -> np.ndarray:
     world = fk.world
-    rows = world.moving_row[frames]
+    rows = fk.rows[frames]
     P, n = len(frames), world.n
     Jp = np.zeros((P, 3, n))
     Ja = np.zeros((P, 3, n))

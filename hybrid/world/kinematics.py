@@ -1,5 +1,13 @@
-"""A tree of frames with joints; forward kinematics and analytic Jacobians for a
-batch of configurations at once.
+"""The one kinematic model: a tree of frames with joints; forward kinematics and
+analytic Jacobians for a batch of configurations at once.
+
+Collision queries (:mod:`hybrid.world.collision`), KOMO's features and collision
+slots (:mod:`hybrid.komo`, through :class:`Chain`) and the path validator
+(:mod:`hybrid.validation_robot`) all compute poses with :meth:`Chain.fk` here:
+a :class:`World` compiles its frames into a :class:`Chain`, and KOMO's chain is
+the :class:`World` of the robot (plus the manipulation frame) compiled the same
+way. Trees, not only chains: every frame names its parent, so two arms on one
+base (or two robots) are one tree whose Jacobian columns do not mix.
 
 Every frame has one parent (or the world), a fixed ``origin`` transform in the
 parent and a joint that moves it relative to that origin:
@@ -20,40 +28,356 @@ for |r| < 2 pi, equal to the angular displacement to first order near r = 0
 (a grasp pose starts near its initial guess), and its Jacobian is the closed-form
 left Jacobian of SO(3).
 
-Why angular velocity for rotation Jacobians: ``Jang @ dq`` is the world-frame
-angular velocity omega, with dR = [omega]x R. It is the geometric Jacobian: it
-needs no choice of orientation coordinates, columns of a chain simply add, and
-every orientation feature follows from it (d(R v) = -[R v]x Jang dq for an axis
-v fixed in the frame; relative rotation errors use R_a^T (Jang_b - Jang_a)).
+Why geometric Jacobians: ``Jang @ dq`` is the world-frame angular velocity
+omega, with dR = [omega]x R. It needs no choice of orientation coordinates,
+columns of a tree simply add, and every orientation feature follows from it
+(d(R v) = -[R v]x Jang dq for an axis v fixed in the frame; relative rotation
+errors use R_a^T (Jang_b - Jang_a)). One FK pass records, per DOF, its world
+axis, a world point on it and whether it rotates or translates; then the
+position Jacobian of any point p of frame f is axis_c x (p - anchor_c)
+(rotational) or axis_c (translational), masked by whether DOF c is an ancestor
+of f. Nothing per frame is stored that a feature does not ask for.
 
 The FK loop runs over the frames of the tree (topological order), never over the
 batch: each step is a few numpy operations on (T, 3, 3) arrays. Frames that no
-joint moves (tables, objects at rest) are computed once and broadcast.
+joint moves (tables, objects at rest, a table-mounted arm's base) are computed
+once and broadcast.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
 from hybrid.errors import SceneError
-from hybrid.world.rotations import (
-    axis_angle,
-    matrix_to_rotvec,
-    rot_z,
-    rotvec_left_jacobian,
-    rotvec_to_matrix,
-    skew,
-)
+from hybrid.world.rotations import matrix_to_rotvec, rot_z, sinc_terms, skew
 from hybrid.world.scene import JOINT_DOFS, ObjectSpec, RobotSpec, Scene, ShapeSpec
 
 if TYPE_CHECKING:  # pragma: no cover
     from hybrid.symbolic.kinematics import KinematicStructure
 
-MANIP = "manip"
+MANIP = "manip"  # the virtual 6-DoF manipulation frame under the gripper (paper sec. 4.2)
 _EYE = np.eye(3)
+_EYE.flags.writeable = False
+
+
+# ----------------------------------------------------------------------------- the FK
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (length 3), broadcast. numpy's ``np.cross`` spends
+    ~50 us per call in axis bookkeeping on the small arrays KOMO uses; this is ~5x less."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def skew_neg_matmul(p: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """-[p]x @ A for p (B, 3) and A (B, 3, n), i.e. the columns of A crossed with p (a_c x p).
+    (A batched matmul with the skew matrices: measured 2x faster than writing the rows out.)"""
+    return skew(-p) @ A
+
+
+@dataclass(frozen=True)
+class ChainJoint:
+    """One frame of a compiled tree: its joint, parent index and first column in x."""
+
+    name: str
+    type: str  # fixed | revolute | prismatic | planar | free
+    parent: int  # index of the parent frame, -1 = world
+    axis: np.ndarray
+    R0: np.ndarray
+    t0: np.ndarray
+    offset: int  # first column in x
+    dofs: int
+
+
+@dataclass
+class KinState:
+    """FK of a batch: frame rotations R (B, F, 3, 3), positions p (B, F, 3), DOF motion data.
+
+    Jacobians come from two per-FK arrays in (B, 3, n) layout, so that a feature's
+    point Jacobian is one cross product and one mask, not a cross per DOF:
+    ``axr`` = the axis of each rotational DOF (0 for translational ones) and
+    ``lin0`` = anchor x axis for rotational DOFs, the axis for translational ones.
+    Then d p / d x_c = axis_c x (p - anchor_c) = axis_c x p + lin0_c (rotational)
+    and axis_c (translational), for any point p.
+    """
+
+    R: np.ndarray
+    p: np.ndarray
+    axes: np.ndarray  # (B, n, 3) world direction of each DOF
+    anchors: np.ndarray  # (B, n, 3) a point on each rotational DOF's axis
+    rot: np.ndarray  # (n,) bool
+    anc: np.ndarray  # (F, n) bool: DOF c moves frame f
+    axr: np.ndarray | None = None  # (B, 3, n)
+    lin0: np.ndarray | None = None  # (B, 3, n)
+
+    def __post_init__(self) -> None:
+        if self.axr is None:
+            axT = np.swapaxes(self.axes, 1, 2)
+            # C-contiguous (B, 3, n): every Jacobian is a pass over these (strided: ~5x slower)
+            self.axr = np.ascontiguousarray(axT * self.rot)
+            self.lin0 = np.ascontiguousarray(
+                np.where(self.rot, np.swapaxes(cross(self.anchors, self.axes), 1, 2), axT))
+
+    def take(self, rows: np.ndarray | slice) -> KinState:
+        """The FK of a subset of the batch (slices of a trajectory; a slice gives views)."""
+        if isinstance(rows, slice) and rows == slice(None):
+            return self
+        assert self.axr is not None and self.lin0 is not None
+        return KinState(self.R[rows], self.p[rows], self.axes[rows], self.anchors[rows], self.rot, self.anc,
+                        self.axr[rows], self.lin0[rows])
+
+    def point_jac(self, b: np.ndarray | slice, f: np.ndarray | int, points: np.ndarray) -> np.ndarray:
+        """d points / dx for points (M, 3) rigidly attached to frame(s) f at batch rows b -> (M, 3, n)."""
+        assert self.axr is not None and self.lin0 is not None
+        axr, lin0 = (self.axr, self.lin0) if isinstance(b, slice) else (self.axr[b], self.lin0[b])
+        J = skew_neg_matmul(points, axr)
+        J += lin0
+        mask = self.anc[f]  # (n,) or (M, n)
+        J *= mask[:, None, :] if mask.ndim == 2 else mask
+        return J
+
+    def pos_jac(self, f: np.ndarray | int, points: np.ndarray) -> np.ndarray:
+        """d points / dx, points (B, 3) rigidly attached to frame(s) f -> (B, 3, n)."""
+        return self.point_jac(slice(None), f, points)
+
+    def ang_jac(self, f: np.ndarray | int, b: np.ndarray | slice | None = None) -> np.ndarray:
+        """Angular velocity Jacobian of frame(s) f (at batch rows b) -> (B, 3, n)."""
+        assert self.axr is not None
+        axr = self.axr if b is None else self.axr[b]
+        mask = self.anc[f]
+        return axr * (mask[:, None, :] if mask.ndim == 2 else mask)
+
+    def frame_jacobians(self, frames: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
+        """Position and angular Jacobians (B, Fm, 3, n) of the origins of ``frames``
+        at once. Why one matmul: a_c x p_f + lin0_c is linear in (p_f, 1), so row k
+        of every frame's Jacobian is [p_f, 1] @ C_k with C_k (4, n) built from the
+        axes and lin0: one batched (Fm, 4) @ (4, 3n) product per configuration
+        instead of a dozen broadcast passes (measured ~3x faster for the Panda at
+        T = 1000), then the ancestry mask."""
+        assert self.axr is not None and self.lin0 is not None
+        B, n = self.p.shape[0], self.axr.shape[2]
+        P = self.p[:, frames]
+        Fm = P.shape[1]
+        a = self.axr
+        P1 = np.empty((B, Fm, 4))
+        P1[:, :, :3] = P
+        P1[:, :, 3] = 1.0
+        C = np.zeros((B, 4, 3, n))
+        # rows of a x p: (ay pz - az py, az px - ax pz, ax py - ay px)
+        C[:, 2, 0], C[:, 1, 0] = a[:, 1], -a[:, 2]
+        C[:, 0, 1], C[:, 2, 1] = a[:, 2], -a[:, 0]
+        C[:, 1, 2], C[:, 0, 2] = a[:, 0], -a[:, 1]
+        C[:, 3] = self.lin0
+        Jp = np.matmul(P1, C.reshape(B, 4, 3 * n)).reshape(B, Fm, 3, n)
+        mask = self.anc[frames].astype(float)[None, :, None, :]
+        Jp *= mask
+        Ja = a[:, None] * mask
+        return Jp, Ja
+
+
+class Chain:
+    """A compiled kinematic tree (one frame per joint, topological order) and its FK.
+
+    The robot's view for KOMO (:meth:`from_robot`: limits, home, gripper, link
+    shapes, grasp contact) and the compiled form of every :class:`World`
+    (:attr:`World.tree`) are this one class, so there is one FK.
+    """
+
+    def __init__(self, joints: list[ChainJoint], names: list[str], shapes: dict[str, list] | None = None,
+                 limits: np.ndarray | None = None, home: np.ndarray | None = None, gripper: str = "",
+                 contact_frames: tuple[str, ...] = ()):
+        self.joints = joints
+        self.names = names
+        self.index = {n: i for i, n in enumerate(names)}
+        self.n = sum(j.dofs for j in joints)
+        self.shapes = shapes or {}
+        self.limits = limits if limits is not None else np.tile([[-np.inf, np.inf]], (self.n, 1))
+        self.home = home if home is not None else np.zeros(self.n)
+        self.gripper = gripper
+        self.disabled_pairs: frozenset = frozenset()  # link pairs never collided (an SRDF's)
+        self.grasp_depth = 0.0  # m of the gripper frame below the top face in a grasp
+        self.contact_frames = tuple(contact_frames) or ((gripper,) if gripper else ())
+        self.world: World | None = None  # the World this chain was compiled from, if any
+        anc = np.zeros((len(joints), self.n), dtype=bool)
+        rot = np.zeros(self.n, dtype=bool)
+        for i, j in enumerate(joints):
+            if j.parent >= 0:
+                anc[i] = anc[j.parent]
+            anc[i, j.offset: j.offset + j.dofs] = True
+            if j.type == "revolute":
+                rot[j.offset] = True
+            elif j.type == "planar":
+                rot[j.offset + 2] = True
+            elif j.type == "free":
+                rot[j.offset + 3: j.offset + 6] = True
+        self.anc, self.rot = anc, rot
+        static = ~anc.any(axis=1)
+        self.static = np.flatnonzero(static)  # frames no joint moves: computed once
+        self.moving = np.flatnonzero(~static)
+        self._consts: list[tuple] | None = None
+        self._static_poses: tuple[np.ndarray, np.ndarray] | None = None
+
+    @staticmethod
+    def from_robot(spec: RobotSpec, manipulation_frame: bool = True) -> Chain:
+        """From a :class:`hybrid.world.RobotSpec`; appends the free manipulation frame under the
+        gripper. The tree is that of ``World.from_robot``; the manipulation frame is unbounded here
+        (KOMO's grasp equalities place it, no box limit should)."""
+        world = World.from_robot(spec, manipulation_frame)
+        lims, home = [], []
+        for f in world.frames:
+            if f.dofs:
+                lims.append(np.tile([[-np.inf, np.inf]], (6, 1)) if f.name == MANIP and f.kind == "virtual"
+                            else np.asarray(f.limits, float).reshape(-1, 2))
+                home.append(np.asarray(f.home, float).ravel())
+        t = world.tree
+        chain = Chain(t.joints, t.names, {f.name: list(f.shapes) for f in world.frames},
+                      np.concatenate(lims) if lims else None, np.concatenate(home) if home else None,
+                      spec.gripper, tuple(getattr(spec, "contact_frames", ()) or ()))
+        chain.disabled_pairs = getattr(spec, "disabled_pairs", frozenset())
+        chain.grasp_depth = float(getattr(spec, "grasp_depth", 0.0))
+        chain.world = world
+        return chain
+
+    def manip_columns(self) -> np.ndarray:
+        j = self.joints[self.index[MANIP]]
+        return np.arange(j.offset, j.offset + 6)
+
+    def _joint_consts(self) -> list[tuple]:
+        """Per joint, what FK needs that does not depend on x (built once): whether the
+        origin rotation / offset are trivial, for revolute joints [a]x and [a]x^2, and
+        (k, sign) when the axis is a coordinate axis +-e_k (URDF arms almost always:
+        then the rotation is two columns mixed by cos and sin, no matrix product)."""
+        if self._consts is None:
+            out = []
+            for j in self.joints:
+                ax = np.asarray(j.axis, float)
+                K = skew(ax)
+                unit = np.flatnonzero(ax)
+                k, sg = (int(unit[0]), float(ax[unit[0]])) if len(unit) == 1 and abs(ax[unit[0]]) == 1.0 else (-1, 0.0)
+                out.append((bool(np.array_equal(j.R0, _EYE)), bool(not np.any(j.t0)), K, K @ K, k, sg))
+            self._consts = out
+        return self._consts
+
+    def fk(self, X: np.ndarray) -> KinState:
+        """Poses of all frames and the DOF motion data for configurations X (B, n)."""
+        X = np.atleast_2d(X)
+        B, F = X.shape[0], len(self.joints)
+        R = np.empty((B, F, 3, 3))
+        p = np.empty((B, F, 3))
+        axes = np.zeros((B, self.n, 3))
+        anchors = np.zeros((B, self.n, 3))
+        if len(self.static):
+            if self._static_poses is None:
+                R1, p1 = np.empty((1, F, 3, 3)), np.empty((1, F, 3))
+                self._run(R1, p1, axes[:1].copy(), anchors[:1].copy(), X[:1], self.static)
+                self._static_poses = (R1[0, self.static], p1[0, self.static])
+            Rs, ps = self._static_poses
+            s = self.static
+            if s[-1] - s[0] + 1 == len(s):  # a block (objects at the end): no fancy indexing
+                R[:, s[0]: s[-1] + 1] = Rs
+                p[:, s[0]: s[-1] + 1] = ps
+            else:
+                R[:, s] = Rs
+                p[:, s] = ps
+        self._run(R, p, axes, anchors, X, self.moving)
+        return KinState(R, p, axes, anchors, self.rot, self.anc)
+
+    def _run(self, R: np.ndarray, p: np.ndarray, axes: np.ndarray, anchors: np.ndarray, X: np.ndarray,
+             frames: np.ndarray) -> None:
+        """The FK recursion over ``frames`` (in topological order; their parents done)."""
+        consts = self._joint_consts()
+        B = X.shape[0]
+        for i in frames:
+            j = self.joints[i]
+            r0_eye, t0_zero, Ka, KKa, k, sg = consts[i]
+            if j.parent >= 0:
+                Rp, pp = R[:, j.parent], p[:, j.parent]
+                Rb = Rp if r0_eye else _mat_const(Rp, j.R0)
+                pb = pp if t0_zero else pp + _vec_const(Rp, j.t0)
+            else:
+                Rb = np.broadcast_to(j.R0, (B, 3, 3))
+                pb = np.broadcast_to(j.t0, (B, 3))
+            o = j.offset
+            if j.type == "fixed":
+                R[:, i], p[:, i] = Rb, pb
+            elif j.type == "revolute":
+                q = X[:, o, None]
+                if k >= 0:  # about +-e_k: columns u = e_(k+1), v = e_(k+2) turn in their plane
+                    c, sn = np.cos(q), np.sin(sg * q)
+                    u, v = (k + 1) % 3, (k + 2) % 3
+                    eu, ev = Rb[:, :, u], Rb[:, :, v]
+                    Ri = R[:, i]
+                    Ri[:, :, u] = c * eu + sn * ev
+                    Ri[:, :, v] = c * ev - sn * eu
+                    Ri[:, :, k] = Rb[:, :, k]
+                    axes[:, o] = Rb[:, :, k] if sg > 0 else -Rb[:, :, k]
+                else:  # Rodrigues: Rb (I + sin q [a]x + (1 - cos q) [a]x^2)
+                    R[:, i] = Rb + np.sin(q)[:, :, None] * _mat_const(Rb, Ka) \
+                        + (1.0 - np.cos(q))[:, :, None] * _mat_const(Rb, KKa)
+                    axes[:, o] = _vec_const(Rb, j.axis)
+                p[:, i] = pb
+                anchors[:, o] = pb
+            elif j.type == "prismatic":
+                a = _vec_const(Rb, j.axis)
+                R[:, i] = Rb
+                p[:, i] = pb + a * X[:, o, None]
+                axes[:, o] = a
+            elif j.type == "planar":
+                ex, ey = Rb[:, :, 0], Rb[:, :, 1]
+                p[:, i] = pb + ex * X[:, o, None] + ey * X[:, o + 1, None]
+                c, sn = np.cos(X[:, o + 2, None]), np.sin(X[:, o + 2, None])
+                Ri = R[:, i]
+                Ri[:, :, 0] = c * ex + sn * ey  # Rb @ rot_z(yaw), column by column
+                Ri[:, :, 1] = c * ey - sn * ex
+                Ri[:, :, 2] = Rb[:, :, 2]
+                axes[:, o] = ex
+                axes[:, o + 1] = ey
+                axes[:, o + 2] = Rb[:, :, 2]
+                anchors[:, o + 2] = p[:, i]
+            elif j.type == "free":
+                q = X[:, o: o + 6]
+                p[:, i] = pb + Rb[:, :, 0] * q[:, 0, None] + Rb[:, :, 1] * q[:, 1, None] + Rb[:, :, 2] * q[:, 2, None]
+                # exp([r]x) and its left Jacobian share theta, [r]x and [r]x^2
+                r = q[:, 3:6]
+                theta = np.sqrt((r * r).sum(axis=1))
+                a, b, c = sinc_terms(theta)
+                Kr = skew(r)
+                KK = Kr @ Kr
+                R[:, i] = Rb @ (_EYE + a[:, None, None] * Kr + b[:, None, None] * KK)
+                axes[:, o: o + 3] = np.swapaxes(Rb, 1, 2)  # columns of Rb
+                W = Rb @ (_EYE + b[:, None, None] * Kr + c[:, None, None] * KK)  # world angular velocity per r-dot
+                axes[:, o + 3: o + 6] = np.swapaxes(W, 1, 2)
+                anchors[:, o + 3: o + 6] = p[:, i][:, None, :]
+            else:
+                raise ValueError(f"joint '{j.name}': unknown type '{j.type}'")
+
+
+def _mat_const(A: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """A (B, 3, 3) @ M (3, 3) as one (3B, 3) @ (3, 3) BLAS product: numpy's stacked
+    matmul loops over the B small products (measured ~6x slower at B = 1000)."""
+    B = A.shape[0]
+    return (np.ascontiguousarray(A).reshape(3 * B, 3) @ M).reshape(B, 3, 3)
+
+
+def _vec_const(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """A (B, 3, 3) @ v (3,) as one (3B, 3) @ (3,) product (see :func:`_mat_const`)."""
+    B = A.shape[0]
+    return (np.ascontiguousarray(A).reshape(3 * B, 3) @ v).reshape(B, 3)
+
+
+def default_chain() -> Chain:
+    """The default robot of ``geometry/robots/default.yaml`` plus the manipulation frame."""
+    from hybrid.world import load_robot
+
+    return Chain.from_robot(load_robot("default"))
+
+
+# ----------------------------------------------------------------------------- frames and worlds
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,17 +413,23 @@ class FK:
 
     ``pos`` (T, F, 3), ``rot`` (T, F, 3, 3); ``Jpos`` and ``Jang`` (T, F, 3, n):
     ``Jpos[t, f] @ dq`` is frame f's linear velocity and ``Jang[t, f] @ dq`` its
-    world-frame angular velocity. Internally only the frames some joint moves
-    carry Jacobian rows (the rest are exactly zero); the full (T, F, 3, n) arrays
-    are built on first access, while ``jpos(frame)`` / ``jang(frame)`` and the
-    feature helpers below never materialize them.
+    world-frame angular velocity. Where most frames are fixed (a scene's objects)
+    only the frames some joint moves carry Jacobian rows (the rest are exactly
+    zero) and the full (T, F, 3, n) arrays are built on first access, while
+    ``jpos(frame)`` / ``jang(frame)`` and the feature helpers below never
+    materialize them; for a robot every frame has its row and the arrays are those
+    rows. ``state`` is the tree's :class:`KinState` of the same FK.
     """
 
     def __init__(self, world: "World", pos: np.ndarray, rot: np.ndarray,
-                 Jp: np.ndarray | None = None, Ja: np.ndarray | None = None) -> None:
+                 Jp: np.ndarray | None = None, Ja: np.ndarray | None = None,
+                 state: KinState | None = None, rows: np.ndarray | None = None) -> None:
         self.world = world
+        # frame -> its row in the Jacobian arrays (-1: no joint moves it, zero Jacobian)
+        self.rows = world.moving_row if rows is None else rows
         self.pos = pos
         self.rot = rot
+        self.state = state  # the tree's FK (KOMO's view of the same poses)
         self._Jp = Jp  # (T, Fm, 3, n) for world.moving frames
         self._Ja = Ja
         self._full: tuple[np.ndarray, np.ndarray] | None = None
@@ -112,6 +442,10 @@ class FK:
         self._need_jac()
         if self._full is None:
             T, F = self.pos.shape[:2]
+            assert self._Jp is not None and self._Ja is not None
+            if self._Jp.shape[1] == F:  # rows for every frame: they are the arrays
+                self._full = (self._Jp, self._Ja)
+                return self._full
             Jpos = np.zeros((T, F, 3, self.world.n))
             Jang = np.zeros((T, F, 3, self.world.n))
             mv = self.world.moving
@@ -139,7 +473,7 @@ class FK:
 
     def _jac(self, J: np.ndarray | None, frame: str | int) -> np.ndarray:
         self._need_jac()
-        k = self.world.moving_row[self._i(frame)]
+        k = self.rows[self._i(frame)]
         if k < 0:
             return np.zeros((self.pos.shape[0], 3, self.world.n))
         return J[:, k]
@@ -233,35 +567,25 @@ class World:
         object.__setattr__(self, "n", s)
         parent_idx = np.array([index[f.parent] if f.parent is not None else -1 for f in self.frames], dtype=int)
         object.__setattr__(self, "parent_idx", parent_idx)
+        joints = [ChainJoint(f.name, f.joint, int(parent_idx[i]), np.asarray(f.axis, float),
+                             np.asarray(f.origin_R, float), np.asarray(f.origin_t, float), starts[i], f.dofs)
+                  for i, f in enumerate(self.frames)]
+        tree = Chain(joints, names)
+        object.__setattr__(self, "tree", tree)
         # ancestor mask: dof j moves frame f iff its joint is on f's path to the root
+        object.__setattr__(self, "ancestor_mask", tree.anc)
         F = len(self.frames)
-        M = np.zeros((F, s), dtype=bool)
-        for i, f in enumerate(self.frames):
-            if parent_idx[i] >= 0:
-                M[i] = M[parent_idx[i]]
-            M[i, starts[i]: starts[i] + f.dofs] = True
-        object.__setattr__(self, "ancestor_mask", M)
-        object.__setattr__(self, "_static", ~M.any(axis=1))
-        moving = np.flatnonzero(M.any(axis=1))
         row = np.full(F, -1, dtype=int)
-        row[moving] = np.arange(len(moving))
-        object.__setattr__(self, "moving", moving)
+        row[tree.moving] = np.arange(len(tree.moving))
+        object.__setattr__(self, "moving", tree.moving)
         object.__setattr__(self, "moving_row", row)
-        rot_dof = np.zeros(s, dtype=bool)
-        for f, st in zip(self.frames, starts):
-            if f.joint == "revolute":
-                rot_dof[st] = True
-            elif f.joint == "planar":
-                rot_dof[st + 2] = True
-            elif f.joint == "free":
-                rot_dof[st + 3: st + 6] = True
-        object.__setattr__(self, "rot_dof", rot_dof)
-        object.__setattr__(self, "_static_poses", self._compute_static())
+        object.__setattr__(self, "rot_dof", tree.rot)
 
     # ------------------------------------------------------------------ layout
 
     index: Mapping[str, int] = field(init=False, repr=False, compare=False)
     n: int = field(init=False, repr=False, compare=False)
+    tree: Chain = field(init=False, repr=False, compare=False)  # the compiled tree: the FK
 
     @property
     def names(self) -> list[str]:
@@ -297,108 +621,25 @@ class World:
 
     # ------------------------------------------------------------------ FK
 
-    def _compute_static(self) -> tuple[np.ndarray, np.ndarray]:
-        F = len(self.frames)
-        P = np.zeros((F, 3))
-        R = np.tile(_EYE, (F, 1, 1))
-        for i, f in enumerate(self.frames):
-            if not self._static[i]:
-                continue
-            p = self.parent_idx[i]
-            if p < 0:
-                R[i], P[i] = f.origin_R, f.origin_t
-            else:
-                R[i] = R[p] @ f.origin_R
-                P[i] = P[p] + R[p] @ f.origin_t
-        return P, R
-
     def fk(self, Q: np.ndarray, jacobians: bool = True) -> FK:
         """Poses of all frames for Q of shape (T, n) (or (n,)), optionally with the
-        position and angular Jacobians (T, F, 3, n)."""
+        position and angular Jacobians of the frames some joint moves."""
         Q = np.asarray(Q, dtype=float)
         if Q.ndim == 1:
             Q = Q[None]
-        T, F = Q.shape[0], len(self.frames)
         if Q.shape[1] != self.n:
             raise ValueError(f"configuration has {Q.shape[1]} columns, the world has {self.n} DOFs")
-        Ps, Rs = self._static_poses
-        P = np.empty((T, F, 3))
-        R = np.empty((T, F, 3, 3))
-        P[:] = Ps
-        R[:] = Rs
-        A = np.zeros((T, self.n, 3))  # world axis per dof
-        O = np.zeros((T, self.n, 3))  # world point per rotational dof
-        for i, f in enumerate(self.frames):
-            if self._static[i]:
-                continue
-            p = self.parent_idx[i]
-            if p < 0:
-                Rj = np.broadcast_to(f.origin_R, (T, 3, 3))
-                pj = np.broadcast_to(f.origin_t, (T, 3))
-            else:
-                Rp = R[:, p]
-                Rj = Rp @ f.origin_R
-                pj = P[:, p] + Rp @ f.origin_t
-            st = self._starts[i]
-            j = f.joint
-            if j == "fixed":
-                R[:, i], P[:, i] = Rj, pj
-            elif j == "revolute":
-                R[:, i] = Rj @ axis_angle(f.axis, Q[:, st])
-                P[:, i] = pj
-                A[:, st] = Rj @ f.axis
-                O[:, st] = pj
-            elif j == "prismatic":
-                a = Rj @ f.axis
-                R[:, i] = Rj
-                P[:, i] = pj + a * Q[:, st, None]
-                A[:, st] = a
-            elif j == "planar":
-                ex, ey, ez = Rj[..., 0], Rj[..., 1], Rj[..., 2]
-                pos = pj + ex * Q[:, st, None] + ey * Q[:, st + 1, None]
-                R[:, i] = Rj @ rot_z(Q[:, st + 2])
-                P[:, i] = pos
-                A[:, st], A[:, st + 1], A[:, st + 2] = ex, ey, ez
-                O[:, st + 2] = pos
-            elif j == "free":
-                t, r = Q[:, st: st + 3], Q[:, st + 3: st + 6]
-                pos = pj + np.einsum("tij,tj->ti", Rj, t)
-                R[:, i] = Rj @ rotvec_to_matrix(r)
-                P[:, i] = pos
-                A[:, st: st + 3] = np.swapaxes(Rj, -1, -2)
-                A[:, st + 3: st + 6] = np.swapaxes(Rj @ rotvec_left_jacobian(r), -1, -2)
-                O[:, st + 3: st + 6] = pos[:, None]
-            else:  # pragma: no cover - validated at construction
-                raise ValueError(f"unknown joint type {j}")
+        K = self.tree.fk(Q)
         if not jacobians:
-            return FK(self, P, R)
-        Jp, Ja = self._jacobians(P, A, O)
-        return FK(self, P, R, Jp, Ja)
-
-    def _jacobians(self, P: np.ndarray, A: np.ndarray, O: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Rows for the moving frames: a rotational dof j with world axis a_j through
-        o_j gives a_j x (p_f - o_j) (position) and a_j (angular); a translational
-        one gives a_j and 0; masked by whether j is an ancestor of f."""
-        T, n = P.shape[0], self.n
-        moving = self.moving
-        if n == 0 or len(moving) == 0:
-            return np.zeros((T, 0, 3, n)), np.zeros((T, 0, 3, n))
-        M = self.ancestor_mask[moving]  # (Fm, n)
-        rot = self.rot_dof
-        At = np.swapaxes(A, 1, 2)  # (T, 3, n)
-        Ot = np.swapaxes(O, 1, 2)
-        r = P[:, moving, :, None] - Ot[:, None]  # (T, Fm, 3, n)
-        ax, ay, az = At[:, None, 0], At[:, None, 1], At[:, None, 2]
-        rx, ry, rz = r[:, :, 0], r[:, :, 1], r[:, :, 2]
-        Jp = np.empty_like(r)
-        np.multiply(ay, rz, out=Jp[:, :, 0]); Jp[:, :, 0] -= az * ry
-        np.multiply(az, rx, out=Jp[:, :, 1]); Jp[:, :, 1] -= ax * rz
-        np.multiply(ax, ry, out=Jp[:, :, 2]); Jp[:, :, 2] -= ay * rx
-        if (~rot).any():
-            Jp[..., ~rot] = At[:, None][..., ~rot]
-        Jp *= M[None, :, None, :]
-        Ja = At[:, None] * (M & rot)[None, :, None, :]
-        return Jp, Ja
+            return FK(self, K.p, K.R, state=K)
+        if self.n == 0 or len(self.moving) == 0:
+            T = Q.shape[0]
+            return FK(self, K.p, K.R, np.zeros((T, 0, 3, self.n)), np.zeros((T, 0, 3, self.n)), state=K)
+        if 2 * len(self.moving) >= len(self.frames):  # a robot: rows for every frame, no copy later
+            Jp, Ja = K.frame_jacobians(slice(None))
+            return FK(self, K.p, K.R, Jp, Ja, state=K, rows=np.arange(len(self.frames)))
+        Jp, Ja = K.frame_jacobians(self.moving)
+        return FK(self, K.p, K.R, Jp, Ja, state=K)
 
     # ------------------------------------------------------------------ building
 
@@ -476,7 +717,7 @@ class World:
             qj = np.zeros(0)
         elif joint == "free":
             qj = np.concatenate([t_rel, matrix_to_rotvec(R_rel)])
-            new = replace(old, parent=new_parent, joint="free", origin_R=_EYE, origin_t=np.zeros(3),
+            new = replace(old, parent=new_parent, joint="free", origin_R=np.eye(3), origin_t=np.zeros(3),
                           limits=_free_limits(), home=qj)
         else:
             yaw = float(np.arctan2(R_rel[1, 0], R_rel[0, 0]))

@@ -335,11 +335,13 @@ def robot_from_urdf(entry: Any, entry_file: Path, field: str = "robot") -> Any:
         # no shape of its own: the arm's root link is the body the lift carries (a column
         # under it would sweep through the tables the base drives between, as the default
         # robot's abstraction has none)
-        specs.append(JointSpec("base", "planar", "world", np.array([0.0, 0.0, 1.0]), Origin(),
+        # named "base" and "lift" unless the URDF has links of those names (frame names are unique)
+        bn, ln = ("base" if "base" not in links else "mount_base"), ("lift" if "lift" not in links else "mount_lift")
+        specs.append(JointSpec(bn, "planar", "world", np.array([0.0, 0.0, 1.0]), Origin(),
                                np.array([[-3.0, 3.0], [-3.0, 3.0], [-math.pi, math.pi]]), np.array([hx, hy, hyaw])))
-        specs.append(JointSpec("lift", "prismatic", "base", np.array([0.0, 0.0, 1.0]), Origin(),
+        specs.append(JointSpec(ln, "prismatic", bn, np.array([0.0, 0.0, 1.0]), Origin(),
                                np.array([LIFT_LIMITS]), np.array([hz])))
-        mount = "lift"
+        mount = ln
     elif base is not None:
         x, y, z, yaw = base.fixed
         root_R, root_t = rot_z(np.array([yaw]))[0], np.array([x, y, z])

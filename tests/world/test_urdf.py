@@ -78,6 +78,7 @@ def test_planar_lift_base_is_the_default_robots(tmp_path):
     _arm(tmp_path)
     r = load_scene(_scene(tmp_path, "{urdf: arm.urdf, gripper: hand, base: {planar-lift: [0.5, 0.0, 0.3, 0.8]}}")).robot
     assert [j.type for j in r.joints[:2]] == ["planar", "prismatic"] and r.joints[2].parent == "lift"
+    assert [j.name for j in r.joints[:3]] == ["mount_base", "lift", "base"]  # the URDF has a link "base"
     assert r.home()[:4].tolist() == [0.5, 0.0, 0.3, 0.8]
     from hybrid.komo.kin import Chain
     from hybrid.motion.phases import lift_column
