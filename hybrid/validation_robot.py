@@ -14,10 +14,13 @@ path's time resolution, configurations linear in q between slices:
 - objects move only while held, and a held object moves rigidly with the gripper
   (no teleports, no slipping in the hand).
 
-Independence: the link poses come from :mod:`hybrid.world.kinematics` (the
-general frame tree), not from the solver's chain, and are compared against the
-poses the report claims; between slices the held object follows the gripper
-through that FK, instead of being interpolated as a free body.
+Independence: the link poses are recomputed from the report's q by the one FK of
+:mod:`hybrid.world.kinematics` (the one KOMO also uses; the FK itself is checked
+against finite differences and a per-configuration 4x4 reference in the tests),
+never read from the solver's state, and compared against the poses the report
+claims; the shapes and every check here are the validator's own. Between slices
+the held object follows the gripper through that FK, instead of being
+interpolated as a free body.
 """
 
 from __future__ import annotations

@@ -118,10 +118,11 @@ class KinState:
     def __post_init__(self) -> None:
         if self.axr is None:
             axT = np.swapaxes(self.axes, 1, 2)
-            # C-contiguous (B, 3, n): every Jacobian is a pass over these (strided: ~5x slower)
-            self.axr = np.ascontiguousarray(axT * self.rot)
-            self.lin0 = np.ascontiguousarray(
-                np.where(self.rot, np.swapaxes(cross(self.anchors, self.axes), 1, 2), axT))
+            # (B, 3, n) views in the (B, n, 3) layout of the FK pass. Kept so (not made
+            # contiguous): KOMO's stacked products over them pick their kernel by layout, and
+            # a different kernel rounds differently in the last bit, which KOMO's iterates follow
+            self.axr = axT * self.rot
+            self.lin0 = np.where(self.rot, np.swapaxes(cross(self.anchors, self.axes), 1, 2), axT)
 
     def take(self, rows: np.ndarray | slice) -> KinState:
         """The FK of a subset of the batch (slices of a trajectory; a slice gives views)."""
@@ -163,7 +164,7 @@ class KinState:
         B, n = self.p.shape[0], self.axr.shape[2]
         P = self.p[:, frames]
         Fm = P.shape[1]
-        a = self.axr
+        a = np.ascontiguousarray(self.axr)  # a strided one makes the broadcast below ~3x slower
         P1 = np.empty((B, Fm, 4))
         P1[:, :, :3] = P
         P1[:, :, 3] = 1.0
@@ -251,7 +252,7 @@ class Chain:
         """Per joint, what FK needs that does not depend on x (built once): whether the
         origin rotation / offset are trivial, for revolute joints [a]x and [a]x^2, and
         (k, sign) when the axis is a coordinate axis +-e_k (URDF arms almost always:
-        then the rotation is two columns mixed by cos and sin, no matrix product)."""
+        then its world direction is a column of the joint frame, no product)."""
         if self._consts is None:
             out = []
             for j in self.joints:
@@ -307,19 +308,13 @@ class Chain:
                 R[:, i], p[:, i] = Rb, pb
             elif j.type == "revolute":
                 q = X[:, o, None]
-                if k >= 0:  # about +-e_k: columns u = e_(k+1), v = e_(k+2) turn in their plane
-                    c, sn = np.cos(q), np.sin(sg * q)
-                    u, v = (k + 1) % 3, (k + 2) % 3
-                    eu, ev = Rb[:, :, u], Rb[:, :, v]
-                    Ri = R[:, i]
-                    Ri[:, :, u] = c * eu + sn * ev
-                    Ri[:, :, v] = c * ev - sn * eu
-                    Ri[:, :, k] = Rb[:, :, k]
-                    axes[:, o] = Rb[:, :, k] if sg > 0 else -Rb[:, :, k]
-                else:  # Rodrigues: Rb (I + sin q [a]x + (1 - cos q) [a]x^2)
-                    R[:, i] = Rb + np.sin(q)[:, :, None] * _mat_const(Rb, Ka) \
-                        + (1.0 - np.cos(q))[:, :, None] * _mat_const(Rb, KKa)
-                    axes[:, o] = _vec_const(Rb, j.axis)
+                # Rodrigues: Rb (I + sin q [a]x + (1 - cos q) [a]x^2), one stacked product. (Summing
+                # its two nonzero terms per column by hand for coordinate axes is ~2x faster but
+                # rounds differently in the last bit, and KOMO's iterates follow such bits.)
+                qq = q[:, :, None]
+                np.matmul(Rb, np.sin(qq) * Ka + (1.0 - np.cos(qq)) * KKa, out=R[:, i])
+                R[:, i] += Rb
+                axes[:, o] = Rb[:, :, k] if k >= 0 and sg > 0 else (-Rb[:, :, k] if k >= 0 else Rb @ j.axis)
                 p[:, i] = pb
                 anchors[:, o] = pb
             elif j.type == "prismatic":
@@ -341,7 +336,7 @@ class Chain:
                 anchors[:, o + 2] = p[:, i]
             elif j.type == "free":
                 q = X[:, o: o + 6]
-                p[:, i] = pb + Rb[:, :, 0] * q[:, 0, None] + Rb[:, :, 1] * q[:, 1, None] + Rb[:, :, 2] * q[:, 2, None]
+                p[:, i] = pb + (Rb @ q[:, :3, None])[..., 0]
                 # exp([r]x) and its left Jacobian share theta, [r]x and [r]x^2
                 r = q[:, 3:6]
                 theta = np.sqrt((r * r).sum(axis=1))

@@ -224,8 +224,8 @@ def test_one_object_pick_and_place_full_path(chain):
 
 
 def test_komo_fk_matches_the_shared_world_kinematics(chain):
-    """hybrid.komo.kin (KOMO's own FK) and hybrid.world.kinematics read the same robot
-    file; positions, rotations and both Jacobians must agree for every frame."""
+    """KOMO's chain is the World of the robot compiled: the same poses to the bit, and
+    KOMO's per-point Jacobians agree with the World's per-frame ones for every frame."""
     from hybrid.world import load_robot
     from hybrid.world.kinematics import World
 
@@ -234,6 +234,8 @@ def test_komo_fk_matches_the_shared_world_kinematics(chain):
     rng = np.random.default_rng(4)
     Q = rng.normal(size=(5, chain.n))
     K, F = chain.fk(Q), world.fk(Q)
+    assert chain.world is not None and chain.joints is chain.world.tree.joints
+    np.testing.assert_array_equal(K.p, F.pos)
     for name in chain.names:
         f = chain.index[name]
         np.testing.assert_allclose(K.p[:, f], F.position(name), atol=1e-12)
