@@ -196,7 +196,7 @@ class CollisionModel:
         self.objects = [fcl.CollisionObject(g, fcl.Transform()) for g in self.geoms]
         self.local_R = np.array([sh.origin.R for sh in specs]).reshape(-1, 3, 3)
         self.local_t = np.array([sh.origin.t for sh in specs]).reshape(-1, 3)
-        static_frame = ~world.ancestor_mask.any(axis=1)
+        static_frame: np.ndarray = ~np.asarray(world.ancestor_mask.any(axis=1))
         self.moving_shapes = np.flatnonzero(~static_frame[self.owner]) if len(owner) else np.zeros(0, int)
         self._allowed = self._pair_filter(supports or {}, held, exclude, include_static, static_frame)
         self._manager = fcl.DynamicAABBTreeCollisionManager()
@@ -360,6 +360,7 @@ def _point_jac(fk: "FK", t: int, frames: np.ndarray, p: np.ndarray) -> np.ndarra
     Ja = np.zeros((P, 3, n))
     m = rows >= 0
     if m.any() and fk.has_jacobians:
+        assert fk._Jp is not None and fk._Ja is not None
         Jp[m] = fk._Jp[t, rows[m]]
         Ja[m] = fk._Ja[t, rows[m]]
     off = p - fk.pos[t, frames]

@@ -468,6 +468,7 @@ class FK:
 
     def _jac(self, J: np.ndarray | None, frame: str | int) -> np.ndarray:
         self._need_jac()
+        assert J is not None
         k = self.rows[self._i(frame)]
         if k < 0:
             return np.zeros((self.pos.shape[0], 3, self.world.n))
@@ -581,6 +582,12 @@ class World:
     index: Mapping[str, int] = field(init=False, repr=False, compare=False)
     n: int = field(init=False, repr=False, compare=False)
     tree: Chain = field(init=False, repr=False, compare=False)  # the compiled tree: the FK
+    parent_idx: np.ndarray = field(init=False, repr=False, compare=False)  # (F,) -1 = world
+    ancestor_mask: np.ndarray = field(init=False, repr=False, compare=False)  # (F, n) dof moves frame
+    moving: np.ndarray = field(init=False, repr=False, compare=False)  # frames some joint moves
+    moving_row: np.ndarray = field(init=False, repr=False, compare=False)  # frame -> row, -1 static
+    rot_dof: np.ndarray = field(init=False, repr=False, compare=False)  # (n,) rotational dofs
+    _starts: tuple[int, ...] = field(init=False, repr=False, compare=False)
 
     @property
     def names(self) -> list[str]:
@@ -716,7 +723,7 @@ class World:
                           limits=_free_limits(), home=qj)
         else:
             yaw = float(np.arctan2(R_rel[1, 0], R_rel[0, 0]))
-            Ro = R_rel @ rot_z(-yaw)
+            Ro = R_rel @ rot_z(np.array(-yaw))
             # planar x, y in the origin's xy plane: split t_rel into plane and normal parts
             ez = Ro[:, 2]
             h = float(ez @ t_rel)
