@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -388,7 +388,7 @@ def _interp_poses(a: Mapping[str, Any], b: Mapping[str, Any], s: float) -> dict[
     return out
 
 
-def check_path(scene: Any, path_poses: list[Mapping[str, Any]], resolution: int = 5,
+def check_path(scene: Any, path_poses: Sequence[Mapping[str, Any]], resolution: int = 5,
                tol: float = CONTACT_TOL) -> tuple[list[str], dict]:
     """Object-object penetration along the path at ``resolution`` x its time steps."""
 
@@ -487,7 +487,7 @@ def validate(domain: str | Path, problem: str | Path, report: str | Path | Mappi
             out.reasons += [f"final configuration: {m}" for m in r]
             out.reasons += _moved_without_action(sc, final, doc["plan"])
         poses = path_poses(rep, "path", file=src)
-        if poses and rep.path.q:
+        if poses and rep.path is not None and rep.path.q:
             from hybrid.validation_robot import check_robot_path
 
             r, info = check_robot_path(sc, np.asarray(rep.path.q, float), poses,

@@ -246,7 +246,7 @@ class Collisions:
             while a >= 0 and a not in shaped:
                 a = parent[a]
             near_anc[f] = a
-        disabled = getattr(self.chain, "disabled_pairs", frozenset())
+        disabled: frozenset[frozenset[str]] = getattr(self.chain, "disabled_pairs", frozenset())
         pa, pb = [], []
         for a in range(len(links)):
             for b in range(a + 1, len(links)):
@@ -399,7 +399,7 @@ class Collisions:
             e = np.zeros(0, np.int64)
             res = (e, e, e, e, np.zeros(0), np.zeros(0))
         else:
-            res = tuple(np.concatenate(c) for c in zip(*out))
+            res = tuple(np.concatenate(c) for c in zip(*out))  # type: ignore[assignment]
         return res if gaps else res[:5]
 
     def distance(self, kind, i, o, RL, cL, RO, cO, b):

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import scipy.sparse as sp
@@ -199,16 +199,17 @@ class KOMONLP(NLPBase):
         X = np.concatenate([P.prefix, np.asarray(x, dtype=float).reshape(P.T, n)])  # row t+k is x_t
         phis, vals = [], []
         build = self._perm is None
-        fk: dict[int, object] = {}  # forward kinematics once per chain and evaluation
+        fk: dict[int, Any] = {}  # forward kinematics (a KinState) once per chain and evaluation
         rows_l, cols_l = [], []
         for i, (tm, plan) in enumerate(zip(P.terms, self._plan)):
             f = tm.feature
             need, sel, sc, tsc, valid, all_valid, kk, m, d, diag = plan
             if hasattr(f, "evaluate_fk"):
-                key = id(f.chain)
+                chain = f.chain  # type: ignore[attr-defined]  # features with evaluate_fk carry their chain
+                key = id(chain)
                 K = fk.get(key)
                 if K is None:
-                    K = fk[key] = f.chain.fk(X)
+                    K = fk[key] = chain.fk(X)
                 y, Jf = f.evaluate_fk(K.take(sel), X[sel], need)
             else:
                 y, Jf = f.evaluate(X[sel], need)

@@ -10,7 +10,7 @@ collision. Mesh objects of a scene (``shape: mesh``) are read here too
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import trimesh
@@ -42,13 +42,13 @@ def shape_mesh(shape: str, size: tuple[float, ...]) -> trimesh.Trimesh:
         floor = trimesh.creation.cylinder(radius=r, height=wall, sections=SECTIONS)
         floor.apply_translation([0, 0, -h / 2 + wall / 2])
         ring = trimesh.creation.annulus(r_min=r - wall, r_max=r, height=h, sections=SECTIONS)
-        return trimesh.util.concatenate([ring, floor])
+        return cast(trimesh.Trimesh, trimesh.util.concatenate([ring, floor]))
     raise ValueError(f"unknown shape '{shape}'")
 
 
 def _colored(mesh: trimesh.Trimesh, color: tuple[float, ...]) -> trimesh.Trimesh:
     rgba = np.clip(np.round(np.array(color) * 255), 0, 255).astype(np.uint8)
-    mesh.visual.face_colors = np.tile(rgba, (len(mesh.faces), 1))
+    mesh.visual.face_colors = np.tile(rgba, (len(mesh.faces), 1))  # type: ignore[union-attr]
     return mesh
 
 
@@ -65,14 +65,14 @@ def _parts_mesh(parts: tuple[ShapeSpec, ...]) -> trimesh.Trimesh:
             trimesh.Trimesh(np.asarray(p.vertices, float), np.asarray(p.faces, np.int64), process=False)
         m.apply_transform(_pose(p.origin.R, p.origin.t))
         meshes.append(m)
-    return trimesh.util.concatenate(meshes)
+    return cast(trimesh.Trimesh, trimesh.util.concatenate(meshes))
 
 
 def to_trimesh(obj: ObjectSpec | ShapeSpec, pose: np.ndarray | None = None) -> trimesh.Trimesh:
     """The mesh of a scene object at its scene pose (or at ``pose``, 4x4), colored;
     for a ShapeSpec, at its local origin (times ``pose`` if given). A mesh object is
     drawn as its file's mesh, a bin as its floor and walls."""
-    if getattr(obj, "shape", None) == "convex":  # a link's hull, in its bounding box's frame
+    if isinstance(obj, ShapeSpec) and obj.shape == "convex":  # a link's hull, in its bounding box's frame
         base = trimesh.Trimesh(np.asarray(obj.vertices, float), np.asarray(obj.faces, np.int64), process=False)
     elif isinstance(obj, ObjectSpec) and obj.shape == "mesh" and obj.mesh is not None:
         base = trimesh.Trimesh(obj.mesh[0], obj.mesh[1], process=False)

@@ -54,12 +54,14 @@ class Body:
     def box(name: str, sx: float, sy: float, sz: float, position=(0.0, 0.0, 0.0),
             yaw: float = 0.0, fixed: bool = False) -> Body:
         """A box from its FULL sizes (the scene convention)."""
-        return Body(name, "box", 0.5 * sx, 0.5 * sy, sz, tuple(map(float, position)), yaw, fixed)
+        x, y, z = map(float, position)
+        return Body(name, "box", 0.5 * sx, 0.5 * sy, sz, (x, y, z), yaw, fixed)
 
     @staticmethod
     def cylinder(name: str, radius: float, height: float, position=(0.0, 0.0, 0.0),
                  fixed: bool = False, shape: str = "cylinder") -> Body:
-        return Body(name, shape, radius, radius, height, tuple(map(float, position)), 0.0, fixed)
+        x, y, z = map(float, position)
+        return Body(name, shape, radius, radius, height, (x, y, z), 0.0, fixed)
 
 
 Geometry = Mapping[str, Body]
