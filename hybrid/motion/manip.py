@@ -31,6 +31,7 @@ from hybrid.komo.nlp import EQ, INEQ, SOS
 from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.solver import SolverOptions
 from hybrid.komo.world_features import FrameAxis, FramePose, pose_target
+from hybrid.motion.grasps import TOP, Grasp
 
 #: Keyframe settings (level 2), tuned on ``hybrid bench komo`` for N = 1..32: Levenberg-
 #: Marquardt (one evaluation per step) whose steps see the INEQ rows they would violate
@@ -75,6 +76,7 @@ class PickPlace:
     place_support: str | tuple[str, ...]
     R: np.ndarray
     p: np.ndarray
+    grasp: Grasp = TOP  # how the hand holds it (hybrid.motion.grasps)
 
 
 @dataclass
@@ -183,19 +185,21 @@ def build(
     P.add(pose, tp, EQ, target=place_targets, name="place")
     held = np.concatenate([np.arange(a + 1, b + 1) for a, b in zip(tg, tp)])
     P.add(JointState(mcols), held, EQ, order=1, name="in-hand")
-    # a top grasp: the gripper frame on the object's top face, pointing down into it,
-    # within a quarter of the smaller half-width of the centre (in-hand keeps it so while held)
-    bound = np.array([0.25 * bodies[names[op.obj]].half[:2].min() for op in ops])[:, None]
+    # each op's grasp (top: the gripper frame on the object's top face, pointing down into
+    # it; side: on the face it comes from, pointing horizontally into it), within a quarter
+    # of the face's smaller half-width of its centre (in-hand keeps it so while held)
+    bound = np.array([op.grasp.lateral(bodies[names[op.obj]].half) for op in ops])[:, None]
     tcols = mcols[:2]
     P.add(JointState(tcols), tg, INEQ, scale=1.0, target=np.repeat(bound, 2, axis=1), name="grasp-in-object+")
     P.add(JointState(tcols), tg, INEQ, scale=-1.0, target=-np.repeat(bound, 2, axis=1), name="grasp-in-object-")
-    # the gripper frame grasp_depth below the top face (the robot entry's: 0 for a pad, a
+    # the gripper frame grasp_depth inside the face (the robot entry's: 0 for a pad, a
     # few cm for fingers whose pads must hold the sides)
     depth = float(getattr(chain, "grasp_depth", 0.0))
     P.add(JointState(mcols[2:3]), tg, EQ,
-          target=np.array([[bodies[names[op.obj]].half[2] - depth] for op in ops]), name="grasp-on-top")
-    P.add(FrameAxis(chain, chain.gripper), tg, EQ, target=np.tile([0.0, 0.0, -1.0], (M, 1)),
-          name="grasp-from-above")
+          target=np.array([[op.grasp.reach(bodies[names[op.obj]].half) - depth] for op in ops]),
+          name="grasp-on-top")
+    approach = np.array([op.grasp.approach(sched.R[t + order, names[op.obj]]) for t, op in zip(tg, ops)])
+    P.add(FrameAxis(chain, chain.gripper), tg, EQ, target=approach, name="grasp-from-above")
     if rest_at_switches and steps > 1:
         P.add(JointState(np.arange(n)), np.concatenate([tg, tp]), EQ, order=1, name="rest")
     coll = Collisions(chain, bodies, sched, margin=margin)
@@ -246,8 +250,9 @@ def ik_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], X: np.ndarr
     objs = [bodies[names[op.obj]] for op in ops]
     Rp = np.array([b.R for b in objs])
     pp = np.array([b.p for b in objs])
-    top = pp + np.array([[0.0, 0.0, b.half[2] + grasp_offset - depth] for b in objs])
-    X[0::2] = _ik(chain, X[0::2], top, None)
+    a = np.array([op.grasp.approach(b.R) for op, b in zip(ops, objs)])
+    top = pp - a * np.array([[op.grasp.reach(b.half) + grasp_offset - depth] for op, b in zip(ops, objs)])
+    X[0::2] = _ik(chain, X[0::2], top, None, axis=a, R_side=_side_frames(a, ops))
     K = chain.fk(X[0::2])
     Rg, pg = K.R[:, g], K.p[:, g]
     Rq = np.array([np.asarray(op.R, float) for op in ops])
@@ -265,10 +270,27 @@ def ik_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], X: np.ndarr
     return X
 
 
+def _side_frames(a: np.ndarray, ops: list[PickPlace]) -> np.ndarray | None:
+    """Gripper rotations for the side grasps among ``ops`` (z along the approach ``a``,
+    y horizontal: a parallel gripper that closes along y then holds the object's
+    vertical sides, its fingers clear of the support), NaN rows for top grasps; None
+    when every grasp is a top grasp."""
+    side = np.array([not op.grasp.is_top for op in ops])
+    if not side.any():
+        return None
+    y = np.cross(np.array([0.0, 0.0, 1.0]), a)
+    y /= np.maximum(np.linalg.norm(y, axis=1, keepdims=True), 1e-12)
+    R = np.stack([np.cross(y, a), y, a], axis=2)
+    R[~side] = np.nan
+    return R
+
+
 def _ik(chain: Chain, X: np.ndarray, p_tgt: np.ndarray, R_tgt: np.ndarray | None,
-        iterations: int = 80, damping: float = 0.05) -> np.ndarray:
+        iterations: int = 80, damping: float = 0.05, axis: np.ndarray | None = None,
+        R_side: np.ndarray | None = None) -> np.ndarray:
     """Damped least squares for the gripper frame, batched: position ``p_tgt`` and the
-    rotation ``R_tgt`` (None: only z pointing down), joints clipped to their limits."""
+    rotation ``R_tgt`` (None: only z along ``axis``, by default down; rows of ``R_side``
+    that are not NaN: that whole rotation), joints clipped to their limits."""
     from hybrid.komo.kin import cross
 
     mc = chain.manip_columns()
@@ -281,7 +303,10 @@ def _ik(chain: Chain, X: np.ndarray, p_tgt: np.ndarray, R_tgt: np.ndarray | None
         K = chain.fk(X)
         p, R = K.p[:, g], K.R[:, g]
         if R_tgt is None:
-            er = cross(R[:, :, 2], np.array([0.0, 0.0, -1.0]))
+            er = cross(R[:, :, 2], np.array([0.0, 0.0, -1.0]) if axis is None else axis)
+            if R_side is not None:
+                full = ~np.isnan(R_side[:, 0, 0])
+                er[full] = 0.5 * sum(cross(R[full, :, i], R_side[full, :, i]) for i in range(3))
         else:
             er = 0.5 * sum(cross(R[:, :, i], R_tgt[:, :, i]) for i in range(3))
         e = np.concatenate([p_tgt - p, er], axis=1)
@@ -321,7 +346,8 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
     M = len(ops)
     X = np.repeat(np.asarray(start, float)[None], 2 * M, axis=0)
     j0, j1 = chain.joints[0], chain.joints[1] if len(chain.joints) > 1 else None
-    if not (j0.type == "planar" and j1 is not None and j1.type == "prismatic" and np.allclose(j1.axis, [0, 0, 1])):
+    planar_lift = j0.type == "planar" and j1 is not None and j1.type == "prismatic" and np.allclose(j1.axis, [0, 0, 1])
+    if not planar_lift or any(not op.grasp.is_top for op in ops):  # the home posture reaches from above only
         return ik_guess(chain, bodies, ops, X, grasp_offset) if M else X
     names = {b.name: i for i, b in enumerate(bodies)}
     ref = np.asarray(start, float).copy()

@@ -39,6 +39,7 @@ from hybrid.komo.nlp import EQ, INEQ
 from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.solver import SolverOptions
 from hybrid.komo.world_features import FrameAxis, FrameHeight, FrameOrientation, FramePosition
+from hybrid.motion.grasps import overhung
 from hybrid.motion.manip import PickPlace, add_robot_terms, build_schedule
 
 ORDER = 2  # accelerations
@@ -104,9 +105,36 @@ def phase_schedule(bodies: list[Body], ops: Sequence[PickPlace], phase: int, ste
                     None if full.contact_floor is None else full.contact_floor[r0:r1].copy())
 
 
-def _ramp_targets(p0: np.ndarray, lift: float, J: int) -> np.ndarray:
+SIDE_RISE = 0.02  # m: a side-grasped object rises this much while it slides out along the approach
+
+
+def _ramp_targets(p0: np.ndarray, lift: float | np.ndarray, J: int) -> np.ndarray:
+    """J points from ``p0``: ``lift`` straight up (a number), or along the vector ``lift``."""
     j = np.arange(1, J + 1)
-    return np.asarray(p0, float)[None] + np.outer(lift * j / J, [0.0, 0.0, 1.0])
+    if np.ndim(lift) == 0:
+        return np.asarray(p0, float)[None] + np.outer(float(lift) * j / J, [0.0, 0.0, 1.0])
+    return np.asarray(p0, float)[None] + np.outer(j / J, np.asarray(lift, float))
+
+
+def slide_length(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, o: int, p: np.ndarray,
+                 a: np.ndarray, minimum: float, margin: float = 0.03, longest: float = 0.6) -> float:
+    """How far to move object ``o`` at ``p`` back along the horizontal approach ``a``
+    (out towards the hand) until no object that overhangs it within
+    :data:`~hybrid.motion.grasps.HAND_ROOM` is over its footprint (+ ``margin``): a
+    side grasp's ramp, which leaves from under a shelf board before anything rises."""
+    from hybrid.motion.grasps import HAND_ROOM
+
+    top_o = p[2] + half[o, 2]
+    low = P[:, 2] - half[:, 2]
+    over = (low >= top_o - 1e-6) & (low - top_o < HAND_ROOM) & (np.arange(len(P)) != o)
+    s = np.linspace(minimum, longest, 24)
+    if not over.any():
+        return float(minimum)
+    q = p[None, :2] - s[:, None] * np.asarray(a, float)[None, :2]  # (S, 2)
+    rel = np.einsum("nji,snj->sni", R[over][:, :2, :2], q[:, None, :] - P[over][None, :, :2])
+    gap = np.linalg.norm(np.maximum(np.abs(rel) - half[over][None, :, :2], 0.0), axis=2).min(axis=1)
+    ok = np.flatnonzero(gap >= rad[o] + margin)
+    return float(s[ok[0]] if ok.size else s[-1])
 
 
 def approach_height(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndarray, o: int, p: np.ndarray,
@@ -170,27 +198,61 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
         Pl, Rl = sched.p[-1], sched.R[-1]  # ... and at its last
         times, pos, axes = [], [], []
         frame = MANIP if spec.carry else chain.gripper
+        # the ramps follow each grasp's approach (hybrid.motion.grasps): a top grasp's are
+        # vertical; a side grasp's hand comes in and leaves horizontally, the object it
+        # holds slides out (rising SIDE_RISE) before it rises, and is lowered onto its
+        # placement from above unless something overhangs that too
+        ends: list[tuple[np.ndarray, float | np.ndarray, np.ndarray, np.ndarray]] = []  # p0, lift, t, hand z
+        leave, arrive = np.arange(0, J), steps - 2 - np.arange(1, J + 1)
+        down_z = np.array([0.0, 0.0, -1.0])
+
+        def side(Pz: np.ndarray, Rz: np.ndarray, obj: int, p_obj: np.ndarray, ax: np.ndarray,
+                 rise: float) -> np.ndarray:
+            ln = slide_length(Pz, Rz, half, rad, obj, p_obj, ax, clearance)
+            return -ax * ln + np.array([0.0, 0.0, rise])
+
         if spec.carry:  # lift from where it was grasped, descend onto the placement
             Rg, pg = Rr[o], Pr[o]
-            up = approach_height(Pr, Rr, half, rad, o, pg, clearance, reach=APPROACH_REACH)
-            down = approach_height(Pl, Rl, half, rad, o, np.asarray(op.p, float), clearance, reach=APPROACH_REACH)
-            starts = ((pg, up, np.arange(0, J)), (np.asarray(op.p, float), down, steps - 2 - np.arange(1, J + 1)))
-            Rs = (Rg, np.asarray(op.R, float))
+            pq, Rq = np.asarray(op.p, float), np.asarray(op.R, float)
+            ax = op.grasp.approach(Rg)
+            axq = Rq @ Rg.T @ ax  # the approach at the placement (the object moved with the hand)
+            up = approach_height(Pr, Rr, half, rad, o, pg, clearance, reach=APPROACH_REACH) \
+                if op.grasp.is_top else side(Pr, Rr, o, pg, ax, SIDE_RISE)
+            Pq, Rqs = Pl.copy(), Rl.copy()
+            Pq[o], Rqs[o] = pq, Rq
+            if op.grasp.is_top or not overhung(Pq, Rqs, half, o):
+                down = approach_height(Pl, Rl, half, rad, o, pq, clearance, reach=APPROACH_REACH)
+            else:
+                down = side(Pq, Rqs, o, pq, axq, SIDE_RISE)
+            ends += [(pg, up, leave, ax), (pq, down, arrive, axq)]
+            Rs = (Rg, Rq)
         else:  # the gripper leaves the object it released, and comes down onto the next one
             Kf = chain.fk(np.vstack([a, b]))
             g = chain.index[chain.gripper]
-            starts, Rs = [], []
             if spec.op > 0:
-                prev = names[ops[spec.op - 1].obj]
-                up = approach_height(Pr, Rr, half, rad, prev, Pr[prev], clearance, reach=APPROACH_REACH)
-                starts.append((Kf.p[0, g], up, np.arange(0, J)))
-            down = approach_height(Pl, Rl, half, rad, o, Pl[o], clearance, reach=APPROACH_REACH)
-            starts.append((Kf.p[1, g], down, steps - 2 - np.arange(1, J + 1)))
+                pop = ops[spec.op - 1]
+                prev = names[pop.obj]
+                if pop.grasp.is_top:
+                    up = approach_height(Pr, Rr, half, rad, prev, Pr[prev], clearance, reach=APPROACH_REACH)
+                    ends.append((Kf.p[0, g], up, leave, down_z))
+                else:  # back out the way the hand came in at the placement
+                    axp = Kf.R[0, g][:, 2].copy()
+                    axp[2] = 0.0
+                    axp /= max(float(np.linalg.norm(axp)), 1e-12)
+                    ends.append((Kf.p[0, g], side(Pr, Rr, prev, Pr[prev], axp, 0.0), leave, axp))
+            if op.grasp.is_top:
+                down = approach_height(Pl, Rl, half, rad, o, Pl[o], clearance, reach=APPROACH_REACH)
+                ends.append((Kf.p[1, g], down, arrive, down_z))
+            else:
+                ax = op.grasp.approach(Rl[o])
+                ends.append((Kf.p[1, g], side(Pl, Rl, o, Pl[o], ax, 0.0), arrive, ax))
         # leaving: slices 0..J-1 at 1..J / J of the lift; arriving: slice S-2-j at j / J
         # of the lift (S-2 and S-1 rest at b)
-        for p0, lift, t in starts:
+        hand = []
+        for p0, lift, t, hz in ends:
             times.append(t)
             pos.append(_ramp_targets(p0, lift, J))
+            hand.append(np.tile(hz, (J, 1)))
             if spec.carry:
                 R = Rs[0] if t[0] == 0 else Rs[1]
                 axes.append(np.repeat(np.r_[R[:, 0], R[:, 2]][None], J, axis=0))
@@ -208,8 +270,7 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
         if spec.carry:
             P.add(FrameOrientation(chain, MANIP), tt, EQ, target=np.concatenate(axes), name="upright-approach")
         else:
-            P.add(FrameAxis(chain, chain.gripper), tt, EQ, target=np.tile([0.0, 0.0, -1.0], (tt.size, 1)),
-                  name="hand-down")
+            P.add(FrameAxis(chain, chain.gripper), tt, EQ, target=np.concatenate(hand), name="hand-down")
         # the hand may touch the object it comes down onto or leaves, and that object's
         # close neighbours (posts packed side by side), only while on the vertical ramp
         if sched.touch is not None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -27,7 +27,8 @@ from hybrid.komo.collisions import Body
 from hybrid.komo.front import SolveOptions, solve
 from hybrid.komo.kin import MANIP, Chain
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
-from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS, PickPlace, build, keyframe_guess
+from hybrid.motion.grasps import Grasp, assignments, candidates, infer
+from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS, PickPlace, build, build_schedule, keyframe_guess
 from hybrid.motion.timing import dof_names, robot_timing
 from hybrid.world.rotations import matrices_to_quats, matrix_to_quat, quat_to_matrix
 
@@ -183,14 +184,25 @@ def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResul
     if not m.ops:
         return KeyframesResult(feasible=True, cost=0.0, q=m.start[None], status="no manipulation",
                                time_s=time.perf_counter() - t0)
-    mp = build(m.chain, m.bodies, m.ops, m.start, steps=1, order=1,
-               x_init=keyframe_guess(m.chain, m.bodies, m.ops, m.start))
-    res = solve(mp.problem.nlp(), options=SolveOptions(al=KEYFRAME_OPTIONS))
+    tries = assignments(grasp_choices(m, scene))
+    iterations = evaluations = 0
+    for i, gs in enumerate(tries):  # the first assignment of grasps whose keyframes are feasible
+        m.ops = [replace(op, grasp=g) for op, g in zip(m.ops, gs)]
+        mp = build(m.chain, m.bodies, m.ops, m.start, steps=1, order=1,
+                   x_init=keyframe_guess(m.chain, m.bodies, m.ops, m.start))
+        res = solve(mp.problem.nlp(), options=SolveOptions(al=KEYFRAME_OPTIONS))
+        iterations += res.iterations
+        evaluations += res.evaluations
+        if res.feasible:
+            break
+    status = res.status
+    if len(tries) > 1 or any(not g.is_top for g in gs):
+        status += f"; grasps {', '.join(g.name for g in gs)} (assignment {i + 1} of {len(tries)})"
     X = res.x.reshape(mp.problem.T, m.chain.n)
     sc = mp.collisions.schedule
     return KeyframesResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
-                           time_s=time.perf_counter() - t0, iterations=res.iterations,
-                           evaluations=res.evaluations, status=res.status, q=X,
+                           time_s=time.perf_counter() - t0, iterations=iterations,
+                           evaluations=evaluations, status=status, q=X,
                            poses=_slice_poses(m, X, sc.holder[sc.k:], sc.R[sc.k:], sc.p[sc.k:]),
                            final_poses=dict(end.poses),
                            history=list(res.history))
@@ -213,6 +225,7 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
                           held=[None], joint_names=names, poses=_rest_poses(m),
                           **_timed(m, scene, m.start[None], []))
     K = np.asarray(kf.q, float)
+    m.ops = read_grasps(m, scene, K)
     settings = PhaseSettings(steps=steps, max_steps=MAX_PATH_STEPS, margin=PATH_MARGIN, clearance=CLEARANCE,
                              options=OPTIONS)
     res = solve_phases(m.chain, m.bodies, m.ops, K, m.start, settings, deadline=deadline, solve_one=solve_one)
@@ -250,8 +263,38 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
         phase_steps=steps_list,
         history=[{**h, "phase": r.index} for r in res for h in r.history],
         phases=[{"phase": r.index, "feasible": r.feasible, "steps": r.steps, "attempts": list(r.attempts),
-                 "time_s": r.time_s} for r in res],
+                 "time_s": r.time_s, "object": m.ops[r.index // 2].obj,
+                 "grasp": m.ops[r.index // 2].grasp.name} for r in res],
         **timed)
+
+
+def grasp_choices(m: SkeletonMotion, scene: Any) -> list[list[Grasp]]:
+    """Per pick, the grasps to try in order (hybrid.motion.grasps), from where every
+    object is when it is picked."""
+    M = len(m.ops)
+    if M == 0:
+        return []
+    sched = build_schedule(m.bodies, m.ops, 2 * M, 0, 1)
+    names = {b.name: i for i, b in enumerate(m.bodies)}
+    half = np.array([b.half for b in m.bodies])
+    base = m.chain.fk(m.start[None]).p[0, 0]  # the robot's root frame at the start
+    return [candidates(scene.objects[op.obj].grasps, sched.p[2 * i], sched.R[2 * i], half, names[op.obj], base)
+            for i, op in enumerate(m.ops)]
+
+
+def read_grasps(m: SkeletonMotion, scene: Any, K: np.ndarray) -> list[PickPlace]:
+    """The ops with the grasp each pick's keyframe used: the allowed grasp whose
+    approach is nearest the gripper's z axis there (level 3 follows level 2's choice)."""
+    choices = grasp_choices(m, scene)
+    if all(len(c) == 1 for c in choices):
+        return [replace(op, grasp=c[0]) for op, c in zip(m.ops, choices)]
+    M = len(m.ops)
+    sched = build_schedule(m.bodies, m.ops, 2 * M, 0, 1)
+    names = {b.name: i for i, b in enumerate(m.bodies)}
+    Kf = m.chain.fk(np.asarray(K, float)[0::2])
+    z = Kf.R[:, m.chain.index[m.chain.gripper], :, 2]
+    return [replace(op, grasp=infer(z[i], sched.R[2 * i, names[op.obj]], c))
+            for i, (op, c) in enumerate(zip(m.ops, choices))]
 
 
 def _timed(m: SkeletonMotion, scene: Any, X: np.ndarray, phase_steps: list[int]) -> dict[str, Any]:

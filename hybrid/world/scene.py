@@ -212,12 +212,17 @@ class ObjectModel(_Model):
     quaternion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
     fixed: StrictBool = False
     color: tuple[FiniteFloat, ...] | None = None
+    # the grasps the planner may use on it, in the order tried (hybrid.motion.grasps);
+    # None: a top grasp, or side grasps where something overhangs the top
+    grasps: list[Literal["top", "side", "side+x", "side-x", "side+y", "side-y"]] | None = None
 
     @model_validator(mode="after")
     def _valid(self) -> ObjectModel:
         _check_size(self.shape, self.size)
         if self.yaw is not None and self.quaternion is not None:
             raise ValueError("give yaw or quaternion, not both")
+        if self.grasps is not None and not self.grasps:
+            raise _FieldError("grasps", "grasps names at least one of top, side, side+x, side-x, side+y, side-y")
         if self.quaternion is not None and math.hypot(*self.quaternion) < 1e-9:
             raise _FieldError("quaternion", "quaternion must be non-zero")
         if self.color is not None and (len(self.color) not in (3, 4) or not all(0 <= c <= 1 for c in self.color)):
@@ -381,6 +386,7 @@ class ObjectSpec:
     quaternion: np.ndarray  # (w, x, y, z)
     fixed: bool = False
     color: tuple[float, ...] = (0.7, 0.7, 0.7, 1.0)
+    grasps: tuple[str, ...] | None = None  # declared grasp names (hybrid.motion.grasps), None: automatic
 
     @property
     def rotation(self) -> np.ndarray:
@@ -694,7 +700,8 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
             q = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
         default = (0.45, 0.35, 0.25) if o.fixed else (0.8, 0.6, 0.2)
         objects[name] = ObjectSpec(
-            name, o.shape, tuple(float(s) for s in o.size), np.array(o.position, dtype=float), q, o.fixed, _rgba(o.color, default)
+            name, o.shape, tuple(float(s) for s in o.size), np.array(o.position, dtype=float), q, o.fixed, _rgba(o.color, default),
+            None if o.grasps is None else tuple(o.grasps)
         )
     reserved = {j.name for j in robot.joints} | {"world", "manip"}
     for name in objects:
