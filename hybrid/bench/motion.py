@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 DESCRIPTION = "validated full paths on unseen towers, per strategy (subprocess runs, --time-limit each)"
-COLUMNS = ["instance", "objects", "strategy", "seed", "objective", "search_best", "path_feasible", "validated",
+COLUMNS = ["instance", "objects", "robot", "strategy", "seed", "objective", "search_best", "path_feasible", "validated",
            "time_to_path_s", "search_s", "motion_s", "wall_s", "first_reason"]
 BINS = ((10, 14), (15, 19), (20, 24), (25, 29), (30, 1000))
 # unified-planning's walkers memoize in its global environment: one validation at a time
@@ -56,6 +56,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="passed to every run as --patience (default: hybrid plan's own; 0: search "
                         "for its whole share)")
     p.add_argument("--keep", metavar="DIR", help="keep the instances and reports in DIR")
+    p.add_argument("--robot", default="default", metavar="NAME[,NAME]",
+                   help="robots to run every instance with, side by side (default: default, the scene's own; "
+                        "panda: a Panda on the default robot's planar base and lift, as in "
+                        "geometry/panda-tower-6-s0.yaml; any other value replaces the scene's robot entry)")
     p.add_argument("--cases", metavar="DIR",
                    help="also run every DOMAIN/PROBLEM/SCENE triple found under DIR (e.g. ../shared/cases)")
 
@@ -102,10 +106,37 @@ def _domain_name(p: Path) -> str | None:
     return m.group(1) if m else None
 
 
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def robot_entry(name: str) -> Any:
+    """The scene's ``robot:`` value for a ``--robot`` name: ``panda`` is the mobile
+    Panda of the bundled tower demos (their robot entry, so the benchmark runs what the
+    demos run), anything else is used as written (a robot name or file)."""
+    import yaml
+
+    if name == "panda":
+        return yaml.safe_load((ROOT / "geometry" / "panda-tower-6-s0.yaml").read_text())["robot"]
+    return name
+
+
+def with_robot(scene: str, robot: str, out_dir: Path) -> str:
+    """A copy of ``scene`` with its robot replaced (``default``: the scene itself)."""
+    import yaml
+
+    if robot == "default":
+        return scene
+    data = yaml.safe_load(Path(scene).read_text())
+    data["robot"] = robot_entry(robot)
+    out = out_dir / f"{Path(scene).stem}-{robot.replace('/', '_')}.yaml"
+    out.write_text(yaml.safe_dump(data, sort_keys=False, width=200))
+    return str(out)
+
+
 def _run_one(unit: dict[str, Any], args: argparse.Namespace, out_dir: Path) -> dict[str, Any]:
     from hybrid.validation import validate
 
-    report = out_dir / f"{unit['instance'].replace('/', '_')}-{unit['strategy']}.json"
+    report = out_dir / f"{unit['instance'].replace('/', '_')}-{unit['robot']}-{unit['strategy']}.json"
     cmd = [sys.executable, "-m", "hybrid", "plan", unit["domain"], unit["problem"], "--scene", unit["scene"],
            "--search", unit["strategy"], "--levels", "path", "--time-limit", str(args.time_limit),
            "--seed", str(args.seed), "--json", str(report), "--quiet"]
@@ -117,7 +148,8 @@ def _run_one(unit: dict[str, Any], args: argparse.Namespace, out_dir: Path) -> d
     proc = subprocess.run(cmd, check=False, capture_output=True, text=True,
                           env={**os.environ, "PYTHONUNBUFFERED": "1"})
     wall = time.perf_counter() - t0
-    row: dict[str, Any] = {"instance": unit["instance"], "objects": unit["objects"], "strategy": unit["strategy"],
+    row: dict[str, Any] = {"instance": unit["instance"], "objects": unit["objects"], "robot": unit["robot"],
+                           "strategy": unit["strategy"],
                            "seed": args.seed, "wall_s": round(wall, 2), "rc": proc.returncode}
     if not report.exists():
         row.update(objective=None, path_feasible=False, validated=False, time_to_path_s=None,
@@ -142,6 +174,27 @@ def _run_one(unit: dict[str, Any], args: argparse.Namespace, out_dir: Path) -> d
 
 
 def _summary(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per robot (in the order given) and strategy, by size bin and overall."""
+    out = []
+    for robot in dict.fromkeys(r.get("robot", "default") for r in rows):
+        out += [{"robot": robot, **s} for s in _summary_one([r for r in rows if r.get("robot", "default") == robot])]
+    return out
+
+
+def robot_ratio(rows: list[dict[str, Any]]) -> list[str]:
+    """Per robot other than the first: its validated runs against the first's on the
+    same instances and strategies (the issue's target: >= 90%)."""
+    robots = list(dict.fromkeys(r.get("robot", "default") for r in rows))
+    out = []
+    for rb in robots[1:]:
+        a = sum(bool(r["validated"]) for r in rows if r.get("robot") == robots[0])
+        b = sum(bool(r["validated"]) for r in rows if r.get("robot") == rb)
+        out.append(f"{rb}: {b} validated paths, {robots[0]}: {a}"
+                   + (f" ({100.0 * b / a:.0f}%)" if a else ""))
+    return out
+
+
+def _summary_one(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     out = []
     strategies = sorted({r["strategy"] for r in rows})
     for st in strategies:
@@ -174,6 +227,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
     from hybrid.scale.instances import parse_instances
 
     strategies = [s.strip() for s in args.strategies.split(",") if s.strip()]
+    robots = [s.strip() for s in getattr(args, "robot", "default").split(",") if s.strip()] or ["default"]
     keep = Path(args.keep) if args.keep else None
     with tempfile.TemporaryDirectory(prefix="hybrid-bench-motion-") as tmp:
         out_dir = keep or Path(tmp)
@@ -182,18 +236,23 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
         if args.count > 0 and args.instances:
             for spec in parse_instances([args.instances], args.count, args.instance_seed):
                 dom, prob, scene = spec.materialize(out_dir)
-                for st in strategies:
-                    units.append({"instance": spec.name, "objects": spec.objects, "strategy": st,
-                                  "domain": dom, "problem": prob, "scene": scene})
+                for rb in robots:
+                    sc = scene if scene is None else with_robot(scene, rb, out_dir)
+                    for st in strategies:
+                        units.append({"instance": spec.name, "objects": spec.objects, "robot": rb, "strategy": st,
+                                      "domain": dom, "problem": prob, "scene": sc})
         if args.cases:
             for name, dom, prob, scene in _cases(Path(args.cases)):
-                for st in strategies:
-                    units.append({"instance": name, "objects": None, "strategy": st,
-                                  "domain": dom, "problem": prob, "scene": scene})
+                for rb in robots:
+                    for st in strategies:
+                        units.append({"instance": name, "objects": None, "robot": rb, "strategy": st,
+                                      "domain": dom, "problem": prob, "scene": with_robot(scene, rb, out_dir)})
         with ThreadPoolExecutor(max_workers=max(1, args.workers)) as pool:
             rows = list(pool.map(lambda u: _run_one(u, args, out_dir), units))
     summary = _summary([r for r in rows if r["objects"] is not None])
     if summary:
         print(format_table(summary))
+        for line in robot_ratio([r for r in rows if r["objects"] is not None]):
+            print(line)
         print()
     return rows
