@@ -124,7 +124,10 @@ def assignments(cands: Sequence[Sequence[Grasp]], limit: int = 4) -> list[tuple[
     return [tuple(c[min(i, len(c) - 1)] for c in cands) for i in range(k)]
 
 
-def infer(a_world: np.ndarray, R_obj: np.ndarray, allowed: Sequence[Grasp] = tuple(Grasp(n) for n in NAMES)) -> Grasp:
+ALL = tuple(Grasp(name) for name in NAMES)
+
+
+def infer(a_world: np.ndarray, R_obj: np.ndarray, allowed: Sequence[Grasp] = ALL) -> Grasp:
     """The grasp whose approach is nearest the gripper's z axis ``a_world`` (what
     level 3 reads back from the keyframes)."""
     scores = [float(g.approach(R_obj) @ np.asarray(a_world, float)) for g in allowed]

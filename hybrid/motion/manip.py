@@ -349,6 +349,7 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
     planar_lift = j0.type == "planar" and j1 is not None and j1.type == "prismatic" and np.allclose(j1.axis, [0, 0, 1])
     if not planar_lift or any(not op.grasp.is_top for op in ops):  # the home posture reaches from above only
         return ik_guess(chain, bodies, ops, X, grasp_offset) if M else X
+    assert j1 is not None
     names = {b.name: i for i, b in enumerate(bodies)}
     ref = np.asarray(start, float).copy()
     ref[j0.offset: j0.offset + 3] = 0.0

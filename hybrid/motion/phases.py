@@ -216,6 +216,8 @@ def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec
             pq, Rq = np.asarray(op.p, float), np.asarray(op.R, float)
             ax = op.grasp.approach(Rg)
             axq = Rq @ Rg.T @ ax  # the approach at the placement (the object moved with the hand)
+            up: float | np.ndarray
+            down: float | np.ndarray
             up = approach_height(Pr, Rr, half, rad, o, pg, clearance, reach=APPROACH_REACH) \
                 if op.grasp.is_top else side(Pr, Rr, o, pg, ax, SIDE_RISE)
             Pq, Rqs = Pl.copy(), Rl.copy()
