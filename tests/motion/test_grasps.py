@@ -179,8 +179,12 @@ def test_the_shelf_demo_needs_its_side_grasp_and_its_path_validates():
     sol = hybrid.plan(hybrid.load(dom, prob, scene), levels="path", search="best-first")
     assert sol.feasible
     report = sol.to_json()
-    grasps = {p["object"]: p["grasp"] for p in report["path"]["phases"]}
-    assert grasps == {"k1": "side-x", "k2": "top"}, grasps
+    # the first pick of k1 slides it out from under the board; k2 (in the open) and k1 once
+    # out (the objective may move it again) are grasped from the top
+    phases = report["path"]["phases"]
+    k1 = [p["grasp"] for p in phases if p["object"] == "k1"]
+    assert k1[:2] == ["side-x", "side-x"] and set(k1[2:]) <= {"top"}, phases
+    assert {p["grasp"] for p in phases if p["object"] == "k2"} == {"top"}, phases
     check = hybrid.validate(dom, prob, report, scene)
     assert check.valid, check.reasons
     assert check.checks["path"]["configurations"] > 100 and check.checks["path"]["violations"] == 0
