@@ -227,6 +227,9 @@ class ObjectModel(_Model):
     file: StrictStr | None = None
     scale: FiniteFloat = 1.0
     collision: Literal["hull", "decomposition"] = "hull"
+    # the grasps the planner may use on it, in the order tried (hybrid.motion.grasps);
+    # None: a top grasp, or side grasps where something overhangs the top
+    grasps: list[Literal["top", "side", "side+x", "side-x", "side+y", "side-y"]] | None = None
 
     @model_validator(mode="after")
     def _valid(self) -> ObjectModel:
@@ -256,6 +259,8 @@ class ObjectModel(_Model):
                                   f"and less than its height (size {list(self.size)})")
         if self.yaw is not None and self.quaternion is not None:
             raise ValueError("give yaw or quaternion, not both")
+        if self.grasps is not None and not self.grasps:
+            raise _FieldError("grasps", "grasps names at least one of top, side, side+x, side-x, side+y, side-y")
         if self.quaternion is not None and math.hypot(*self.quaternion) < 1e-9:
             raise _FieldError("quaternion", "quaternion must be non-zero")
         if self.color is not None and (len(self.color) not in (3, 4) or not all(0 <= c <= 1 for c in self.color)):
@@ -435,6 +440,7 @@ class ObjectSpec:
     convex: tuple[ShapeSpec, ...] = ()
     mesh: tuple[np.ndarray, np.ndarray] | None = None
     file: Path | None = None
+    grasps: tuple[str, ...] | None = None  # declared grasp names (hybrid.motion.grasps), None: automatic
 
     @property
     def rotation(self) -> np.ndarray:
@@ -821,6 +827,8 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
             extra = load_mesh_object(path, o.file, o.scale, o.collision, color,
                                      line=lines.get(("objects", name, "file")), field=f"objects.{name}.file")
         size = tuple(float(s) for s in o.size) if o.size is not None else ()
+        if o.grasps is not None:
+            extra["grasps"] = tuple(o.grasps)
         objects[name] = ObjectSpec(name, o.shape, size, np.array(o.position, dtype=float), q, o.fixed, color,
                                    **extra)
     reserved = {j.name for j in robot.joints} | {"world", "manip"}
