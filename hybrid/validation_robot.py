@@ -157,7 +157,7 @@ def check_robot_path(scene: Any, q: np.ndarray, poses: Sequence[Mapping[str, Any
     rel_p = np.einsum("tji,tj->ti", Rg, P[np.arange(T), np.maximum(h, 0)] - Pg)
     for t in range(T - 1):
         moved = np.abs(P[t + 1] - P[t]).max(axis=1) > MOVE_TOL
-        for i in np.flatnonzero(moved):
+        for i in np.flatnonzero(moved).tolist():
             if not (h[t] == i and h[t + 1] == i):
                 reasons.append(f"path step {t}: {names[i]} moves "
                                f"{np.linalg.norm(P[t + 1, i] - P[t, i]) * 1000:.1f} mm while not held")
@@ -224,9 +224,9 @@ def check_robot_path(scene: Any, q: np.ndarray, poses: Sequence[Mapping[str, Any
     def step_of(bi: int) -> float:
         return float(src[bi]) + (float(s[bi % resolution]) if bi < B - 1 or T == 1 else 0.0)
 
-    def report(what: str, bi: int) -> None:
+    def report(what: str, bi: int | np.integer) -> None:
         if what not in first:
-            first[what] = step_of(bi)
+            first[what] = step_of(int(bi))
             found.append(what)
 
     checked_pairs = 0

@@ -21,6 +21,7 @@ cost does not grow with a Python loop over manipulations.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -308,7 +309,7 @@ def _ik(chain: Chain, X: np.ndarray, p_tgt: np.ndarray, R_tgt: np.ndarray | None
                 full = ~np.isnan(R_side[:, 0, 0])
                 er[full] = 0.5 * sum(cross(R[full, :, i], R_side[full, :, i]) for i in range(3))
         else:
-            er = 0.5 * sum(cross(R[:, :, i], R_tgt[:, :, i]) for i in range(3))
+            er = 0.5 * cast(np.ndarray, sum(cross(R[:, :, i], R_tgt[:, :, i]) for i in range(3)))
         e = np.concatenate([p_tgt - p, er], axis=1)
         if np.abs(e).max() < 1e-5:
             break
@@ -364,7 +365,7 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
         b = bodies[names[op.obj]]
         a, c = b.p[:2], np.asarray(op.p, float)[:2]
         h = float(np.arctan2(*(c - a)[::-1])) if np.linalg.norm(c - a) > 1e-9 else 0.0
-        Rz = rot_z(h)
+        Rz = rot_z(np.asarray(h))
         for r, (R_o, p_o) in enumerate(((b.R, b.p), (op.R, op.p))):
             tgt = np.asarray(p_o, float) + np.array([0.0, 0.0, b.half[2] + grasp_offset
                                                      - float(getattr(chain, "grasp_depth", 0.0))])

@@ -168,7 +168,7 @@ def approach_height(P: np.ndarray, R: np.ndarray, half: np.ndarray, rad: np.ndar
 
 
 def build_phase(chain: Chain, bodies: list[Body], ops: Sequence[PickPlace], spec: PhaseSpec, steps: int,
-                x_init: np.ndarray, margin: float, clearance: float, vertical: bool = True,
+                x_init: np.ndarray | None, margin: float, clearance: float, vertical: bool = True,
                 control_scale: float = 1.0, home_scale: float = 0.05) -> PhaseProblem:
     """The KOMO problem of one phase: ``steps`` slices from rest at ``a`` to rest at ``b``."""
     n = chain.n

@@ -222,7 +222,7 @@ def _link_shapes(link: Any, urdf_path: Path, lines: dict[str, int]) -> tuple:
                                  line=line, field=f"link.{link.name}")
             try:
                 mesh = trimesh.load(str(f), force="mesh")
-                V = np.asarray(mesh.vertices, float)
+                V = np.asarray(mesh.vertices, dtype=np.float64)  # type: ignore[attr-defined]
             except Exception as exc:  # trimesh raises many types for a bad file
                 raise SceneError(f"{where}: cannot read mesh '{f}': {exc}", file=urdf_path, line=line,
                                  field=f"link.{link.name}") from None
