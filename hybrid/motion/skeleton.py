@@ -302,7 +302,8 @@ def _timed(m: SkeletonMotion, scene: Any, X: np.ndarray, phase_steps: list[int])
         cols, tm = robot_timing(m.chain, scene.robot, X, phase_steps)
     except RuntimeError:  # limits that no parametrization satisfies: the path stays, untimed
         pass
-    return {"dof_names": dof_names(m.chain.joints),
+    labels = {j.name: j.dof_label for j in scene.robot.joints if getattr(j, "dof_label", None)}
+    return {"dof_names": dof_names(m.chain.joints, labels),
             "robot_dofs": [] if cols is None else [int(c) for c in cols],
             "times": None if tm is None else tm.t,
             "velocities": None if tm is None else tm.qd,

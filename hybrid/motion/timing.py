@@ -17,7 +17,7 @@ point overshoots it, and a robot that must stop at a grasp would not.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,13 +116,16 @@ def _topp(w: np.ndarray, s: np.ndarray, vmax: np.ndarray, amax: np.ndarray):
 _SUFFIXES = {"planar": ("x", "y", "yaw"), "free": ("x", "y", "z", "rx", "ry", "rz")}
 
 
-def dof_names(joints: Sequence) -> list[str]:
-    """One name per column of q: the joint's name, or ``joint/x`` etc. for a joint with
-    several DOFs (a planar base: x, y, yaw; a free joint: x, y, z and its rotation vector)."""
+def dof_names(joints: Sequence, labels: Mapping[str, str] | None = None) -> list[str]:
+    """One name per column of q: the joint's name (or its ``labels`` entry: a URDF
+    joint's own name where the frame is named after its link), or ``joint/x`` etc. for a
+    joint with several DOFs (a planar base: x, y, yaw; a free joint: x, y, z and its
+    rotation vector)."""
+    labels = labels or {}
     out: list[str] = []
     for j in joints:
         if j.dofs == 1:
-            out.append(j.name)
+            out.append(labels.get(j.name, j.name))
         elif j.dofs:
             out += [f"{j.name}/{s}" for s in _SUFFIXES[j.type]]
     return out

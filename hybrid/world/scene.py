@@ -327,6 +327,9 @@ class JointSpec:
     shapes: tuple[ShapeSpec, ...] = ()
     velocity: np.ndarray | None = None  # (dofs,) m/s or rad/s; None: DEFAULT_VELOCITY
     acceleration: np.ndarray | None = None  # (dofs,); None: DEFAULT_ACCELERATION
+    # the drive's own name of a 1-DOF joint when the frame is named otherwise (a URDF
+    # joint, whose frame takes its child link's name): what a trajectory export names
+    dof_label: str | None = None
 
     def speed_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Velocity and acceleration limit per DOF, the documented defaults where not given."""

@@ -415,7 +415,7 @@ def _joint_spec(j: Any, entry: Any, locked: dict[str, float], link: Any, upath: 
                          file=upath, line=lines.get(f"joint {j.name}"), field=f"joint.{j.name}")
     jtype = "prismatic" if j.type == "prismatic" else "revolute"
     return JointSpec(link.name, jtype, j.parent, axis, Origin(R, t), np.array([[lo, hi]]), np.array([home]),
-                     shapes, np.array([vel]), np.array([acc]))
+                     shapes, np.array([vel]), np.array([acc]), dof_label=j.name)
 
 
 __all__ = ["DEFAULT_URDF_ACCELERATION", "convex_shape", "is_urdf_entry", "load_entry", "merged_entry",

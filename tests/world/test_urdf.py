@@ -239,3 +239,10 @@ def test_panda_on_a_table_stacks_blocks_4_and_the_path_validates(tmp_path):
     check = hybrid.validate(d, p, sol.to_json(), scene)
     assert check.valid, check.reasons
     assert check.checks["path"]["pairs_checked"] > 1000 and check.checks["path"]["violations"] == 0
+    # the export names the URDF's joints (a JointTrajectory for the real arm), not its links
+    from hybrid.export import trajectory_from_report
+
+    tr = trajectory_from_report(sol.to_json())
+    assert tr is not None
+    assert tr.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+    assert tr.t[-1] > 0 and (tr.t[1:] > tr.t[:-1]).all()
