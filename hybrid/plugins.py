@@ -58,6 +58,7 @@ BUILTINS: dict[str, dict[str, str]] = {
     "hybrid.objectives": {
         "tower": "hybrid.objectives.tower:TowerObjective",
         "cup-height": "hybrid.objectives.cup:CupHeightObjective",
+        "goal": "hybrid.objectives.goal:GoalObjective",
     },
     "hybrid.backends": {
         "default": "hybrid.lgp.default:DefaultBackend",

@@ -42,6 +42,7 @@ RUN_TIMEOUT_S = 120
 CHANGED = {
     "rerun ": "the viewer is a GUI: the recording is read back with rerun.chunk.RrdReader",
     "python -m pytest": "this is the test suite itself",
+    "mypy hybrid": "the type check CI runs beside this suite (README command 2), not an example",
     "pip install": "the environment running this test is that install",
     "python3 -m venv": "the environment running this test is that install",
     ". .venv/bin/activate": "the environment running this test is that install",

@@ -158,16 +158,16 @@ def test_the_objective_comes_from_the_domain_or_the_fallback(tmp_path):
     named = hybrid.load(REPO / "pddl/cup/domain.pddl", REPO / "pddl/cup/cup-3.pddl",
                         scene=REPO / "geometry/cup-3.yaml", objective="tower")
     assert named.objective_name == "tower"
-    # undeclared (blocksworld, the shared cases): what every such domain got before
+    # undeclared (blocksworld, the shared cases): the goal, reached by the cheapest plan
     bw = hybrid.load(REPO / "pddl/blocksworld/domain.pddl", REPO / "pddl/blocksworld/blocks-3.pddl",
                      scene=REPO / "geometry/blocks-3.yaml")
-    assert bw.task.extension.objective is None and bw.objective_name == "tower"
+    assert bw.task.extension.objective is None and bw.objective_name == "goal"
     plain = hybrid.load(REPO / "pddl/blocksworld/domain.pddl",
                         REPO / "pddl/blocksworld/blocks-3.pddl")
     assert plain.objective is None and plain.objective_name is None
     undeclared = _domain_with(tmp_path, "")
     t = hybrid.load(undeclared, REPO / "pddl/tower/tower-3.pddl", scene=REPO / "geometry/tower-3.yaml")
-    assert t.objective_name == "tower"
+    assert t.objective_name == "goal"
 
 
 def test_a_bad_objective_declaration_is_located(tmp_path):

@@ -15,9 +15,9 @@ from hybrid.plugins import OBJECTIVES, Registry, objectives, parse_options
 
 T = TypeVar("T")
 
-# What a geometric problem whose domain declares no objective gets (the tower's,
-# what every such domain got before the declaration existed): see default_objective.
-UNDECLARED = "tower"
+# What a geometric problem whose domain declares no objective gets: its PDDL goal,
+# reached with a stable end state by the cheapest plan (hybrid.objectives.goal).
+UNDECLARED = "goal"
 
 
 class ObjectiveRegistry(Registry):
