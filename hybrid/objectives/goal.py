@@ -11,32 +11,16 @@ stack a shelf's boxes into whatever was tallest).
 
 from __future__ import annotations
 
-from typing import Any
-
-from hybrid.lgp.level1.blocks import Block
 from hybrid.lgp.level1.space import EndSpace
-from hybrid.lgp.level1.stable import StructureParams, packing_conflicts, stable_structure_blocks
-from hybrid.objectives.base import Objective
+from hybrid.objectives.structure import StableStructureObjective
 from hybrid.symbolic.kinematics import KinematicStructure
 
 
-class GoalObjective(Objective):
+class GoalObjective(StableStructureObjective):
     """``goal`` in the ``hybrid.objectives`` group. Options: any field of
     :class:`hybrid.lgp.level1.stable.StructureParams`."""
 
     name = "goal"
-
-    def __init__(self, **options: Any):
-        from hybrid.objectives.registry import parse_params
-
-        self.params = parse_params(StructureParams, options, self.name)
-
-    def blocks(self, space: EndSpace) -> list[Block]:
-        return stable_structure_blocks(space, self.params)
-
-    def precheck(self, space: EndSpace) -> str | None:
-        bad = packing_conflicts(space, self.params.separation)
-        return "; ".join(bad[:3]) if bad else None
 
     def reward(self, structure: KinematicStructure, space: EndSpace | None = None) -> float:
         return 0.0

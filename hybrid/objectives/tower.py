@@ -14,12 +14,10 @@ counts (movable objects and what they rest on); pieces never placed are ignored.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
-from hybrid.lgp.level1.blocks import Block
 from hybrid.lgp.level1.space import EndSpace
-from hybrid.lgp.level1.stable import StructureParams, packing_conflicts, stable_structure_blocks
-from hybrid.objectives.base import Objective
+from hybrid.lgp.level1.stable import StructureParams
+from hybrid.objectives.structure import StableStructureObjective
 from hybrid.symbolic.kinematics import KinematicStructure
 
 
@@ -48,26 +46,15 @@ def tower_reward(structure: KinematicStructure, space: EndSpace | None = None,
     return height_weight * h + S
 
 
-class TowerObjective(Objective):
+class TowerObjective(StableStructureObjective):
     """Highest stable tower: ``tower`` in the ``hybrid.objectives`` group.
 
     Options (``--objective-opt key=value``): any field of :class:`TowerParams`.
     """
 
     name = "tower"
-
-    def __init__(self, **options: Any):
-        from hybrid.objectives.registry import parse_params
-
-        self.params = parse_params(TowerParams, options, self.name)
-
-    def blocks(self, space: EndSpace) -> list[Block]:
-        return stable_structure_blocks(space, self.params)
-
-    def precheck(self, space: EndSpace) -> str | None:
-        """A structural reason why psi's constraints cannot hold (None: maybe they can)."""
-        bad = packing_conflicts(space, self.params.separation)
-        return "; ".join(bad[:3]) if bad else None
+    Params = TowerParams
+    params: TowerParams
 
     def reward(self, structure: KinematicStructure, space: EndSpace | None = None) -> float:
         return tower_reward(structure, space, self.params.height_weight, self.params.support_weight)
