@@ -9,15 +9,23 @@ from the strategy so search imports no process machinery until a run with
 
 from __future__ import annotations
 
+import os
 import pickle
+import threading
 import traceback
 from typing import Any
 
 from hybrid.search.mcts_parallel import Tree
 
 
-def _tree_main(conn: Any) -> None:
-    """Worker process: build a tree from the pickled payload, then serve steps."""
+def _tree_main(conn: Any, parent: int, kernel_signal: bool) -> None:
+    """Worker process: build a tree from the pickled payload, then serve steps. It ends
+    with its driver (:func:`hybrid.scale.executor.die_with_parent`): a tree mid-round
+    never reads the pipe that would tell it, so a killed ``hybrid plan`` left its trees
+    searching until their round ended."""
+    from hybrid.scale.executor import die_with_parent
+
+    die_with_parent(parent, kernel_signal)
     try:
         from threadpoolctl import threadpool_limits
 
@@ -47,7 +55,10 @@ class RemoteTree:
 
     def __init__(self, ctx: Any, payload: bytes) -> None:
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_tree_main, args=(child,), daemon=True)
+        # the kernel's death signal follows the thread that forks: only ask for it from
+        # the main thread, which lives as long as the driver (die_with_parent)
+        main = threading.current_thread() is threading.main_thread()
+        self.proc = ctx.Process(target=_tree_main, args=(child, os.getpid(), main), daemon=True)
         self.proc.start()
         child.close()
         self.conn.send(payload)

@@ -120,3 +120,39 @@ def test_summary_json_must_not_be_the_rows_file(tmp_path, capsys):
     assert main(["sweep", "--instances", "tower:3", "--count", "1", "--executor", "inline",
                  "--out", str(out), "--summary-json", str(out), "--quiet"]) == 2
     assert "would overwrite --out" in capsys.readouterr().err
+
+
+_PARALLEL_DRIVER = r"""
+import json, sys, threading, time
+import psutil
+import hybrid
+from pathlib import Path
+root = Path(sys.argv[1])
+problem = hybrid.load(root / "pddl/tower/domain.pddl", root / "pddl/tower/tower-12-s0.pddl",
+                      scene=root / "geometry/tower-12-s0.yaml")
+def report():
+    time.sleep(8.0)  # the trees are built and searching their first round
+    kids = [c.pid for c in psutil.Process().children() if "resource_tracker" not in " ".join(c.cmdline())]
+    print(json.dumps(kids), flush=True)
+threading.Thread(target=report, daemon=True).start()
+hybrid.plan(problem, search="mcts-parallel", search_options=["workers=2", "rounds=1", "rollouts=none"],
+            levels="end", time_limit=600)
+"""
+
+
+def test_mcts_parallel_trees_die_with_a_killed_driver():
+    """Issue 19: a tree mid-round reads no pipe; the parent-death watch ends it."""
+    proc = subprocess.Popen([sys.executable, "-c", _PARALLEL_DRIVER, str(ROOT)], stdout=subprocess.PIPE,
+                            text=True, cwd=ROOT)
+    kids = json.loads(proc.stdout.readline())
+    try:
+        assert len(kids) >= 2 and all(psutil.pid_exists(p) for p in kids)
+        proc.kill()  # SIGKILL: no cleanup in the driver
+        proc.wait(timeout=30)
+        assert _gone(kids) == []
+    finally:
+        for p in kids:
+            try:
+                os.kill(p, signal.SIGKILL)
+            except OSError:
+                pass
