@@ -18,7 +18,9 @@ Rows (median of ``--repeat`` runs, after one warm-up):
 With ``--robot NAME`` (a robot file or entry, e.g. ``panda`` from the robots extra)
 the FK rows time that robot alone (with the manipulation frame; every frame's
 Jacobian, T configurations around its home) and the distance rows put it among
-the 50 objects instead of the default robot; the targets are the same.
+the 50 objects instead of the default robot; the targets are the same, except the
+distances' (3 ms: issue 17's figure for a URDF arm, whose links are mesh hulls of
+~140 vertices rather than boxes).
 """
 
 from __future__ import annotations
@@ -152,7 +154,7 @@ def _distance_rows(args: argparse.Namespace) -> list[dict]:
     allowed = model.allowed_pairs()
     dsize = f"objects={args.objects} shapes={len(model.specs)} allowed={len(allowed)} within={len(res)}"
     rows.append(_row("distances broadphase", _time(lambda: model.signed_distances(fk1, margin=args.margin), args.repeat),
-                     0.002, dsize))
+                     0.002 if args.robot == "default" else 0.003, dsize))
 
     def brute():
         model.update(fk1)
