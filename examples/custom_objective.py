@@ -1,10 +1,12 @@
 """A custom objective plugin: "wide" — as many pieces as possible standing
 directly on the target table, each stably placed.
 
-An objective provides ``build(structure, geometry, space)`` (the end-state NLP:
-here we reuse the tower's stability terms) and ``reward(structure, space)``
-(r; level 1 reports r - f). Register it explicitly, as below, or from your own
-package's ``pyproject.toml``::
+An objective subclasses :class:`hybrid.objectives.base.Objective` and defines
+``reward(structure, space)`` (r; level 1 reports r - f); its psi is ``blocks(space)``
+(default: none). Here :class:`hybrid.objectives.structure.StableStructureObjective`
+gives the stable-structure blocks (supports, separation, static stability) that the
+tower and goal objectives use, so only the reward is new. Register it explicitly, as
+below, or from your own package's ``pyproject.toml``::
 
     [project.entry-points."hybrid.objectives"]
     wide = "mypkg.objectives:WideObjective"
@@ -18,12 +20,12 @@ from pathlib import Path
 
 import hybrid
 from hybrid.objectives import default_registry
-from hybrid.objectives.tower import TowerObjective
+from hybrid.objectives.structure import StableStructureObjective
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-class WideObjective(TowerObjective):
+class WideObjective(StableStructureObjective):
     """Reward one point per piece resting directly on the target table."""
 
     name = "wide"
