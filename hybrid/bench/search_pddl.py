@@ -18,14 +18,11 @@ time / Fast Downward's.
 from __future__ import annotations
 
 import argparse
-import re
 import statistics
-import subprocess
-import sys
-import tempfile
-import time
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from hybrid.search.fast_downward import fast_downward, fast_downward_driver  # noqa: F401 (re-used here)
 
 if TYPE_CHECKING:
     from hybrid.symbolic.task import Task
@@ -64,52 +61,6 @@ def _strategy_options(items: list[str], names: list[str]) -> dict[str, list[str]
                              f"got {item!r}", field="--search-opt")
         out[name].append(kv)
     return out
-
-
-def fast_downward_driver() -> Path | None:
-    """The ``fast-downward.py`` driver that ``up-fast-downward`` ships, if installed."""
-    try:
-        import importlib.util
-
-        spec = importlib.util.find_spec("up_fast_downward")
-    except (ImportError, ValueError):
-        return None
-    if spec is None or not spec.submodule_search_locations:
-        return None
-    for loc in spec.submodule_search_locations:
-        p = Path(loc) / "downward" / "fast-downward.py"
-        if p.is_file():
-            return p
-    return None
-
-
-_COST_RE = re.compile(r";\s*cost\s*=\s*([\d.]+)")
-
-
-def fast_downward(domain: Path, problem: Path, time_limit: float, alias: str = "lama-first"
-                  ) -> tuple[list[str] | None, float | None, float | None]:
-    """(plan as action names, its cost, wall seconds) from Fast Downward's lama-first,
-    or (None, None, seconds) when it finds none, (None, None, None) when absent."""
-    driver = fast_downward_driver()
-    if driver is None:
-        return None, None, None
-    with tempfile.TemporaryDirectory(prefix="hybrid-fd-") as tmp:
-        plan_file = Path(tmp) / "plan"
-        t0 = time.perf_counter()
-        try:
-            subprocess.run([sys.executable, str(driver), "--alias", alias,
-                            "--plan-file", str(plan_file), str(domain), str(problem)],
-                           cwd=tmp, capture_output=True, text=True, timeout=time_limit + 5,
-                           check=False)
-        except subprocess.TimeoutExpired:
-            return None, None, time.perf_counter() - t0
-        dt = time.perf_counter() - t0
-        if not plan_file.is_file():
-            return None, None, dt
-        lines = plan_file.read_text().splitlines()
-    plan = [ln.strip() for ln in lines if ln.strip().startswith("(")]
-    m = next((_COST_RE.search(ln) for ln in lines if _COST_RE.search(ln)), None)
-    return plan, (float(m.group(1)) if m else float(len(plan))), dt
 
 
 def _plan_cost(task: Task, names: list[str]) -> float | None:

@@ -12,8 +12,13 @@ Problems with geometry are refused: Fast Downward knows nothing of level 1.
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from hybrid.errors import InputError, PluginError
 from hybrid.search.core import (
@@ -101,7 +106,6 @@ class FastDownward(Strategy[FastDownwardOptions]):
         return None, STOP_TIME if res.status.name == "TIMEOUT" else STOP_EXHAUSTED
 
     def _via_driver(self, task: Task, limit: float | None) -> tuple[list[str] | None, str]:
-        from hybrid.bench.search_pddl import fast_downward, fast_downward_driver
 
         if fast_downward_driver() is None:
             raise PluginError("search 'fast-downward' needs the up-fast-downward package "
@@ -114,3 +118,49 @@ class FastDownward(Strategy[FastDownwardOptions]):
             timed_out = limit is not None and time.perf_counter() - t0 >= limit
             return None, STOP_TIME if timed_out else STOP_EXHAUSTED
         return plan, STOP_GOAL
+
+
+def fast_downward_driver() -> Path | None:
+    """The ``fast-downward.py`` driver that ``up-fast-downward`` ships, if installed."""
+    try:
+        import importlib.util
+
+        spec = importlib.util.find_spec("up_fast_downward")
+    except (ImportError, ValueError):
+        return None
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for loc in spec.submodule_search_locations:
+        p = Path(loc) / "downward" / "fast-downward.py"
+        if p.is_file():
+            return p
+    return None
+
+
+_COST_RE = re.compile(r";\s*cost\s*=\s*([\d.]+)")
+
+
+def fast_downward(domain: Path, problem: Path, time_limit: float, alias: str = "lama-first"
+                  ) -> tuple[list[str] | None, float | None, float | None]:
+    """(plan as action names, its cost, wall seconds) from Fast Downward's lama-first,
+    or (None, None, seconds) when it finds none, (None, None, None) when absent."""
+    driver = fast_downward_driver()
+    if driver is None:
+        return None, None, None
+    with tempfile.TemporaryDirectory(prefix="hybrid-fd-") as tmp:
+        plan_file = Path(tmp) / "plan"
+        t0 = time.perf_counter()
+        try:
+            subprocess.run([sys.executable, str(driver), "--alias", alias,
+                            "--plan-file", str(plan_file), str(domain), str(problem)],
+                           cwd=tmp, capture_output=True, text=True, timeout=time_limit + 5,
+                           check=False)
+        except subprocess.TimeoutExpired:
+            return None, None, time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        if not plan_file.is_file():
+            return None, None, dt
+        lines = plan_file.read_text().splitlines()
+    plan = [ln.strip() for ln in lines if ln.strip().startswith("(")]
+    m = next((_COST_RE.search(ln) for ln in lines if _COST_RE.search(ln)), None)
+    return plan, (float(m.group(1)) if m else float(len(plan))), dt
