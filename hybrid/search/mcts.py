@@ -45,6 +45,7 @@ enumerated exactly once and the search stops with reason ``exhausted``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -88,6 +89,12 @@ class MCTSOptions:
         "help": "value of an infeasible rollout when normalize=none"})
     backup: Literal["mean", "max"] = field(default="max", metadata={
         "help": "node value: max of its rollouts, or their mean (the paper's UCT, with c=1.4)"})
+    rollout: Literal["auto", "random", "helpful"] = field(default="auto", metadata={
+        "help": "rollout policy: random, or helpful (h_ff's preferred operators, the same "
+                "goal heuristic best-first uses; a dead end by h_ff ends the rollout); auto: "
+                "helpful on plain PDDL (a goal and no objective), random otherwise"})
+    helpful_share: float = field(default=0.9, metadata={
+        "help": "helpful rollouts: chance of a helpful action at each step (else any)"})
     prefixes: Literal["node", "last", "all"] = field(default="node", metadata={
         "help": "score the new tree node and the rollout's last stop (node), only the "
                 "last stop (last, the paper's), or every stop (all); value: the best"})
@@ -101,6 +108,9 @@ class MCTSOptions:
             raise InputError(f"node_cap must be >= 1, got {self.node_cap}", field="node_cap")
         if self.max_depth is not None and self.max_depth < 0:
             raise InputError(f"max_depth must be >= 0, got {self.max_depth}", field="max_depth")
+        if not 0.0 <= self.helpful_share <= 1.0:
+            raise InputError(f"helpful_share must be in [0, 1], got {self.helpful_share}",
+                             field="helpful_share")
 
 
 class MCTSNode(SearchNode):
@@ -143,6 +153,23 @@ class MCTSRun:
         self.size = 1
         self._u = ctx.rng.random(0)
         self._k = 0
+        self._helpful = self._helpful_policy()
+
+    def _helpful_policy(self) -> Callable[[Any], tuple[float, frozenset[int]]] | None:
+        """h_ff with its preferred operators for rollouts, when the options ask for it."""
+        mode = self.o.rollout
+        if mode == "auto":
+            mode = "helpful" if self.ctx.goal_terminal and self.ctx.has_goal else "random"
+        if mode == "random":
+            return None
+        from hybrid.search.heuristics import make_ff_helpful
+        from hybrid.symbolic.task import Task
+
+        if not isinstance(self.ctx.task, Task):
+            if self.o.rollout == "helpful":
+                raise InputError("rollout=helpful needs a grounded PDDL task (h_ff)", field="rollout")
+            return None
+        return make_ff_helpful(self.ctx.task)
 
     # --- randomness: one numpy call per 256 draws ------------------------------
     def _uniform(self) -> float:
@@ -244,6 +271,13 @@ class MCTSRun:
                 if not acts:
                     break
                 acts = sorted(acts)
+                if self._helpful is not None:
+                    h, pref = self._helpful(state)
+                    if math.isinf(h):  # a dead end even without deletes: no goal below
+                        break
+                    good = [x for x in acts if x in pref]
+                    if good and self._uniform() < self.o.helpful_share:
+                        acts = good
                 a = acts[int(self._uniform() * len(acts))]
                 state = task.successor(state, a)
                 skel.append(a)
