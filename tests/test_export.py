@@ -5,8 +5,12 @@ from __future__ import annotations
 
 import io
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from hybrid.export import Trajectory, to_csv, to_json_trajectory
 
@@ -56,12 +60,6 @@ def test_grasps_on_the_first_held_row_releases_on_the_last():
 
 
 # ----------------------------------------------------------------------------- the CLI
-
-import subprocess
-import sys
-from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -22,7 +22,7 @@ import statistics
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hybrid.search.fast_downward import fast_downward, fast_downward_driver  # noqa: F401 (re-used here)
+from hybrid.search.fast_downward import fast_downward
 
 if TYPE_CHECKING:
     from hybrid.symbolic.task import Task

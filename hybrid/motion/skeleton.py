@@ -28,7 +28,14 @@ from hybrid.komo.front import SolveOptions, solve
 from hybrid.komo.kin import MANIP, Chain
 from hybrid.lgp.backend import EndStateResult, KeyframesResult, PathResult
 from hybrid.motion.grasps import Grasp, assignments, candidates, infer
-from hybrid.motion.manip import KEYFRAME_OPTIONS, KOMO_OPTIONS, PickPlace, build, build_schedule, keyframe_guess
+from hybrid.motion.manip import (
+    KEYFRAME_OPTIONS,
+    KOMO_OPTIONS,
+    PickPlace,
+    build,
+    build_schedule,
+    keyframe_guess,
+)
 from hybrid.motion.timing import dof_names, robot_timing
 from hybrid.world.rotations import matrices_to_quats, matrix_to_quat, quat_to_matrix
 
@@ -302,7 +309,7 @@ def _timed(m: SkeletonMotion, scene: Any, X: np.ndarray, phase_steps: list[int])
         cols, tm = robot_timing(m.chain, scene.robot, X, phase_steps)
     except RuntimeError:  # limits that no parametrization satisfies: the path stays, untimed
         pass
-    labels = {j.name: j.dof_label for j in scene.robot.joints if getattr(j, "dof_label", None)}
+    labels = {j.name: j.dof_label for j in scene.robot.joints if j.dof_label}
     return {"dof_names": dof_names(m.chain.joints, labels),
             "robot_dofs": [] if cols is None else [int(c) for c in cols],
             "times": None if tm is None else tm.t,

@@ -41,7 +41,6 @@ from hybrid.lgp.backend import (
     BackendProxy,
     EndStateResult,
     KeyframesResult,
-    LevelResult,
     PathResult,
 )
 from hybrid.search.events import EndStateSolved, LevelTrace, Pruned, Refined, SearchEvent
@@ -118,12 +117,8 @@ class ObservedBackend(BackendProxy):
         self._trace("path", res)
         return res
 
-    def _trace(self, level: str, res: LevelResult) -> None:
-        self.observer(LevelTrace(level, max(1, self._candidate), tuple(getattr(res, "history", None) or ()),
-                                 bool(res.feasible)))
-
-    def stats(self) -> dict[str, Any]:
-        return self.inner.stats()
+    def _trace(self, level: str, res: KeyframesResult | PathResult) -> None:
+        self.observer(LevelTrace(level, max(1, self._candidate), tuple(res.history), bool(res.feasible)))
 
 
 class RerunLogger:
