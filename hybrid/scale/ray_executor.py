@@ -9,16 +9,26 @@ reported as failed -- Ray names the task exactly, so no isolation re-runs are
 needed here -- and re-running it is the user's call (``--resume
 --retry-failed``).
 
-A local Ray (no ``address``) is private to this sweep. Ray has no authentication
-by default and its GCS, raylet and workers listen on all interfaces, so anyone
-who can reach the machine could run code in it. Ray 2.x gives no option to bind
-its gRPC servers to one address (we pass ``_node_ip_address="127.0.0.1"``, but
-measured on Ray 2.61 the GCS, raylet and workers still listen on ``::``, all
-interfaces), so the local instance is started with Ray's token authentication
-(``RAY_AUTH_MODE=token``) and a random token in a private (0700) temporary
-directory, removed at the end: a connection without the token is refused. A
-``RAY_AUTH_MODE`` the user set is left alone; ``--address`` joins a cluster on its
-own terms.
+A local Ray (no ``address``) is private to this sweep, and Ray has no
+authentication by default, so anyone who could reach its ports could run code in
+it. Two guards, both measured on Ray 2.61:
+
+* **Loopback only.** Ray binds its gRPC servers (GCS, raylet, workers) to
+  127.0.0.1 only when the node's address is 127.0.0.1, and ``ray.init`` turns a
+  loopback ``_node_ip_address`` back into the machine's routable address. The one
+  switch it honours is the one it uses on macOS and Windows (where local clusters
+  are the default): ``ray_constants.ENABLE_RAY_CLUSTER`` false makes the node
+  address the loopback one. It is set for the duration of ``ray.init`` only and
+  put back after (it is read when the node starts; a later ``--address`` run in
+  the same process is unaffected). After start-up the node's address is checked,
+  and a Ray that ignored the switch is refused rather than left listening on every
+  interface.
+* **Token authentication** (``RAY_AUTH_MODE=token``) with a random token in a
+  private (0700) temporary directory, removed at the end: a connection without the
+  token is refused, also from this machine. A ``RAY_AUTH_MODE`` the user set is
+  left alone.
+
+``--address`` joins a cluster on its own terms.
 """
 
 from __future__ import annotations
@@ -40,6 +50,11 @@ def _import_ray() -> Any:
         raise InputError("--executor ray needs Ray: pip install 'hybrid[ray]'",
                          field="--executor") from None
     return ray
+
+
+def node_address(ray: Any) -> str:
+    """The address the running Ray node advertises and binds its servers to."""
+    return str(ray._private.worker.global_worker.node.node_ip_address)
 
 
 class RayExecutor:
@@ -76,7 +91,7 @@ class RayExecutor:
                     ray.init(address=self.address, **kw)
                 else:
                     self._private_auth()
-                    ray.init(num_cpus=self.workers, _node_ip_address="127.0.0.1", **kw)
+                    self._init_on_loopback(num_cpus=self.workers, **kw)
             except (ConnectionError, ValueError, RuntimeError) as exc:
                 self._drop_auth()
                 raise InputError(f"cannot start Ray ({self.address or 'local'}): {exc}",
@@ -85,6 +100,24 @@ class RayExecutor:
         self._remote = ray.remote(num_cpus=1, max_retries=0)(execute)
         self.startup_s = time.perf_counter() - t0
         return self
+
+    def _init_on_loopback(self, **kw: Any) -> None:
+        """Start a local Ray whose servers listen on 127.0.0.1 only (see the module
+        docstring for why this switch)."""
+        ray = self._ray
+        from ray._private import ray_constants
+
+        before = ray_constants.ENABLE_RAY_CLUSTER
+        ray_constants.ENABLE_RAY_CLUSTER = False
+        try:
+            ray.init(**kw)
+        finally:
+            ray_constants.ENABLE_RAY_CLUSTER = before
+        ip = node_address(ray)
+        if ip != "127.0.0.1":
+            ray.shutdown()
+            raise RuntimeError(f"Ray started on {ip}, not on the loopback address; "
+                               "start a cluster yourself and pass --address")
 
     def close(self) -> None:
         if self._own and self._ray.is_initialized():

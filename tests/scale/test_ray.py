@@ -73,7 +73,81 @@ def test_local_ray_refuses_connections_without_its_token(ray_ex):
     assert os.stat(token).st_mode & 0o077 == 0 and os.stat(os.path.dirname(token)).st_mode & 0o077 == 0
     addr = ray._private.worker.global_worker.node.gcs_address
     env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    # the client keeps the loopback address (by default Ray rewrites it to the routable
+    # one, where nothing listens any more: see the loopback test below)
+    env["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
     r = subprocess.run([sys.executable, "-c", f"import ray; ray.init(address={addr!r}); print('IN')"],
                        env=env, check=False, capture_output=True, text=True, timeout=300)
     assert r.returncode != 0 and "IN" not in r.stdout.split()
     assert "AuthenticationError" in r.stderr or "token" in r.stderr.lower()
+
+
+def _listening_addresses(pids: set[int]) -> list[str]:
+    """Local addresses of the TCP sockets in LISTEN state that ``pids`` hold, read
+    from /proc (no ``ss``/``psutil`` needed)."""
+    import os
+
+    inodes: set[str] = set()
+    for pid in pids:
+        try:
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                try:
+                    target = os.readlink(f"/proc/{pid}/fd/{fd}")
+                except OSError:
+                    continue
+                if target.startswith("socket:["):
+                    inodes.add(target[8:-1])
+        except OSError:
+            continue
+    out = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(table) as f:
+            next(f)
+            for line in f:
+                cols = line.split()
+                if cols[3] == "0A" and cols[9] in inodes:  # 0A: LISTEN
+                    out.append(cols[1].split(":")[0])
+    return out
+
+
+def _ray_pids() -> set[int]:
+    import os
+
+    pids = {os.getpid()}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as f:
+                    cmd = f.read().decode(errors="replace")
+            except OSError:
+                continue
+            if "gcs_server" in cmd or "raylet" in cmd or cmd.startswith("ray::") or "ray/_private" in cmd:
+                pids.add(int(d))
+    return pids
+
+
+def test_local_ray_listens_on_loopback_only(ray_ex):
+    # issue 19: the GCS, raylet and workers listened on all interfaces (``*:PORT``)
+    import sys
+
+    import ray
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("reads /proc")
+    assert ray.get(ray.remote(lambda: 1).remote()) == 1  # at least one worker is up
+    addrs = _listening_addresses(_ray_pids())
+    assert len(addrs) >= 3, addrs  # GCS, raylet, a worker at least
+    loopback = {"0100007F", "0000000000000000FFFF00000100007F"}  # 127.0.0.1 as v4, v4-mapped v6
+    assert set(addrs) <= loopback, addrs
+    # and the GCS port is closed on the machine's routable address
+    import socket
+
+    from ray._private.services import node_ip_address_from_perspective
+
+    port = int(ray._private.worker.global_worker.node.gcs_address.rsplit(":", 1)[1])
+    routable = node_ip_address_from_perspective()
+    if routable.startswith("127."):
+        return
+    with socket.socket() as s, pytest.raises(OSError):
+        s.settimeout(5)
+        s.connect((routable, port))
