@@ -361,10 +361,12 @@ def _hard_deadline(deadline: float | None):
         return
 
     active = [True]
+    fired = [False]
 
     def _alarm(signum: int, frame: Any) -> None:
         if not active[0]:
             return
+        fired[0] = True
         # again soon, should this one be swallowed: a signal handler's exception can land
         # in a destructor (seen: pyparsing's Forward.__del__), where Python only prints it
         signal.setitimer(signal.ITIMER_REAL, _REARM_S)
@@ -374,6 +376,14 @@ def _hard_deadline(deadline: float | None):
     try:
         signal.setitimer(signal.ITIMER_REAL, max(1e-3, deadline - time.perf_counter()))
         yield
+    except Exception as exc:
+        # Library code that catches BaseException turns our interrupt into an error of
+        # its own (seen: trimesh wraps a failed submodule import, interrupted here, and
+        # its next annotation raises TypeError): once the alarm has fired that is the
+        # time limit, not a crash.
+        if fired[0]:
+            raise _TimeUp() from exc
+        raise
     finally:
         active[0] = False  # (first: an alarm from here on is ignored)
         signal.setitimer(signal.ITIMER_REAL, 0)

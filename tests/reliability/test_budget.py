@@ -166,3 +166,26 @@ def test_hard_deadline_comes_again_when_its_exception_is_swallowed():
     with _hard_deadline(time.perf_counter() + 0.02):
         pass
     time.sleep(0.15)
+
+
+@pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX interval timers")
+def test_hard_deadline_turns_an_error_its_interrupt_caused_into_the_time_limit():
+    """trimesh catches BaseException around its submodule imports and fails later with
+    a TypeError of its own; ``hybrid bench budget`` at 2 s once ended in that
+    traceback (exit 1, no report) when the deadline fell on ``import trimesh``."""
+    from hybrid.api import _hard_deadline, _TimeUp
+
+    def library_that_wraps_interrupts():
+        try:
+            while True:
+                time.sleep(0.001)
+        except BaseException as exc:  # as trimesh's ExceptionWrapper does
+            wrapped = exc
+        return wrapped | None  # TypeError
+
+    with pytest.raises(_TimeUp) as info, _hard_deadline(time.perf_counter() + 0.02):
+        library_that_wraps_interrupts()
+    assert isinstance(info.value.__cause__, TypeError)
+    # an error before the deadline stays that error
+    with pytest.raises(ZeroDivisionError), _hard_deadline(time.perf_counter() + 5.0):
+        1 / 0
