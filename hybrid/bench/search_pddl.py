@@ -4,8 +4,8 @@ For every domain/problem pair under ``--corpus`` (default ``../shared/corpus/pdd
 what the problem uses (``features``), whether we read it (``parsed``; the error
 otherwise), and for each strategy whether it solved it, the plan's length and
 cost, whether unified-planning's ``sequential_plan_validator`` accepts it
-(``valid``; ``None`` where unified-planning cannot represent the problem:
-derived predicates) and our search time (``time_s``; loading and grounding is
+(``valid``; with derived predicates, which unified-planning cannot represent,
+:mod:`hybrid.symbolic.lifted_check`) and our search time (``time_s``; loading and grounding is
 ``load_s``). The reference, Fast Downward (``--reference fast-downward``, the
 default when ``up-fast-downward`` is installed), runs its own driver on the same
 files with ``--alias lama-first`` (a satisficing configuration; it reads ADL
@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> list[dict]:
                                Limits(time_limit=args.time_limit, seed=args.seed))
             res = strat.search(sp)
             valid = None
-            if res.found and "derived predicates" not in task.features:
+            if res.found:
                 valid = validate_plan(task, res.best_skeleton).valid
             skel = list(res.best_skeleton) if res.found else []
             rows.append(base | {

@@ -300,17 +300,14 @@ def _path_violations(solution, problem) -> list[tuple[int, str]]:  # type: ignor
 
 
 def _validate_plain(task, skeleton) -> dict:
-    """A plain-PDDL plan checked by unified-planning's sequential plan validator (an
-    implementation independent of our grounder), where unified-planning can
-    represent the problem: it has no derived predicates."""
-    validator = "unified-planning sequential_plan_validator"
-    if "derived predicates" in getattr(task, "features", ()):
-        return {"validator": None, "valid": None,
-                "reason": "not validated: unified-planning has no derived predicates"}
-    from hybrid.search.pddl import validate_plan
+    """A plain-PDDL plan checked by an implementation independent of our grounder:
+    unified-planning's sequential plan validator, or for derived predicates (which
+    unified-planning cannot represent) the lifted check on the ``pddl`` package's
+    parse."""
+    from hybrid.search.pddl import validate_plan, validator_name
 
     v = validate_plan(task, skeleton)
-    return {"validator": validator, "valid": bool(v.valid), "reason": v.reason}
+    return {"validator": validator_name(task), "valid": bool(v.valid), "reason": v.reason}
 
 
 def _num(v: float) -> str:

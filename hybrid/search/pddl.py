@@ -56,8 +56,28 @@ class Validation:
     reason: str = ""
 
 
+#: who checked a plan, by what the problem has (for reports)
+UP_VALIDATOR = "unified-planning sequential_plan_validator"
+LIFTED_VALIDATOR = "hybrid lifted check on the pddl package's parse"
+
+
+def validator_name(task: Task) -> str:
+    return LIFTED_VALIDATOR if "derived predicates" in task.features else UP_VALIDATOR
+
+
 def validate_plan(task: Task, skeleton: Sequence[int]) -> Validation:
-    """Check a plan with unified-planning's sequential plan validator."""
+    """Check a plan with unified-planning's sequential plan validator, or, where
+    unified-planning cannot represent the problem (derived predicates), with
+    :mod:`hybrid.symbolic.lifted_check` -- both independent of our grounder."""
+    if "derived predicates" in task.features:
+        from hybrid.symbolic.lifted_check import check_plan
+
+        names = [task.action_name(a) for a in skeleton]
+        try:
+            c = check_plan(task.domain_path, task.problem_path, names)
+        except Exception as exc:  # noqa: BLE001 -- a parse the checker cannot do is "not checked"
+            return Validation(False, f"the lifted check could not read the problem: {exc}")
+        return Validation(c.valid, c.reason)
     from unified_planning.engines import ValidationResultStatus
     from unified_planning.shortcuts import PlanValidator
 

@@ -408,7 +408,7 @@ def test_validation_catches_a_wrong_plan(tmp_path):
     assert _validate_plain(task, [task.action_index("(go r1 r2)")])["valid"] is False  # dark r1
 
 
-def test_plan_with_derived_predicates_says_not_validated(tmp_path, capsys):
+def test_plan_with_derived_predicates_is_validated_by_the_lifted_check(tmp_path, capsys):
     import json
 
     from hybrid.cli import main
@@ -417,7 +417,8 @@ def test_plan_with_derived_predicates_says_not_validated(tmp_path, capsys):
     out = tmp_path / "r.json"
     assert main(["plan", str(d), str(p), "--json", str(out), "--quiet"]) == 0
     doc = json.loads(out.read_text())
-    assert doc["validation"]["valid"] is None and "derived" in doc["validation"]["reason"]
+    assert doc["validation"] == {"validator": "hybrid lifted check on the pddl package's parse",
+                                 "valid": True, "reason": ""}
     assert len(doc["plan"]) == 1 and doc["plan"][0].startswith("(link")
 
 
