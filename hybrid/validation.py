@@ -74,6 +74,18 @@ def check_plan(up_problem: Any, plan: list[str]) -> tuple[bool, str]:
     return ok, "" if ok else f"unified-planning rejects the plan: {res.reason or res.status.name}"
 
 
+def check_derived_plan(domain: str | Path, problem: str | Path, plan: list[str]) -> tuple[bool, str]:
+    """A plan of a domain with derived predicates, which unified-planning cannot
+    represent: the lifted check on the ``pddl`` package's parse."""
+    from hybrid.symbolic.lifted_check import check_plan as lifted
+
+    try:
+        r = lifted(domain, problem, plan)
+    except Exception as exc:  # noqa: BLE001 -- the checker cannot read it: not valid
+        return False, f"the lifted plan check could not read the problem: {exc}"
+    return r.valid, "" if r.valid else f"the lifted plan check rejects the plan: {r.reason}"
+
+
 # ----------------------------------------------------------------------------- geometry
 
 
@@ -459,9 +471,15 @@ def validate(domain: str | Path, problem: str | Path, report: str | Path | Mappi
     if geometric and scene is None:
         raise InputError("the report is of a geometric plan but names no scene: pass --scene FILE "
                          "(its geometry is never checked without one)", file=src, field="inputs.scene")
-    up_problem = read_problem(domain, problem)[0]
+    from hybrid.symbolic.reader import ReadInfo
+
+    read = ReadInfo()
+    up_problem = read_problem(domain, problem, info=read)[0]
     out = ValidationReport(valid=True)
-    ok, why = check_plan(up_problem, [str(a) for a in doc["plan"]])
+    if read.derived:  # unified-planning saw the domain without them: its verdict would be wrong
+        ok, why = check_derived_plan(domain, problem, [str(a) for a in doc["plan"]])
+    else:
+        ok, why = check_plan(up_problem, [str(a) for a in doc["plan"]])
     out.checks["plan"] = {"valid": ok, "length": len(doc["plan"])}
     if not ok:
         out.reasons.append(why)

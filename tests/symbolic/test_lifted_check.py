@@ -113,3 +113,23 @@ def test_corpus_derived_plan():
     assert ok.valid and ok.cost == len(names)
     assert not check_plan(d, p, names[1:]).valid
     assert not check_plan(d, p, names[:-1]).valid
+
+
+def test_hybrid_validate_uses_the_lifted_check_for_derived(tmp_path, capsys):
+    """unified-planning reads the domain with its :derived sections cut out, so its
+    verdict on such a plan means nothing: ``hybrid validate`` must not ask it."""
+    import json
+
+    from hybrid.cli import main
+
+    d, p = _write(tmp_path, DERIVED_DOMAIN, DERIVED_PROBLEM)
+    out = tmp_path / "r.json"
+    assert main(["plan", str(d), str(p), "--json", str(out), "--quiet"]) == 0
+    assert main(["validate", str(d), str(p), str(out)]) == 0
+    doc = json.loads(out.read_text())
+    doc["plan"] = doc["plan"] + ["(unlink d d)"]  # d becomes isolated: goal broken
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    capsys.readouterr()
+    assert main(["validate", str(d), str(p), str(bad)]) == 1
+    assert "lifted plan check rejects" in capsys.readouterr().out
