@@ -42,7 +42,9 @@ def tower_reward(structure: KinematicStructure, space: EndSpace | None = None,
     else:
         depth = structure.depth
     h = max(depth[x] for x in placed)
-    S = sum(support_weight * len(structure.supporters(x)) ** 2 for x in placed)
+    # the squares summed as integers, then weighted once: a float sum over a set made
+    # the last digit depend on the set's order (PYTHONHASHSEED)
+    S = support_weight * sum(len(structure.supporters(x)) ** 2 for x in placed)
     return height_weight * h + S
 
 

@@ -278,3 +278,22 @@ def test_untangle_separates_coincident_starts_deterministically():
     assert dist.min() > 5e-3
     _, J = nlp.evaluate(x1)
     assert np.isfinite(J.toarray()).all() and np.abs(J.toarray()).max() < 1e4
+
+
+def test_reward_does_not_depend_on_the_hash_seed():
+    """The support term summed over a set: as floats its last digit followed the set's
+    order, which PYTHONHASHSEED changes (seen in bench medians)."""
+    import subprocess
+    import sys
+
+    code = ("from tests.objectives.helpers import structure\n"
+            "from hybrid.objectives.tower import tower_reward\n"
+            "sup = {f'c{i}': ('target',) if i < 7 else (f'c{i-7}', f'c{i-6}', f'c{i-5}') for i in range(40)}\n"
+            "print(repr(tower_reward(structure(sup))))\n")
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    outs = {subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                           env={"PYTHONHASHSEED": str(k), "PATH": ""}, check=True).stdout
+            for k in range(8)}
+    assert len(outs) == 1, outs
