@@ -15,7 +15,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from conftest import PDDL, run_check
+from symbolic_corpus import PDDL, run_check
 
 from hybrid.cli import main
 

@@ -13,7 +13,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import CORPUS, PDDL, needs_corpus
+from symbolic_corpus import CORPUS, PDDL, needs_corpus
 
 from hybrid.symbolic import load_task
 

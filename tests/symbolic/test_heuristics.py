@@ -16,7 +16,7 @@ from collections import deque
 
 import numpy as np
 import pytest
-from conftest import PDDL
+from symbolic_corpus import PDDL
 
 from hybrid.symbolic import load_task
 from hybrid.symbolic.heuristics import h_add, h_ff, h_max, relaxed_plan

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import CORPUS, PDDL, needs_corpus
+from symbolic_corpus import CORPUS, PDDL, needs_corpus
 
 from hybrid.errors import PDDLError
 from hybrid.symbolic import load_task

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import PDDL, corpus_pairs, needs_corpus
+from symbolic_corpus import PDDL, corpus_pairs, needs_corpus
 
 from hybrid.symbolic import load_task
 

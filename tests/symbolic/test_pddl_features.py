@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO
+from symbolic_corpus import REPO
 from test_grounding import COST_DOMAIN, COST_PROBLEM
 
 from hybrid.errors import PDDLError

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import PDDL
+from symbolic_corpus import PDDL
 
 from hybrid.cli import main
 from hybrid.symbolic import load_task

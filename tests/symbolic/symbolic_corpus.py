@@ -1,4 +1,5 @@
-"""Shared paths and helpers for the symbolic-layer tests."""
+"""Shared paths and helpers for the symbolic-layer tests (a module of its own name, not a
+conftest: ``from conftest import`` found another directory's conftest in partial runs)."""
 
 from __future__ import annotations
 
