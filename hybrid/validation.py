@@ -117,7 +117,7 @@ def _shrunk_part(shape: str, size: Any, shrink: float, vertices: Any = None, fac
 def object_geometry(obj: Any, shrink: float = 0.0) -> tuple[Any, float]:
     """(fcl geometry shrunk by ``shrink``, bounding radius) of a scene object, for
     boolean collision tests. An object of several convex parts (a bin's floor and
-    walls, a mesh's decomposition) is one triangle mesh (``fcl.BVHModel``) of its
+    walls, a cup's floor disc and wall segments, a mesh's decomposition) is one triangle mesh (``fcl.BVHModel``) of its
     shrunk parts: fcl has no compound shape, and a boolean test between a triangle
     mesh and a convex shape is exact for surfaces that cross (a part thinner than
     what it would swallow whole is the case this misses)."""
@@ -134,6 +134,10 @@ def object_geometry(obj: Any, shrink: float = 0.0) -> tuple[Any, float]:
         ext = np.maximum(np.asarray(sh.size, float) - 2 * shrink, 1e-6)
         if sh.shape == "box":
             m = trimesh.creation.box(extents=ext)
+        elif sh.shape == "cylinder":  # a cup's floor disc: radius and height less the shrink
+            r, h = float(sh.size[0]), float(sh.size[1])
+            m = trimesh.creation.cylinder(radius=max(r - shrink, 1e-6), height=max(h - 2 * shrink, 1e-6),
+                                          sections=64)
         else:
             m = trimesh.Trimesh(np.asarray(sh.vertices, float) * (ext / np.asarray(sh.size, float)),
                                 np.asarray(sh.faces, np.int64), process=False)
@@ -162,9 +166,9 @@ def _colliding_pairs(names: list[str], geoms: dict, R: Mapping, P: Mapping) -> l
 
 def _footprint(obj: Any, p: np.ndarray, R: np.ndarray, n: int = 24, support: bool = False) -> np.ndarray:
     """World xy polygon (vertices) of an upright object's footprint: where it touches
-    what it rests on, or with ``support`` where things rest on it (a bin's floor inside
-    its walls; a mesh's bottom or top face; a sphere's contact point, a tiny disc, and
-    nothing rests on it)."""
+    what it rests on, or with ``support`` where things rest on it (a bin's or cup's
+    floor inside its walls; a mesh's bottom or top face; a sphere's contact point, a
+    tiny disc, and nothing rests on it)."""
     if obj.shape in ("box", "bin"):
         hx, hy = obj.size[0] / 2, obj.size[1] / 2
         if support and obj.shape == "bin":
@@ -182,7 +186,8 @@ def _footprint(obj: Any, p: np.ndarray, R: np.ndarray, n: int = 24, support: boo
         local = 2 * STABILITY_MARGIN * np.c_[np.cos(a), np.sin(a)]
     else:
         a = np.linspace(0, 2 * np.pi, n, endpoint=False)
-        local = obj.size[0] * np.c_[np.cos(a), np.sin(a)]
+        rad = obj.size[0] - obj.wall if support and obj.shape == "cup" else obj.size[0]
+        local = rad * np.c_[np.cos(a), np.sin(a)]
     return p[:2] + local @ R[:2, :2].T
 
 
@@ -263,7 +268,7 @@ def _height(obj: Any) -> float:
 
 def _top(obj: Any, z: float) -> float:
     """Height of the surface things rest on, for the object's centre at ``z``."""
-    if obj.shape == "bin":
+    if obj.shape in ("bin", "cup"):  # its floor's top
         return z - _height(obj) / 2 + obj.wall
     return z + _height(obj) / 2
 
@@ -273,13 +278,17 @@ def _volume(obj: Any) -> float:
         return float(np.prod(obj.size))
     if obj.shape == "sphere":
         return 4.0 / 3.0 * math.pi * float(obj.size[0]) ** 3
-    if obj.shape in ("bin", "mesh"):  # its convex parts (a bin's walls)
+    if obj.shape in ("bin", "cup", "mesh"):  # its convex parts (a container's floor and walls)
         from scipy.spatial import ConvexHull
 
         vol = 0.0
         for sh in obj.parts():
-            vol += float(np.prod(sh.size)) if sh.shape == "box" else \
-                float(ConvexHull(np.asarray(sh.vertices, float)).volume)
+            if sh.shape == "box":
+                vol += float(np.prod(sh.size))
+            elif sh.shape == "cylinder":
+                vol += math.pi * float(sh.size[0]) ** 2 * float(sh.size[1])
+            else:
+                vol += float(ConvexHull(np.asarray(sh.vertices, float)).volume)
         return vol
     r, h = obj.size
     return math.pi * r * r * h

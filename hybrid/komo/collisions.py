@@ -91,21 +91,24 @@ class Body:
             from hybrid.world.scene import ShapeSpec
 
             return shape_geometry(ShapeSpec("convex", self.size, vertices=self.vertices, faces=self.faces))
-        return fcl_geometry("cylinder" if self.shape == "cup" else self.shape, self.size)
+        return fcl_geometry(self.shape, self.size)
 
 
 def object_bodies(o) -> list[Body]:  # type: ignore[no-untyped-def]
     """The KOMO bodies of a scene object (:class:`hybrid.world.scene.ObjectSpec`).
 
     A single convex part is one body at the object's pose. Several parts (a bin's
-    floor and walls, a mesh's decomposition) are one body per part when the object is
-    fixed, the first (the floor) named like the object; a movable one is one body, its
-    bounding box (KOMO moves one body per object), conservative: nothing goes inside it
-    while it can move."""
+    floor and walls, a cup's floor disc and wall segments, a mesh's decomposition) are
+    one body per part when the object is fixed, the first (the floor) named like the
+    object; a movable one is one body (KOMO moves one body per object), its bounding
+    box or a cup's closed cylinder, conservative: nothing goes inside it while it can
+    move."""
     R, p = np.asarray(o.rotation, float), np.asarray(o.position, float)
     parts = o.parts()
     if len(parts) > 1 and not o.fixed:
-        parts = (type(parts[0])("box", tuple(float(v) for v in o.extents)),)
+        closed = ("cylinder", tuple(float(v) for v in o.size)) if o.shape == "cup" else \
+            ("box", tuple(float(v) for v in o.extents))
+        parts = (type(parts[0])(*closed),)
     out = []
     for k, sh in enumerate(parts):
         Rk, pk = R @ sh.origin.R, p + R @ sh.origin.t

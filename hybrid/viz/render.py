@@ -67,14 +67,14 @@ def _faces(shape: str, size, R, p, vertices=None, faces=None) -> list[np.ndarray
 
 
 def _object_faces(obj: Any, R: np.ndarray, p: np.ndarray) -> list[np.ndarray]:
-    """A scene object's faces: a mesh as its file's triangles, a bin as its floor and
-    walls, every other shape as itself (a cup as its closed cylinder)."""
+    """A scene object's faces: a mesh as its file's triangles, a bin or cup as its
+    floor and walls (the parts it is collided as), every other shape as itself."""
     if obj.shape == "mesh" and getattr(obj, "mesh", None) is not None:
         return _mesh_faces(obj.mesh[0], obj.mesh[1], R, p)
-    if obj.shape == "bin":
+    if obj.shape in ("bin", "cup"):
         out: list[np.ndarray] = []
         for sh in obj.parts():
-            out += _box_faces(sh.size, R @ sh.origin.R, p + R @ sh.origin.t)
+            out += _faces(sh.shape, sh.size, R @ sh.origin.R, p + R @ sh.origin.t, sh.vertices, sh.faces)
         return out
     return _faces("cylinder" if obj.shape == "cup" else obj.shape, obj.size, R, p)
 

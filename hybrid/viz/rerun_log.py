@@ -190,7 +190,7 @@ class RerunLogger:
             elif obj.shape == "sphere":
                 arch = rr.Ellipsoids3D(half_sizes=[[obj.size[0]] * 3], colors=None if rgb is None else [rgb],
                                        fill_mode="solid", labels=[name])
-            elif obj.shape in ("mesh", "bin"):  # the file's triangles; a bin's floor and walls
+            elif obj.shape in ("mesh", "bin", "cup"):  # the file's triangles; a container's floor and walls
                 from hybrid.world.meshes import to_trimesh
 
                 m = to_trimesh(obj, np.eye(4))

@@ -1,7 +1,8 @@
 """Collision and signed distance with python-fcl.
 
-Shapes are fcl primitives (Box, Cylinder, Sphere; a cup is collided as its closed
-cylinder, a bin as its floor and walls) or ``fcl.Convex`` hulls for meshes: fcl's signed distance is exact only
+Shapes are fcl primitives (Box, Cylinder, Sphere) or ``fcl.Convex`` hulls; an object
+is its convex parts (``ObjectSpec.parts``: a bin's floor and walls, a cup's floor
+disc and wall segments, a mesh's hull or decomposition): fcl's signed distance is exact only
 for primitives and convex shapes (it returns 0 for overlapping general meshes),
 so nothing here hands fcl a non-convex BVH.
 

@@ -1,9 +1,9 @@
 """trimesh shapes for every object and robot link; export a configuration.
 
 The meshes are for looking at (glb/obj export, rerun ``Mesh3D``) and for convex
-hulls handed to fcl; collision itself uses the fcl primitives. A cup is an open
-container here (floor + wall of ``CUP_WALL`` thickness), the closed cylinder in
-collision. Mesh objects of a scene (``shape: mesh``) are read here too
+hulls handed to fcl; collision itself uses the fcl primitives. A scene's cup or bin
+is drawn as the convex parts it is collided as (floor and wall segments); a robot
+link's ``cup`` shape as an open cylinder of ``CUP_WALL``. Mesh objects of a scene (``shape: mesh``) are read here too
 (:func:`load_mesh_object`): their hull or convex decomposition is what is collided.
 """
 
@@ -16,12 +16,11 @@ import numpy as np
 import trimesh
 
 from hybrid.errors import InputError, SceneError
-from hybrid.world.scene import ObjectSpec, Origin, ShapeSpec, bin_parts
+from hybrid.world.scene import CUP_WALL, ObjectSpec, Origin, ShapeSpec
 
 if TYPE_CHECKING:  # pragma: no cover
     from hybrid.world.kinematics import World
 
-CUP_WALL = 0.008
 SECTIONS = 32
 
 
@@ -71,13 +70,13 @@ def _parts_mesh(parts: tuple[ShapeSpec, ...]) -> trimesh.Trimesh:
 def to_trimesh(obj: ObjectSpec | ShapeSpec, pose: np.ndarray | None = None) -> trimesh.Trimesh:
     """The mesh of a scene object at its scene pose (or at ``pose``, 4x4), colored;
     for a ShapeSpec, at its local origin (times ``pose`` if given). A mesh object is
-    drawn as its file's mesh, a bin as its floor and walls."""
+    drawn as its file's mesh, a bin or cup as its floor and walls."""
     if isinstance(obj, ShapeSpec) and obj.shape == "convex":  # a link's hull, in its bounding box's frame
         base = trimesh.Trimesh(np.asarray(obj.vertices, float), np.asarray(obj.faces, np.int64), process=False)
     elif isinstance(obj, ObjectSpec) and obj.shape == "mesh" and obj.mesh is not None:
         base = trimesh.Trimesh(obj.mesh[0], obj.mesh[1], process=False)
-    elif isinstance(obj, ObjectSpec) and obj.shape == "bin":
-        base = _parts_mesh(bin_parts(obj.size, obj.wall))
+    elif isinstance(obj, ObjectSpec) and obj.shape in ("bin", "cup"):
+        base = _parts_mesh(obj.parts())
     else:
         base = shape_mesh(obj.shape, obj.size)
     mesh = _colored(base, obj.color)

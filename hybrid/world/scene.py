@@ -10,7 +10,8 @@ A scene file holds the geometry that the PDDL problem leaves out::
 Conventions (documented once, used everywhere): ``position`` is the centre of the
 shape; box ``size`` is the FULL extent (sx, sy, sz); cylinder and cup ``size`` is
 (radius, height), sphere ``size`` (radius); a bin (an open box) has outer ``size``
-(sx, sy, sz) and ``wall`` thickness; a mesh has ``file`` (relative to the scene file)
+(sx, sy, sz) and ``wall`` thickness, a cup (an open cylinder) outer (radius, height)
+and ``wall`` thickness; a mesh has ``file`` (relative to the scene file)
 and ``scale``, and its position is the centre of its bounding box; orientation is ``yaw`` (about world z) or ``quaternion``
 (w, x, y, z), never both. Pieces stand upright; an object resting on a supporter
 has centre z = supporter top + own height / 2.
@@ -41,6 +42,7 @@ Limits (a scene file is untrusted input that reaches C++ geometry code):
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Mapping
@@ -103,6 +105,12 @@ class _FieldError(ValueError):
 
 #: m: a bin's wall and floor thickness when the scene gives none
 BIN_WALL = 0.01
+#: m: a cup's wall and floor thickness when the scene gives none
+CUP_WALL = 0.008
+#: convex segments of a cup's wall (a regular polygon's sides between the inner and
+#: outer circle: the parts lie inside the closed cylinder, the cavity is the inner
+#: circle's inscribed polygon)
+CUP_SEGMENTS = 12
 _SIZE_WANT = {"box": (3, "(sx, sy, sz) full sizes"), "bin": (3, "(sx, sy, sz) full outer sizes"),
               "sphere": (1, "(radius)"), "cylinder": (2, "(radius, height)"), "cup": (2, "(radius, height)")}
 
@@ -219,7 +227,7 @@ class ObjectModel(_Model):
     quaternion: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = None
     fixed: StrictBool = False
     color: tuple[FiniteFloat, ...] | None = None
-    # bin: wall and floor thickness (m)
+    # bin, cup: wall and floor thickness (m)
     wall: FiniteFloat | None = None
     # mesh: the file (obj, stl, glb, ply; relative to the scene file), a uniform scale
     # (0.001 for a file in mm) and how it is collided: its convex hull, or a convex
@@ -248,8 +256,15 @@ class ObjectModel(_Model):
             for key in ("file", "collision"):
                 if key in self.model_fields_set:
                     raise _FieldError(key, f"'{key}' is for shape: mesh only")
-        if self.wall is not None and self.shape != "bin":
-            raise _FieldError("wall", "'wall' is for shape: bin only")
+        if self.wall is not None and self.shape not in ("bin", "cup"):
+            raise _FieldError("wall", "'wall' is for shape: bin or cup only")
+        if self.shape == "cup":
+            assert self.size is not None
+            w = CUP_WALL if self.wall is None else self.wall
+            if not (0 < w < self.size[0] and w < self.size[1]):
+                raise _FieldError("wall" if self.wall is not None else "size",
+                                  f"a cup's wall ({w} m) must be positive and less than its radius "
+                                  f"and its height (size {list(self.size)})")
         if self.shape == "bin":
             assert self.size is not None
             w = BIN_WALL if self.wall is None else self.wall
@@ -424,11 +439,12 @@ class ObjectSpec:
     """One object of the scene; names match PDDL objects.
 
     Every object is collided as :meth:`parts`, convex shapes in its own frame: one
-    primitive for a box, cylinder, cup (its closed cylinder) or sphere; a bin's floor
-    and four walls (an open box: what is placed inside rests on the floor, the walls
-    are collided); a mesh's convex hull, or the pieces of its convex decomposition.
-    ``top_z`` and ``half_xy`` describe the surface things rest on: a bin's floor, not
-    its rim; nothing rests on a sphere."""
+    primitive for a box, cylinder or sphere; a bin's floor and four walls (an open
+    box: what is placed inside rests on the floor, the walls are collided); a cup's
+    floor disc and its wall as :data:`CUP_SEGMENTS` convex segments (an open
+    cylinder, :func:`cup_parts`); a mesh's convex hull, or the pieces of its convex
+    decomposition. ``top_z`` and ``half_xy`` describe the surface things rest on: a
+    container's floor inside its walls, not its rim; nothing rests on a sphere."""
 
     name: str
     shape: str
@@ -437,7 +453,7 @@ class ObjectSpec:
     quaternion: np.ndarray  # (w, x, y, z)
     fixed: bool = False
     color: tuple[float, ...] = (0.7, 0.7, 0.7, 1.0)
-    wall: float = 0.0  # bin: wall and floor thickness
+    wall: float = 0.0  # bin, cup: wall and floor thickness
     # mesh: the convex parts (hull or decomposition) in the object's frame, whose origin is
     # the centre of the mesh's bounding box; ``mesh`` (vertices, faces) what is drawn
     convex: tuple[ShapeSpec, ...] = ()
@@ -489,12 +505,14 @@ class ObjectSpec:
 
     @property
     def half_xy(self) -> tuple[float, float]:
-        """Support-area half extents in the object's own frame (a bin's floor inside
-        its walls; a mesh's bounding box)."""
+        """Support-area half extents in the object's own frame (a container's floor
+        inside its walls; a mesh's bounding box)."""
         if self.shape == "box":
             return (self.size[0] / 2, self.size[1] / 2)
         if self.shape == "bin":
             return (self.size[0] / 2 - self.wall, self.size[1] / 2 - self.wall)
+        if self.shape == "cup":
+            return (self.size[0] - self.wall, self.size[0] - self.wall)
         if self.shape == "mesh":
             e = self.extents
             return (float(e[0]) / 2, float(e[1]) / 2)
@@ -502,8 +520,8 @@ class ObjectSpec:
 
     @property
     def top_z(self) -> float:
-        """Height of the surface things rest on (a bin's floor, not its rim)."""
-        if self.shape == "bin":
+        """Height of the surface things rest on (a container's floor, not its rim)."""
+        if self.shape in ("bin", "cup"):
             return float(self.position[2] - self.height / 2 + self.wall)
         return float(self.position[2] + self.height / 2)
 
@@ -526,6 +544,8 @@ class ObjectSpec:
             return self.convex
         if self.shape == "bin":
             return bin_parts(self.size, self.wall, self.color)
+        if self.shape == "cup":
+            return cup_parts(self.size, self.wall, self.color)
         return (ShapeSpec(self.shape, self.size, Origin(), self.color),)
 
     def shape_spec(self) -> ShapeSpec:
@@ -550,6 +570,50 @@ def bin_parts(size: tuple[float, ...], wall: float, color: tuple[float, ...] = (
         out.append(ShapeSpec("box", (wall, sy - 2 * wall, hw),
                              Origin(t=np.array([sgn * (sx - wall) / 2, 0.0, zw])), color))
     return tuple(out)
+
+
+@functools.lru_cache(maxsize=256)
+def cup_parts(size: tuple[float, ...], wall: float, color: tuple[float, ...] = (0.5, 0.5, 0.5, 1.0),
+              segments: int = CUP_SEGMENTS) -> tuple[ShapeSpec, ...]:
+    """An open cylinder of outer ``size`` (radius, height): the floor disc (first, a
+    cylinder ``wall`` thick), then the wall above it as ``segments`` convex prisms,
+    each between two angles with its corners on the inner (radius - wall) and outer
+    circle. Why a polygon and not one ring: fcl's signed distance is exact only for
+    convex shapes; with the corners on both circles every part lies inside the
+    closed cylinder (what is outside keeps its distance to it, or more) and the
+    cavity is the inner circle's inscribed polygon (what is inside comes no closer
+    than to that circle's chords). Cached: the parts of a cup are asked for on
+    every collision query; their arrays are shared and read only."""
+    r, h = float(size[0]), float(size[1])
+    w = float(wall)
+    ri, hw = r - w, h - w  # inner radius; the wall's height above the floor
+    out = [ShapeSpec("cylinder", (r, w), Origin(t=np.array([0.0, 0.0, -h / 2 + w / 2])), color)]
+    a = math.pi / segments  # half the angle of a segment
+    c, s = math.cos(a), math.sin(a)
+    x0, x1, y1 = ri * c, r * c, r * s  # the segment's bounding box in its frame (mid-angle along x)
+    # corners: inner pair, outer pair, at the bottom (z -) and top (z +), about the box centre
+    xy = np.array([[ri * c, -ri * s], [ri * c, ri * s], [r * c, -r * s], [r * c, r * s]])
+    xy -= np.array([(x0 + x1) / 2, 0.0])
+    V = np.concatenate([np.c_[xy, np.full(4, -hw / 2)], np.c_[xy, np.full(4, hw / 2)]])
+    F = _hull_faces(V)
+    zw = -h / 2 + w + hw / 2
+    for k in range(segments):
+        m = (2 * k + 1) * a
+        R = np.array([[math.cos(m), -math.sin(m), 0.0], [math.sin(m), math.cos(m), 0.0], [0.0, 0.0, 1.0]])
+        t = R @ np.array([(x0 + x1) / 2, 0.0, zw])
+        out.append(ShapeSpec("convex", (x1 - x0, 2 * y1, hw), Origin(R=R, t=t), color, vertices=V, faces=F))
+    return tuple(out)
+
+
+def _hull_faces(V: np.ndarray) -> np.ndarray:
+    """Triangles of the convex hull of points V, wound outward (fcl.Convex wants
+    its faces' normals pointing out)."""
+    from scipy.spatial import ConvexHull
+
+    F = np.asarray(ConvexHull(V).simplices, np.int64)
+    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    out = np.einsum("fi,fi->f", n, V[F].mean(axis=1) - V.mean(axis=0)) > 0
+    return np.where(out[:, None], F, F[:, ::-1])
 
 
 @dataclass(frozen=True, repr=False)
@@ -823,6 +887,8 @@ def load_scene(path: str | Path, task: Any = None) -> Scene:
         extra: dict[str, Any] = {}
         if o.shape == "bin":
             extra["wall"] = BIN_WALL if o.wall is None else float(o.wall)
+        if o.shape == "cup":
+            extra["wall"] = CUP_WALL if o.wall is None else float(o.wall)
         if o.shape == "mesh":
             from hybrid.world.meshes import load_mesh_object
 

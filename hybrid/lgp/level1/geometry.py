@@ -2,7 +2,8 @@
 
 Why a small type of its own: objectives and level 1 only need upright prisms
 (box, cylinder, cup) and their initial poses (a sphere is its bounding cylinder, a
-mesh its bounding box, a bin its floor: see :func:`geometry_from_scene`); reading them once from a
+mesh its bounding box, a bin or a fixed cup its floor inside the walls, a movable cup
+its closed cylinder: see :func:`geometry_from_scene`); reading them once from a
 :class:`hybrid.world` scene into flat numbers keeps the objective code free of
 scene details and lets tests build geometry by hand.
 """
@@ -17,13 +18,14 @@ from typing import Any
 import numpy as np
 
 from hybrid.errors import SceneError
+from hybrid.world.scene import CUP_SEGMENTS
 
 BOX = 0
 CYLINDER = 1  # rotationally symmetric footprint (cylinders, cups): no yaw DOF
 SHAPE_CODES = {"box": BOX, "cylinder": CYLINDER, "cup": CYLINDER, "sphere": CYLINDER, "bin": BOX, "mesh": BOX}
-#: m: a bin's floor area for level 1 is its inside less this on every side, so that an
-#: object placed there keeps the path's collision margin (hybrid.motion.skeleton.PATH_MARGIN,
-#: 0.02) from the walls, with room for the solver's slack
+#: m: a container's (bin, fixed cup) floor area for level 1 is its inside less this on
+#: every side, so that an object placed there keeps the path's collision margin
+#: (hybrid.motion.skeleton.PATH_MARGIN, 0.02) from the walls, with room for the solver's slack
 BIN_CLEARANCE = 0.025
 
 
@@ -39,8 +41,11 @@ class Body:
     position: tuple[float, float, float]  # centre, world frame
     yaw: float = 0.0
     fixed: bool = False
-    # z from this body's centre to the scene object's (a bin's body is its floor)
+    # z from this body's centre to the scene object's (a container's body is its floor)
     centre_dz: float = 0.0
+    # a container whose body is its floor: its outer (hx, hy, full height) about the scene
+    # object's centre, what an object beside it must keep clear of (None: the body itself)
+    outer: tuple[float, float, float] | None = None
 
     @property
     def code(self) -> int:
@@ -96,7 +101,15 @@ def geometry_from_scene(scene: Any) -> dict[str, Body]:
             w = float(obj.wall)
             floor = (pos[0], pos[1], pos[2] - 0.5 * sz + 0.5 * w)
             hx, hy = (max(0.5 * v - w - BIN_CLEARANCE, 1e-3) for v in (sx, sy))
-            out[name] = Body(name, shape, hx, hy, w, floor, _yaw_of(obj), fixed, centre_dz=0.5 * sz - 0.5 * w)
+            out[name] = Body(name, shape, hx, hy, w, floor, _yaw_of(obj), fixed, centre_dz=0.5 * sz - 0.5 * w,
+                             outer=(0.5 * sx, 0.5 * sy, sz))
+        elif shape == "cup" and fixed:  # as a bin: the floor inside the wall's inscribed polygon
+            r, h = (float(v) for v in obj.size)
+            w = float(obj.wall)
+            floor = (pos[0], pos[1], pos[2] - 0.5 * h + 0.5 * w)
+            ri = max((r - w) * math.cos(math.pi / CUP_SEGMENTS) - BIN_CLEARANCE, 1e-3)
+            out[name] = Body(name, shape, ri, ri, w, floor, _yaw_of(obj), fixed, centre_dz=0.5 * h - 0.5 * w,
+                             outer=(r, r, h))
         elif shape == "mesh":  # its bounding box (hybrid.world.scene.ObjectSpec.extents)
             ex, ey, ez = (float(v) for v in obj.extents)
             out[name] = Body(name, shape, 0.5 * ex, 0.5 * ey, ez, (pos[0], pos[1], pos[2]), _yaw_of(obj), fixed)
@@ -106,7 +119,7 @@ def geometry_from_scene(scene: Any) -> dict[str, Body]:
         elif shape == "box":
             size = [float(v) for v in obj.size]
             out[name] = Body.box(name, size[0], size[1], size[2], pos, _yaw_of(obj), fixed)
-        else:
+        else:  # a cylinder; a movable cup as its closed cylinder (nothing goes into a cup that moves)
             size = [float(v) for v in obj.size]
             out[name] = Body.cylinder(name, size[0], size[1], pos, fixed, shape=shape)
     return out

@@ -198,6 +198,10 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
             k += 1
         sup = supports.get(x)
         if sup:
+            inside = [s for s in sup if bodies[index[s]].shape == "cup" and not bodies[index[s]].fixed]
+            if inside:  # its body is the closed cylinder (geometry_from_scene): no floor to rest on
+                mismatch.append(f"'{x}' rests in the cup '{inside[0]}', which moves (only a fixed cup "
+                                "holds things in level 1)")
             tops = [z[index[s]] + 0.5 * hl[index[s]] for s in sup]
             if max(tops) - min(tops) > HEIGHT_TOL:
                 mismatch.append(
