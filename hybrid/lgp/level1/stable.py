@@ -18,7 +18,9 @@ terms are the objective's. The rows, following the author's 2015 code
    ``1.0 (p - p_above)`` (this centres one cylinder on a board);
 4. (ours) non-penetration of objects sharing a supporter, and of any two
    objects at overlapping heights (:func:`level_pairs`), see
-   :class:`~hybrid.lgp.level1.blocks.SeparationBlock`;
+   :class:`~hybrid.lgp.level1.blocks.SeparationBlock`; and of every placed object
+   and every fixed one at overlapping heights that it does not rest on (walls,
+   shelf boards, containers: :mod:`hybrid.lgp.level1.obstacles`);
 5. (ours) static stability: the centre of mass of each object and what rests
    only on it stays inside its support region
    (:class:`~hybrid.lgp.level1.stability.StabilityBlock`); ``stability=false``
@@ -63,6 +65,8 @@ class StructureParams:
     # shape; False: the 2015 code, which aligns only boxes (a cylinder is centred from above)
     separation: bool = True
     separation_scale: float = 10.0
+    obstacles: bool = True  # ours: placed objects clear of fixed ones (obstacles.py)
+    obstacle_scale: float = 10.0
     stability: bool = True  # ours: centres of mass over their supports (stability.py)
     stability_margin: float = 0.005
     stability_scale: float = 10.0
@@ -165,6 +169,10 @@ def stable_structure_blocks(space: EndSpace, p: StructureParams) -> list[Block]:
         a, b = level_pairs(space)
         if a.size:
             blocks.append(SeparationBlock(a, b, space, p.separation_scale))
+    if p.obstacles:
+        from hybrid.lgp.level1.obstacles import obstacle_blocks
+
+        blocks += obstacle_blocks(space, scale=p.obstacle_scale)
     if p.stability:
         from hybrid.lgp.level1.stability import StabilityBlock
 
