@@ -34,6 +34,7 @@ objects:
   k1: {shape: box, size: [0.06, 0.08, 0.1], position: [0.0, -0.2, 0.65]}
   c1: {shape: cylinder, size: [0.03, 0.1], position: [0.1, -0.4, 0.65]}
   k2: {shape: box, size: [0.04, 0.04, 0.04], position: [-0.3, -0.3, 0.63]}
+  k3: {shape: box, size: [0.03, 0.03, 0.03], position: [0.3, -0.4, 0.615]}
 """
 
 
@@ -41,8 +42,9 @@ def _space(tmp_path):
     p = tmp_path / "scene.yaml"
     p.write_text(SCENE)
     sc = load_scene(p)
-    st = KinematicStructure(supports={"k1": ("table",), "c1": ("table",), "k2": ("bin",)}, held=None,
-                            movable=frozenset({"k1", "c1", "k2"}), fixed=frozenset({"table", "bin"}))
+    st = KinematicStructure(supports={"k1": ("table",), "c1": ("table",), "k2": ("bin",), "k3": ("k2",)},
+                            held=None, movable=frozenset({"k1", "c1", "k2", "k3"}),
+                            fixed=frozenset({"table", "bin"}))
     return sc, build_space(st, geometry_from_scene(sc))
 
 
@@ -51,9 +53,9 @@ def test_pairs_overlap_in_height_and_leave_out_what_an_object_rests_in(tmp_path)
     a, bodies, env = obstacle_pairs(space)
     got = sorted((space.names[i], b.name) for i, b in zip(a.tolist(), bodies))
     # the table supports k1 and c1 and lies below k2's floor; the shelf is above them all;
-    # k2 rests in the bin (its walls are the support rows' business)
+    # k2 rests in the bin (its walls are the support rows' business), k3 on k2 in it too
     assert got == [("c1", "bin"), ("c1", "pole"), ("c1", "wall"), ("k1", "bin"), ("k1", "pole"), ("k1", "wall"),
-                   ("k2", "pole"), ("k2", "wall")]
+                   ("k2", "pole"), ("k2", "wall"), ("k3", "pole"), ("k3", "wall")]
     k = [b.name for b in bodies].index("bin")
     assert env[k] == pytest.approx([0.1, 0.1, 0.6, 0.68])  # the bin's outer, not its floor
 

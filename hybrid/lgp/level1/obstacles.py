@@ -5,9 +5,10 @@ the end space's variables, yet a placement that cuts into it is no end state at
 all: without these rows level 1 returned such optima and only level 2 found them
 unreachable. Which pairs count is decided once per structure from heights alone
 (heights come from contact): every placed object against every fixed object whose
-vertical extent overlaps its own and that it does not rest on (what it rests on
-it touches by construction; a container it rests in keeps it off its walls through
-the support rows, see :data:`hybrid.lgp.level1.geometry.BIN_CLEARANCE`). A
+vertical extent overlaps its own and that it does not rest on, directly or through
+other objects (what it rests on it touches or stands above; a container it rests
+in keeps it off its walls through the support rows, see
+:data:`hybrid.lgp.level1.geometry.BIN_CLEARANCE`). A
 container is its outer envelope here (:attr:`~hybrid.lgp.level1.geometry.Body.outer`).
 
 Per pair the row is ``s (h_a(n) + clearance - sd(p_a)) <= 0``: ``sd`` the exact
@@ -51,9 +52,9 @@ def _envelope(b: Body) -> tuple[float, float, float, float]:
 def obstacle_pairs(space: EndSpace, tol: float = 1e-4) -> tuple[np.ndarray, list[Body], np.ndarray]:
     """(placed object indices, the fixed bodies, their envelopes (m, 4)) of every pair
     that must stay apart: vertical extents overlapping by more than ``tol`` and the
-    object not resting on the fixed one. Empty without the scene's geometry."""
+    object not resting on the fixed one, directly or through others. Empty without the scene's geometry."""
     geometry = space.geometry
-    none = (np.zeros(0, np.int64), [], np.zeros((0, 4)))
+    none: tuple[np.ndarray, list[Body], np.ndarray] = (np.zeros(0, np.int64), [], np.zeros((0, 4)))
     if geometry is None or not space.placed.any():
         return none
     fixed = [b for b in geometry.values() if b.fixed]
@@ -64,11 +65,15 @@ def obstacle_pairs(space: EndSpace, tol: float = 1e-4) -> tuple[np.ndarray, list
     lo = space.P0[placed, 2] - 0.5 * space.height[placed]
     hi = space.P0[placed, 2] + 0.5 * space.height[placed]
     ok = (np.minimum(hi[:, None], env[None, :, 3]) - np.maximum(lo[:, None], env[None, :, 2])) > tol
-    names = [b.name for b in fixed]
+    # what an object rests on, directly or through others (a block on a block in a bin), it
+    # is above or inside: names come supporters first, so one pass collects them
+    below: dict[str, set[str]] = {}
+    for x in space.names:
+        below[x] = set().union(*[{s} | below.get(s, set()) for s in space.supports.get(x, ())])
+    column = {b.name: j for j, b in enumerate(fixed)}
     for k, i in enumerate(placed.tolist()):
-        for s in space.supports.get(space.names[i], ()):
-            if s in names:
-                ok[k, names.index(s)] = False
+        for s in below[space.names[i]] & column.keys():
+            ok[k, column[s]] = False
     ia, jf = np.nonzero(ok)
     return placed[ia].astype(np.int64), [fixed[j] for j in jf.tolist()], env[jf]
 
