@@ -196,3 +196,37 @@ def test_into_cup_demo_plans_a_path_that_validates():
     assert res.valid, res.reasons
     assert res.checks["final"]["supports"] == {"k1": ["cup"]}
     assert "path" in res.checks
+
+
+def test_drawn_as_its_parts(tmp_path):
+    from hybrid.viz.render import _object_faces
+
+    sc = load_scene(ROOT / "geometry/into-cup.yaml")
+    cup = sc.objects["cup"]
+    faces = _object_faces(cup, cup.rotation, cup.position)
+    # the floor's cylinder, then each segment's hull triangles, all inside the closed cylinder
+    assert sum(1 for f in faces if len(f) == 3) >= CUP_SEGMENTS * len(cup.parts()[1].faces)
+    V = np.concatenate(faces) - cup.position
+    assert np.hypot(V[:, 0], V[:, 1]).max() <= R_OUT + 1e-9 and np.abs(V[:, 2]).max() <= H / 2 + 1e-9
+    rr = pytest.importorskip("rerun")
+    from hybrid.viz.rerun_log import RerunLogger
+
+    log = RerunLogger(tmp_path / "x.rrd")
+    log.log_scene(sc)
+    assert log._ok
+    del rr
+
+
+def test_the_cup_domain_still_raises_its_cup_along_a_validated_path():
+    """The cup domain's cup moves: planned as its closed cylinder, validated as its parts."""
+    import hybrid
+    from hybrid.validation import validate
+
+    dom, prob, scene = ROOT / "pddl/cup/domain.pddl", ROOT / "pddl/cup/cup-3.pddl", ROOT / "geometry/cup-3.yaml"
+    sol = hybrid.plan(hybrid.load(dom, prob, scene=scene), seed=0)
+    rep = sol.to_json()
+    assert sol.feasible and rep["levels"]["path"]["feasible"]
+    assert rep["final_poses"]["cup"][2] > load_scene(scene).objects["cup"].position[2] + 0.05
+    res = validate(dom, prob, rep, scene=scene)
+    assert res.valid, res.reasons
+    assert "path" in res.checks
