@@ -16,8 +16,10 @@ points (one point would let a post rock on a board); elliptic friction cones
 with ``impratio`` 10 and ``noslip`` iterations to remove the creep of soft
 contacts; a 1 ms timestep and stiff contacts (see :data:`CONTACTS`: the result
 of a delicately balanced tower depends on contact compliance, so a "soft"
-preset is there to measure robustness). A cup is simulated as a solid cylinder of
-its outer size. MuJoCo is deterministic for a given model on one thread, so the
+preset is there to measure robustness). Every object is its convex parts
+(``ObjectSpec.parts``: a bin's or cup's floor and walls, a sphere, a mesh's hull or
+decomposition as MuJoCo meshes), one body per object, so what rests in a container
+rests on its floor. MuJoCo is deterministic for a given model on one thread, so the
 same inputs give the same drift.
 
 MuJoCo is an optional dependency (``pip install hybrid[physics]``);
@@ -114,8 +116,30 @@ def _geom(name: str, shape: str, size: tuple[float, ...], extra: str = "") -> st
     if shape == "box":
         half = np.asarray(size, dtype=float) / 2
         return f'<geom name="{name}" type="box" size="{_fmt(half)}"{extra}/>'
+    if shape == "sphere":
+        return f'<geom name="{name}" type="sphere" size="{float(size[0]):.17g}"{extra}/>'
     r, h = float(size[0]), float(size[1])
     return f'<geom name="{name}" type="cylinder" size="{r:.17g} {h / 2:.17g}"{extra}/>'
+
+
+def _parts(name: str, obj: Any, extra: str) -> tuple[list[str], list[str]]:
+    """(mesh assets, geoms) of an object's convex parts in its own frame: the first
+    named like the object, the others ``NAME/partK``; a convex part is a mesh asset
+    (MuJoCo collides a mesh by its convex hull, which it already is)."""
+    from hybrid.world.rotations import matrix_to_quat
+
+    assets, geoms = [], []
+    for k, sh in enumerate(obj.parts()):
+        gname = name if k == 0 else f"{name}/part{k}"
+        moved = np.abs(sh.origin.t).max() > 0 or np.abs(sh.origin.R - np.eye(3)).max() > 0
+        at = f' pos="{_fmt(sh.origin.t)}" quat="{_fmt(matrix_to_quat(sh.origin.R))}"' if moved else ""
+        if sh.shape == "convex":
+            assets.append(f'<mesh name="{gname}" vertex="{_fmt(sh.vertices)}" '
+                          f'face="{" ".join(str(int(i)) for i in np.ravel(sh.faces))}"/>')
+            geoms.append(f'<geom name="{gname}" type="mesh" mesh="{gname}"{at}{extra}/>')
+        else:
+            geoms.append(_geom(gname, sh.shape, sh.size, at + extra))
+    return assets, geoms
 
 
 def _pose(scene: Any, poses: Mapping[str, Any], name: str) -> np.ndarray:
@@ -146,17 +170,21 @@ def build_mjcf(scene: Any, poses: Mapping[str, Any], *, timestep: float = TIMEST
                          f"{', '.join(CONTACTS)}", field="contacts")
     solref, solimp = CONTACTS[contacts]
     names = sorted(scene.objects)
-    static, bodies = [], []
+    static, bodies, assets = [], [], []
     for n in names:
         o = scene.objects[n]
         p = _pose(scene, poses, n)
         at = f' pos="{_fmt(p[:3])}" quat="{_fmt(p[3:])}"'
-        if o.fixed:
+        if o.fixed and o.shape in ("box", "cylinder"):  # one primitive at the object's pose
             static.append(_geom(n, o.shape, o.size, at))
-        else:
-            geom = _geom(n, o.shape, o.size, f' density="{density:g}"')
-            bodies.append(f'<body name="{n}"{at}><freejoint name="{n}"/>{geom}</body>')
+            continue
+        mesh, geoms = _parts(n, o, "" if o.fixed else f' density="{density:g}"')
+        assets += mesh
+        joint = "" if o.fixed else f'<freejoint name="{n}"/>'  # a body without a joint is welded
+        bodies.append(f'<body name="{n}"{at}>{joint}{"".join(geoms)}</body>')
+    asset = f"<asset>{''.join(assets)}</asset>" if assets else ""
     return f"""<mujoco model="hybrid-final">
+  {asset}
   <option timestep="{timestep:g}" gravity="0 0 -9.81" cone="elliptic" impratio="10"
           noslip_iterations="10" integrator="implicitfast">
     <flag multiccd="enable"/>

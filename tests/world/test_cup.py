@@ -230,3 +230,21 @@ def test_the_cup_domain_still_raises_its_cup_along_a_validated_path():
     res = validate(dom, prob, rep, scene=scene)
     assert res.valid, res.reasons
     assert "path" in res.checks
+
+
+def test_physics_simulates_the_parts_what_is_in_a_cup_stays_there(tmp_path):
+    """MuJoCo gets the same parts: a post on the cup's floor stands (a solid cylinder
+    would have thrown it out), one hanging inside it over nothing falls onto the floor,
+    and spheres and meshes simulate too (they used to stop the model's build)."""
+    pytest.importorskip("mujoco")
+    from hybrid.physics import build_mjcf, simulate
+
+    sc = load_scene(scene_of(tmp_path, CUP + "  k: {shape: cylinder, size: [0.025, 0.16], "
+                                             "position: [0.12, 0.01, 0.688]}\n"))
+    assert build_mjcf(sc, {}).count('<mesh name="cup/part') == CUP_SEGMENTS
+    rep = simulate(sc, {}, duration=0.5)
+    assert rep.stands, rep.reasons()
+    rep = simulate(sc, {"k": [0.12, 0.01, 0.72, 1, 0, 0, 0]}, duration=0.5)
+    assert rep.objects["k"].final_drift_m == pytest.approx(0.032, abs=3e-3)
+    bins = load_scene(ROOT / "tests/data/bins/bins-3.yaml")
+    assert simulate(bins, {}, duration=0.3).stands
