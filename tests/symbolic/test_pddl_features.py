@@ -173,7 +173,9 @@ def test_join_order_grounds_what_declaration_order_cannot(tmp_path):
     assert "(push p s0 c0-1 c1-1 c2-1 down)" in {task.action_name(a) for a in range(task.num_actions)}
     with pytest.raises(KeyError):
         task.action_index("(push p s0 c0-1 c1-1 c2-2 down)")
-    assert task.ground_time_s < 1.0, task.ground_time_s  # (reading it takes longer)
+    # a guard against falling back to the L^3 join (minutes), loose enough for a loaded
+    # machine (1.7 s seen with four sessions beside it; about 0.3 s when quiet)
+    assert task.ground_time_s < 10.0, task.ground_time_s
 
 
 # ---------------------------------------------------------------- ADL, by hand
