@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hybrid.komo.kin import Chain, KinState
+from hybrid.komo.kin import Chain, KinState, cross
 from hybrid.world.rotations import skew
 
 _AXES = (0, 2)
@@ -101,6 +101,30 @@ class FrameAxis(_OnFrame):
 
     def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _axis_rows(K.R[:, self.f], K.ang_jac(self.f), axes=(self.axis,))
+
+
+@dataclass
+class FrameAxisNormal(_OnFrame):
+    """(R e_axis) . w_t: one axis of the frame (default y) against a world direction
+    given per time slice (``normals`` (T, 3), row t used at slice t), 1 number. As an
+    EQ with target 0 it holds a two-finger hand's roll: with z along the approach,
+    y . w = 0 leaves y = +-(the closing axis), either finger on either face, and the
+    row's gradient (u x w)^T J_ang is largest exactly there (no sign to choose, no
+    degenerate root, unlike a 3-row u x n = 0)."""
+
+    normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    axis: int = 1
+    dim: int = 1
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.normals = np.asarray(self.normals, float).reshape(-1, 3)
+
+    def evaluate_fk(self, K: KinState, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u = K.R[:, self.f, :, self.axis]
+        w = self.normals[np.asarray(t, np.int64)]
+        y = np.einsum("bc,bc->b", u, w)[:, None]
+        return y, np.einsum("bc,bcn->bn", cross(u, w), K.ang_jac(self.f))[:, None, :]
 
 
 @dataclass

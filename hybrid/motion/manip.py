@@ -6,7 +6,9 @@ places at t_p = (2i+2)S - 1. Terms:
 
 - control cost: squared velocities (order 1, keyframes) or accelerations (order 2, path);
 - a weak homing prior on the arm joints, joint limits (INEQ);
-- grasp: pose of m == the object's current pose at t_g (9 EQ rows, :class:`FramePose`);
+- grasp: pose of m == the object's current pose at t_g (9 EQ rows, :class:`FramePose`),
+  the gripper's z along the grasp's approach and, for a two-finger hand, its closing
+  axis orthogonal to the grasp's roll normal (:class:`FrameAxisNormal`, 1 row);
 - in hand: zero velocity of m on (t_g, t_p] (EQ, order 1), and the grasp point
   inside the object (|m translation| <= bound, INEQ);
 - place: pose of m == the given placement at t_p (from level 1);
@@ -21,7 +23,6 @@ cost does not grow with a Python loop over manipulations.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
@@ -31,7 +32,7 @@ from hybrid.komo.kin import Chain
 from hybrid.komo.nlp import EQ, INEQ, SOS
 from hybrid.komo.problem import KOMOProblem
 from hybrid.komo.solver import SolverOptions
-from hybrid.komo.world_features import FrameAxis, FramePose, pose_target
+from hybrid.komo.world_features import FrameAxis, FrameAxisNormal, FramePose, pose_target
 from hybrid.motion.grasps import TOP, Grasp
 
 #: Keyframe settings (level 2), tuned on ``hybrid bench komo`` for N = 1..32: Levenberg-
@@ -189,10 +190,12 @@ def build(
     # each op's grasp (top: the gripper frame on the object's top face, pointing down into
     # it; side: on the face it comes from, pointing horizontally into it), within a quarter
     # of the face's smaller half-width of its centre (in-hand keeps it so while held)
-    bound = np.array([op.grasp.lateral(bodies[names[op.obj]].half) for op in ops])[:, None]
+    # (and across a hand's fingers no further off than keeps the object between them)
+    width = getattr(chain, "grasp_width", None)
+    bound = np.array([op.grasp.lateral_xy(bodies[names[op.obj]].half, width) for op in ops])
     tcols = mcols[:2]
-    P.add(JointState(tcols), tg, INEQ, scale=1.0, target=np.repeat(bound, 2, axis=1), name="grasp-in-object+")
-    P.add(JointState(tcols), tg, INEQ, scale=-1.0, target=-np.repeat(bound, 2, axis=1), name="grasp-in-object-")
+    P.add(JointState(tcols), tg, INEQ, scale=1.0, target=bound, name="grasp-in-object+")
+    P.add(JointState(tcols), tg, INEQ, scale=-1.0, target=-bound, name="grasp-in-object-")
     # the gripper frame grasp_depth inside the face (the robot entry's: 0 for a pad, a
     # few cm for fingers whose pads must hold the sides)
     depth = float(getattr(chain, "grasp_depth", 0.0))
@@ -201,6 +204,16 @@ def build(
           name="grasp-on-top")
     approach = np.array([op.grasp.approach(sched.R[t + order, names[op.obj]]) for t, op in zip(tg, ops)])
     P.add(FrameAxis(chain, chain.gripper), tg, EQ, target=approach, name="grasp-from-above")
+    # a two-finger hand's roll (hybrid.motion.grasps): its closing axis y orthogonal to the
+    # grasp's roll normal, so the fingers hold two opposite faces, not an edge or a diagonal
+    rolled = [i for i, op in enumerate(ops) if op.grasp.close is not None]
+    if rolled:
+        normals = np.zeros((T, 3))
+        for i in rolled:  # one row per rolled pick
+            w = ops[i].grasp.roll_normal(sched.R[tg[i] + order, names[ops[i].obj]])
+            assert w is not None
+            normals[tg[i]] = w
+        P.add(FrameAxisNormal(chain, chain.gripper, normals=normals), tg[rolled], EQ, name="finger-roll")
     if rest_at_switches and steps > 1:
         P.add(JointState(np.arange(n)), np.concatenate([tg, tp]), EQ, order=1, name="rest")
     coll = Collisions(chain, bodies, sched, margin=margin)
@@ -232,94 +245,6 @@ def _joint_of(chain: Chain, col: int) -> int:
     raise IndexError(col)
 
 
-def ik_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], X: np.ndarray,
-             grasp_offset: float = 0.0) -> np.ndarray:
-    """Keyframes (2M, n) by inverse kinematics, all grasps at once and then all places:
-    at a grasp the gripper frame ``grasp_depth`` below the object's top face centre, z
-    pointing down; at the place the same gripper pose relative to the object, moved with
-    it (so the manipulation frame m, the object's pose in the gripper, is constant in
-    hand, as the in-hand term wants). Why: from the home pose alone KOMO's keyframe
-    problem stalls for a 7-joint arm (every grasp and place far away at once)."""
-    from hybrid.world.rotations import matrix_to_rotvec
-
-    names = {b.name: i for i, b in enumerate(bodies)}
-    mc = chain.manip_columns()
-    depth = float(getattr(chain, "grasp_depth", 0.0))
-    X = np.array(X, float)
-    X[:, mc] = 0.0
-    g = chain.index[chain.gripper]
-    objs = [bodies[names[op.obj]] for op in ops]
-    Rp = np.array([b.R for b in objs])
-    pp = np.array([b.p for b in objs])
-    a = np.array([op.grasp.approach(b.R) for op, b in zip(ops, objs)])
-    top = pp - a * np.array([[op.grasp.reach(b.half) + grasp_offset - depth] for op, b in zip(ops, objs)])
-    X[0::2] = _ik(chain, X[0::2], top, None, axis=a, R_side=_side_frames(a, ops))
-    K = chain.fk(X[0::2])
-    Rg, pg = K.R[:, g], K.p[:, g]
-    Rq = np.array([np.asarray(op.R, float) for op in ops])
-    pq = np.array([np.asarray(op.p, float) for op in ops])
-    Rrel = Rq @ np.swapaxes(Rp, 1, 2)  # the object's motion from pick to place, applied to the hand
-    X[1::2] = _ik(chain, X[1::2], pq + np.einsum("mij,mj->mi", Rrel, pg - pp), Rrel @ Rg)
-    K = chain.fk(X)
-    Rg, pg = K.R[:, g], K.p[:, g]
-    Ro = np.repeat(Rp, 2, axis=0)
-    Ro[1::2] = Rq
-    po = np.repeat(pp, 2, axis=0)
-    po[1::2] = pq
-    X[:, mc[:3]] = np.einsum("bji,bj->bi", Rg, po - pg)
-    X[:, mc[3:]] = np.array([matrix_to_rotvec(Rg[k].T @ Ro[k]) for k in range(len(X))])
-    return X
-
-
-def _side_frames(a: np.ndarray, ops: list[PickPlace]) -> np.ndarray | None:
-    """Gripper rotations for the side grasps among ``ops`` (z along the approach ``a``,
-    y horizontal: a parallel gripper that closes along y then holds the object's
-    vertical sides, its fingers clear of the support), NaN rows for top grasps; None
-    when every grasp is a top grasp."""
-    side = np.array([not op.grasp.is_top for op in ops])
-    if not side.any():
-        return None
-    y = np.cross(np.array([0.0, 0.0, 1.0]), a)
-    y /= np.maximum(np.linalg.norm(y, axis=1, keepdims=True), 1e-12)
-    R = np.stack([np.cross(y, a), y, a], axis=2)
-    R[~side] = np.nan
-    return R
-
-
-def _ik(chain: Chain, X: np.ndarray, p_tgt: np.ndarray, R_tgt: np.ndarray | None,
-        iterations: int = 80, damping: float = 0.05, axis: np.ndarray | None = None,
-        R_side: np.ndarray | None = None) -> np.ndarray:
-    """Damped least squares for the gripper frame, batched: position ``p_tgt`` and the
-    rotation ``R_tgt`` (None: only z along ``axis``, by default down; rows of ``R_side``
-    that are not NaN: that whole rotation), joints clipped to their limits."""
-    from hybrid.komo.kin import cross
-
-    mc = chain.manip_columns()
-    rc = np.setdiff1d(np.arange(chain.n), mc)
-    lo, hi = chain.limits[rc, 0], chain.limits[rc, 1]
-    g = chain.index[chain.gripper]
-    lam = damping ** 2 * np.eye(6)
-    X = np.array(X, float)
-    for _ in range(iterations):
-        K = chain.fk(X)
-        p, R = K.p[:, g], K.R[:, g]
-        if R_tgt is None:
-            er = cross(R[:, :, 2], np.array([0.0, 0.0, -1.0]) if axis is None else axis)
-            if R_side is not None:
-                full = ~np.isnan(R_side[:, 0, 0])
-                er[full] = 0.5 * sum(cross(R[full, :, i], R_side[full, :, i]) for i in range(3))
-        else:
-            er = 0.5 * cast(np.ndarray, sum(cross(R[:, :, i], R_tgt[:, :, i]) for i in range(3)))
-        e = np.concatenate([p_tgt - p, er], axis=1)
-        if np.abs(e).max() < 1e-5:
-            break
-        J = np.concatenate([K.pos_jac(g, p), K.ang_jac(g)], axis=1)[:, :, rc]  # (B, 6, r)
-        Jt = np.swapaxes(J, 1, 2)
-        dq = (Jt @ np.linalg.solve(J @ Jt + lam, e[..., None]))[..., 0]
-        X[:, rc] = np.clip(X[:, rc] + np.clip(dq, -0.3, 0.3), lo, hi)
-    return X
-
-
 def interpolate_keyframes(keyframes: np.ndarray, start: np.ndarray, steps: int) -> np.ndarray:
     """Full-path initialization: per phase, a linear blend from the previous keyframe
     (the start for the first) to the phase's keyframe (paper section 4.2)."""
@@ -340,7 +265,8 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
     centre, and use one base heading per manipulation (pick -> place direction)
     so the in-hand grasp pose m can stay constant. Other robots (an arm on a
     table): each keyframe by inverse kinematics of the same grasp from ``start``
-    (:func:`ik_guess`). Returns (2M, n).
+    and, where that misses, from more seeds (:func:`hybrid.motion.ik.ik_guess`).
+    Returns (2M, n).
     """
     from hybrid.world.rotations import matrix_to_rotvec, rot_z
 
@@ -349,6 +275,8 @@ def keyframe_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], start
     j0, j1 = chain.joints[0], chain.joints[1] if len(chain.joints) > 1 else None
     planar_lift = j0.type == "planar" and j1 is not None and j1.type == "prismatic" and np.allclose(j1.axis, [0, 0, 1])
     if not planar_lift or any(not op.grasp.is_top for op in ops):  # the home posture reaches from above only
+        from hybrid.motion.ik import ik_guess
+
         return ik_guess(chain, bodies, ops, X, grasp_offset) if M else X
     assert j1 is not None
     names = {b.name: i for i, b in enumerate(bodies)}

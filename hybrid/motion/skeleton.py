@@ -189,7 +189,14 @@ def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResul
     if not m.ops:
         return KeyframesResult(feasible=True, cost=0.0, q=m.start[None], status="no manipulation",
                                time_s=time.perf_counter() - t0)
-    tries = assignments(grasp_choices(m, scene))
+    choices = grasp_choices(m, scene)
+    none = [op.obj for op, c in zip(m.ops, choices) if not c]
+    if none:
+        width = getattr(m.chain, "grasp_width", None)
+        return KeyframesResult(feasible=False, cost=0.0, time_s=time.perf_counter() - t0,
+                               status=f"no grasp of {', '.join(sorted(set(none)))} fits between the fingers "
+                                      f"(opening {width} m)", final_poses=dict(end.poses))
+    tries = assignments(natural_rolls(m, choices))
     iterations = evaluations = 0
     for i, gs in enumerate(tries):  # the first assignment of grasps whose keyframes are feasible
         m.ops = [replace(op, grasp=g) for op, g in zip(m.ops, gs)]
@@ -201,8 +208,8 @@ def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResul
         if res.feasible:
             break
     status = res.status
-    if len(tries) > 1 or any(not g.is_top for g in gs):
-        status += f"; grasps {', '.join(g.name for g in gs)} (assignment {i + 1} of {len(tries)})"
+    if len(tries) > 1 or any(not g.is_top or g.close is not None for g in gs):
+        status += f"; grasps {', '.join(g.label for g in gs)} (assignment {i + 1} of {len(tries)})"
     X = res.x.reshape(mp.problem.T, m.chain.n)
     sc = mp.collisions.schedule
     return KeyframesResult(feasible=res.feasible, cost=res.sos, max_eq=res.max_eq, max_ineq=res.max_ineq,
@@ -269,7 +276,9 @@ def path(task: Any, scene: Any, skeleton: Sequence[int], kf: KeyframesResult,
         history=[{**h, "phase": r.index} for r in res for h in r.history],
         phases=[{"phase": r.index, "feasible": r.feasible, "steps": r.steps, "attempts": list(r.attempts),
                  "time_s": r.time_s, "object": m.ops[r.index // 2].obj,
-                 "grasp": m.ops[r.index // 2].grasp.name} for r in res],
+                 "grasp": m.ops[r.index // 2].grasp.name,
+                 **({"close": m.ops[r.index // 2].grasp.close} if m.ops[r.index // 2].grasp.close else {})}
+                for r in res],
         **timed)
 
 
@@ -283,13 +292,41 @@ def grasp_choices(m: SkeletonMotion, scene: Any) -> list[list[Grasp]]:
     names = {b.name: i for i, b in enumerate(m.bodies)}
     half = np.array([b.half for b in m.bodies])
     base = m.chain.fk(m.start[None]).p[0, 0]  # the robot's root frame at the start
-    return [candidates(scene.objects[op.obj].grasps, sched.p[2 * i], sched.R[2 * i], half, names[op.obj], base)
+    width = getattr(m.chain, "grasp_width", None)
+    return [candidates(scene.objects[op.obj].grasps, sched.p[2 * i], sched.R[2 * i], half, names[op.obj], base,
+                       m.bodies[names[op.obj]].shape, width)
             for i, op in enumerate(m.ops)]
+
+
+def natural_rolls(m: SkeletonMotion, choices: list[list[Grasp]]) -> list[list[Grasp]]:
+    """Each pick's rolls of one grasp reordered so that the one nearest the hand's
+    roll in a free-roll warm start comes first (a cube's two rolls are 90 degrees
+    apart: the near one is a small turn of the wrist, the far one may need the last
+    joint beyond its limit); grasps keep their order. Why a guess and not a rule:
+    the hand's natural roll depends on the arm, its mount and where the object is."""
+    if not any(g.close is not None for c in choices for g in c):
+        return choices
+    first = [replace(op, grasp=Grasp(c[0].name) if c else op.grasp) for op, c in zip(m.ops, choices)]
+    X = keyframe_guess(m.chain, m.bodies, first, m.start)
+    K = m.chain.fk(X[0::2])
+    y = K.R[:, m.chain.index[m.chain.gripper], :, 1]
+    sched = build_schedule(m.bodies, m.ops, 2 * len(m.ops), 0, 1)
+    names = {b.name: i for i, b in enumerate(m.bodies)}
+    out = []
+    for i, (op, c) in enumerate(zip(m.ops, choices)):
+        R = sched.R[2 * i, names[op.obj]]
+        def off(g: Grasp, R: np.ndarray = R, y: np.ndarray = y[i]) -> float:
+            w = g.roll_normal(R)
+            return 0.0 if w is None else abs(float(w @ y))
+        order = {g.name: k for k, g in reversed(list(enumerate(c)))}  # a grasp's first place
+        out.append(sorted(c, key=lambda g: (order[g.name], off(g))))
+    return out
 
 
 def read_grasps(m: SkeletonMotion, scene: Any, K: np.ndarray) -> list[PickPlace]:
     """The ops with the grasp each pick's keyframe used: the allowed grasp whose
-    approach is nearest the gripper's z axis there (level 3 follows level 2's choice)."""
+    approach is nearest the gripper's z axis there and whose roll its closing axis
+    (level 3 follows level 2's choice)."""
     choices = grasp_choices(m, scene)
     if all(len(c) == 1 for c in choices):
         return [replace(op, grasp=c[0]) for op, c in zip(m.ops, choices)]
@@ -297,8 +334,8 @@ def read_grasps(m: SkeletonMotion, scene: Any, K: np.ndarray) -> list[PickPlace]
     sched = build_schedule(m.bodies, m.ops, 2 * M, 0, 1)
     names = {b.name: i for i, b in enumerate(m.bodies)}
     Kf = m.chain.fk(np.asarray(K, float)[0::2])
-    z = Kf.R[:, m.chain.index[m.chain.gripper], :, 2]
-    return [replace(op, grasp=infer(z[i], sched.R[2 * i, names[op.obj]], c))
+    Rg = Kf.R[:, m.chain.index[m.chain.gripper]]
+    return [replace(op, grasp=infer(Rg[i, :, 2], sched.R[2 * i, names[op.obj]], c, y_world=Rg[i, :, 1]))
             for i, (op, c) in enumerate(zip(m.ops, choices))]
 
 

@@ -202,6 +202,7 @@ class Chain:
         self.gripper = gripper
         self.disabled_pairs: frozenset = frozenset()  # link pairs never collided (an SRDF's)
         self.grasp_depth = 0.0  # m of the gripper frame below the top face in a grasp
+        self.grasp_width: float | None = None  # m between open fingers closing along y; None: a pad
         self.contact_frames = tuple(contact_frames) or ((gripper,) if gripper else ())
         self.world: World | None = None  # the World this chain was compiled from, if any
         anc = np.zeros((len(joints), self.n), dtype=bool)
@@ -241,6 +242,7 @@ class Chain:
                       spec.gripper, tuple(getattr(spec, "contact_frames", ()) or ()))
         chain.disabled_pairs = getattr(spec, "disabled_pairs", frozenset())
         chain.grasp_depth = float(getattr(spec, "grasp_depth", 0.0))
+        chain.grasp_width = getattr(spec, "grasp_width", None)
         chain.world = world
         return chain
 

@@ -356,6 +356,9 @@ class RobotSpec:
     # m: how far below the object's top face the gripper frame sits in a top grasp (0 for a
     # pad that holds the top face; a two-finger hand reaches down so the pads hold the sides)
     grasp_depth: float = 0.0
+    # m between the open fingers, which close along the gripper frame's y axis (a two-finger
+    # hand: hybrid.motion.grasps constrains their roll and refuses wider objects); None: a pad
+    grasp_width: float | None = None
 
     @property
     def contact_frames(self) -> tuple[str, ...]:

@@ -9,6 +9,7 @@ with an ``urdf`` key, whose fields a scene's entry overrides)::
       gripper: panda_hand_tcp          # the frame that grasps: z along the approach
       grasp_contact: [panda_hand, panda_leftfinger, panda_rightfinger]
       grasp_depth: 0.015               # m of the gripper frame below the top face in a grasp
+      grasp_width: 0.08                # m between the open fingers, which close along the gripper's y
       home: {panda_joint4: -2.3}       # per URDF joint (defaults: 0 clipped to the limits)
       locked: {panda_finger_joint1: 0.04}   # joints held at a value (mimic joints follow)
       acceleration: {panda_joint1: 15}      # rad/s^2 or m/s^2 per joint (default below)
@@ -58,6 +59,8 @@ SUPPORTED_JOINTS = ("fixed", "revolute", "continuous", "prismatic")
 
 def _entry_model():
     """The pydantic model of a robot entry (built lazily: scene.py imports this module)."""
+    from pydantic import PositiveFloat
+
     from hybrid.world.scene import FiniteFloat, OriginModel, _Model
 
     class FixedBase(_Model):
@@ -75,6 +78,7 @@ def _entry_model():
         gripper_origin: OriginModel | None = None  # a new frame 'gripper' at this pose in that link
         grasp_contact: list[StrictStr] | None = None
         grasp_depth: FiniteFloat = 0.0
+        grasp_width: PositiveFloat | None = None  # None: a pad, no fingers (any roll, any width)
         home: dict[str, FiniteFloat] = {}
         locked: dict[str, FiniteFloat] = {}
         acceleration: dict[str, FiniteFloat] = {}
@@ -374,7 +378,8 @@ def robot_from_urdf(entry: Any, entry_file: Path, field: str = "robot") -> Any:
     if entry.srdf:
         disabled = _srdf_pairs(resolve(entry.srdf, entry_file.parent, entry_file, f"{field}.srdf"), entry_file)
     return RobotSpec(entry.name or robot.name or upath.stem, tuple(specs), gripper, upath,
-                     tuple(entry.grasp_contact or ()), disabled, float(entry.grasp_depth))
+                     tuple(entry.grasp_contact or ()), disabled, float(entry.grasp_depth),
+                     None if entry.grasp_width is None else float(entry.grasp_width))
 
 
 def _joint_spec(j: Any, entry: Any, locked: dict[str, float], link: Any, upath: Path,
