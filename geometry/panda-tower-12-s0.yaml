@@ -3,14 +3,17 @@
 # (10 cm across) and boards are wider than the Panda's fingers open (8 cm), so this
 # scene keeps the paper's abstract grasp: the gripper frame 12 mm above the top face
 # (grasp_depth -0.012: the finger pads just clear of it), the hand and fingers the only
-# links that may touch the held object. Home: the arm reaching forward and down (the
-# gripper 0.5 m in front of and 5 cm below its root link, pointing down), so the lift
-# carries the root link above the objects it reaches for (the ready pose has the
-# gripper 0.49 m above it, which put the root link through the table).
+# links that may touch the held object, and no `grasp_width` (the fingers' opening and
+# roll are not modelled: hybrid.motion.grasps treats the hand as a pad). Home: the arm
+# reaching forward and down (the gripper 0.5 m in front of and 5 cm below its root
+# link, pointing down), so the lift carries the root link above the objects it reaches
+# for (the ready pose has the gripper 0.49 m above it, which put the root link through
+# the table).
 robot:
   urdf: panda
   base: {planar-lift: [-0.1, 0.0, 0.0, 0.9]}
   grasp_depth: -0.012
+  grasp_width: null  # the abstract grasp: no finger opening to fit, no finger roll (hybrid.motion.grasps)
   home: {panda_joint1: 0.0, panda_joint2: 0.689, panda_joint3: 0.0, panda_joint4: -2.279,
          panda_joint5: 0.0, panda_joint6: 2.968, panda_joint7: 0.785}
 objects:

@@ -115,6 +115,9 @@ def load(domain: str | Path, problem: str | Path, scene: str | Path | None = Non
         from hybrid.world import load_scene
 
         sc = load_scene(scene, task=task)
+        from hybrid.motion.grasps import check_declared
+
+        check_declared(sc)  # a declared grasp the robot's fingers can never make: refused before search
         name = objective or default_objective(_declared_objective(task, domain), geometric=True)
         if name is None:  # geometric=True always names one (UNDECLARED at worst)
             raise InputError("no objective for a scene", field="objective")

@@ -11,6 +11,8 @@ path's time resolution, configurations linear in q between slices:
 - every pair of non-adjacent links clear of each other (adjacent: one frame is
   the nearest shaped ancestor of the other, as in an SRDF's adjacent pairs);
 - every pair of objects clear (the held one included), as in the final check;
+- a hand with fingers (the robot's ``grasp_width``) holds each object between them,
+  a box across two opposite faces (:func:`finger_reasons`);
 - objects move only while held, and a held object moves rigidly with the gripper
   (no teleports, no slipping in the hand).
 
@@ -108,6 +110,54 @@ def held_per_slice(names: Sequence[str], P: np.ndarray, declared: Sequence[Any] 
     return out
 
 
+FINGER_TOL = 1e-3  # m: how far a held object may reach past an open finger (numerical slack)
+FACE_TOL_DEG = 2.0  # degrees: a box's face normal and the fingers' closing axis, at most this apart
+
+
+def finger_reasons(scene: Any, names: Sequence[str], h: np.ndarray, P: np.ndarray, R: np.ndarray,
+                   Pg: np.ndarray, Rg: np.ndarray) -> list[str]:
+    """For a robot with fingers (``grasp_width``: the gap between them, closing along
+    the gripper frame's y): every held object lies between the fingers (its extent
+    along y, from its centre's offset, within half the gap each way), and a held box
+    is held across two opposite faces (y within :data:`FACE_TOL_DEG` of a face
+    normal), not across an edge or a diagonal. One reason per object."""
+    width = getattr(scene.robot, "grasp_width", None)
+    t = np.flatnonzero(h >= 0)
+    if width is None or not t.size:
+        return []
+    o = h[t]
+    y = Rg[t, :, 1]
+    ylocal = np.einsum("tji,tj->ti", R[t, o], y)  # the closing axis in the object's frame
+    half = np.array([np.asarray(scene.objects[n].extents, float) / 2 for n in names])[o]
+    shapes = np.array([scene.objects[n].shape for n in names])[o]
+    reach = (np.abs(ylocal) * half).sum(axis=1)  # a box's support along y: sum_k |y_k| h_k
+    rnd = np.isin(shapes, ("cylinder", "cup"))
+    if rnd.any():  # a cylinder: r across its axis, half its height along it
+        ya = np.abs(ylocal[rnd, 2])
+        reach[rnd] = half[rnd, 0] * np.sqrt(np.maximum(1 - ya ** 2, 0.0)) + half[rnd, 2] * ya
+    sph = shapes == "sphere"
+    reach[sph] = half[sph, 0]
+    off = np.einsum("tc,tc->t", P[t, o] - Pg[t], y)
+    out: list[str] = []
+    wide = np.abs(off) + reach > width / 2 + FINGER_TOL
+    boxy = np.isin(shapes, ("box", "bin"))
+    skew = boxy & (np.abs(ylocal).max(axis=1) < np.cos(np.radians(FACE_TOL_DEG)))
+    for bad, say in ((wide, "reaches past the open fingers"), (skew, "is held across an edge")):
+        seen: set[int] = set()
+        for k in np.flatnonzero(bad).tolist():  # one reason per object, not per slice
+            if int(o[k]) in seen:
+                continue
+            seen.add(int(o[k]))
+            if say.startswith("reaches"):
+                out.append(f"path slice {int(t[k])}: held {names[o[k]]} {say}: {2 * reach[k] * 1000:.1f} mm across "
+                           f"them, {abs(off[k]) * 1000:.1f} mm off centre, in a {width * 1000:.0f} mm opening")
+            else:
+                ang = np.degrees(np.arccos(min(float(np.abs(ylocal[k]).max()), 1.0)))
+                out.append(f"path slice {int(t[k])}: held {names[o[k]]} {say}: the fingers close "
+                           f"{ang:.1f} degrees off its nearest face normal")
+    return out
+
+
 def check_robot_path(scene: Any, q: np.ndarray, poses: Sequence[Mapping[str, Any]],
                      held: Sequence[Any] | None = None, resolution: int = 5,
                      tol: float = 2e-3, max_reasons: int = 20) -> tuple[list[str], dict[str, Any]]:
@@ -167,6 +217,7 @@ def check_robot_path(scene: Any, q: np.ndarray, poses: Sequence[Mapping[str, Any
                 reasons.append(f"path step {t}: {names[h[t]]} slips {slip * 1000:.1f} mm in the gripper")
         if len(reasons) > max_reasons:
             return reasons, {"configurations": 0}
+    reasons += finger_reasons(scene, names, h, P, R, Pg, Rg)
     # sub-slice configurations, linear in q; the held object follows the gripper
     s = np.arange(resolution) / resolution
     if T > 1:

@@ -12,8 +12,11 @@ manipulation whose first guess misses its targets or collides is solved again fr
 more seeds at once (the IK is batched over keyframes x seeds): one that first
 reaches a point ``RETREAT`` back along the approach (the wrist comes in the way the
 hand will), and random configurations within the joint limits (a fixed generator:
-the same guess every run); the manipulation keeps the seed with the smallest target
-error plus collision depth (the keyframe problem's own collision feature). A
+the same guess every run), each place then started from its grasp's posture (the
+start's nearest place posture was often another branch of the arm, measured on the
+Panda shelf demo: link 5 through link 0 at the tray); the manipulation keeps the
+seed with the smallest target error plus collision depth (the keyframe problem's own
+collision feature). A
 manipulation the first guess already solves keeps it, so plans that needed no
 second seed are unchanged.
 """
@@ -72,7 +75,7 @@ def ik_guess(chain: Chain, bodies: list[Body], ops: list[PickPlace], X: np.ndarr
     sub = [ops[i] for i in idx] * S
     cand, cerr = _keyframes(chain, sub, Xs[:, rows].reshape(-1, chain.n), np.tile(Rp[idx], (S, 1, 1)),
                             np.tile(pp[idx], (S, 1)), np.tile(half[idx], (S, 1)), grasp_offset,
-                            retreat=np.repeat(np.arange(S) == 0, len(idx)))
+                            retreat=np.repeat(np.arange(S) == 0, len(idx)), from_grasp=True)
     # score each seed's rows in the whole schedule (where every other object is then)
     full = np.repeat(out[None], S, axis=0)
     full[:, rows] = cand.reshape(S, len(rows), chain.n)
@@ -98,11 +101,12 @@ def _depth(coll: Collisions, X: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def _keyframes(chain: Chain, ops: list[PickPlace], X: np.ndarray, Rp: np.ndarray, pp: np.ndarray,
                half: np.ndarray, grasp_offset: float,
-               retreat: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               retreat: np.ndarray | None = None, from_grasp: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """One guess per manipulation (rows 2i, 2i+1 of ``X``: its grasp and place), the
     objects picked at (Rp, pp); ``retreat`` marks manipulations whose grasp is first
-    solved ``RETREAT`` back along the approach. Returns the keyframes and each row's
-    remaining target error."""
+    solved ``RETREAT`` back along the approach; ``from_grasp``: each place's IK starts
+    at its grasp's solution (the same arm posture, the object moved), else at its own
+    row of ``X``. Returns the keyframes and each row's remaining target error."""
     from hybrid.world.rotations import matrix_to_rotvec
 
     mc = chain.manip_columns()
@@ -123,7 +127,8 @@ def _keyframes(chain: Chain, ops: list[PickPlace], X: np.ndarray, Rp: np.ndarray
     Rq = np.array([np.asarray(op.R, float) for op in ops])
     pq = np.array([np.asarray(op.p, float) for op in ops])
     Rrel = Rq @ np.swapaxes(Rp, 1, 2)  # the object's motion from pick to place, applied to the hand
-    X[1::2], ep = _ik(chain, X[0::2], pq + np.einsum("mij,mj->mi", Rrel, pg - pp), Rrel @ Rg)
+    Xq = X[1::2] if not from_grasp else X[0::2]
+    X[1::2], ep = _ik(chain, Xq, pq + np.einsum("mij,mj->mi", Rrel, pg - pp), Rrel @ Rg)
     K = chain.fk(X)
     Rg, pg = K.R[:, g], K.p[:, g]
     Ro = np.repeat(Rp, 2, axis=0)

@@ -198,16 +198,24 @@ def keyframes(task: Any, scene: Any, skeleton: Sequence[int], end: EndStateResul
                                       f"(opening {width} m)", final_poses=dict(end.poses))
     tries = assignments(natural_rolls(m, choices))
     iterations = evaluations = 0
+    first: list[str] | None = None
     for i, gs in enumerate(tries):  # the first assignment of grasps whose keyframes are feasible
         m.ops = [replace(op, grasp=g) for op, g in zip(m.ops, gs)]
         mp = build(m.chain, m.bodies, m.ops, m.start, steps=1, order=1,
                    x_init=keyframe_guess(m.chain, m.bodies, m.ops, m.start))
-        res = solve(mp.problem.nlp(), options=SolveOptions(al=KEYFRAME_OPTIONS))
+        nlp = mp.problem.nlp()
+        res = solve(nlp, options=SolveOptions(al=KEYFRAME_OPTIONS))
         iterations += res.iterations
         evaluations += res.evaluations
         if res.feasible:
             break
+        if i == 0:
+            from hybrid.motion.diagnose import violations
+
+            first = violations(nlp, res.x) or None
     status = res.status
+    if first is not None and not res.feasible:  # what stays violated, in words, for the assignment tried first
+        status += f"; violated with {', '.join(g.label for g in tries[0])}: {', '.join(first)}"
     if len(tries) > 1 or any(not g.is_top or g.close is not None for g in gs):
         status += f"; grasps {', '.join(g.label for g in gs)} (assignment {i + 1} of {len(tries)})"
     X = res.x.reshape(mp.problem.T, m.chain.n)
