@@ -1,9 +1,10 @@
 """A Franka Panda from its URDF (the robots extra): blocks-4 on a table, and tower-6-s0
-and tower-12-s0 from the default robot's planar base and lift. Each plans to a full path and is
-validated with the robot's links checked against every object and each other.
+and tower-12-s0 from the default robot's planar base and lift, and a side grasp under a
+shelf board. Each plans to a full path and is validated with the robot's links checked
+against every object and each other.
 
     pip install -e ".[robots]"
-    python examples/panda.py [--demo table|mobile|mobile-12|both|all]
+    python examples/panda.py [--demo table|mobile|mobile-12|shelf|both|all]
 
 The same from the command line:
 
@@ -30,6 +31,8 @@ DEMOS = {
     "mobile": ("pddl/tower/domain.pddl", "pddl/tower/tower-6-s0.pddl", "geometry/panda-tower-6-s0.yaml"),
     # ... and tower-12-s0 (24 actions; about 90 s of planning, MCTS with a 240 s limit)
     "mobile-12": ("pddl/tower/domain.pddl", "pddl/tower/tower-12-s0.pddl", "geometry/panda-tower-12-s0.yaml"),
+    # a Panda on a table side-grasps a box under a low shelf board, its fingers across two faces
+    "shelf": ("pddl/shelf/domain.pddl", "pddl/shelf/shelf-obstacle.pddl", "geometry/panda-shelf.yaml"),
 }
 BOTH = ("table", "mobile")  # the quick ones
 
@@ -51,7 +54,7 @@ def run(name: str) -> dict:
 def main(argv: list[str] | None = None) -> dict[str, dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--demo", choices=[*DEMOS, "both", "all"], default="both",
-                    help="both: table and mobile (default); all: also mobile-12")
+                    help="both: table and mobile (default); all: also mobile-12 and shelf")
     args = ap.parse_args(argv)
     names = BOTH if args.demo == "both" else DEMOS if args.demo == "all" else [args.demo]
     return {n: run(n) for n in names}
