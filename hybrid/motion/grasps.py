@@ -95,12 +95,13 @@ class Grasp:
         return R[:, 3 - k - self.approach_axis(R)].copy()
 
     def span(self, half: np.ndarray) -> float:
-        """The object's extent across the fingers (0 when the roll is free: the
-        narrowest way a free roll can close, checked by :func:`finger_choices`)."""
+        """The object's extent across the fingers: along the closing axis, or the
+        diameter (a radial grasp, and a free roll: with fingers only a sphere or a
+        cylinder from the top has one)."""
         h = np.asarray(half, float)
-        if self.close is None:
-            return 0.0
-        return float(2 * h[0]) if self.close == "radial" else float(2 * h[AXES.index(self.close)])
+        if self.close is None or self.close == "radial":
+            return float(2 * h[0])
+        return float(2 * h[AXES.index(self.close)])
 
     def approach(self, R_obj: np.ndarray) -> np.ndarray:
         """The approach direction in the world for an object at rotation ``R_obj``:
@@ -131,7 +132,7 @@ class Grasp:
         face bound of :meth:`lateral`, and across the fingers (y) no more than keeps
         the object between them with :data:`FIT_CLEARANCE` to spare."""
         lat = self.lateral(half)
-        if width is None or self.close is None:
+        if width is None:
             return lat, lat
         room = 0.5 * (width - self.span(half)) - FIT_CLEARANCE
         return lat, max(min(lat, room), 0.0)

@@ -72,6 +72,12 @@ def test_a_box_has_two_rolls_per_grasp_and_only_those_that_fit():
     assert finger_choices(Grasp("side+y"), "sphere", np.full(3, 0.03), R, 0.08) == [Grasp("side+y")]
     # a pad: the grasp as it is
     assert finger_choices(Grasp("top"), "box", half, R, None) == [Grasp("top")]
+    # the object's centre stays where both fingers clear it: across them (gripper y) at
+    # most half the spare opening less the clearance, along the face the usual quarter
+    wide = np.array([0.035, 0.05, 0.05])
+    lx, ly = Grasp("top", "x").lateral_xy(wide, 0.08)
+    assert lx == pytest.approx(0.25 * 0.035) and ly == pytest.approx(0.5 * (0.08 - 0.07) - FIT_CLEARANCE)
+    assert Grasp("top", "x").lateral_xy(wide, None) == (lx, lx)
 
 
 def test_the_roll_normal_is_the_axis_neither_approached_nor_closed_on():
@@ -220,3 +226,38 @@ def test_the_panda_shelf_demo_side_grasps_under_the_board_and_the_path_validates
     K = chain.fk(np.asarray(sol.keyframes.q, float)[:1])
     Rg = K.R[0, chain.index[chain.gripper]]
     assert abs(Rg[2, 2]) < 1e-3 and abs(abs(Rg[1, 1]) - 1.0) < 1e-3, Rg
+
+
+def test_side_grasping_the_5cm_cubes_has_no_keyframes_and_the_status_says_what_collides(tmp_path):
+    # a horizontal Panda hand holds an object at its wrist's height: the bottom cube's grasp
+    # puts the wrist in the table, and places 0.34 m in front of the robot fold the forearm
+    # into its base; the status names the pair, not only "stalled"
+    _needs_panda()
+    import hybrid
+
+    text = (ROOT / "geometry/panda-blocks-4.yaml").read_text()
+    f = tmp_path / "side.yaml"
+    f.write_text("\n".join(line[:-1] + ", grasps: [side-x]}" if line.lstrip().startswith("b") else line
+                           for line in text.splitlines()) + "\n")
+    assert load_scene(f).objects["b1"].grasps == ("side-x",)
+    d, p = ROOT / "pddl/blocksworld/domain.pddl", ROOT / "pddl/blocksworld/blocks-4.pddl"
+    sol = hybrid.plan(hybrid.load(d, p, f), levels="keyframes")
+    assert not sol.feasible
+    status = sol.keyframes.status if sol.keyframes is not None else sol.to_json()["tried"][0]["keyframes"]["status"]
+    assert "violated with side-x/y" in status and "collisions" in status and "panda_link" in status, status
+
+
+def test_the_panda_shelf_demo_needs_the_retry_seeds_of_the_warm_start(monkeypatch):
+    # from the start pose alone the IK of the side grasp under the board misses it (its
+    # keyframes stall 7 cm off the grasp); the retry from more seeds finds the posture
+    _needs_panda()
+    import hybrid
+    from hybrid.motion import ik
+
+    dom, prob = ROOT / "pddl/shelf/domain.pddl", ROOT / "pddl/shelf/shelf-obstacle.pddl"
+    scene = ROOT / "geometry/panda-shelf.yaml"
+    orig = ik.ik_guess
+    monkeypatch.setattr(ik, "ik_guess", lambda *a, **k: orig(*a, **{**k, "seeds": 0}))
+    assert not hybrid.plan(hybrid.load(dom, prob, scene), levels="keyframes").feasible
+    monkeypatch.setattr(ik, "ik_guess", orig)
+    assert hybrid.plan(hybrid.load(dom, prob, scene), levels="keyframes").feasible
