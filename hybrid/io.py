@@ -51,6 +51,11 @@ def check_writable(path: str | Path, what: str = "output") -> Path:
     if p.is_dir():
         raise InputError(f"{what} path is a directory, expected a file (end it with '/' "
                          "where a directory is accepted)", file=p)
+    if p.exists() and not p.is_file():
+        # outputs are written to a temporary file renamed over the path: a device or a
+        # FIFO would be replaced by a regular file (as root, /dev/full or /dev/null)
+        raise InputError(f"{what} exists and is not a regular file (a device, FIFO or socket); "
+                         "expected a file path", file=p)
     if not parent.exists():
         try:
             parent.mkdir(parents=True, exist_ok=True)

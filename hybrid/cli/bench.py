@@ -27,7 +27,8 @@ def _run(args: argparse.Namespace) -> int:
         check_writable(args.json, "--json")
     mod = args.bench_module
     rows = mod.run(args)
-    print(format_table(rows, getattr(mod, "COLUMNS", None)))
+    fmt = getattr(mod, "format_rows", None)  # a benchmark of sentences, not numbers, may lay them out
+    print(fmt(rows, args) if fmt else format_table(rows, getattr(mod, "COLUMNS", None)))
     sys.stdout.flush()
     if args.json:
         atomic_write_json(args.json, rows)

@@ -232,3 +232,13 @@ def test_an_in_process_call_counts_its_budget_from_the_call(tmp_path):
     assert main(["plan", str(BW), str(B4), "--quiet", "--time-limit", "2", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["plan"] and doc["search"].get("interrupted_in") is None
+
+
+def test_an_output_that_is_a_device_or_fifo_is_refused_and_kept(tmp_path, capsys):
+    # the write goes to a temporary file renamed over the output: with a writable
+    # directory (root's /dev) `--json /dev/full` replaced the device with the report
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    assert main(["plan", str(BW), str(B4), "--quiet", "--json", str(fifo)]) == 2
+    assert "not a regular file" in capsys.readouterr().err
+    assert fifo.is_fifo()
