@@ -438,7 +438,7 @@ class StopSignals:
         self._record(signum)
 
     @contextmanager
-    def _handlers(self, handler: Callable[[int, Any], None]):
+    def _handlers(self, handler: Callable[[int, Any], None], ignore_after: bool = False):
         if threading.current_thread() is not threading.main_thread():
             yield self
             return
@@ -453,15 +453,20 @@ class StopSignals:
             yield self
         finally:
             for sig, prev in old.items():
-                signal.signal(sig, prev)
+                signal.signal(sig, signal.SIG_IGN if ignore_after and self.first is not None else prev)
 
     def raising(self):
         """Signals interrupt (the computing phase)."""
         return self._handlers(self._raise)
 
-    def deferred(self):
-        """Signals wait (the writing phase)."""
-        return self._handlers(self._defer)
+    def deferred(self, ignore_after: bool = False):
+        """Signals wait (the writing phase). ``ignore_after``: once a signal came, they
+        stay ignored after the block, for a process that is about to exit with the first
+        one's code: the interpreter's exit resets Python's handlers to the default, so
+        Ctrl-C held down after the report was written killed the process by SIGINT
+        (-2) instead of exit 143. Never for an in-process call (a notebook would lose
+        Ctrl-C)."""
+        return self._handlers(self._defer, ignore_after)
 
 
 def hard_deadline(deadline: float | None):

@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from hybrid.bench.hardening import ROOT, Case, Ctx, Proc, alive, descendants, kill_tree, wait_gone
+from hybrid.bench.hardening import ROOT, Case, Ctx, Proc, alive, descendants, kill_tree, running, wait_gone
 
 TOWER = ROOT / "pddl/tower/domain.pddl"
 T3, S3 = ROOT / "pddl/tower/tower-3.pddl", ROOT / "geometry/tower-3.yaml"
@@ -336,7 +336,7 @@ def rerun_kill9(ctx: Ctx) -> tuple[str, bool]:
                               "--time-limit", "100", "--rerun", rrd, "--quiet"))
     t0 = time.monotonic()
     tmp: list[Path] = []
-    while time.monotonic() - t0 < 60 and proc.poll() is None:
+    while time.monotonic() - t0 < 60 and running(proc):
         tmp = [p for p in ctx.tmp.iterdir() if p.name.startswith(".old.rrd.")]
         if tmp and tmp[0].stat().st_size > 1000:
             break
@@ -405,7 +405,7 @@ def _wait_cpu(proc, seconds: float, limit: float = 60.0) -> None:  # type: ignor
     """Until the child has used ``seconds`` of CPU (a busy machine's wall clock says little)."""
     tick = os.sysconf("SC_CLK_TCK")
     t0 = time.monotonic()
-    while time.monotonic() - t0 < limit and proc.poll() is None:
+    while time.monotonic() - t0 < limit and running(proc):
         try:
             with open(f"/proc/{proc.pid}/stat", encoding="ascii") as f:
                 fields = f.read().rsplit(")", 1)[1].split()
@@ -422,7 +422,7 @@ def _wait_cpu(proc, seconds: float, limit: float = 60.0) -> None:  # type: ignor
 def sigterm_search(ctx: Ctx) -> tuple[str, bool]:
     proc = ctx.start(ctx.argv(*PLAN25, "--levels", "end", "--json", "r.json", "--quiet"))
     _wait_cpu(proc, 8.0)  # loading is about 3 s of CPU
-    proc.send_signal(signal.SIGTERM)
+    os.kill(proc.pid, signal.SIGTERM)
     p = ctx.finish(proc, 60)
     doc = _report(ctx)
     s = doc.get("search") or {}
@@ -473,13 +473,13 @@ def sigterm_loading(ctx: Ctx) -> tuple[str, bool]:
 def signals_during_write(ctx: Ctx) -> tuple[str, bool]:
     proc = ctx.start(ctx.argv(*PLAN25, "--levels", "end", "--json", "r.json", "--report-detail", "--quiet"))
     _wait_cpu(proc, 8.0)
-    proc.send_signal(signal.SIGTERM)
+    os.kill(proc.pid, signal.SIGTERM)
     n = 0
     t0 = time.monotonic()
-    while proc.poll() is None and time.monotonic() - t0 < 30:
+    while running(proc) and time.monotonic() - t0 < 30:
         time.sleep(0.02)
         try:
-            proc.send_signal(signal.SIGINT)
+            os.kill(proc.pid, signal.SIGINT)
             n += 1
         except OSError:
             break
@@ -498,7 +498,7 @@ SWEEP = ("sweep", "--instances", "tower:12", "--count", "2", "--search-opt", "ro
 def _workers(proc, want: int, limit: float = 90.0) -> list[int]:  # type: ignore[no-untyped-def]
     """The sweep's descendants once ``want`` of them (resource tracker aside) are up."""
     t0 = time.monotonic()
-    while time.monotonic() - t0 < limit and proc.poll() is None:
+    while time.monotonic() - t0 < limit and running(proc):
         kids = descendants(proc.pid)
         workers = [k for k in kids if "resource_tracker" not in _cmdline(k)]
         if len(workers) >= want:
@@ -549,7 +549,7 @@ def sweep_lock_and_sigterm(ctx: Ctx) -> tuple[str, bool]:
         b = ctx.hybrid(*SWEEP, "--workers", "1", "--out", out, "--resume", timeout=60)
         c = ctx.hybrid(*SWEEP, "--workers", "1", "--out", out, "--overwrite", timeout=60)
         untouched = (out.read_bytes() if out.exists() else None) == before
-        proc.send_signal(signal.SIGTERM)
+        os.kill(proc.pid, signal.SIGTERM)
         a = ctx.finish(proc, 60)
         left = wait_gone(kids, 20.0)
     finally:
@@ -626,7 +626,7 @@ def sweep_ray_listen(ctx: Ctx) -> tuple[str, bool]:
     auth = set()
     try:
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 120 and proc.poll() is None:
+        while time.monotonic() - t0 < 120 and running(proc):
             kids = descendants(proc.pid)
             cmds = {k: _cmdline(k) for k in kids}
             kinds = {n for c in cmds.values() for n in ("gcs_server", "raylet", "ray::")
@@ -645,7 +645,7 @@ def sweep_ray_listen(ctx: Ctx) -> tuple[str, bool]:
                             pass
                 break
             time.sleep(0.3)
-        proc.send_signal(signal.SIGTERM)
+        os.kill(proc.pid, signal.SIGTERM)
         p = ctx.finish(proc, 60)
     finally:
         kill_tree(proc.pid)

@@ -157,6 +157,15 @@ class Ctx:
         return self.run(self.argv(*args), timeout, mem_gib, fsize)
 
 
+def running(proc: subprocess.Popen) -> bool:
+    """Whether the child has not exited, without reaping it (``finish`` reads its
+    resource use from ``wait4``; ``Popen.poll`` would take that away)."""
+    try:
+        return os.waitid(os.P_PID, proc.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is None
+    except ChildProcessError:
+        return False
+
+
 def descendants(pid: int) -> list[int]:
     """Every live process below ``pid`` (from ``/proc/*/stat``'s parent ids)."""
     children: dict[int, list[int]] = {}

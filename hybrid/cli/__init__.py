@@ -77,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.started = started
     args.started_at = started  # the name the PDDL side reads
+    args.own_process = argv is None  # the `hybrid` command, not a call from Python
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_INPUT

@@ -135,69 +135,72 @@ def run(args: argparse.Namespace) -> int:
     logger = None
     solution = None
     cut: str | None = None  # why loading was cut ("interrupted", "time-limit")
-    with stops.raising(), _discard_on_error(lambda: logger):
-        try:
-            with hard_deadline(deadline):
-                problem = load(args.domain, args.problem, scene=args.scene,
-                               objective=args.objective, objective_options=dict(args.objective_opt))
-                observers, logger, backend = _observers(args, problem, files.get("--rerun"))
-        except KeyboardInterrupt:
-            cut = "interrupted"
-        except TimeUp:
-            cut = "time-limit"
-        progress = None
-        try:
-            if cut is None and problem is not None:
-                remaining = None if deadline is None else deadline - time.perf_counter()
-                if remaining is not None and remaining <= 0.05:
-                    cut = "time-limit"
-                else:
-                    if not args.quiet and sys.stderr.isatty():
-                        from hybrid.cli.progress import SearchProgress
+    # outermost: a signal between computing and writing waits too; after an interrupted
+    # run of the `hybrid` process itself, further signals are ignored until it exits
+    with stops.deferred(ignore_after=getattr(args, "own_process", False)):
+        with stops.raising(), _discard_on_error(lambda: logger):
+            try:
+                with hard_deadline(deadline):
+                    problem = load(args.domain, args.problem, scene=args.scene,
+                                   objective=args.objective, objective_options=dict(args.objective_opt))
+                    observers, logger, backend = _observers(args, problem, files.get("--rerun"))
+            except KeyboardInterrupt:
+                cut = "interrupted"
+            except TimeUp:
+                cut = "time-limit"
+            progress = None
+            try:
+                if cut is None and problem is not None:
+                    remaining = None if deadline is None else deadline - time.perf_counter()
+                    if remaining is not None and remaining <= 0.05:
+                        cut = "time-limit"
+                    else:
+                        if not args.quiet and sys.stderr.isatty():
+                            from hybrid.cli.progress import SearchProgress
 
-                        progress = SearchProgress(time_limit=remaining)
-                        observers.append(progress)
-                    solution = plan(problem, search=args.search, search_options=args.search_opt,
-                                    seed=args.seed, time_limit=remaining, levels=args.levels,
-                                    top_k=args.top_k, max_evaluations=args.max_evaluations,
-                                    patience=args.patience,
-                                    observers=observers, backend=backend)
-                    if remaining is not None:
-                        solution.inputs["time_limit"] = args.time_limit
-                        solution.search["plan_time_limit"] = remaining
-        except KeyboardInterrupt:  # outside search and levels (plan() keeps the best there)
-            cut = cut or "interrupted"
-        finally:
-            if progress is not None:
-                progress.close()
-    with stops.deferred():  # from here on a signal waits for the report
-        if solution is None:
-            solution = _empty_solution(args, cut or "interrupted",
-                                       "loading" if problem is None else "search")
-        if stops.first is not None:
-            solution.stop_reason = "interrupted"
-            solution.search["signal"] = stops.name
-        interrupted = solution.stop_reason == "interrupted"
+                            progress = SearchProgress(time_limit=remaining)
+                            observers.append(progress)
+                        solution = plan(problem, search=args.search, search_options=args.search_opt,
+                                        seed=args.seed, time_limit=remaining, levels=args.levels,
+                                        top_k=args.top_k, max_evaluations=args.max_evaluations,
+                                        patience=args.patience,
+                                        observers=observers, backend=backend)
+                        if remaining is not None:
+                            solution.inputs["time_limit"] = args.time_limit
+                            solution.search["plan_time_limit"] = remaining
+            except KeyboardInterrupt:  # outside search and levels (plan() keeps the best there)
+                cut = cut or "interrupted"
+            finally:
+                if progress is not None:
+                    progress.close()
+        with stops.deferred():  # from here on a signal waits for the report
+            if solution is None:
+                solution = _empty_solution(args, cut or "interrupted",
+                                           "loading" if problem is None else "search")
+            if stops.first is not None:
+                solution.stop_reason = "interrupted"
+                solution.search["signal"] = stops.name
+            interrupted = solution.stop_reason == "interrupted"
+            if interrupted:
+                print("hybrid plan: interrupted"
+                      + (f" by {stops.name}" if stops.name else "")
+                      + ("; reporting the best found so far" if problem is not None
+                         else " while loading; reporting that"), file=sys.stderr)
+            elif cut == "time-limit":
+                print("hybrid plan: the time limit ran out before planning started", file=sys.stderr)
+            solution.command = ["hybrid", *sys.argv[1:]] if sys.argv and "hybrid" in sys.argv[0] else []
+            doc, failed = _write_outputs(solution, problem, logger, files, detail=args.report_detail)
+            print(summary(doc))
+            if failed:
+                for opt, where, why in failed:
+                    print(f"hybrid plan: error: the report was computed, but {opt} could not be "
+                          f"written to {where}: {why}", file=sys.stderr)
+                return EXIT_INPUT
+        if stops.exit_code is not None:
+            return stops.exit_code
         if interrupted:
-            print("hybrid plan: interrupted"
-                  + (f" by {stops.name}" if stops.name else "")
-                  + ("; reporting the best found so far" if problem is not None
-                     else " while loading; reporting that"), file=sys.stderr)
-        elif cut == "time-limit":
-            print("hybrid plan: the time limit ran out before planning started", file=sys.stderr)
-        solution.command = ["hybrid", *sys.argv[1:]] if sys.argv and "hybrid" in sys.argv[0] else []
-        doc, failed = _write_outputs(solution, problem, logger, files, detail=args.report_detail)
-        print(summary(doc))
-        if failed:
-            for opt, where, why in failed:
-                print(f"hybrid plan: error: the report was computed, but {opt} could not be "
-                      f"written to {where}: {why}", file=sys.stderr)
-            return EXIT_INPUT
-    if stops.exit_code is not None:
-        return stops.exit_code
-    if interrupted:
-        return EXIT_INTERRUPTED
-    return EXIT_OK if doc["feasible"] else EXIT_FAILED
+            return EXIT_INTERRUPTED
+        return EXIT_OK if doc["feasible"] else EXIT_FAILED
 
 
 @contextmanager

@@ -4,7 +4,9 @@ at a known stage. Test helper, not a pytest module.
 
 First argument, one of: ``--slow-load`` (loading blocks: "loading"),
 ``--slow-keyframes`` (level 2 blocks: "keyframes"), ``--slow-write`` (the JSON
-write takes 3 s: "writing", then "written" once the file is in place)."""
+write takes 3 s: "writing", then "written" once the file is in place). Then
+``--own-process`` to run ``main()`` as the ``hybrid`` command does (from
+``sys.argv``), not as an in-process call."""
 
 from __future__ import annotations
 
@@ -55,4 +57,7 @@ if __name__ == "__main__":
     # a background job may have SIGINT ignored; the tests send it on purpose
     signal.signal(signal.SIGINT, signal.default_int_handler)
     _patch(sys.argv[1])
+    if sys.argv[2] == "--own-process":  # main() as the `hybrid` command calls it (argv None)
+        sys.argv = ["hybrid", *sys.argv[3:]]
+        sys.exit(main())
     sys.exit(main(sys.argv[2:]))

@@ -102,6 +102,29 @@ def test_signals_during_the_write_wait_for_it(tmp_path):
     assert doc["plan"]
 
 
+def test_signals_after_the_write_keep_the_first_signals_exit_code(tmp_path):
+    # SIGTERM, then Ctrl-C held down: once the report was written, a SIGINT during the
+    # interpreter's exit (which resets Python's handlers to the default) killed the
+    # process by SIGINT (-2: the shell's 130) instead of exit 143
+    out = tmp_path / "r.json"
+    proc = subprocess.Popen([sys.executable, str(HERE / "signal_driver.py"), "--slow-write", "--own-process",
+                             "plan", str(BW), str(B4), "--json", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    _wait_for(proc, "writing")
+    os.kill(proc.pid, signal.SIGTERM)
+    sent = 0
+    while proc.poll() is None and sent < 1000:
+        try:
+            os.kill(proc.pid, signal.SIGINT)
+        except ProcessLookupError:
+            break
+        sent += 1
+        time.sleep(0.01)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, (proc.returncode, sent, stderr)
+    assert json.loads(out.read_text())["plan"]
+
+
 def test_kill_during_the_recording_keeps_the_old_one(tmp_path):
     pytest.importorskip("rerun")
     from hybrid.viz.rerun_log import read_back
