@@ -112,6 +112,7 @@ def test_signals_after_the_write_keep_the_first_signals_exit_code(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     _wait_for(proc, "writing")
     os.kill(proc.pid, signal.SIGTERM)
+    time.sleep(0.3)  # (both pending at once, Python would run SIGINT's handler first)
     sent = 0
     while proc.poll() is None and sent < 1000:
         try:
