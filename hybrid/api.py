@@ -430,6 +430,10 @@ class StopSignals:
         if self.first is None:
             self.first = signum
 
+    def record(self, signum: int) -> None:
+        """A signal that came before these handlers were installed (the process's start)."""
+        self._record(signum)
+
     def _raise(self, signum: int, frame: Any) -> None:
         self._record(signum)
         raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()

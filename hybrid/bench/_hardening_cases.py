@@ -442,11 +442,23 @@ def timeout_10(ctx: Ctx) -> tuple[str, bool]:
             p.rc == 124 and doc.get("stop_reason") == "interrupted" and bool(doc.get("plan")))
 
 
+@case(G_SIG, "`timeout 1 hybrid plan ...` (SIGTERM while the process starts: imports and parser, before "
+      "loading proper): a report saying it was interrupted while loading (found here: no report, killed by "
+      "SIGTERM's default)", "reliability/test_signals_outputs.py::test_signal_while_the_process_starts_writes_a_report")
+def timeout_1_start(ctx: Ctx) -> tuple[str, bool]:
+    p = ctx.run(["timeout", "1", *ctx.argv("plan", TOWER, T6, "--scene", S6, "--json", "r.json", "--quiet")],
+                timeout=60)
+    doc = _report(ctx)
+    return (p.brief() + "; " + _summ(doc),
+            p.rc == 124 and doc.get("stop_reason") == "interrupted"
+            and (doc.get("search") or {}).get("signal") == "SIGTERM")
+
+
 def _signal_loading(ctx: Ctx, sig: int, code: int) -> tuple[str, bool]:
-    d, prob, s = _spread(ctx, 1000)  # loading takes seconds (1000 objects, the scene's checks)
+    d, prob, s = _spread(ctx, 999)  # loading takes seconds (1000 objects, the scene's checks)
     proc = ctx.start(ctx.argv("plan", d, prob, "--scene", s, "--json", "r.json", "--quiet"))
     _wait_cpu(proc, 2.5)  # past the imports (about 1 s of CPU), inside loading
-    proc.send_signal(sig)
+    os.kill(proc.pid, sig)
     p = ctx.finish(proc, 60)
     doc = _report(ctx)
     s_ = doc.get("search") or {}

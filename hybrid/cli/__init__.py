@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 import time
 
@@ -67,28 +68,78 @@ def process_start() -> float:
     return now - elapsed
 
 
+class _EarlySignals:
+    """SIGINT and SIGTERM received while the process starts (the imports and the
+    parser take about a second), before a command sets up its own handling:
+    `timeout 1 hybrid plan ...` used to end with no report. Recorded, then either
+    handed to ``hybrid plan`` (``args.early_signals``: it reports an interruption
+    while loading) or, for every other command, delivered as they would have been."""
+
+    def __init__(self) -> None:
+        self.got: list[int] = []
+        self._old: dict[int, object] = {}
+
+    def _record(self, signum: int, frame: object) -> None:
+        self.got.append(signum)
+
+    def install(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            prev = signal.getsignal(sig)
+            if prev == signal.SIG_IGN:  # (a background job's SIGINT stays ignored)
+                continue
+            self._old[sig] = prev
+            signal.signal(sig, self._record)
+
+    def restore(self) -> None:
+        """The previous handlers back, where a command has not replaced ours since."""
+        for sig, prev in self._old.items():
+            if signal.getsignal(sig) == self._record:
+                signal.signal(sig, prev)  # type: ignore[arg-type]
+
+    def release(self) -> None:
+        """Restore, then deliver a signal that came meanwhile as it would have been."""
+        self.restore()
+        if self.got:
+            os.kill(os.getpid(), self.got[0])
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command. ``args.started`` is when the budget of ``--time-limit``
     begins: the process's start for a real command line (``argv`` None), the call
     itself for an in-process call with an ``argv`` list (a test, a notebook), where
     the process may have started long before."""
     started = process_start() if argv is None else time.perf_counter()
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    args.started = started
-    args.started_at = started  # the name the PDDL side reads
-    args.own_process = argv is None  # the `hybrid` command, not a call from Python
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return EXIT_INPUT
+    early = _EarlySignals()
+    if argv is None and threading_main():
+        early.install()
     try:
-        return int(args.func(args) or 0)
-    except HybridError as exc:
-        print(f"hybrid {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except KeyboardInterrupt:
-        print(f"hybrid {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        args.started = started
+        args.started_at = started  # the name the PDDL side reads
+        args.own_process = argv is None  # the `hybrid` command, not a call from Python
+        args.early_signals = early.got  # (the same list: a signal until plan's handlers count)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return EXIT_INPUT
+        try:
+            if args.command != "plan":
+                early.release()
+            return int(args.func(args) or 0)
+        except HybridError as exc:
+            print(f"hybrid {args.command}: error: {exc}", file=sys.stderr)
+            return EXIT_INPUT
+        except KeyboardInterrupt:
+            print(f"hybrid {args.command}: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+    finally:
+        early.restore()
+
+
+def threading_main() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -138,8 +138,12 @@ def run(args: argparse.Namespace) -> int:
     # outermost: a signal between computing and writing waits too; after an interrupted
     # run of the `hybrid` process itself, further signals are ignored until it exits
     with stops.deferred(ignore_after=getattr(args, "own_process", False)):
+        for sig in getattr(args, "early_signals", None) or []:  # while the process started
+            stops.record(sig)
         with stops.raising(), _discard_on_error(lambda: logger):
             try:
+                if stops.first is not None:
+                    raise KeyboardInterrupt
                 with hard_deadline(deadline):
                     problem = load(args.domain, args.problem, scene=args.scene,
                                    objective=args.objective, objective_options=dict(args.objective_opt))

@@ -3,7 +3,8 @@ on stdout (flushed) when it gets there, so a test can send a signal (or kill -9)
 at a known stage. Test helper, not a pytest module.
 
 First argument, one of: ``--slow-load`` (loading blocks: "loading"),
-``--slow-keyframes`` (level 2 blocks: "keyframes"), ``--slow-write`` (the JSON
+``--slow-keyframes`` (level 2 blocks: "keyframes"), ``--slow-start`` (building the
+parser, before any command runs, takes 2 s: "starting"), ``--slow-write`` (the JSON
 write takes 3 s: "writing", then "written" once the file is in place). Then
 ``--own-process`` to run ``main()`` as the ``hybrid`` command does (from
 ``sys.argv``), not as an in-process call."""
@@ -49,6 +50,19 @@ def _patch(stage: str) -> None:
             return out
 
         hybrid.io.atomic_write_json = write
+    elif stage == "--slow-start":
+        import hybrid.cli as cli
+
+        orig_parser = cli.build_parser
+
+        def build_parser():
+            print("starting", flush=True)
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 2.0:
+                time.sleep(0.05)
+            return orig_parser()
+
+        cli.build_parser = build_parser
     else:
         raise SystemExit(f"unknown stage {stage}")
 

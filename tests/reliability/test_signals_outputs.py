@@ -87,6 +87,36 @@ def test_signal_during_loading_writes_a_report(tmp_path, sig, code):
     assert doc["plan"] == [] and not doc["feasible"] and doc["inputs"]["problem"] == str(T6)
 
 
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_signal_while_the_process_starts_writes_a_report(tmp_path, sig, code):
+    # the imports and the parser take about a second before `hybrid plan` runs:
+    # `timeout 1 hybrid plan ...` left nothing (SIGTERM's default), Ctrl-C a traceback-free 130
+    out = tmp_path / "r.json"
+    proc = subprocess.Popen([sys.executable, str(HERE / "signal_driver.py"), "--slow-start", "--own-process",
+                             "plan", str(TOWER), str(T6), "--scene", str(S6), "--json", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    _wait_for(proc, "starting")
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    assert "while loading" in stderr and "Traceback" not in stderr
+    doc = json.loads(out.read_text())
+    assert doc["stop_reason"] == "interrupted" and doc["search"]["interrupted_in"] == "loading"
+    assert doc["search"]["signal"] == signal.Signals(sig).name
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, -signal.SIGTERM), (signal.SIGINT, 130)])
+def test_a_signal_while_another_command_starts_acts_as_before(sig, code):
+    proc = subprocess.Popen([sys.executable, str(HERE / "signal_driver.py"), "--slow-start", "--own-process",
+                             "check", str(BW), str(B4)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=ROOT)
+    _wait_for(proc, "starting")
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    assert "Traceback" not in stderr
+
+
 def test_signals_during_the_write_wait_for_it(tmp_path):
     out = tmp_path / "r.json"
     proc = _driver("--slow-write", str(BW), str(B4), "--json", str(out))
