@@ -534,6 +534,7 @@ def _cmdline(pid: int) -> str:
 def sweep_kill9(ctx: Ctx) -> tuple[str, bool]:
     proc = ctx.start(ctx.argv(*SWEEP, "--workers", "2", "--out", "rows.jsonl"))
     kids = _workers(proc, 2)
+    names = sorted({"resource tracker" if "resource_tracker" in _cmdline(k) else "worker" for k in kids})
     try:
         os.kill(proc.pid, signal.SIGKILL)  # the driver only: its children are left to themselves
         ctx.finish(proc, 30)
@@ -542,7 +543,6 @@ def sweep_kill9(ctx: Ctx) -> tuple[str, bool]:
         kill_tree(proc.pid)
         for k in alive(kids):
             os.kill(k, signal.SIGKILL)
-    names = sorted({"tracker" if "resource_tracker" in _cmdline(k) else "worker" for k in kids})
     return (f"{len(kids)} children ({', '.join(names)}) before the kill; alive 20 s after: {len(left)}",
             len(kids) >= 2 and not left)
 
@@ -623,7 +623,9 @@ def _loopback(addr: str) -> bool:
 
 
 @case(G_SWEEP, "`hybrid sweep --executor ray` without --address: every socket its Ray (GCS, raylet, workers) "
-      "listens on is on 127.0.0.1, with token auth (was: `*:PORT`, no auth)",
+      "listens on is on 127.0.0.1, with token auth (was: `*:PORT`, no auth); SIGTERM of the sweep: exit 143, no Ray "
+      "process left (found here: the C handler ray.init puts on SIGTERM aborted the driver, exit 134; a SIGTERM "
+      "during ray.init itself still does)",
       "scale/test_ray.py::test_local_ray_listens_on_loopback_only")
 def sweep_ray_listen(ctx: Ctx) -> tuple[str, bool]:
     try:
@@ -641,9 +643,9 @@ def sweep_ray_listen(ctx: Ctx) -> tuple[str, bool]:
         while time.monotonic() - t0 < 120 and running(proc):
             kids = descendants(proc.pid)
             cmds = {k: _cmdline(k) for k in kids}
-            kinds = {n for c in cmds.values() for n in ("gcs_server", "raylet", "ray::")
+            kinds = {n for c in cmds.values() for n in ("gcs_server", "raylet", "ray::execute")
                      if n in c}
-            if {"gcs_server", "raylet", "ray::"} <= kinds:
+            if {"gcs_server", "raylet", "ray::execute"} <= kinds:  # a unit runs: ray.init is over
                 time.sleep(3.0)
                 kids = descendants(proc.pid)
                 socks = _listening([proc.pid, *kids])
@@ -657,16 +659,19 @@ def sweep_ray_listen(ctx: Ctx) -> tuple[str, bool]:
                             pass
                 break
             time.sleep(0.3)
+        ray_pids = descendants(proc.pid)
         os.kill(proc.pid, signal.SIGTERM)
         p = ctx.finish(proc, 60)
+        left = wait_gone(ray_pids, 20.0)
     finally:
         kill_tree(proc.pid)
     addrs = sorted({a for v in socks.values() for a in v})
     bad = [a for a in addrs if not _loopback(a)]
     return (f"Ray processes seen: {', '.join(sorted(kinds)) or 'none'}; {len(addrs)} listening sockets in "
             f"{len(socks)} processes, not on loopback: {bad or 'none'}; GCS RAY_AUTH_MODE="
-            f"{','.join(sorted(auth)) or '?'}; sweep after SIGTERM exit {p.rc}",
-            len(addrs) >= 3 and not bad and auth == {"token"})
+            f"{','.join(sorted(auth)) or '?'}; sweep after SIGTERM: {p.brief()}; Ray processes alive 20 s after: "
+            f"{len(left)}",
+            len(addrs) >= 3 and not bad and auth == {"token"} and p.rc == 143 and not left)
 
 
 # ------------------------------------------------------------------ the validator

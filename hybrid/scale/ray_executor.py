@@ -83,6 +83,7 @@ class RayExecutor:
             return self
         ray = self._ray
         t0 = time.perf_counter()
+        handlers = _python_signal_handlers()
         if not ray.is_initialized():
             kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                   "logging_level": logging.WARNING}
@@ -97,6 +98,7 @@ class RayExecutor:
                 raise InputError(f"cannot start Ray ({self.address or 'local'}): {exc}",
                                  field="--address") from None
             self._own = True
+            _reinstall(handlers)
         self._remote = ray.remote(num_cpus=1, max_retries=0)(execute)
         self.startup_s = time.perf_counter() - t0
         return self
@@ -220,3 +222,26 @@ class RayExecutor:
             for ref in ready:
                 unit, _t = inflight.pop(ref)
                 yield self._row(ref, unit, ref in expired)
+
+
+def _python_signal_handlers() -> dict[int, Any]:
+    """SIGINT's and SIGTERM's Python handlers (main thread only: elsewhere none can be set)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _reinstall(handlers: dict[int, Any]) -> None:
+    """Put back the handlers ``ray.init`` replaced: its core installs a C handler on
+    SIGTERM that prints "SIGTERM received" and aborts, so ``hybrid sweep --executor
+    ray`` ended with exit 134 instead of its own SIGTERM handling (143, the finished
+    rows kept, "rerun with --resume"). Python still reports its own handler (the
+    replacement was below it), so each one is set again."""
+    import signal
+
+    for sig, h in handlers.items():
+        if h is not None:
+            signal.signal(sig, h)

@@ -151,3 +151,23 @@ def test_local_ray_listens_on_loopback_only(ray_ex):
     with socket.socket() as s, pytest.raises(OSError):
         s.settimeout(5)
         s.connect((routable, port))
+
+
+_TERM_AFTER_START = r"""
+import os, signal, sys
+from hybrid.scale.ray_executor import RayExecutor
+signal.signal(signal.SIGTERM, lambda *a: sys.exit(143))  # what hybrid sweep installs
+ex = RayExecutor(1).start()
+os.kill(os.getpid(), signal.SIGTERM)
+"""
+
+
+def test_sigterm_after_ray_starts_reaches_pythons_handler():
+    # issue 19: ray.init puts its own C handler on SIGTERM (prints "SIGTERM received"
+    # and aborts): `hybrid sweep --executor ray` ended with exit 134, not 143
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _TERM_AFTER_START], capture_output=True, text=True,
+                       timeout=180, check=False)
+    assert r.returncode == 143, r.stderr[-2000:]
