@@ -763,6 +763,9 @@ TAMPERED: dict[str, tuple[Callable[[dict], None], int, tuple[str, ...]]] = {
 }
 
 
+_CRASHED = {"a pose given as a string", "`final_poses` as a list", "a pose as a dict"}  # the tracebacks
+
+
 def _validator_case(name: str) -> Callable[[Ctx], tuple[str, bool]]:
     tamper, code, words = TAMPERED[name]
 
@@ -774,7 +777,11 @@ def _validator_case(name: str) -> Callable[[Ctx], tuple[str, bool]]:
         tamper(doc)
         p = _validate(ctx, doc)
         text = (p.stderr + p.stdout).lower()
-        return p.brief(), p.rc == code and not p.traceback and all(w.lower() in text for w in words)
+        seen = p.brief()
+        if code == 1:  # the reason, not the "INVALID:" heading
+            why = next((ln.strip() for ln in p.stdout.splitlines() if words[0] in ln), "")
+            seen += " " + (why[:200] or "(reason not found)")
+        return seen, p.rc == code and not p.traceback and all(w.lower() in text for w in words)
 
     return fn
 
@@ -792,8 +799,8 @@ def validate_untampered(ctx: Ctx) -> tuple[str, bool]:
 for _name, (_t, _code, _w) in TAMPERED.items():
     _what = "refused: exit 2 naming the field" if _code == 2 else "invalid: exit 1 with the reason"
     CASES.append(Case("validate-" + re.sub(r"[^a-z0-9]+", "-", _name.lower()).strip("-"), G_VAL,
-                      f"{_name}: {_what} (was: " + ("a traceback" if "pose" in _name and "NaN" not in _name
-                                                     else "accepted as valid") + ")",
+                      f"{_name}: {_what} (was: " + ("a traceback" if _name in _CRASHED else "accepted as valid")
+                      + ")",
                       _validator_case(_name),
                       "reliability/test_tampered_reports.py::" + {
                           2: "test_a_tampered_report_is_refused_with_the_field",
@@ -811,7 +818,8 @@ def validate_no_inputs_with_scene(ctx: Ctx) -> tuple[str, bool]:
     doc = copy.deepcopy(base)
     _into_another(doc)
     p = _validate(ctx, doc, "--scene", str(S6))
-    return p.brief(), p.rc == 1 and "interpenetrate" in (p.stdout + p.stderr)
+    why = next((ln.strip() for ln in p.stdout.splitlines() if "interpenetrate" in ln), "(reason not found)")
+    return p.brief() + " " + why[:200], p.rc == 1 and "interpenetrate" in (p.stdout + p.stderr)
 
 
 # ------------------------------------------------------------------ smaller
