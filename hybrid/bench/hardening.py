@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 DESCRIPTION = "issue 19's hostile inputs, signals and tampered reports, each run from the CLI"
-COLUMNS = ["group", "case", "expected", "observed", "ok"]
+COLUMNS = ["group", "case", "expected", "observed", "ok", "test"]
 
 ROOT = Path(__file__).resolve().parents[2]
 
