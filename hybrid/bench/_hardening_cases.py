@@ -19,7 +19,18 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from hybrid.bench.hardening import ROOT, Case, Ctx, Proc, alive, descendants, kill_tree, running, wait_gone
+from hybrid.bench.hardening import (
+    ROOT,
+    Case,
+    Child,
+    Ctx,
+    Proc,
+    alive,
+    descendants,
+    kill_tree,
+    running,
+    wait_gone,
+)
 
 TOWER = ROOT / "pddl/tower/domain.pddl"
 T3, S3 = ROOT / "pddl/tower/tower-3.pddl", ROOT / "geometry/tower-3.yaml"
@@ -351,8 +362,8 @@ def rerun_kill9(ctx: Ctx) -> tuple[str, bool]:
                    "--rerun", rrd, "--quiet", timeout=90)
     after = [q.name for q in ctx.tmp.iterdir() if q.name.startswith(".old.rrd.")]
     verified, how = _rerun_verify(ctx, rrd)
-    return (f"killed (exit {k.rc}) with a {grown} B temporary recording: old.rrd unchanged: {kept}, "
-            f"temporaries left: {len(left)}; next run {p.brief()}; temporaries after it: {len(after)}; {how}",
+    return ((f"killed (exit {k.rc}) with a {grown} B temporary recording: old.rrd unchanged: {kept}, "
+            f"temporaries left: {len(left)}; next run {p.brief()}; temporaries after it: {len(after)}; {how}"),
             bool(tmp) and kept and bool(left) and p.rc in (0, 1) and not after and verified)
 
 
@@ -401,7 +412,7 @@ def _summ(doc: dict) -> str:
             f"{s.get('interrupted_in')}, {len(doc.get('plan') or [])} actions")
 
 
-def _wait_cpu(proc, seconds: float, limit: float = 60.0) -> None:  # type: ignore[no-untyped-def]
+def _wait_cpu(proc: Child, seconds: float, limit: float = 60.0) -> None:
     """Until the child has used ``seconds`` of CPU (a busy machine's wall clock says little)."""
     tick = os.sysconf("SC_CLK_TCK")
     t0 = time.monotonic()
@@ -507,7 +518,7 @@ SWEEP = ("sweep", "--instances", "tower:12", "--count", "2", "--search-opt", "ro
          "--time-limit", "120", "--quiet")
 
 
-def _workers(proc, want: int, limit: float = 90.0) -> list[int]:  # type: ignore[no-untyped-def]
+def _workers(proc: Child, want: int, limit: float = 90.0) -> list[int]:
     """The sweep's descendants once ``want`` of them (resource tracker aside) are up."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < limit and running(proc):
@@ -568,8 +579,8 @@ def sweep_lock_and_sigterm(ctx: Ctx) -> tuple[str, bool]:
         kill_tree(proc.pid)
     ok = (_refused(b, "another sweep is writing") and _refused(c, "another sweep is writing") and untouched
           and a.rc == 143 and not a.traceback and not left and len(kids) >= 1)
-    return (f"--resume: {b.brief()}; --overwrite: {c.brief()}; rows untouched: {untouched}; "
-            f"first after SIGTERM: {a.brief()}; its {len(kids)} children alive 20 s after: {len(left)}", ok)
+    return ((f"--resume: {b.brief()}; --overwrite: {c.brief()}; rows untouched: {untouched}; "
+            f"first after SIGTERM: {a.brief()}; its {len(kids)} children alive 20 s after: {len(left)}"), ok)
 
 
 def _listening(pids: list[int]) -> dict[int, list[str]]:
@@ -619,7 +630,7 @@ def _addr(hexaddr: str) -> str:
 
 
 def _loopback(addr: str) -> bool:
-    return addr.startswith("127.") or addr.startswith("[::ffff:127.") or addr.startswith("[::1]")
+    return addr.startswith(("127.", "[::ffff:127.", "[::1]"))
 
 
 @case(G_SWEEP, "`hybrid sweep --executor ray` without --address: every socket its Ray (GCS, raylet, workers) "
@@ -667,10 +678,10 @@ def sweep_ray_listen(ctx: Ctx) -> tuple[str, bool]:
         kill_tree(proc.pid)
     addrs = sorted({a for v in socks.values() for a in v})
     bad = [a for a in addrs if not _loopback(a)]
-    return (f"Ray processes seen: {', '.join(sorted(kinds)) or 'none'}; {len(addrs)} listening sockets in "
+    return ((f"Ray processes seen: {', '.join(sorted(kinds)) or 'none'}; {len(addrs)} listening sockets in "
             f"{len(socks)} processes, not on loopback: {bad or 'none'}; GCS RAY_AUTH_MODE="
             f"{','.join(sorted(auth)) or '?'}; sweep after SIGTERM: {p.brief()}; Ray processes alive 20 s after: "
-            f"{len(left)}",
+            f"{len(left)}"),
             len(addrs) >= 3 and not bad and auth == {"token"} and p.rc == 143 and not left)
 
 

@@ -30,6 +30,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import IO
 
 DESCRIPTION = "issue 19's hostile inputs, signals and tampered reports, each run from the CLI"
 COLUMNS = ["group", "case", "expected", "observed", "ok", "test"]
@@ -73,12 +74,26 @@ class Proc:
 
 
 @dataclass
+class Child:
+    """A started child: its process, where its output goes, when it started."""
+
+    popen: subprocess.Popen
+    out: IO[str]
+    err: IO[str]
+    t0: float
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+
+@dataclass
 class Ctx:
     """What a case needs: its scratch directory, the checkout, and a way to run the CLI."""
 
     tmp: Path
     timeout_scale: float = 1.0
-    env: dict = field(default_factory=dict)
+    env: dict[str, str] = field(default_factory=dict)
 
     def path(self, name: str) -> Path:
         return self.tmp / name
@@ -96,12 +111,12 @@ class Ctx:
         return [sys.executable, "-m", "hybrid", *map(str, args)]
 
     def start(self, argv: Sequence[str | Path], mem_gib: float | None = None,
-              fsize: int | None = None) -> subprocess.Popen:
+              fsize: int | None = None) -> Child:
         """A child in its own session (so a kill can reach its whole tree), output to
         files; ``mem_gib`` caps its address space, ``fsize`` the size of any file it
         writes (a full disk, seen by one process: its writes fail with EFBIG)."""
-        out = open(self.tmp / f".out.{time.monotonic_ns()}", "w+")  # noqa: SIM115 (read in finish)
-        err = open(self.tmp / f".err.{time.monotonic_ns()}", "w+")  # noqa: SIM115
+        out = tempfile.TemporaryFile("w+", dir=self.tmp)  # noqa: SIM115 (closed in finish)
+        err = tempfile.TemporaryFile("w+", dir=self.tmp)  # noqa: SIM115
         limit = None if mem_gib is None else int(mem_gib * 2**30)
 
         def child() -> None:
@@ -112,41 +127,37 @@ class Ctx:
             if fsize is not None:
                 resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
 
-        proc = subprocess.Popen([str(a) for a in argv], stdout=out, stderr=err, cwd=self.tmp,
-                                env=self.env, start_new_session=True, preexec_fn=child)
-        proc._files = (out, err)  # type: ignore[attr-defined]
-        proc._t0 = time.perf_counter()  # type: ignore[attr-defined]
-        return proc
+        t0 = time.perf_counter()
+        popen = subprocess.Popen([str(a) for a in argv], stdout=out, stderr=err, cwd=self.tmp,
+                                 env=self.env, start_new_session=True,
+                                 preexec_fn=child)  # noqa: PLW1509 (setrlimit needs it; no threads here)
+        return Child(popen, out, err, t0)
 
-    def finish(self, proc: subprocess.Popen, timeout: float) -> Proc:
+    def finish(self, child: Child, timeout: float) -> Proc:
         """Wait (``wait4``: the child's own peak RSS) for at most ``timeout`` s from its
         start, then SIGKILL its session."""
-        t0 = proc._t0  # type: ignore[attr-defined]
-        deadline = t0 + timeout * self.timeout_scale
+        deadline = child.t0 + timeout * self.timeout_scale
         timed_out = False
-        status = ru = None
         while True:
-            pid, status, ru = os.wait4(proc.pid, os.WNOHANG)
+            pid, status, ru = os.wait4(child.pid, os.WNOHANG)
             if pid:
                 break
             if time.perf_counter() > deadline:
                 timed_out = True
-                kill_tree(proc.pid)
-                _, status, ru = os.wait4(proc.pid, 0)
+                kill_tree(child.pid)
+                _, status, ru = os.wait4(child.pid, 0)
                 break
             time.sleep(0.02)
-        wall = time.perf_counter() - t0
+        wall = time.perf_counter() - child.t0
         rc = os.waitstatus_to_exitcode(status)
-        proc.returncode = rc  # (reaped here: Popen must not wait for it again)
-        out, err = proc._files  # type: ignore[attr-defined]
+        child.popen.returncode = rc  # (reaped here: Popen must not wait for it again)
         texts = []
-        for f in (out, err):
+        for f in (child.out, child.err):
             f.seek(0)
             texts.append(f.read())
             f.close()
-            os.unlink(f.name)
-        return Proc([str(a) for a in proc.args], rc, texts[0], texts[1], wall,  # type: ignore[union-attr]
-                    ru.ru_maxrss / 1024.0, timed_out, str(self.tmp))
+        argv = [str(a) for a in child.popen.args]  # type: ignore[union-attr]
+        return Proc(argv, rc, texts[0], texts[1], wall, ru.ru_maxrss / 1024.0, timed_out, str(self.tmp))
 
     def run(self, argv: Sequence[str | Path], timeout: float = 60.0, mem_gib: float | None = None,
             fsize: int | None = None) -> Proc:
@@ -157,7 +168,7 @@ class Ctx:
         return self.run(self.argv(*args), timeout, mem_gib, fsize)
 
 
-def running(proc: subprocess.Popen) -> bool:
+def running(proc: Child) -> bool:
     """Whether the child has not exited, without reaping it (``finish`` reads its
     resource use from ``wait4``; ``Popen.poll`` would take that away)."""
     try:
@@ -274,7 +285,7 @@ def run(args: argparse.Namespace) -> list[dict]:
             t0 = time.perf_counter()
             try:
                 observed, ok = c.fn(ctx)
-            except Exception as exc:  # a case that breaks is a failed row, not a lost table
+            except Exception as exc:  # noqa: BLE001 (a case that breaks is a failed row, not a lost table)
                 observed, ok = f"checker error: {type(exc).__name__}: {exc}", False
             row = {"group": c.group, "case": c.id, "expected": c.expected, "observed": observed,
                    "ok": ok, "test": c.test, "case_s": time.perf_counter() - t0}

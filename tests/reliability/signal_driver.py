@@ -51,7 +51,7 @@ def _patch(stage: str) -> None:
 
         hybrid.io.atomic_write_json = write
     elif stage == "--slow-start":
-        import hybrid.cli as cli
+        from hybrid import cli
 
         orig_parser = cli.build_parser
 
