@@ -814,7 +814,8 @@ for _name, (_t, _code, _w) in TAMPERED.items():
                       + ")",
                       _validator_case(_name),
                       "reliability/test_tampered_reports.py::" + {
-                          2: "test_a_tampered_report_is_refused_with_the_field",
+                          2: "test_without_inputs_the_geometry_is_not_skipped" if "inputs" in _name
+                          else "test_a_tampered_report_is_refused_with_the_field",
                           1: "test_an_empty_plan_with_a_built_towers_poses_is_invalid" if "empty" in _name
                           else "test_a_resting_object_that_jumps_for_one_slice_is_invalid"}[_code]))
 
