@@ -3,8 +3,11 @@ on stdout (flushed) when it gets there, so a test can send a signal (or kill -9)
 at a known stage. Test helper, not a pytest module.
 
 First argument, one of: ``--slow-load`` (loading blocks: "loading"),
-``--slow-keyframes`` (level 2 blocks: "keyframes"), ``--slow-write`` (the JSON
-write takes 3 s: "writing", then "written" once the file is in place)."""
+``--slow-keyframes`` (level 2 blocks: "keyframes"), ``--slow-start`` (building the
+parser, before any command runs, takes 2 s: "starting"), ``--slow-write`` (the JSON
+write takes 3 s: "writing", then "written" once the file is in place). Then
+``--own-process`` to run ``main()`` as the ``hybrid`` command does (from
+``sys.argv``), not as an in-process call."""
 
 from __future__ import annotations
 
@@ -47,6 +50,19 @@ def _patch(stage: str) -> None:
             return out
 
         hybrid.io.atomic_write_json = write
+    elif stage == "--slow-start":
+        from hybrid import cli
+
+        orig_parser = cli.build_parser
+
+        def build_parser():
+            print("starting", flush=True)
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 2.0:
+                time.sleep(0.05)
+            return orig_parser()
+
+        cli.build_parser = build_parser
     else:
         raise SystemExit(f"unknown stage {stage}")
 
@@ -55,4 +71,7 @@ if __name__ == "__main__":
     # a background job may have SIGINT ignored; the tests send it on purpose
     signal.signal(signal.SIGINT, signal.default_int_handler)
     _patch(sys.argv[1])
+    if sys.argv[2] == "--own-process":  # main() as the `hybrid` command calls it (argv None)
+        sys.argv = ["hybrid", *sys.argv[3:]]
+        sys.exit(main())
     sys.exit(main(sys.argv[2:]))

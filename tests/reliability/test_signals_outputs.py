@@ -87,6 +87,36 @@ def test_signal_during_loading_writes_a_report(tmp_path, sig, code):
     assert doc["plan"] == [] and not doc["feasible"] and doc["inputs"]["problem"] == str(T6)
 
 
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_signal_while_the_process_starts_writes_a_report(tmp_path, sig, code):
+    # the imports and the parser take about a second before `hybrid plan` runs:
+    # `timeout 1 hybrid plan ...` left nothing (SIGTERM's default), Ctrl-C a traceback-free 130
+    out = tmp_path / "r.json"
+    proc = subprocess.Popen([sys.executable, str(HERE / "signal_driver.py"), "--slow-start", "--own-process",
+                             "plan", str(TOWER), str(T6), "--scene", str(S6), "--json", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    _wait_for(proc, "starting")
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    assert "while loading" in stderr and "Traceback" not in stderr
+    doc = json.loads(out.read_text())
+    assert doc["stop_reason"] == "interrupted" and doc["search"]["interrupted_in"] == "loading"
+    assert doc["search"]["signal"] == signal.Signals(sig).name
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, -signal.SIGTERM), (signal.SIGINT, 130)])
+def test_a_signal_while_another_command_starts_acts_as_before(sig, code):
+    proc = subprocess.Popen([sys.executable, str(HERE / "signal_driver.py"), "--slow-start", "--own-process",
+                             "check", str(BW), str(B4)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=ROOT)
+    _wait_for(proc, "starting")
+    proc.send_signal(sig)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    assert "Traceback" not in stderr
+
+
 def test_signals_during_the_write_wait_for_it(tmp_path):
     out = tmp_path / "r.json"
     proc = _driver("--slow-write", str(BW), str(B4), "--json", str(out))
@@ -100,6 +130,30 @@ def test_signals_during_the_write_wait_for_it(tmp_path):
     assert "Traceback" not in stderr
     doc = json.loads(out.read_text())  # whole, valid JSON
     assert doc["plan"]
+
+
+def test_signals_after_the_write_keep_the_first_signals_exit_code(tmp_path):
+    # SIGTERM, then Ctrl-C held down: once the report was written, a SIGINT during the
+    # interpreter's exit (which resets Python's handlers to the default) killed the
+    # process by SIGINT (-2: the shell's 130) instead of exit 143
+    out = tmp_path / "r.json"
+    proc = subprocess.Popen([sys.executable, str(HERE / "signal_driver.py"), "--slow-write", "--own-process",
+                             "plan", str(BW), str(B4), "--json", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    _wait_for(proc, "writing")
+    os.kill(proc.pid, signal.SIGTERM)
+    time.sleep(0.3)  # (both pending at once, Python would run SIGINT's handler first)
+    sent = 0
+    while proc.poll() is None and sent < 1000:
+        try:
+            os.kill(proc.pid, signal.SIGINT)
+        except ProcessLookupError:
+            break
+        sent += 1
+        time.sleep(0.01)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, (proc.returncode, sent, stderr)
+    assert json.loads(out.read_text())["plan"]
 
 
 def test_kill_during_the_recording_keeps_the_old_one(tmp_path):
@@ -232,3 +286,13 @@ def test_an_in_process_call_counts_its_budget_from_the_call(tmp_path):
     assert main(["plan", str(BW), str(B4), "--quiet", "--time-limit", "2", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     assert doc["plan"] and doc["search"].get("interrupted_in") is None
+
+
+def test_an_output_that_is_a_device_or_fifo_is_refused_and_kept(tmp_path, capsys):
+    # the write goes to a temporary file renamed over the output: with a writable
+    # directory (root's /dev) `--json /dev/full` replaced the device with the report
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    assert main(["plan", str(BW), str(B4), "--quiet", "--json", str(fifo)]) == 2
+    assert "not a regular file" in capsys.readouterr().err
+    assert fifo.is_fifo()
