@@ -21,6 +21,7 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass, field
+from collections.abc import Sequence
 from typing import Any, Literal, cast
 
 from hybrid.errors import InputError
@@ -67,6 +68,10 @@ class BestFirstOptions:
     landmarks: bool = field(default=True, metadata={
         "help": "preferred: add LAMA's landmark-count heuristic (its own open lists and "
                 "preferred operators) beside h_ff"})
+    h_costs: Literal["unit", "real"] = field(default="unit", metadata={
+        "help": "preferred: what h_ff counts on a task with action costs: unit (actions, as "
+                "Fast Downward's lama-first: far fewer states on elevators and transport, plans "
+                "a little dearer) or real (their costs)"})
     boost: int = field(default=1000, metadata={
         "help": "preferred: pops from the preferred queue granted when h improves"})
     goals: int = field(default=1, metadata={
@@ -82,6 +87,8 @@ class BestFirstOptions:
                              field="max_expansions")
         if self.boost < 0:
             raise InputError(f"boost must be >= 0, got {self.boost}", field="boost")
+        if self.h_costs not in ("unit", "real"):
+            raise InputError(f"h_costs must be unit or real, got {self.h_costs!r}", field="h_costs")
         if self.goals < 1:
             raise InputError(f"goals must be >= 1, got {self.goals}", field="goals")
 
@@ -105,7 +112,8 @@ class BestFirst(Strategy[BestFirstOptions]):
                 from hybrid.symbolic.landmarks import LandmarkCount
 
                 lmc = LandmarkCount(ctx.task)
-            return ctx.result(self._lazy_preferred(ctx, make_ff_helpful(ctx.task), lmc),
+            hpref = make_ff_helpful(ctx.task, unit=self.options.h_costs == "unit")
+            return ctx.result(self._lazy_preferred(ctx, hpref, lmc),
                               opts | {"lazy": True})
         return ctx.result(self._by_heuristic(ctx, make_heuristic(h, ctx.task)), opts)
 
@@ -204,7 +212,8 @@ class BestFirst(Strategy[BestFirstOptions]):
             ctx.evaluate_node(root)
             return STOP_GOAL
         nh = 2 if lmc is not None else 1
-        lists: list[list[tuple[float, int, SearchNode, int]]] = [[] for _ in range(2 * nh)]
+        lists: list[list[tuple[float, int, SearchNode, Sequence[int], int]]] = [
+            [] for _ in range(2 * nh)]
         prio = [0] * len(lists)
         best = [math.inf] * nh
         acc_of: dict[SearchNode, Any] = {}
@@ -235,16 +244,20 @@ class BestFirst(Strategy[BestFirstOptions]):
             return hs, pset
 
         def expand(node: SearchNode, hs: list[float], pref: set[int]) -> None:
+            # one entry per node and list, (h, counter, node, indices, position), moved
+            # to the next index when popped: a node's successors are consecutive in
+            # each list anyway (same h, consecutive insertion), so this is the order
+            # of one entry per successor, without pushing the many never popped
             nonlocal counter
             acts = node.actions
-            for i, a in enumerate(acts):
-                counter += 1
-                p = a in pref
-                for k in range(nh):
-                    entry = (hs[k], counter, node, i)
-                    heapq.heappush(lists[2 * k], entry)
-                    if p:
-                        heapq.heappush(lists[2 * k + 1], entry)
+            counter += 1
+            every = range(len(acts))
+            chosen = [i for i, a in enumerate(acts) if a in pref] if pref else []
+            for k in range(nh):
+                if len(every):
+                    heapq.heappush(lists[2 * k], (hs[k], counter, node, every, 0))
+                if chosen:
+                    heapq.heappush(lists[2 * k + 1], (hs[k], counter, node, chosen, 0))
             ctx.expanded += 1
             if observe:
                 ctx.emit(Expanded(node.skeleton, len(acts), ctx.expanded))
@@ -270,8 +283,13 @@ class BestFirst(Strategy[BestFirstOptions]):
             if k < 0:
                 return STOP_EXHAUSTED
             prio[k] += 1
-            _, _, parent, i = heapq.heappop(lists[k])
-            a = parent.actions[i]
+            q = lists[k]
+            hk, cnt, parent, idxs, pos = q[0]
+            if pos + 1 < len(idxs):
+                heapq.heapreplace(q, (hk, cnt, parent, idxs, pos + 1))
+            else:
+                heapq.heappop(q)
+            a = parent.actions[idxs[pos]]
             state = task.successor(parent.state, a)
             if state in seen:
                 continue

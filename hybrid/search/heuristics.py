@@ -41,8 +41,10 @@ def make_heuristic(name: str, task: SymbolicTask) -> Callable[[Any], float]:
     return lambda state: float(fn(grounded, state))
 
 
-def make_ff_helpful(task: Task) -> Callable[[Any], tuple[float, frozenset[int]]]:
-    """``state -> (h_ff, helpful actions)`` for searches with preferred operators."""
+def make_ff_helpful(task: Task, unit: bool = False
+                    ) -> Callable[[Any], tuple[float, frozenset[int]]]:
+    """``state -> (h_ff, helpful actions)`` for searches with preferred operators;
+    ``unit``: h_ff counts actions, not their costs (lama-first's ``cost_type=one``)."""
     from hybrid.symbolic import heuristics as hs
 
-    return lambda state: hs.h_ff_helpful(task, state)
+    return lambda state: hs.h_ff_helpful(task, state, unit)

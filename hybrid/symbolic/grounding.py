@@ -751,6 +751,12 @@ def ground(up_problem, dom: SourceText, prob: SourceText | None = None,
     del_ptr, del_idx = rows.csr(parts_del)
     pre_formula, cond_effects, layers, goal_formula = _residuals(rows, extra, rules, goal)
     cost = _costs(schemas, offsets, has_costs, u, num_vals, dom, features)
+    undefined = np.isnan(cost)
+    if undefined.any():  # never applicable, even relaxed: a precondition on slot F+1 (false)
+        if (pre_pos[undefined, -1] < F).any():
+            pre_pos = np.c_[pre_pos, np.full(len(pre_pos), F, dtype=np.int64)]
+        pre_pos[undefined, -1] = F + 1
+        cost[undefined] = 0.0
 
     init = np.zeros(F, dtype=bool)
     if init_fl:
@@ -1178,9 +1184,9 @@ def _eval_num(node, T: np.ndarray, pidx, oid, num_vals, radix: int) -> np.ndarra
         pos = np.searchsorted(tk, q)
         pos[pos >= len(tk)] = 0
         ok = tk[pos] == q if len(tk) else np.zeros(K, dtype=bool)
-        if not ok.all():
-            raise _Unsupported(f"'{node}': no initial value for some arguments")
-        return tv[pos]
+        # an undefined fluent makes the ground action inapplicable (PDDL 2.1), as in
+        # IPC-2008 elevators: travel-slow is given only for floors a lift can serve
+        return np.where(ok, tv[pos] if len(tk) else 0.0, np.nan)
     raise _Unsupported(f"'{node}'")
 
 

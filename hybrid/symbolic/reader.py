@@ -477,6 +477,28 @@ def _blank(code: str, lo: int, hi: int) -> str:
     return code[:lo] + re.sub(r"[^\n]", " ", code[lo:hi]) + code[hi:]
 
 
+_EITHER_RE = re.compile(r"\(\s*either\b[^()]*\)", re.IGNORECASE)
+
+
+def _either_declarations(dom: SourceText, dcode: str) -> str:
+    """``(either t1 t2)`` argument types of predicates and functions, read as
+    ``object`` (same offsets): unified-planning's reader has no ``either``, and a
+    declaration's types only check uses, so the widening changes no meaning
+    (IPC-2002 zenotravel: ``(at ?x - (either person aircraft) ?c - city)``). In
+    action parameters it would: refused there with its position."""
+    for m in re.finditer(r"\(\s*:(predicates|functions)\b", dcode, re.IGNORECASE):
+        lo = m.start()
+        hi = lo + _span(dcode, lo)
+        seg = _EITHER_RE.sub(lambda e: "object".ljust(len(e.group(0))), dcode[lo:hi])
+        dcode = dcode[:lo] + seg + dcode[hi:]
+    m = re.search(r"\(\s*either\b", dcode, re.IGNORECASE)
+    if m:
+        raise _error(dom, "unsupported PDDL feature: '(either ...)' types outside :predicates "
+                     "and :functions (an action parameter of two types)",
+                     dom.position(m.start()))
+    return dcode
+
+
 def read_problem(domain: str | Path, problem: str | Path, reader=None,
                  info: ReadInfo | None = None):
     """Parse with unified-planning's PDDLReader; return (up Problem, domain text, problem text).
@@ -513,6 +535,8 @@ def read_problem(domain: str | Path, problem: str | Path, reader=None,
         # unified-planning 1.3 does not know the requirement flag either
         dcode = re.sub(r":derived-predicates\b", lambda m: " " * len(m.group(0)), dcode,
                        flags=re.IGNORECASE)
+    if re.search(r"\(\s*either\b", dcode, re.IGNORECASE):
+        dcode = _either_declarations(dom, dcode)
     reader = reader or make_reader()
     import warnings as _pywarnings
 

@@ -290,7 +290,7 @@ class Task:
         costs: list[float] = []
         owners: list[int] = []
         for a, lst in self._cond.items():
-            base = g.pre_pos[a][g.pre_pos[a] < F]
+            base = g.pre_pos[a][g.pre_pos[a] != F]  # F+1 (never) stays
             for c in lst:
                 if len(c.add):
                     pres.append(np.union1d(base, c.pos))
