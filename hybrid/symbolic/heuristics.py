@@ -52,11 +52,12 @@ def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
     """``unit``: every real action costs 1 (derived rules 0), as Fast Downward's
     lama-first evaluates h_ff (``cost_type=one``) on tasks with action costs."""
     if unit:
-        u = task.cache.get("relaxed_unit")
-        if not isinstance(u, _Relaxed):
-            r = _relaxed(task)
-            u = replace(r, cost=np.where(r.owner >= 0, 1.0, 0.0))
-            task.cache["relaxed_unit"] = u
+        cached = task.cache.get("relaxed_unit")
+        if isinstance(cached, _Relaxed):
+            return cached
+        base = _relaxed(task)
+        u = replace(base, cost=np.where(base.owner >= 0, 1.0, 0.0))
+        task.cache["relaxed_unit"] = u
         return u
     r = task.cache.get("relaxed")
     if not isinstance(r, _Relaxed):

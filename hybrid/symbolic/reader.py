@@ -491,11 +491,11 @@ def _either_declarations(dom: SourceText, dcode: str) -> str:
         hi = lo + _span(dcode, lo)
         seg = _EITHER_RE.sub(lambda e: "object".ljust(len(e.group(0))), dcode[lo:hi])
         dcode = dcode[:lo] + seg + dcode[hi:]
-    m = re.search(r"\(\s*either\b", dcode, re.IGNORECASE)
-    if m:
+    left = re.search(r"\(\s*either\b", dcode, re.IGNORECASE)
+    if left:
         raise _error(dom, "unsupported PDDL feature: '(either ...)' types outside :predicates "
                      "and :functions (an action parameter of two types)",
-                     dom.position(m.start()))
+                     dom.position(left.start()))
     return dcode
 
 

@@ -17,8 +17,8 @@ from conftest import PDDL, REPO
 from test_grounding import COST_DOMAIN, COST_PROBLEM
 from test_landmarks import GRIPPER, gripper_problem
 
-from hybrid.symbolic import load_task
 from hybrid.symbolic import heuristics as H
+from hybrid.symbolic import load_task
 
 ADL_CORPUS = (REPO / ".." / "shared" / "corpus" / "pddl-adl").resolve()
 INF = math.inf
