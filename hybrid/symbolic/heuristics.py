@@ -172,10 +172,9 @@ def _rounds(task: Task, R: _Relaxed, state: State, use_max: bool) -> tuple[np.nd
             break
         best = np.minimum.reduceat(ac[R.owners], R.starts)
         old = c[R.atoms]
-        new = np.minimum(old, best)
-        if np.array_equal(new, old):
+        if not (best < old).any():  # cheaper than array_equal on the minimum
             break
-        c[R.atoms] = new
+        c[R.atoms] = np.minimum(old, best)
     return c, ac
 
 
