@@ -177,7 +177,16 @@ def test_nothing_goes_into_a_cup_that_moves(tmp_path):
     st = KinematicStructure(supports={"mug": ("table",), "k": ("mug",)}, held=None, movable=frozenset({"mug", "k"}),
                             fixed=frozenset({"table"}))
     space = build_space(st, geometry_from_scene(sc))
-    assert any("which moves" in m for m in space.mismatch), space.mismatch
+    assert space.mismatch == []  # the heights agree: it is the cup that refuses
+    assert [label for label, _ in space.refusals] == ["into a movable container"]
+    assert "which moves" in space.refusals[0][1]
+    from hybrid.lgp.level1.solve import solve_end_state
+    from hybrid.objectives.goal import GoalObjective
+
+    res = solve_end_state(st, geometry_from_scene(sc), GoalObjective(), None)
+    assert not res.feasible and res.iterations == 0 and res.score == float("-inf")
+    assert res.status.startswith("infeasible: into a movable container: 'k' rests in the cup 'mug'"), res.status
+    assert "height mismatch" not in res.status
 
 
 def test_into_cup_demo_plans_a_path_that_validates():

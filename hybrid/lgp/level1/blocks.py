@@ -66,6 +66,11 @@ class SupportBlock(Block):
     ``hx|cos t| + hy|sin t|`` and ``hx|sin t| + hy|cos t|`` with t the relative
     yaw, so yaw matters for boards. A round outer object uses world axes (a
     square approximation of its disc, as the 2015 code does).
+
+    ``contain`` (per pair) marks an outer that is a container's floor: there
+    ``R = H - E`` without the ``|.|``, so the inner must fit (the author's
+    ``|d1 - d2|`` lets an object wider than the floor, or turned the wrong way in
+    it, hang over the walls by ``E - H``).
     """
 
     # d(rx, ry)/d(xi, yi, xo, yo) = c * CC + s * CS
@@ -76,8 +81,10 @@ class SupportBlock(Block):
 
     has_curvature = True
 
-    def __init__(self, inner: np.ndarray, outer: np.ndarray, space, scale: float = 10.0):
+    def __init__(self, inner: np.ndarray, outer: np.ndarray, space, scale: float = 10.0,
+                 contain: np.ndarray | None = None):
         m = inner.size
+        self.contain = np.zeros(m, bool) if contain is None else np.asarray(contain, bool)
         self.inner, self.outer, self.scale, self.m = inner, outer, scale, m
         H = space.half[outer]
         hi = space.half[inner]
@@ -88,7 +95,7 @@ class SupportBlock(Block):
         self.ti, self.to = ib, -ib * ob  # t = ti*yaw_i + to*yaw_o (relative yaw of a box inner)
         self.hxb, self.hyb = hi[:, 0] * ib, hi[:, 1] * ib
         self.Hc = H - hi * (1.0 - ib)[:, None]  # H - E for round inners (constant part)
-        self.Rc = np.abs(self.Hc)  # R when no inner is a box
+        self.Rc = np.where(self.contain[:, None], self.Hc, np.abs(self.Hc))  # R when no inner is a box
         self.Rrow = self.Rc[:, self.SEL]
         self.yaw_objs = np.column_stack([inner, outer])
         self.turns = ((space.col[outer, 2] >= 0) & (ob > 0) & (ib == 0)).astype(float)  # see curvature()
@@ -146,7 +153,7 @@ class SupportBlock(Block):
         v = st * ct / as_  # d|sin t|/dt
         dE[:, 0] = self.hxb * u + self.hyb * v
         dE[:, 1] = self.hxb * v + self.hyb * u
-        sg = np.where(D >= 0.0, 1.0, -1.0)
+        sg = np.where((D >= 0.0) | self.contain[:, None], 1.0, -1.0)
         R = sg * D
         dR = (sg * dE)[:, self.SEL]  # d(-R)/dt per row
         phi[:, 0] = rx - R[:, 0]

@@ -123,3 +123,46 @@ def geometry_from_scene(scene: Any) -> dict[str, Body]:
             size = [float(v) for v in obj.size]
             out[name] = Body.cylinder(name, size[0], size[1], pos, fixed, shape=shape)
     return out
+
+
+def is_container(b: Body) -> bool:
+    """A body that is a container's floor (a bin, a fixed cup): what rests on it rests
+    *inside* it, so its floor is the outer region of the support, whatever the areas."""
+    return b.outer is not None
+
+
+#: relative yaws (0 .. pi/2) at which :func:`fits_inside` tries a box in a box floor
+_FIT_YAWS = np.linspace(0.0, 0.5 * np.pi, 721)
+
+
+def _box_margins(obj: Body, floor: Body, t: np.ndarray) -> np.ndarray:
+    """Per relative yaw ``t``: the smaller room left between a box and a box floor, along
+    the floor's axes (negative: it hangs over), as the support rows measure it."""
+    c, s = np.abs(np.cos(t)), np.abs(np.sin(t))
+    return np.minimum(floor.hx - (obj.hx * c + obj.hy * s), floor.hy - (obj.hx * s + obj.hy * c))
+
+
+def fits_inside(obj: Body, floor: Body, tol: float = 1e-9) -> bool:
+    """Whether ``obj``'s footprint fits inside the container floor ``floor`` at some
+    yaw: the test the support rows make (a box's extent along the floor's axes is
+    ``hx|cos t| + hy|sin t|``, ``hx|sin t| + hy|cos t|``), and for a round floor the
+    disc itself (a box by its half diagonal). Why structurally: a footprint that fits
+    at no yaw makes the end state infeasible, said at once instead of after a solve."""
+    if floor.code != BOX:
+        reach = obj.hx if obj.code != BOX else math.hypot(obj.hx, obj.hy)
+        return reach <= floor.hx + tol
+    if obj.code != BOX:
+        return obj.hx <= min(floor.hx, floor.hy) + tol
+    return bool((_box_margins(obj, floor, _FIT_YAWS) >= -tol).any())
+
+
+def fit_yaw(obj: Body, floor: Body, yaw: float) -> float:
+    """A world yaw for the box ``obj`` in the box floor ``floor``: ``yaw`` itself where
+    it fits there, else the one with the most room. Why: a box turned the wrong way in
+    a narrow floor starts at a stationary point of its rows (their yaw derivative is
+    zero along the axes), where the solver stalls instead of turning it."""
+    if obj.code != BOX or floor.code != BOX:
+        return yaw
+    if _box_margins(obj, floor, np.array([yaw - floor.yaw]))[0] >= 0.0:
+        return yaw
+    return float(floor.yaw + _FIT_YAWS[int(np.argmax(_box_margins(obj, floor, _FIT_YAWS)))])

@@ -21,7 +21,9 @@ default only when the AL runs.
 
 Infeasible end states get ``score = -inf`` so no search ever prefers them: a
 structural height mismatch (posts of different heights under one board) is
-reported at once without optimizing, as are an end state the objective rejects
+reported at once without optimizing, as are a structure the geometry refuses
+(``EndSpace.refusals``: something in a cup that moves, an object too wide for a
+container's floor; the status names which), an end state the objective rejects
 (``objective.admissible``, e.g. the cup in the gripper) and a structure the
 objective proves infeasible from its index arrays (``objective.precheck``, e.g.
 two posts that cannot both fit under a small board). A held object is not
@@ -179,6 +181,14 @@ def solve_end_state(
         return EndStateResult(feasible=False, cost=float("inf"), reward=reward,
                               status=f"numerical-fault: reward is {reward}",
                               time_s=time.perf_counter() - t0)
+    if space.refusals:
+        labels = dict.fromkeys(label for label, _ in space.refusals)
+        return EndStateResult(
+            feasible=False, cost=float("inf"), reward=reward,
+            status="infeasible: " + "; ".join(
+                f"{label}: " + "; ".join(why for lb, why in space.refusals if lb == label) for label in labels),
+            time_s=time.perf_counter() - t0, poses=_poses(space, geometry, None, structure.held),
+        )
     if space.mismatch:
         return EndStateResult(
             feasible=False, cost=float("inf"), reward=reward,

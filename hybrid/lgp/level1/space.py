@@ -6,7 +6,10 @@ for boxes (a cylinder's yaw changes nothing, and a free direction without cost
 only slows Gauss-Newton down). Heights are not variables: an upright object
 rests on its supporters' tops, so z follows from contact. Objects with several
 supporters need those tops to be equal; a mismatch is found here, structurally,
-so level 1 can report the end state infeasible without optimizing.
+so level 1 can report the end state infeasible without optimizing; so are the
+structures the geometry itself refuses (``refusals``): something resting in a cup
+that moves (its body is the closed cylinder), or an object that fits inside a
+container's floor at no yaw.
 
 Everything is indexed once per structure (``col[i, k]`` is the variable column of
 object ``i``'s coordinate ``k`` in (x, y, yaw), or -1 for a constant), so
@@ -21,7 +24,7 @@ from functools import cached_property
 
 import numpy as np
 
-from hybrid.lgp.level1.geometry import BOX, Geometry
+from hybrid.lgp.level1.geometry import BOX, Body, Geometry, fits_inside, is_container
 from hybrid.symbolic.kinematics import KinematicStructure
 
 HEIGHT_TOL = 1e-4  # m: supporters' tops closer than this count as level
@@ -44,6 +47,8 @@ class EndSpace:
     variables: tuple[str, ...]  # objects with variables
     ignored: tuple[str, ...] = ()  # movable objects not in X* (held)
     mismatch: list[str] = field(default_factory=list)  # structural height conflicts
+    # structures the geometry refuses, as (label, why): 'into a movable container', 'does not fit'
+    refusals: list[tuple[str, str]] = field(default_factory=list)
     geometry: Geometry | None = None  # the whole scene's bodies (for objects outside X*)
     depth: tuple[int, ...] = ()  # per object: the paper's h (a root 1, one more than its deepest supporter)
 
@@ -107,6 +112,13 @@ class EndSpace:
         """(P (N, 3), yaw (N,)): fresh copies of the poses the structure starts from
         (variables at the scene's values, constants where they stay)."""
         return self.P0.copy(), self.yaw0.copy()
+
+    @cached_property
+    def container(self) -> np.ndarray:
+        """(N,) bool: container floors (bins, fixed cups), which hold what rests on them
+        inside (:func:`~hybrid.lgp.level1.geometry.is_container`)."""
+        g = self.geometry
+        return np.array([g is not None and x in g and is_container(g[x]) for x in self.names], bool)
 
     @cached_property
     def placed(self) -> np.ndarray:
@@ -181,6 +193,7 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
     supports = {x: tuple(supports_of[x]) for x in names if supports_of.get(x)}
     col = [[-1, -1, -1] for _ in range(N)]
     mismatch: list[str] = []
+    refusals: list[tuple[str, str]] = []
     variables: list[str] = []
     z = [float(p[2]) for p in pos]  # contact heights, on Python floats (per object: scalars)
     box = (code == BOX).tolist()
@@ -200,8 +213,13 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
         if sup:
             inside = [s for s in sup if bodies[index[s]].shape == "cup" and not bodies[index[s]].fixed]
             if inside:  # its body is the closed cylinder (geometry_from_scene): no floor to rest on
-                mismatch.append(f"'{x}' rests in the cup '{inside[0]}', which moves (only a fixed cup "
-                                "holds things in level 1)")
+                refusals.append(("into a movable container",
+                                 f"'{x}' rests in the cup '{inside[0]}', which moves (only a fixed cup "
+                                 "holds things in level 1)"))
+            for s in sup:
+                f = bodies[index[s]]
+                if is_container(f) and not fits_inside(b, f):
+                    refusals.append(("does not fit", _misfit(b, f)))
             tops = [z[index[s]] + 0.5 * hl[index[s]] for s in sup]
             if max(tops) - min(tops) > HEIGHT_TOL:
                 mismatch.append(
@@ -216,8 +234,17 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
     return EndSpace(
         names=names, index=index, code=code, half=half, height=height, P0=P0, yaw0=yaw0,
         col=col_arr, dim=k, supports=supports, variables=tuple(variables), ignored=ignored,
-        mismatch=mismatch, geometry=geometry, depth=tuple(depth[x] for x in names),
+        mismatch=mismatch, refusals=refusals, geometry=geometry, depth=tuple(depth[x] for x in names),
     )
+
+
+def _misfit(obj: Body, floor: Body) -> str:
+    """Why ``obj`` cannot rest inside the container floor ``floor``, with the sizes compared."""
+    def size(b: Body) -> str:
+        return f"{2 * b.hx:.3f} m across" if b.code != BOX else f"{2 * b.hx:.3f} x {2 * b.hy:.3f} m"
+
+    return (f"'{obj.name}' ({size(obj)}) fits at no yaw inside the {floor.shape} '{floor.name}', whose "
+            f"floor is {size(floor)} inside its walls, less the clearance kept from them")
 
 
 def _depths(build: set[str], supports: Mapping[str, tuple[str, ...]]) -> dict[str, int]:

@@ -10,6 +10,8 @@ terms are the objective's. The rows, following the author's 2015 code
 1. every support (X supports Y): 4 inequalities, scaled by 10, keeping the
    smaller footprint's centre inside the larger one's area shrunk by the
    smaller's half extent (radius, or a box's yaw-dependent extent), per axis;
+   (ours) on a container's floor the object is always the inner one and must fit
+   (no ``|.|`` around the shrunk extent: :func:`support_pairs`);
 2. every object with n >= 2 supporters: ``0.3 (1 - d)`` per supporter (d its 3D
    distance to the supporters' centroid: spread them) and ``0.1 (p - centroid)``
    (3 rows); a *box* on a single supporter: ``1.0 (p - p_supporter)``;
@@ -75,10 +77,12 @@ class StructureParams:
 def support_pairs(space: EndSpace) -> tuple[np.ndarray, np.ndarray]:
     """(inner, outer) object indices of every support in the space (supported
     objects in index order), the inner being the smaller footprint (ties: the
-    supported object is inner)."""
+    supported object is inner), except on a container's floor, where the supported
+    object is always inner: it rests inside the walls, however wide it is (the
+    smaller-footprint rule kept a narrow floor inside a wide object)."""
     child, sup = space.edges
     area = space.area
-    first = area[child] <= area[sup]
+    first = (area[child] <= area[sup]) | space.container[sup]
     return np.where(first, child, sup), np.where(first, sup, child)
 
 
@@ -164,7 +168,7 @@ def stable_structure_blocks(space: EndSpace, p: StructureParams) -> list[Block]:
     # the inequality blocks after the cost terms: each row type one contiguous run, which
     # the SQP takes as views instead of copying the INEQ rows' Jacobian at every point
     # (~0.25 ms a point at 60 objects)
-    blocks.append(SupportBlock(inner, outer, space, p.support_scale))
+    blocks.append(SupportBlock(inner, outer, space, p.support_scale, contain=space.container[outer]))
     if p.separation:
         a, b = level_pairs(space)
         if a.size:

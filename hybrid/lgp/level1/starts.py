@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from hybrid.lgp.level1.geometry import fit_yaw
 from hybrid.lgp.level1.space import EndSpace
 
 _ROT_JITTER = np.array([[math.cos(0.15), math.sin(0.15)], [-math.sin(0.15), math.cos(0.15)]])
@@ -32,7 +33,9 @@ def naive_start(space: EndSpace) -> np.ndarray:
     """Each placed object over its supporters' centroid; k > 1 objects on one
     supporter on a grid over the supporter's area shrunk by their size (in the
     supporter's frame), so they start apart and the warm start's linearized
-    separations point where there is room; yaw 0.
+    separations point where there is room; yaw 0 (a box alone in a container's
+    floor that it fits only turned: turned, see
+    :func:`~hybrid.lgp.level1.geometry.fit_yaw`).
 
     Objects are visited supporters first (a centroid uses the supporters' own
     start positions). The walk runs on Python floats, not numpy rows: per object
@@ -84,6 +87,13 @@ def naive_start(space: EndSpace) -> np.ndarray:
             if len(sup) == 1:
                 px[i], py[i] = slots[f][sib.index(i)]
     P[:, 0], P[:, 1] = px, py
+    geo = space.geometry
+    if geo is not None and space.container.any():  # a box in a narrow floor: turned to fit
+        turning, cont = space.turning.tolist(), space.container.tolist()
+        for i in range(n):
+            if turning[i] and len(sups[i]) == 1 and cont[sups[i][0]]:
+                f = space.names[sups[i][0]]
+                yaw[i] = fit_yaw(geo[space.names[i]], geo[f], yaw[i])
     return space.to_x(P, np.array(yaw, float))
 
 
