@@ -1,15 +1,23 @@
-"""Level 1 keeps placed objects clear of fixed objects: obstacles in the end state.
+"""Level 1 keeps placed objects clear of what stands still: obstacles in the end state.
 
 A fixed scene object (a wall, a shelf board, a bin or a cup, a table) is never in
-the end space's variables, yet a placement that cuts into it is no end state at
-all: without these rows level 1 returned such optima and only level 2 found them
-unreachable. Which pairs count is decided once per structure from heights alone
-(heights come from contact): every placed object against every fixed object whose
-vertical extent overlaps its own and that it does not rest on, directly or through
-other objects (what it rests on it touches or stands above; a container it rests
-in keeps it off its walls through the support rows, see
-:data:`hybrid.lgp.level1.geometry.BIN_CLEARANCE`). A
-container is its outer envelope here (:attr:`~hybrid.lgp.level1.geometry.Body.outer`).
+the end space's variables, and neither is a movable object the plan never places
+(not ``movable`` in the end state, not held: an untouched piece stays at its initial
+pose, which level 2 keeps). Yet a placement that cuts into either is no end state
+at all: without these rows level 1 returned such optima and only level 2 found
+them unreachable. Which pairs count is decided once per structure from heights
+alone (heights come from contact): every placed object against every standing
+object whose vertical extent overlaps its own and that it does not rest on,
+directly or through other objects (what it rests on it touches or stands above,
+an untouched piece something is placed on included; a container it rests in keeps
+it off its walls through the support rows, see
+:data:`hybrid.lgp.level1.geometry.BIN_CLEARANCE`), and that it can reach at all:
+the support rows bound how far each placed object's centre can be from the
+standing object its support chain starts on (:func:`reach`), so a pair farther
+apart than that, plus both extents and the clearance, is left out (the pieces
+waiting on the tower scenes' side table, out of reach of the target table, add no
+row). A container is its outer envelope here
+(:attr:`~hybrid.lgp.level1.geometry.Body.outer`).
 
 Per pair the row is ``s (h_a(n) + clearance - sd(p_a)) <= 0``: ``sd`` the exact
 signed distance in xy from the object's centre to the obstacle's footprint (a
@@ -32,6 +40,7 @@ from hybrid.komo.nlp import INEQ
 from hybrid.lgp.level1.blocks import Block, SupportBlock
 from hybrid.lgp.level1.geometry import BIN_CLEARANCE, BOX, Body
 from hybrid.lgp.level1.space import EndSpace
+from hybrid.lgp.level1.stable import support_pairs
 
 #: m: the gap level 1 leaves between a placed object and a fixed one, the same as
 #: inside a container: level 2's place keeps the path's collision margin from it
@@ -40,7 +49,7 @@ _SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
 
 
 def _envelope(b: Body) -> tuple[float, float, float, float]:
-    """(hx, hy, z low, z high) of a fixed body as an obstacle (a container's outer)."""
+    """(hx, hy, z low, z high) of a standing body as an obstacle (a container's outer)."""
     if b.outer is not None:
         hx, hy, h = b.outer
         zc = b.position[2] + b.centre_dz
@@ -49,18 +58,78 @@ def _envelope(b: Body) -> tuple[float, float, float, float]:
     return hx, hy, zc - 0.5 * h, zc + 0.5 * h
 
 
-def obstacle_pairs(space: EndSpace, tol: float = 1e-4) -> tuple[np.ndarray, list[Body], np.ndarray]:
-    """(placed object indices, the fixed bodies, their envelopes (m, 4)) of every pair
-    that must stay apart: vertical extents overlapping by more than ``tol`` and the
-    object not resting on the fixed one, directly or through others. Empty without the scene's geometry."""
+def standing(space: EndSpace) -> list[Body]:
+    """The scene's bodies that stay where they are in this end state: the fixed ones
+    and the movable ones the structure neither places (``movable``) nor holds, in
+    the geometry's order."""
     geometry = space.geometry
+    if geometry is None:
+        return []
+    free = set(space.variables) | set(space.ignored)
+    return [b for name, b in geometry.items() if b.fixed or name not in free]
+
+
+#: m: slack on :func:`reach`'s bound before a pair is left out (it is exact only at
+#: feasible points; the solver's tolerance and the clearance's own slack fit in it)
+REACH_SLACK = 0.05
+
+
+def reach(space: EndSpace) -> tuple[np.ndarray, np.ndarray]:
+    """(anchor (N, 2), radius (N,)): every object's centre stays within ``radius`` of
+    ``anchor`` at any point the support rows allow, the anchor being the centre of
+    the standing object its chain of first supporters starts on. Why this bound: per
+    support the inner's centre is within ``|H - E|`` of the outer's per axis of the
+    outer's frame, and ``|H - E| <= max(H, E)``, ``E`` at most the inner's half
+    diagonal, whichever of the two is placed."""
+    P = space.P0[:, :2].copy()
+    rad = np.zeros(space.n)
+    half = space.half
+    diag = np.hypot(half[:, 0], half[:, 1])
+    inner, outer = support_pairs(space)
+    first: dict[int, tuple[int, int]] = {}
+    child, _ = space.edges
+    for c, i, o in zip(child.tolist(), inner.tolist(), outer.tolist()):
+        first.setdefault(c, (i, o))
+    placed = space.placed.tolist()
+    for x in range(space.n):  # supporters first (build_space's order)
+        if not placed[x] or x not in first:
+            continue
+        i, o = first[x]
+        s = o if i == x else i
+        e = diag[i]
+        P[x] = P[s]
+        rad[x] = rad[s] + float(np.hypot(max(half[o, 0], e), max(half[o, 1], e)))
+    return P, rad
+
+
+def _rect_distance(p: np.ndarray, env: np.ndarray, bodies: list[Body]) -> np.ndarray:
+    """(n, m) xy distance from points ``p`` (n, 2) to the standing bodies' footprints
+    (their envelopes' half extents, turned by their yaw; a disc for a round one)."""
+    c = np.array([b.position[:2] for b in bodies], float).reshape(-1, 2)
+    yo = np.array([b.yaw for b in bodies], float)
+    d = p[:, None, :] - c[None, :, :]
+    u = d[..., 0] * np.cos(yo) + d[..., 1] * np.sin(yo)
+    v = d[..., 1] * np.cos(yo) - d[..., 0] * np.sin(yo)
+    q = np.stack([np.abs(u) - env[None, :, 0], np.abs(v) - env[None, :, 1]], axis=-1)
+    box = np.hypot(*np.moveaxis(np.maximum(q, 0.0), -1, 0))
+    disc = np.maximum(np.hypot(d[..., 0], d[..., 1]) - env[None, :, 0], 0.0)
+    rnd = np.array([b.code != BOX for b in bodies], bool)
+    return np.where(rnd[None, :], disc, box)
+
+
+def obstacle_pairs(space: EndSpace, tol: float = 1e-4,
+                   clearance: float = OBSTACLE_CLEARANCE) -> tuple[np.ndarray, list[Body], np.ndarray]:
+    """(placed object indices, the standing bodies, their envelopes (m, 4)) of every pair
+    that must stay apart: vertical extents overlapping by more than ``tol``, the
+    object not resting on the standing one, directly or through others, and within
+    :func:`reach`. Empty without the scene's geometry."""
     none: tuple[np.ndarray, list[Body], np.ndarray] = (np.zeros(0, np.int64), [], np.zeros((0, 4)))
-    if geometry is None or not space.placed.any():
+    if space.geometry is None or not space.placed.any():
         return none
-    fixed = [b for b in geometry.values() if b.fixed]
-    if not fixed:
+    still = standing(space)
+    if not still:
         return none
-    env = np.array([_envelope(b) for b in fixed], float).reshape(-1, 4)
+    env = np.array([_envelope(b) for b in still], float).reshape(-1, 4)
     placed = np.flatnonzero(space.placed)
     lo = space.P0[placed, 2] - 0.5 * space.height[placed]
     hi = space.P0[placed, 2] + 0.5 * space.height[placed]
@@ -70,16 +139,22 @@ def obstacle_pairs(space: EndSpace, tol: float = 1e-4) -> tuple[np.ndarray, list
     below: dict[str, set[str]] = {}
     for x in space.names:
         below[x] = set().union(*[{s} | below.get(s, set()) for s in space.supports.get(x, ())])
-    column = {b.name: j for j, b in enumerate(fixed)}
+    column = {b.name: j for j, b in enumerate(still)}
     for k, i in enumerate(placed.tolist()):
         for s in below[space.names[i]] & column.keys():
             ok[k, column[s]] = False
+    if ok.any():
+        anchor, rad = reach(space)
+        half = space.footprint()[placed]
+        extent = np.hypot(half[:, 0], half[:, 1])
+        far = _rect_distance(anchor[placed], env, still) > (rad[placed] + extent + clearance + REACH_SLACK)[:, None]
+        ok &= ~far
     ia, jf = np.nonzero(ok)
-    return placed[ia].astype(np.int64), [fixed[j] for j in jf.tolist()], env[jf]
+    return placed[ia].astype(np.int64), [still[j] for j in jf.tolist()], env[jf]
 
 
 class ObstacleBlock(Block):
-    """The rows of the module docstring for pairs (object ``a[k]``, fixed ``bodies[k]``)."""
+    """The rows of the module docstring for pairs (object ``a[k]``, standing ``bodies[k]``)."""
 
     def __init__(self, a: np.ndarray, bodies: list[Body], env: np.ndarray, space: EndSpace,
                  clearance: float = OBSTACLE_CLEARANCE, scale: float = 10.0):
@@ -145,6 +220,6 @@ class ObstacleBlock(Block):
 
 
 def obstacle_blocks(space: EndSpace, clearance: float = OBSTACLE_CLEARANCE, scale: float = 10.0) -> list[Block]:
-    """The obstacle rows of ``space`` as one block (none when no pair overlaps in height)."""
-    a, bodies, env = obstacle_pairs(space)
+    """The obstacle rows of ``space`` as one block (none when no pair can meet)."""
+    a, bodies, env = obstacle_pairs(space, clearance=clearance)
     return [ObstacleBlock(a, bodies, env, space, clearance, scale)] if a.size else []
