@@ -34,6 +34,8 @@ footprint.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hybrid.komo.nlp import INEQ
@@ -82,39 +84,37 @@ def reach(space: EndSpace) -> tuple[np.ndarray, np.ndarray]:
     outer's frame, and ``|H - E| <= max(H, E)``, ``E`` at most the inner's half
     diagonal, whichever of the two is placed."""
     P = space.P0[:, :2].copy()
-    rad = np.zeros(space.n)
-    half = space.half
-    diag = np.hypot(half[:, 0], half[:, 1])
+    rad = [0.0] * space.n
+    hx, hy = space.half[:, 0].tolist(), space.half[:, 1].tolist()
     inner, outer = support_pairs(space)
-    first: dict[int, tuple[int, int]] = {}
-    child, _ = space.edges
-    for c, i, o in zip(child.tolist(), inner.tolist(), outer.tolist()):
-        first.setdefault(c, (i, o))
+    child = space.edges[0].tolist()
     placed = space.placed.tolist()
-    for x in range(space.n):  # supporters first (build_space's order)
-        if not placed[x] or x not in first:
+    src = list(range(space.n))  # the standing object each centre is bounded from
+    seen: set[int] = set()
+    # (on Python floats: a few scalar operations per placed object; supporters come first)
+    for c, i, o in zip(child, inner.tolist(), outer.tolist()):
+        if c in seen or not placed[c]:
             continue
-        i, o = first[x]
-        s = o if i == x else i
-        e = diag[i]
-        P[x] = P[s]
-        rad[x] = rad[s] + float(np.hypot(max(half[o, 0], e), max(half[o, 1], e)))
-    return P, rad
+        seen.add(c)
+        s = o if i == c else i
+        e = math.hypot(hx[i], hy[i])
+        src[c] = src[s]
+        rad[c] = rad[s] + math.hypot(max(hx[o], e), max(hy[o], e))
+    return P[src], np.array(rad)
 
 
-def _rect_distance(p: np.ndarray, env: np.ndarray, bodies: list[Body]) -> np.ndarray:
-    """(n, m) xy distance from points ``p`` (n, 2) to the standing bodies' footprints
-    (their envelopes' half extents, turned by their yaw; a disc for a round one)."""
+def _footprint_distance(p: np.ndarray, env: np.ndarray, bodies: list[Body]) -> np.ndarray:
+    """(k,) xy distance from each point ``p[k]`` to the standing body ``bodies[k]``'s
+    footprint (its envelope's half extents ``env[k, :2]``, turned by its yaw; a disc
+    for a round one)."""
     c = np.array([b.position[:2] for b in bodies], float).reshape(-1, 2)
     yo = np.array([b.yaw for b in bodies], float)
-    d = p[:, None, :] - c[None, :, :]
-    u = d[..., 0] * np.cos(yo) + d[..., 1] * np.sin(yo)
-    v = d[..., 1] * np.cos(yo) - d[..., 0] * np.sin(yo)
-    q = np.stack([np.abs(u) - env[None, :, 0], np.abs(v) - env[None, :, 1]], axis=-1)
-    box = np.hypot(*np.moveaxis(np.maximum(q, 0.0), -1, 0))
-    disc = np.maximum(np.hypot(d[..., 0], d[..., 1]) - env[None, :, 0], 0.0)
-    rnd = np.array([b.code != BOX for b in bodies], bool)
-    return np.where(rnd[None, :], disc, box)
+    d = p - c
+    co, si = np.cos(yo), np.sin(yo)
+    q = np.abs(np.c_[d[:, 0] * co + d[:, 1] * si, d[:, 1] * co - d[:, 0] * si]) - env[:, :2]
+    box = np.hypot(*np.maximum(q, 0.0).T)
+    disc = np.maximum(np.hypot(d[:, 0], d[:, 1]) - env[:, 0], 0.0)
+    return np.where(np.array([b.code != BOX for b in bodies], bool), disc, box)
 
 
 def obstacle_pairs(space: EndSpace, tol: float = 1e-4,
@@ -143,13 +143,14 @@ def obstacle_pairs(space: EndSpace, tol: float = 1e-4,
     for k, i in enumerate(placed.tolist()):
         for s in below[space.names[i]] & column.keys():
             ok[k, column[s]] = False
-    if ok.any():
-        anchor, rad = reach(space)
-        half = space.footprint()[placed]
-        extent = np.hypot(half[:, 0], half[:, 1])
-        far = _rect_distance(anchor[placed], env, still) > (rad[placed] + extent + clearance + REACH_SLACK)[:, None]
-        ok &= ~far
     ia, jf = np.nonzero(ok)
+    if ia.size:  # the pairs that overlap in height: those within reach
+        anchor, rad = reach(space)
+        obj = placed[ia]
+        half = space.footprint()[obj]
+        gap = _footprint_distance(anchor[obj], env[jf], [still[j] for j in jf.tolist()])
+        near = gap <= rad[obj] + np.hypot(half[:, 0], half[:, 1]) + clearance + REACH_SLACK
+        ia, jf = ia[near], jf[near]
     return placed[ia].astype(np.int64), [still[j] for j in jf.tolist()], env[jf]
 
 
