@@ -172,12 +172,13 @@ def test_untouched_movable_objects_stand_still_as_obstacles(tmp_path):
     p.write_text(SCENE)
     g = geometry_from_scene(load_scene(p))
     st = KinematicStructure(supports={"k1": ("table",), "k2": ("table",), "k3": ("k2",), "c1": ("table",)},
-                            held="c1", movable=frozenset({"k1", "k3", "c1"}), fixed=frozenset({"table", "bin"}))
+                            held="c1", movable=frozenset({"k1", "k3"}), fixed=frozenset({"table", "bin"}))
     space = build_space(st, g)
     assert "k2" not in space.variables and space.index.get("k2") is not None  # a constant supporter
     a, bodies, _ = obstacle_pairs(space)
     got = sorted((space.names[i], b.name) for i, b in zip(a.tolist(), bodies))
-    # c1 is held: no obstacle; k1 next to the standing k2 (0.6-0.66 against 0.6-0.7)
+    # c1 is held (picked, never placed: not movable, as in the tower domain): in the gripper,
+    # no obstacle; k1 next to the standing k2 (0.6-0.66 against 0.6-0.7)
     assert ("k1", "k2") in got and not any(n == "k3" and o == "k2" for n, o in got)
     assert not any(o == "c1" for _, o in got) and not any(n == "c1" for n, _ in got)
     # without k3 on it, k2 is still standing (and so is nothing else in the space)

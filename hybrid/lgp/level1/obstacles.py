@@ -67,7 +67,7 @@ def standing(space: EndSpace) -> list[Body]:
     geometry = space.geometry
     if geometry is None:
         return []
-    free = set(space.variables) | set(space.ignored)
+    free = set(space.variables) | set(space.ignored) | ({space.held} if space.held else set())
     return [b for name, b in geometry.items() if b.fixed or name not in free]
 
 

@@ -46,6 +46,7 @@ class EndSpace:
     supports: dict[str, tuple[str, ...]]  # restricted to the build structure
     variables: tuple[str, ...]  # objects with variables
     ignored: tuple[str, ...] = ()  # movable objects not in X* (held)
+    held: str | None = None  # the held object, movable or not (in the gripper: nowhere in the scene)
     mismatch: list[str] = field(default_factory=list)  # structural height conflicts
     # structures the geometry refuses, as (label, why): 'into a movable container', 'does not fit'
     refusals: list[tuple[str, str]] = field(default_factory=list)
@@ -233,7 +234,7 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
     ignored = (held,) if held and held in structure.movable else ()
     return EndSpace(
         names=names, index=index, code=code, half=half, height=height, P0=P0, yaw0=yaw0,
-        col=col_arr, dim=k, supports=supports, variables=tuple(variables), ignored=ignored,
+        col=col_arr, dim=k, supports=supports, variables=tuple(variables), ignored=ignored, held=held,
         mismatch=mismatch, refusals=refusals, geometry=geometry, depth=tuple(depth[x] for x in names),
     )
 

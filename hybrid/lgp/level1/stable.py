@@ -21,8 +21,9 @@ terms are the objective's. The rows, following the author's 2015 code
 4. (ours) non-penetration of objects sharing a supporter, and of any two
    objects at overlapping heights (:func:`level_pairs`), see
    :class:`~hybrid.lgp.level1.blocks.SeparationBlock`; and of every placed object
-   and every fixed one at overlapping heights that it does not rest on (walls,
-   shelf boards, containers: :mod:`hybrid.lgp.level1.obstacles`);
+   and everything standing still at overlapping heights that it does not rest on
+   (walls, shelf boards, containers, movable pieces the plan never places:
+   :mod:`hybrid.lgp.level1.obstacles`);
 5. (ours) static stability: the centre of mass of each object and what rests
    only on it stays inside its support region
    (:class:`~hybrid.lgp.level1.stability.StabilityBlock`); ``stability=false``
@@ -67,7 +68,7 @@ class StructureParams:
     # shape; False: the 2015 code, which aligns only boxes (a cylinder is centred from above)
     separation: bool = True
     separation_scale: float = 10.0
-    obstacles: bool = True  # ours: placed objects clear of fixed ones (obstacles.py)
+    obstacles: bool = True  # ours: placed objects clear of standing ones (obstacles.py)
     obstacle_scale: float = 10.0
     stability: bool = True  # ours: centres of mass over their supports (stability.py)
     stability_margin: float = 0.005
