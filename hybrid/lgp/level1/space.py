@@ -214,9 +214,8 @@ def build_space(structure: KinematicStructure, geometry: Geometry) -> EndSpace:
         if sup:
             inside = [s for s in sup if bodies[index[s]].shape == "cup" and not bodies[index[s]].fixed]
             if inside:  # its body is the closed cylinder (geometry_from_scene): no floor to rest on
-                refusals.append(("into a movable container",
-                                 f"'{x}' rests in the cup '{inside[0]}', which moves (only a fixed cup "
-                                 "holds things in level 1)"))
+                why = f"'{x}' rests in the cup '{inside[0]}', which moves (only a fixed cup holds things in level 1)"
+                refusals.append(("into a movable container", why))
             for s in sup:
                 f = bodies[index[s]]
                 if is_container(f) and not fits_inside(b, f):

@@ -92,8 +92,7 @@ def naive_start(space: EndSpace) -> np.ndarray:
         turning, cont = space.turning.tolist(), space.container.tolist()
         for i in range(n):
             if turning[i] and len(sups[i]) == 1 and cont[sups[i][0]]:
-                f = space.names[sups[i][0]]
-                yaw[i] = fit_yaw(geo[space.names[i]], geo[f], yaw[i])
+                yaw[i] = fit_yaw(geo[space.names[i]], geo[space.names[sups[i][0]]], yaw[i])
     return space.to_x(P, np.array(yaw, float))
 
 
