@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import PDDL, REPO
+from symbolic_corpus import PDDL, REPO
 from test_grounding import COST_DOMAIN, COST_PROBLEM
 from test_landmarks import GRIPPER, gripper_problem
 
