@@ -77,13 +77,10 @@ def check_plan(up_problem: Any, plan: list[str]) -> tuple[bool, str]:
 def check_derived_plan(domain: str | Path, problem: str | Path, plan: list[str]) -> tuple[bool, str]:
     """A plan of a domain with derived predicates, which unified-planning cannot
     represent: the lifted check on the ``pddl`` package's parse."""
-    from hybrid.symbolic.lifted_check import check_plan as lifted
+    from hybrid.symbolic.lifted_check import verdict
 
-    try:
-        r = lifted(domain, problem, plan)
-    except Exception as exc:  # noqa: BLE001 -- the checker cannot read it: not valid
-        return False, f"the lifted plan check could not read the problem: {exc}"
-    return r.valid, "" if r.valid else f"the lifted plan check rejects the plan: {r.reason}"
+    ok, why = verdict(domain, problem, plan)
+    return ok, "" if ok else f"the lifted plan check rejects the plan: {why}"
 
 
 # ----------------------------------------------------------------------------- geometry

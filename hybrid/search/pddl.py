@@ -70,14 +70,10 @@ def validate_plan(task: Task, skeleton: Sequence[int]) -> Validation:
     unified-planning cannot represent the problem (derived predicates), with
     :mod:`hybrid.symbolic.lifted_check` -- both independent of our grounder."""
     if "derived predicates" in task.features:
-        from hybrid.symbolic.lifted_check import check_plan
+        from hybrid.symbolic.lifted_check import verdict
 
-        names = [task.action_name(a) for a in skeleton]
-        try:
-            c = check_plan(task.domain_path, task.problem_path, names)
-        except Exception as exc:  # noqa: BLE001 -- a parse the checker cannot do is "not checked"
-            return Validation(False, f"the lifted check could not read the problem: {exc}")
-        return Validation(c.valid, c.reason)
+        return Validation(*verdict(task.domain_path, task.problem_path,
+                                   [task.action_name(a) for a in skeleton]))
     from unified_planning.engines import ValidationResultStatus
     from unified_planning.shortcuts import PlanValidator
 

@@ -124,8 +124,7 @@ class _World:
                        tuple(d.predicate.terms), d.condition) for d in domain.derived_predicates]
         self.derived = {r[0] for r in self.rules}
         self.strata = _strata(self.rules, self.derived)
-        self._compiled: dict[int, Any] = {}
-        self._keep: list[Any] = []
+        self._compiled: dict[Any, Any] = {}  # formula -> closure (pddl's formulas hash)
         self._types: dict[tuple[str, ...], list[str]] = {}
 
     # -- terms and bindings
@@ -160,11 +159,9 @@ class _World:
         return self.compiled(f)(state, env)
 
     def compiled(self, f: Any) -> Any:
-        key = id(f)
-        fn = self._compiled.get(key)
+        fn = self._compiled.get(f)
         if fn is None:
-            fn = self._compiled[key] = self._compile(f)
-            self._keep.append(f)  # id() stays unique while f lives
+            fn = self._compiled[f] = self._compile(f)
         return fn
 
     def _compile(self, f: Any) -> Any:
@@ -324,8 +321,6 @@ def _strata(rules: Sequence[tuple[str, Any, Any, Any]], derived: set[str]) -> li
             break
     else:
         raise ValueError("derived predicates with negation through recursion (not stratifiable)")
-    if level and max(level.values()) > len(derived):
-        raise ValueError("derived predicates with negation through recursion (not stratifiable)")
     return [{p for p, lv in level.items() if lv == k} for k in range(max(level.values(), default=-1) + 1)]
 
 
@@ -337,20 +332,36 @@ def _parse_step(step: str) -> tuple[str, list[str]]:
     return head, args
 
 
-def check_plan(domain_path: str | Path, problem_path: str | Path, plan: Sequence[str]) -> LiftedCheck:
-    """Run ``plan`` (action strings such as ``"(pick-up b1)"``) from the problem's
-    initial state; valid when every step is applicable and the goal holds at the end."""
-    from pddl.logic.functions import EqualTo as NumEqualTo
-    from pddl.logic.predicates import Predicate
+def parse(domain_path: str | Path, problem_path: str | Path) -> tuple[Any, Any, Any]:
+    """(domain, problem, goal) as the ``pddl`` package parses the files, read
+    leniently (:func:`_lenient`), the goal by way of :func:`_goal_as_action`."""
     from pddl.parser.domain import DomainParser
     from pddl.parser.problem import ProblemParser
 
     dtext, ptext = _goal_as_action(_lenient(Path(domain_path).read_text(), "domain"),
                                    _lenient(Path(problem_path).read_text(), "problem"))
     domain = DomainParser()(dtext)
-    problem = ProblemParser()(ptext)
-    actions = {str(a.name): a for a in domain.actions}
-    goal = actions.pop(_GOAL_ACTION).precondition
+    goal = next(a.precondition for a in domain.actions if str(a.name) == _GOAL_ACTION)
+    return domain, ProblemParser()(ptext), goal
+
+
+def verdict(domain_path: str | Path, problem_path: str | Path, plan: Sequence[str]) -> tuple[bool, str]:
+    """(valid, why not) for a report: a problem this checker cannot read is a plan
+    it did not accept, said as such rather than raised."""
+    try:
+        r = check_plan(domain_path, problem_path, plan)
+    except Exception as exc:  # noqa: BLE001 -- the pddl parser raises lark and its own errors
+        return False, f"the lifted plan check could not read the problem: {exc}"
+    return r.valid, r.reason
+
+
+def check_plan(domain_path: str | Path, problem_path: str | Path, plan: Sequence[str]) -> LiftedCheck:
+    """Run ``plan`` (action strings such as ``"(pick-up b1)"``) from the problem's
+    initial state; valid when every step is applicable and the goal holds at the end."""
+    from pddl.logic.functions import EqualTo as NumEqualTo
+    from pddl.logic.predicates import Predicate
+    domain, problem, goal = parse(domain_path, problem_path)
+    actions = {str(a.name): a for a in domain.actions if str(a.name) != _GOAL_ACTION}
     w = _World(domain, problem)
     base: set[Atom] = set()
     fluents: dict[Atom, float] = {}
@@ -382,7 +393,7 @@ def check_plan(domain_path: str | Path, problem_path: str | Path, plan: Sequence
         incs: list[tuple[Atom, float]] = []
         if act.effect is not None:
             w.effects(act.effect, state, env, adds, dels, incs, fluents)
-        if (adds | dels) & {a for a in adds | dels if a[0] in w.derived}:
+        if any(a[0] in w.derived for a in adds | dels):
             return LiftedCheck(False, f"step {k} {step}: an effect on a derived predicate")
         for key, dv in incs:
             fluents[key] = fluents.get(key, 0.0) + dv

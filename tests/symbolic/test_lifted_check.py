@@ -5,8 +5,6 @@ the shared corpus (skipped where absent)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from test_pddl_features import (
@@ -22,22 +20,12 @@ from test_pddl_features import (
 
 from hybrid.search.pddl import validate_plan
 from hybrid.symbolic import load_task
-from hybrid.symbolic.lifted_check import _World, check_plan
-
-
-def _parsed(d: Path, p: Path):
-    from pddl.parser.domain import DomainParser
-    from pddl.parser.problem import ProblemParser
-
-    from hybrid.symbolic.lifted_check import _goal_as_action, _lenient
-
-    dt, pt = _goal_as_action(_lenient(d.read_text(), "domain"), _lenient(p.read_text(), "problem"))
-    return DomainParser()(dt), ProblemParser()(pt)
+from hybrid.symbolic.lifted_check import _World, check_plan, parse
 
 
 def test_derived_closure_by_hand(tmp_path):
     d, p = _write(tmp_path, DERIVED_DOMAIN, DERIVED_PROBLEM)
-    w = _World(*_parsed(d, p))
+    w = _World(*parse(d, p)[:2])
     assert w.strata == [{"reach"}, {"isolated"}]  # isolated uses reach negatively
     nodes = list("abcde")
     rng = np.random.default_rng(1)
