@@ -8,19 +8,19 @@ preconditions and negative goal literals are ignored by the relaxation (so a
 state that fails the goal only through a negative literal gets 0). ``h_max`` is
 admissible; ``h_add`` and ``h_ff`` are not, but guide search far better.
 
-The fixpoint is computed over whole arrays: each round evaluates every ground
-action's precondition cost with one gather ``c[pre]`` and every atom's best
-achiever with one ``minimum.reduceat`` over achievers sorted by atom, so the
-Python work per call is one loop over the rounds (the relaxed depth).
+The fixpoint and the relaxed-plan closure are the two compiled kernels of
+:mod:`hybrid.symbolic.relaxation` (a generalized Dijkstra, once per evaluated
+state); this module builds their flat arrays once per task and does the rest
+(ADL goal formulas, helpful actions, the ordered relaxed plan) with numpy.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hybrid.symbolic import relaxation as kernels
 from hybrid.symbolic.task import State, Task
 
 INF = float("inf")
@@ -28,22 +28,20 @@ INF = float("inf")
 
 @dataclass(frozen=True)
 class _Relaxed:
-    """The delete relaxation as flat int arrays, built once per task (``task.cache``)."""
+    """The delete relaxation as flat int64 arrays, built once per task (``task.cache``)."""
 
     pre: np.ndarray  # (A, w) positive preconditions, padded with F (F+1: never applicable)
-    cost: np.ndarray  # (A,)
+    cost: np.ndarray  # (A,) float
     owners: np.ndarray  # achiever action of each (atom, action) add pair, sorted by atom
     starts: np.ndarray  # first pair of each achieved atom
     atoms: np.ndarray  # the achieved atoms (one per group)
     goal: np.ndarray  # positive goal atoms
     owner: np.ndarray  # real ground action of each relaxed action (-1: a derived rule)
-    cols: tuple[np.ndarray, ...]  # pre's columns, contiguous
     add_ptr: np.ndarray  # (A+1,) CSR of each action's add atoms
     add_idx: np.ndarray
     use_ptr: np.ndarray  # (F+1,) CSR atom -> actions with it as a precondition
     use_act: np.ndarray
     ach_ptr: np.ndarray  # (F+3,) CSR atom -> its achievers (= owners, grouped by atom)
-    adds: np.ndarray  # (A, k) add atoms per action, padded with F+2 (a scratch slot)
     free: np.ndarray  # actions without positive preconditions
     unsat: np.ndarray  # (A,) positive preconditions per action (F+1, never, counts)
 
@@ -64,6 +62,9 @@ def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
         g = task.grounding
         F = task.num_atoms
         pre, cost, add_ptr, add_idx, real = task.relaxed_arrays()
+        pre = np.ascontiguousarray(pre, dtype=np.int64)
+        add_ptr = np.ascontiguousarray(add_ptr, dtype=np.int64)
+        add_idx = np.ascontiguousarray(add_idx, dtype=np.int64)
         owner = np.repeat(np.arange(len(cost)), np.diff(add_ptr))
         order = np.argsort(add_idx, kind="stable")
         atoms_sorted = add_idx[order]
@@ -73,183 +74,26 @@ def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
         keep = flat < F
         uorder = np.argsort(flat[keep], kind="stable")
         use_atoms = flat[keep][uorder]
-        r = _Relaxed(pre, cost, owner[order], starts, atoms_sorted[starts],
-                     np.asarray(g.goal_pos, dtype=np.int64), real,
-                     tuple(np.ascontiguousarray(pre[:, j]) for j in range(pre.shape[1])),
-                     np.asarray(add_ptr, dtype=np.int64), np.asarray(add_idx, dtype=np.int64),
+        r = _Relaxed(pre, np.ascontiguousarray(cost, dtype=np.float64), owner[order].astype(np.int64),
+                     starts, atoms_sorted[starts],
+                     np.asarray(g.goal_pos, dtype=np.int64), np.asarray(real, dtype=np.int64),
+                     add_ptr, add_idx,
                      np.searchsorted(use_atoms, np.arange(F + 1)).astype(np.int64),
                      users[keep][uorder].astype(np.int64),
                      np.searchsorted(atoms_sorted, np.arange(F + 3)).astype(np.int64),
-                     _padded_adds(add_ptr, add_idx, F + 2),
-                     np.flatnonzero((pre == F).all(axis=1)),
+                     np.flatnonzero((pre == F).all(axis=1)).astype(np.int64),
                      (pre != F).sum(axis=1).astype(np.int64))
         task.cache["relaxed"] = r
     return r
 
 
-def _padded_adds(ptr: np.ndarray, idx: np.ndarray, pad: int) -> np.ndarray:
-    n = np.diff(ptr)
-    out = np.full((len(n), max(int(n.max(initial=0)), 1)), pad, dtype=np.int64)
-    rows = np.repeat(np.arange(len(n)), n)
-    out[rows, np.arange(len(idx)) - np.repeat(ptr[:-1], n)] = idx
-    return out
-
-
-def _distinct(a: np.ndarray) -> np.ndarray:
-    """Sorted distinct values: np.unique without its hashing path (several times
-    slower on the few-hundred-element arrays of one layer, numpy 2.4)."""
-    if len(a) < 2:
-        return a
-    a = np.sort(a)
-    keep = np.empty(len(a), dtype=bool)
-    keep[0] = True
-    np.not_equal(a[1:], a[:-1], out=keep[1:])
-    return a[keep]
-
-
-def _ranges(ptr: np.ndarray, ids: np.ndarray) -> np.ndarray:
-    """Positions ``ptr[i] .. ptr[i+1]-1`` for every i in ``ids``, concatenated (no loop)."""
-    lo = ptr[ids]
-    n = ptr[ids + 1] - lo
-    total = int(n.sum())
-    if not total:
-        return lo[:0]
-    return np.repeat(lo - n.cumsum() + n, n) + np.arange(total)
-
-
-# a frontier round that touches more than this share of the actions is done as a full round
-_FULL_ROUND = 0.25
-
-
 def _fixpoint(task: Task, state: State, use_max: bool,
               R: _Relaxed | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Atom costs c (length F+2, pad slot F = 0) and action costs at the fixpoint.
-
-    Two ways to the same least fixpoint (identical values: the same additions
-    in the same order): full rounds over all actions for small tasks, where
-    numpy's per-call overhead dominates and a round is a handful of calls, and
-    a sparse label-correcting sweep for large ones (see :func:`_sweep`)."""
+    """Atom costs c (length F+2, pad slot F = 0) and action costs at the least
+    fixpoint (:func:`hybrid.symbolic.relaxation.fixpoint`, compiled)."""
     R = R if R is not None else _relaxed(task)
-    way = task.cache.get("fixpoint")
-    if way is None:
-        way = task.cache["fixpoint"] = _calibrate(task, R)
-    return (_sweep if way == "sweep" else _rounds)(task, R, state, use_max)
-
-
-def _calibrate(task: Task, R: _Relaxed) -> str:
-    """Which of the two is faster on this task, timed on the initial state: the
-    answer depends on the task's shape (depth, fan-out), not just its size
-    (the sweep is 2x faster on logistics, slower on transport), and both give
-    the same values, so only speed depends on the choice."""
-    best: dict[str, float] = {}
-    for _ in range(3):
-        for name, fn in (("rounds", _rounds), ("sweep", _sweep)):
-            t = time.perf_counter()
-            fn(task, R, task.init, False)
-            best[name] = min(best.get(name, INF), time.perf_counter() - t)
-    return min(best, key=lambda k: best[k])
-
-
-def _rounds(task: Task, R: _Relaxed, state: State, use_max: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Full rounds: each evaluates every action's precondition cost with one gather
-    per column and every atom's best achiever with one ``minimum.reduceat``."""
-    F = task.num_atoms
-    b = task.bits(state)
-    c = np.full(F + 2, INF)
-    c[: F + 1][b[: F + 1]] = 0.0
-    c[F] = 0.0
-    ac = np.zeros(0)
-    cols = R.cols
-    red = np.maximum if use_max else np.add
-    for _ in range(F + 1):
-        if not len(R.pre):
-            break
-        ac = c[cols[0]]
-        for col in cols[1:]:
-            ac = red(ac, c[col])
-        ac = ac + R.cost
-        if not len(R.starts):
-            break
-        best = np.minimum.reduceat(ac[R.owners], R.starts)
-        old = c[R.atoms]
-        if not (best < old).any():  # cheaper than array_equal on the minimum
-            break
-        c[R.atoms] = np.minimum(old, best)
-    return c, ac
-
-
-def _sweep(task: Task, R: _Relaxed, state: State, use_max: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Label-correcting, counter-based: an action is evaluated once all its
-    preconditions are reached (a count per action, lowered as atoms are first
-    reached) and again only when one of them gets cheaper; its add atoms are
-    lowered with ``minimum.at``. Each round touches the users of the atoms that
-    changed in the round before, not every action: on deep, wide tasks
-    (logistics, blocks, transport: 5-30k actions, 10-30 rounds) most actions
-    are idle in most rounds."""
-    F = task.num_atoms
-    b = task.bits(state)
-    c = np.full(F + 3, INF)  # slot F+2: where padded adds write, never read
-    c[: F + 1][b[: F + 1]] = 0.0
-    c[F] = 0.0
-    A = len(R.pre)
-    ac = np.full(A, INF)
-    if not A:
-        return c[: F + 2], ac
-    cols = R.cols
-    red = np.maximum if use_max else np.add
-    limit = _FULL_ROUND * A
-    changed = np.flatnonzero(b[:F])
-    newly = changed
-    reached = np.zeros(F + 3, dtype=bool)
-    reached[changed] = True
-    unsat = R.unsat.copy()  # preconditions not reached yet, per action
-    mark = np.zeros(F + 3, dtype=bool)
-    first = True
-    for _ in range(F + 2):
-        if len(newly):
-            np.subtract.at(unsat, R.use_act[_ranges(R.use_ptr, newly)], 1)
-        # the actions that use a changed atom (first: a true one, or none at all) and
-        # have all their preconditions reached; repeats are kept (np.unique sorts:
-        # dearer than evaluating twice the few actions two changed atoms share)
-        acts = R.use_act[_ranges(R.use_ptr, changed)]
-        if first:
-            acts = np.concatenate([acts, R.free])
-            first = False
-        acts = acts[unsat[acts] == 0]
-        if not len(acts):
-            break
-        if len(acts) > limit:  # most of the task: a full round is cheaper
-            ac = c[cols[0]]
-            for col in cols[1:]:
-                ac = red(ac, c[col])
-            ac = ac + R.cost
-            best = np.minimum.reduceat(ac[R.owners], R.starts)
-            old = c[R.atoms]
-            lower = best < old
-            changed = R.atoms[lower]
-            c[changed] = best[lower]
-        else:
-            v = c[cols[0][acts]]
-            for col in cols[1:]:
-                v = red(v, c[col[acts]])
-            v = v + R.cost[acts]
-            ac[acts] = v
-            tgt = R.adds[acts].ravel()
-            val = np.repeat(v, R.adds.shape[1])
-            lower = val < c[tgt]
-            if not lower.any():
-                break
-            tgt = tgt[lower]
-            np.minimum.at(c, tgt, val[lower])
-            mark[tgt] = True
-            mark[F + 2] = False
-            changed = np.flatnonzero(mark)
-            mark[changed] = False
-        if not len(changed):
-            break
-        newly = changed[~reached[changed]]
-        reached[newly] = True
-    return c[: F + 2], ac
+    return kernels.fixpoint(task.bits(state), R.pre, R.cost, R.unsat, R.free,
+                            R.use_ptr, R.use_act, R.add_ptr, R.add_idx, use_max)
 
 
 def _formula(f, c: np.ndarray, use_max: bool) -> tuple[float, list[int]]:
@@ -372,28 +216,13 @@ def _supporters(R: _Relaxed, ac: np.ndarray, F: int) -> np.ndarray:
 
 def _chosen(task: Task, R: _Relaxed, c: np.ndarray, ac: np.ndarray) -> np.ndarray | None:
     """The relaxed plan's actions (sorted ids; the same set as :func:`relaxed_plan`'s
-    walk), extracted a layer at a time: the open atoms' best supporters, then
-    those supporters' preconditions of cost > 0 not yet opened. None when the
-    goal is relaxed-unreachable."""
+    walk), from the compiled closure (:func:`hybrid.symbolic.relaxation.relaxed_plan`).
+    None when the goal is relaxed-unreachable."""
     goal = _goal_atoms(task, c, False)
     if not np.isfinite(c[goal]).all():
         return None
-    F = task.num_atoms
-    best = _supporters(R, ac, F)
-    front = _distinct(goal[c[goal] > 0.0])
-    opened = np.zeros(F + 2, dtype=bool)
-    chosen = np.zeros(len(R.pre), dtype=bool)
-    while len(front):
-        opened[front] = True
-        sup = best[front]
-        sup = sup[~chosen[sup]]
-        if not len(sup):
-            break
-        chosen[sup] = True
-        p = R.pre[sup].ravel()
-        p = p[(c[p] > 0.0) & ~opened[p]]  # the padding F costs 0
-        front = _distinct(p)
-    return np.flatnonzero(chosen)
+    return kernels.relaxed_plan(c, ac, np.ascontiguousarray(goal, dtype=np.int64), R.pre,
+                                R.ach_ptr, R.owners)
 
 
 def h_ff(task: Task, state: State, unit: bool = False) -> float:

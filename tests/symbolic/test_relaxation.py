@@ -1,10 +1,10 @@
 """h_add, h_max, h_ff and helpful actions against a plain-Python reference.
 
-The heuristics have two ways to the relaxed fixpoint (full rounds, and the
-sparse counter-based sweep, chosen per task by timing) and a vectorized
-relaxed-plan extraction; each must give exactly what a direct Bellman-Ford over
-dicts and a depth-first best-supporter walk give, on STRIPS, action costs
-(real and unit), and the ADL corpus's conditional effects and derived rules.
+The heuristics run on two compiled kernels (hybrid.symbolic.relaxation: a
+generalized Dijkstra to the relaxed fixpoint, and the relaxed-plan closure);
+both must give exactly what a direct Bellman-Ford over dicts and a depth-first
+best-supporter walk give, on STRIPS, action costs (real and unit), and the ADL
+corpus's conditional effects and derived rules.
 """
 
 from __future__ import annotations
@@ -97,23 +97,21 @@ def _tasks(tmp_path):
     return out
 
 
-@pytest.mark.parametrize("way", ["rounds", "sweep"])
-def test_heuristics_match_the_reference(tmp_path, way):
+def test_heuristics_match_the_reference(tmp_path):
     for name, task in _tasks(tmp_path):
-        task.cache["fixpoint"] = way  # force one way to the fixpoint
         assert task.grounding.goal_formula is None, name
         for s in _states(task):
             if task.is_goal(s):
                 continue
             for unit in (False, True):
                 ref, plan = reference(task, s, unit=unit)
-                assert H.h_ff(task, s, unit) == pytest.approx(ref), (name, way, unit)
+                assert H.h_ff(task, s, unit) == pytest.approx(ref), (name, unit)
                 if plan is not None:
                     R = H._relaxed(task, unit)
                     c, ac = H._fixpoint(task, s, False, R)
-                    assert set(H._chosen(task, R, c, ac).tolist()) == plan, (name, way)
-            assert H.h_add(task, s) == pytest.approx(_h_add_ref(task, s)), (name, way)
-            assert H.h_max(task, s) == reference(task, s, use_max=True)[0], (name, way)
+                    assert set(H._chosen(task, R, c, ac).tolist()) == plan, name
+            assert H.h_add(task, s) == pytest.approx(_h_add_ref(task, s)), name
+            assert H.h_max(task, s) == reference(task, s, use_max=True)[0], name
 
 
 def _h_add_ref(task, s):
@@ -136,13 +134,11 @@ def _h_add_ref(task, s):
     return sum(c.get(g, INF) for g in goal)
 
 
-def test_both_ways_agree_on_dead_ends():
+def test_dead_ends_are_inf():
     task = load_task(PDDL / "tower" / "domain.pddl", PDDL / "tower" / "tower-3.pddl")
     s = task.successor(task.init, task.action_index("(pick b1 side)"))
-    for way in ("rounds", "sweep"):
-        task.cache["fixpoint"] = way
-        assert H.h_ff(task, s) == H.h_add(task, s) == INF
-        assert H.h_ff_helpful(task, s) == (INF, frozenset())
+    assert H.h_ff(task, s) == H.h_add(task, s) == INF
+    assert H.h_ff_helpful(task, s) == (INF, frozenset())
 
 
 def test_helpful_actions_are_applicable_and_lead_downhill(tmp_path):

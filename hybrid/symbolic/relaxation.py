@@ -1,0 +1,173 @@
+"""Compiled kernels of the delete relaxation: h_add / h_max fixpoint and relaxed plan.
+
+Why compiled: the fixpoint is a generalized Dijkstra (Knuth 1977) over atoms,
+a priority queue with one pop per atom and one evaluation per action. Its
+work is O(actions x preconditions) per state, but its dependency chain is as
+long as the relaxed depth, so a numpy formulation needs one array pass per
+layer (40-60 on blocks of 50 towers: 2 ms a state). Search calls it once per
+evaluated state, tens of thousands of times, so this one loop is compiled with
+numba (as Fast Downward's is C++); everything around it stays numpy.
+
+The kernels take flat int arrays only (built once per task by
+:mod:`hybrid.symbolic.heuristics`) and give exactly the least fixpoint the
+textbook Bellman-Ford gives: the same sums in the same order (preconditions in
+column order, then the action's cost), so values are bit-identical.
+Compilation is cached on disk (``cache=True``); the first call in a fresh
+checkout compiles for about a second.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+INF = np.inf
+
+
+@njit(cache=True, nogil=True)
+def _push(hv: np.ndarray, ha: np.ndarray, n: int, v: float, q: int) -> int:
+    i = n
+    hv[i] = v
+    ha[i] = q
+    while i > 0:
+        p = (i - 1) >> 1
+        if hv[p] <= hv[i]:
+            break
+        hv[p], hv[i] = hv[i], hv[p]
+        ha[p], ha[i] = ha[i], ha[p]
+        i = p
+    return n + 1
+
+
+@njit(cache=True, nogil=True)
+def _pop(hv: np.ndarray, ha: np.ndarray, n: int) -> int:
+    n -= 1
+    hv[0] = hv[n]
+    ha[0] = ha[n]
+    i = 0
+    while True:
+        lft = 2 * i + 1
+        if lft >= n:
+            break
+        m = lft
+        if lft + 1 < n and hv[lft + 1] < hv[lft]:
+            m = lft + 1
+        if hv[i] <= hv[m]:
+            break
+        hv[m], hv[i] = hv[i], hv[m]
+        ha[m], ha[i] = ha[i], ha[m]
+        i = m
+    return n
+
+
+@njit(cache=True, nogil=True)
+def fixpoint(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarray,
+             free: np.ndarray, use_ptr: np.ndarray, use_act: np.ndarray,
+             add_ptr: np.ndarray, add_idx: np.ndarray, use_max: bool
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Atom costs ``c`` (F+2: slot F is 0, slot F+1 inf) and action costs ``ac``.
+
+    ``b``: the state's bool array (F+2); ``pre`` (A, w) padded with F (free) or
+    F+1 (never); ``unsat0``: entries of each row other than F; ``free``: rows
+    without any; CSR ``use`` (atom -> actions with it in pre) and ``add``."""
+    F = b.shape[0] - 2
+    A, w = pre.shape
+    c = np.full(F + 2, INF)
+    c[F] = 0.0
+    ac = np.full(A, INF)
+    unsat = unsat0.copy()
+    done = np.zeros(F, dtype=np.bool_)
+    size = F + add_idx.shape[0] + 1
+    hv = np.empty(size)
+    ha = np.empty(size, dtype=np.int64)
+    n = 0
+    for p in range(F):
+        if b[p]:
+            c[p] = 0.0
+            n = _push(hv, ha, n, 0.0, p)
+    for k in range(free.shape[0]):
+        a = free[k]
+        v = c[pre[a, 0]]
+        for j in range(1, w):
+            v = max(v, c[pre[a, j]]) if use_max else v + c[pre[a, j]]
+        v = v + cost[a]
+        ac[a] = v
+        for t in range(add_ptr[a], add_ptr[a + 1]):
+            q = add_idx[t]
+            if v < c[q]:
+                c[q] = v
+                n = _push(hv, ha, n, v, q)
+    while n > 0:
+        cv = hv[0]
+        p = ha[0]
+        n = _pop(hv, ha, n)
+        if done[p] or cv > c[p]:
+            continue  # a stale entry: p was lowered after this push
+        done[p] = True
+        for u in range(use_ptr[p], use_ptr[p + 1]):
+            a = use_act[u]
+            unsat[a] -= 1
+            if unsat[a] != 0:
+                continue
+            # every precondition is final now (popped, or free): ac[a] is final
+            v = c[pre[a, 0]]
+            for j in range(1, w):
+                v = max(v, c[pre[a, j]]) if use_max else v + c[pre[a, j]]
+            v = v + cost[a]
+            ac[a] = v
+            for t in range(add_ptr[a], add_ptr[a + 1]):
+                q = add_idx[t]
+                if v < c[q]:
+                    c[q] = v
+                    n = _push(hv, ha, n, v, q)
+    return c, ac
+
+
+@njit(cache=True, nogil=True)
+def relaxed_plan(c: np.ndarray, ac: np.ndarray, goal: np.ndarray, pre: np.ndarray,
+                 ach_ptr: np.ndarray, owners: np.ndarray) -> np.ndarray:
+    """The relaxed plan's actions, ascending: the closure of the goal atoms of cost
+    > 0 under "an atom's best supporter, and that supporter's preconditions of
+    cost > 0". A best supporter is an atom's cheapest achiever, the first in
+    ``owners`` order on ties (CSR ``ach``: atom -> achievers, ascending).
+    Assumes every goal atom has a finite cost (the caller checks)."""
+    F = c.shape[0] - 2
+    A, w = pre.shape
+    chosen = np.zeros(A, dtype=np.bool_)
+    opened = np.zeros(F + 2, dtype=np.bool_)
+    stack = np.empty(F + 2, dtype=np.int64)
+    n = 0
+    for k in range(goal.shape[0]):
+        g = goal[k]
+        if c[g] > 0.0 and not opened[g]:
+            opened[g] = True
+            stack[n] = g
+            n += 1
+    count = 0
+    while n > 0:
+        n -= 1
+        q = stack[n]
+        best = -1
+        bv = INF
+        for t in range(ach_ptr[q], ach_ptr[q + 1]):
+            a = owners[t]
+            if ac[a] < bv:
+                bv = ac[a]
+                best = a
+        if best < 0 or chosen[best]:
+            continue
+        chosen[best] = True
+        count += 1
+        for j in range(w):
+            x = pre[best, j]
+            if x < F and c[x] > 0.0 and not opened[x]:
+                opened[x] = True
+                stack[n] = x
+                n += 1
+    out = np.empty(count, dtype=np.int64)
+    k = 0
+    for a in range(A):
+        if chosen[a]:
+            out[k] = a
+            k += 1
+    return out
