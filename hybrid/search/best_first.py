@@ -68,6 +68,9 @@ class BestFirstOptions:
     landmarks: bool = field(default=True, metadata={
         "help": "preferred: add LAMA's landmark-count heuristic (its own open lists and "
                 "preferred operators) beside h_ff"})
+    landmark_preferred: bool = field(default=False, metadata={
+        "help": "landmarks: also prefer the actions that add a future landmark whose "
+                "greedy-necessary predecessors are past (lama-first does not: pref=false)"})
     h_costs: Literal["unit", "real"] = field(default="unit", metadata={
         "help": "preferred: what h_ff counts on a task with action costs: unit (actions, as "
                 "Fast Downward's lama-first: far fewer states on elevators and transport, plans "
@@ -196,7 +199,7 @@ class BestFirst(Strategy[BestFirstOptions]):
         """Deferred evaluation: a successor enters the open lists with its parent's h
         and is generated and evaluated only when popped, so a wide node costs one h
         call, not one per child. Successors by preferred operators (h_ff's helpful
-        actions; with ``lmc``, also those adding a landmark that is due) also enter
+        actions; with ``landmark_preferred``, also those adding a landmark that is due) also enter
         a preferred-only list per heuristic. Lists are chosen as Fast Downward's
         alternation does (the least used first), and each improvement of a
         heuristic's best value grants the preferred lists ``boost`` pops. With
@@ -219,7 +222,7 @@ class BestFirst(Strategy[BestFirstOptions]):
         acc_of: dict[SearchNode, Any] = {}
         counter = 0
 
-        def evaluate(node: SearchNode, parent_acc: Any) -> tuple[list[float], set[int]] | None:
+        def evaluate(node: SearchNode, parent_status: Any) -> tuple[list[float], set[int]] | None:
             h, pref = hpref(node.state)
             if math.isinf(h):
                 return None
@@ -227,12 +230,12 @@ class BestFirst(Strategy[BestFirstOptions]):
             pset = set(pref)
             if lmc is not None:
                 b = task.bits(node.state)
-                acc = lmc.accept(parent_acc, b)
-                acc_of[node] = acc
-                hs.append(lmc.value(acc, b))
+                status = lmc.accept(parent_status, b)
+                acc_of[node] = status
+                hs.append(lmc.value(status, b))
                 acts = node.actions
-                if acts:
-                    pset.update(lmc.preferred(acc, np.asarray(acts, dtype=np.int64)).tolist())
+                if acts and o.landmark_preferred:
+                    pset.update(lmc.preferred(status, np.asarray(acts, dtype=np.int64)).tolist())
             improved = False
             for k in range(nh):
                 if hs[k] < best[k]:

@@ -44,6 +44,7 @@ class _Relaxed:
     ach_ptr: np.ndarray  # (F+3,) CSR atom -> its achievers (= owners, grouped by atom)
     free: np.ndarray  # actions without positive preconditions
     unsat: np.ndarray  # (A,) positive preconditions per action (F+1, never, counts)
+    integral: bool  # every cost a whole number: the bucket-queue kernel applies
 
 
 def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
@@ -54,7 +55,7 @@ def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
         if isinstance(cached, _Relaxed):
             return cached
         base = _relaxed(task)
-        u = replace(base, cost=np.where(base.owner >= 0, 1.0, 0.0))
+        u = replace(base, cost=np.where(base.owner >= 0, 1.0, 0.0), integral=True)
         task.cache["relaxed_unit"] = u
         return u
     r = task.cache.get("relaxed")
@@ -82,7 +83,8 @@ def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
                      users[keep][uorder].astype(np.int64),
                      np.searchsorted(atoms_sorted, np.arange(F + 3)).astype(np.int64),
                      np.flatnonzero((pre == F).all(axis=1)).astype(np.int64),
-                     (pre != F).sum(axis=1).astype(np.int64))
+                     (pre != F).sum(axis=1).astype(np.int64),
+                     bool(np.all(cost == np.floor(cost)) and np.all(cost >= 0)))
         task.cache["relaxed"] = r
     return r
 
@@ -90,10 +92,20 @@ def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
 def _fixpoint(task: Task, state: State, use_max: bool,
               R: _Relaxed | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Atom costs c (length F+2, pad slot F = 0) and action costs at the least
-    fixpoint (:func:`hybrid.symbolic.relaxation.fixpoint`, compiled)."""
+    fixpoint (compiled: :mod:`hybrid.symbolic.relaxation`; a bucket queue where
+    the costs are whole numbers, a heap otherwise)."""
     R = R if R is not None else _relaxed(task)
-    return kernels.fixpoint(task.bits(state), R.pre, R.cost, R.unsat, R.free,
-                            R.use_ptr, R.use_act, R.add_ptr, R.add_idx, use_max)
+    args = (task.bits(state), R.pre, R.cost, R.unsat, R.free, R.use_ptr, R.use_act,
+            R.add_ptr, R.add_idx, use_max)
+    if R.integral:
+        c, ac, ok = kernels.fixpoint_int(*args, _MAX_BUCKETS)
+        if ok:
+            return c, ac
+    return kernels.fixpoint(*args)
+
+
+# integral costs beyond this many buckets go to the heap kernel (memory, empty buckets)
+_MAX_BUCKETS = 1 << 20
 
 
 def _formula(f, c: np.ndarray, use_max: bool) -> tuple[float, list[int]]:

@@ -8,17 +8,20 @@ without ``p`` (one vectorized fixpoint per landmark); a precondition shared by
 all of them must be true before ``p`` is first achieved, so it is a landmark
 ordered greedy-necessarily before ``p``.
 
-``lmcount`` is path-dependent: a landmark is *accepted* once it was true in a
-state on the path while its predecessors were accepted; the heuristic counts
-the landmarks not accepted plus the accepted ones required again (goals that
-are false now, and predecessors of unaccepted landmarks that are false now).
+Reasonable orderings (:func:`reasonable_orderings`) are added on top: "B is
+best achieved after A", because achieving A would destroy B.
+
+``lmcount`` is path-dependent (:class:`LandmarkCount`): each search node
+carries which landmarks were ever true on its path (past) and which are still
+to be achieved (future), progressed from its parent's as Fast Downward's
+landmark status manager does; the heuristic counts the future landmarks.
 Each evaluation is a handful of array operations over the landmarks.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -28,8 +31,10 @@ from hybrid.symbolic.task import State, Task
 @dataclass(frozen=True)
 class Landmarks:
     atoms: np.ndarray  # (L, k) atom ids of each (disjunctive) landmark, padded with F+1
-    parents: np.ndarray  # (L, w) landmark indices that must come first, padded with L
+    parents: np.ndarray  # (L, w) greedy-necessary predecessors, padded with L
     is_goal: np.ndarray  # (L,) bool
+    reasonable: np.ndarray = field(  # (R, 2) orderings tail ->r head
+        default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
 
     @property
     def size(self) -> int:
@@ -127,15 +132,151 @@ def find_landmarks(task: Task, max_landmarks: int = 2000, time_budget_s: float =
     goal = set(np.asarray(g.goal_pos).tolist())
     is_goal = np.array([len(S) == 1 and next(iter(S)) in goal for S in order], dtype=bool)
     lm = Landmarks(atoms, par, is_goal)
+    lm = replace(lm, reasonable=reasonable_orderings(task, lm))
     task.cache["landmarks"] = lm
     return lm
 
 
-class LandmarkCount:
-    """``lmcount`` over one search: ``start(state)`` then ``child(parent_acc, state)``.
+def _shared_effects(task: Task, atoms: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Per atom: the atoms every one of its achievers adds (besides it), and those
+    every achiever deletes (and does not add back). Achievers: every ground
+    action adding the atom, unconditionally or in a conditional effect; their
+    shared effects are the unconditional ones."""
+    g = task.grounding
+    A = g.num_actions
+    add_ptr, add_idx = np.asarray(g.add_ptr), np.asarray(g.add_idx)
+    del_ptr, del_idx = np.asarray(g.del_ptr), np.asarray(g.del_idx)
+    owner = np.repeat(np.arange(A), np.diff(add_ptr))
+    by_atom: dict[int, list[int]] = {}
+    want = set(int(a) for a in atoms)
+    for a, q in zip(owner.tolist(), add_idx.tolist()):
+        if q in want:
+            by_atom.setdefault(q, []).append(a)
+    for a, lst in g.cond_effects.items():
+        for c in lst:
+            for q in np.asarray(c.add).tolist():
+                if q in want:
+                    by_atom.setdefault(int(q), []).append(a)
+    adds_of = [add_idx[add_ptr[a]:add_ptr[a + 1]] for a in range(A)] if A else []
+    shared_add: list[np.ndarray] = []
+    shared_del: list[np.ndarray] = []
+    for q in atoms.tolist():
+        ach = sorted(set(by_atom.get(q, ())))
+        if not ach:
+            shared_add.append(np.zeros(0, np.int64))
+            shared_del.append(np.zeros(0, np.int64))
+            continue
+        n = len(ach)
+        ach_a = np.asarray(ach)
+        lo, hi = add_ptr[ach_a], add_ptr[ach_a + 1]
+        adds = np.concatenate([add_idx[x:y] for x, y in zip(lo.tolist(), hi.tolist())])
+        u, k = np.unique(adds, return_counts=True)
+        shared_add.append(u[(k == n) & (u != q)])
+        dels = [np.setdiff1d(del_idx[del_ptr[a]:del_ptr[a + 1]], adds_of[a]) for a in ach]
+        dd = np.concatenate(dels) if dels else np.zeros(0, np.int64)
+        u, k = np.unique(dd, return_counts=True)
+        shared_del.append(u[k == n])
+    return shared_add, shared_del
 
-    Accepted sets are bool arrays of length L + 1 (slot L: always true, the
-    padding of ``parents``)."""
+
+def reasonable_orderings(task: Task, lm: Landmarks) -> np.ndarray:
+    """Reasonable orderings A ->r B (after Hoffmann, Porteous and Sebastia 2004, as
+    Fast Downward approximates them): B is a goal and A interferes with it, or B
+    is a greedy-necessary predecessor of a landmark C and A is another
+    predecessor of C, or an ancestor of one. *A interferes with B* when
+    achieving A while B holds destroys B: A and B are mutex, every achiever of
+    A also adds an atom mutex with B, or every achiever of A deletes B. Only
+    single-atom landmarks take part. Blocksworld's goals get their tower order
+    from these (on b c before on a b: stacking b needs b clear). Mutexes from
+    :func:`hybrid.symbolic.mutex.find_mutexes`; without them only the last
+    test is made."""
+    from hybrid.symbolic.mutex import find_mutexes
+
+    F = task.num_atoms
+    L = lm.size
+    single = (lm.atoms < F).sum(axis=1) == 1
+    ids = np.flatnonzero(single)
+    if len(ids) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    atom = lm.atoms[ids].min(axis=1)  # the one real atom (padding is F+1)
+    shared_add, shared_del = _shared_effects(task, atom)
+    mx = find_mutexes(task)
+    e_owner = np.repeat(np.arange(len(ids)), [len(x) for x in shared_add])
+    e_flat = np.concatenate(shared_add).astype(np.int64) if len(ids) else np.zeros(0, np.int64)
+    deletes_of = [set(x.tolist()) for x in shared_del]
+
+    def interferes(cand: np.ndarray, b: int) -> np.ndarray:
+        """For candidate positions ``cand`` (into ids): does each interfere with atom b?"""
+        hit = np.array([b in deletes_of[i] for i in cand.tolist()], dtype=bool)
+        if mx is not None:
+            row = mx.row(b)
+            hit |= row[atom[cand]]
+            sel = np.isin(e_owner, cand)
+            if sel.any():
+                eo, ef = e_owner[sel], e_flat[sel]
+                m = row[ef] & (ef != b)
+                any_e = np.zeros(len(ids), dtype=bool)
+                any_e[eo[m]] = True
+                hit |= any_e[cand]
+        return hit
+
+    pos = {int(l): i for i, l in enumerate(ids.tolist())}
+    parents: list[set[int]] = [set() for _ in range(L)]
+    children: list[set[int]] = [set() for _ in range(L)]
+    for h in range(L):
+        for t in lm.parents[h].tolist():
+            if t < L:
+                parents[h].add(t)
+                children[t].add(h)
+    memo: dict[int, set[int]] = {}
+
+    def ancestors(x: int) -> set[int]:
+        if x not in memo:
+            out: set[int] = set()
+            stack = list(parents[x])
+            while stack:
+                y = stack.pop()
+                if y not in out:
+                    out.add(y)
+                    stack.extend(parents[y])
+            memo[x] = out
+        return memo[x]
+
+    edges: set[tuple[int, int]] = set()
+    everyone = np.arange(len(ids))
+    for i, B in enumerate(ids.tolist()):
+        b = int(atom[i])
+        if lm.is_goal[B]:
+            cand = everyone[everyone != i]
+        else:
+            pool: set[int] = set()
+            for C in children[B]:
+                for P in parents[C]:
+                    if P != B and single[P]:
+                        pool.add(P)
+                        pool |= ancestors(P)
+            cand = np.array(sorted(pos[x] for x in pool if x in pos and x != B), dtype=np.int64)
+        if not len(cand):
+            continue
+        for j in cand[interferes(cand, b)].tolist():
+            A = int(ids[j])
+            if A not in parents[B]:  # a greedy-necessary ordering is already stronger
+                edges.add((A, B))
+    if not edges:
+        return np.zeros((0, 2), dtype=np.int64)
+    return np.array(sorted(edges), dtype=np.int64)
+
+
+class LandmarkCount:
+    """LAMA's landmark-sum heuristic with unit landmark costs, over one search.
+
+    A node's status is two bool arrays over the landmarks, ``past`` (true in some
+    state of the path) and ``fut`` (to be achieved, again or for the first time),
+    progressed from the parent's as Fast Downward does: a future landmark true
+    now is no longer future; a goal false now is future; the tail of a
+    greedy-necessary ordering false now is future while its head is not past;
+    the head of a reasonable ordering is future while its tail is not past. The
+    value is the number of future landmarks."""
 
     def __init__(self, task: Task):
         self.task = task
@@ -143,37 +284,47 @@ class LandmarkCount:
         self.L = self.lm.size
         g = task.grounding
         self._add_ptr, self._add_idx = g.add_ptr, g.add_idx
+        L = self.L
+        par = self.lm.parents
+        rows, cols = np.nonzero(par < L)
+        self._gn_tail, self._gn_head = par[rows, cols], rows  # tail ->gn head
+        r = self.lm.reasonable
+        self._r_tail, self._r_head = r[:, 0], r[:, 1]
+        has_parent = np.zeros(L, dtype=bool)
+        has_parent[self._gn_head] = True
+        has_parent[self._r_head] = True
+        self._has_parent = has_parent
 
-    def accept(self, acc_parent: np.ndarray | None, b: np.ndarray) -> np.ndarray:
+    def accept(self, status: np.ndarray | None, b: np.ndarray) -> np.ndarray:
+        """The status (2, L): row 0 past, row 1 future, of a state with bits ``b``
+        reached from a node with ``status`` (None: ``b`` is the initial state)."""
         lm = self.lm
         true_now = b[lm.atoms].any(axis=1)
-        if acc_parent is None:
-            acc = np.zeros(self.L + 1, dtype=bool)
-            acc[self.L] = True
-            acc[: self.L] = true_now  # initially true landmarks are accepted
-            return acc
-        ok = acc_parent[lm.parents].all(axis=1)
-        acc = acc_parent.copy()
-        acc[: self.L] |= true_now & ok
-        return acc
+        out = np.empty((2, self.L), dtype=bool)
+        past, fut = out[0], out[1]
+        if status is None:
+            past[:] = true_now
+            fut[:] = ~true_now | self._has_parent
+            return out
+        np.logical_or(status[0], true_now, out=past)
+        np.logical_and(status[1], ~true_now, out=fut)
+        fut |= lm.is_goal & ~true_now
+        t = self._gn_tail
+        fut[t[~past[self._gn_head] & ~true_now[t]]] = True
+        fut[self._r_head[~past[self._r_tail]]] = True
+        return out
 
-    def value(self, acc: np.ndarray, b: np.ndarray) -> float:
-        lm = self.lm
-        a = acc[: self.L]
-        true_now = b[lm.atoms].any(axis=1)
-        need = np.zeros(self.L + 1, dtype=bool)
-        need[lm.parents[~a]] = True
-        again = a & ~true_now & (lm.is_goal | need[: self.L])
-        return float((~a).sum() + again.sum())
+    def value(self, status: np.ndarray, b: np.ndarray) -> float:
+        return float(status[1].sum())
 
-    def preferred(self, acc: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """The actions (of ``actions``) that add a landmark not accepted yet whose
-        predecessors are accepted."""
+    def preferred(self, status: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """The actions (of ``actions``) that add a future landmark whose
+        greedy-necessary predecessors are past."""
         lm = self.lm
         if not len(actions):
             return actions
-        a = acc[: self.L]
-        ready = ~a & acc[lm.parents].all(axis=1)
+        past = np.r_[status[0], True]
+        ready = status[1] & past[lm.parents].all(axis=1)
         if not ready.any():
             return actions[:0]
         want = np.zeros(self.task.num_atoms + 2, dtype=bool)
@@ -192,8 +343,8 @@ class LandmarkCount:
 
 
 def lm_count(task: Task, state: State) -> float:
-    """lmcount of a state reached from the initial state with nothing else known
-    (accepted = the landmarks true initially or now): for tests and one-off use."""
+    """lmcount of a state as if reached from the initial state in one step (past:
+    the landmarks true initially or now): for tests and one-off use."""
     h = LandmarkCount(task)
     acc = h.accept(None, task.bits(task.init))
     b = task.bits(state)

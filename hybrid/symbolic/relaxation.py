@@ -124,6 +124,101 @@ def fixpoint(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarra
 
 
 @njit(cache=True, nogil=True)
+def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarray,
+                 free: np.ndarray, use_ptr: np.ndarray, use_act: np.ndarray,
+                 add_ptr: np.ndarray, add_idx: np.ndarray, use_max: bool, max_value: int
+                 ) -> tuple[np.ndarray, np.ndarray, bool]:
+    """:func:`fixpoint` for integral action costs, with a bucket queue (Dial): the
+    values are integers, so atoms are popped bucket by bucket in O(1) each,
+    without the heap's log factor. False (third) when a value reaches
+    ``max_value``: the buckets would be too many, use :func:`fixpoint`."""
+    F = b.shape[0] - 2
+    A, w = pre.shape
+    c = np.full(F + 2, INF)
+    c[F] = 0.0
+    ac = np.full(A, INF)
+    unsat = unsat0.copy()
+    done = np.zeros(F, dtype=np.bool_)
+    size = F + add_idx.shape[0] + 1
+    nxt = np.empty(size, dtype=np.int64)  # entries: a linked list per bucket
+    ent = np.empty(size, dtype=np.int64)
+    cap = 64
+    head = np.full(cap, -1, dtype=np.int64)
+    n = 0
+    top = 0  # highest bucket in use
+    for p in range(F):
+        if b[p]:
+            c[p] = 0.0
+            ent[n] = p
+            nxt[n] = head[0]
+            head[0] = n
+            n += 1
+    for k in range(free.shape[0]):
+        a = free[k]
+        v = c[pre[a, 0]]
+        for j in range(1, w):
+            v = max(v, c[pre[a, j]]) if use_max else v + c[pre[a, j]]
+        v = v + cost[a]
+        ac[a] = v
+        for t in range(add_ptr[a], add_ptr[a + 1]):
+            q = add_idx[t]
+            if v < c[q]:
+                c[q] = v
+                iv = int(v)
+                if iv >= max_value:
+                    return c, ac, False
+                while iv >= cap:
+                    grown = np.full(2 * cap, -1, dtype=np.int64)
+                    grown[:cap] = head
+                    head = grown
+                    cap *= 2
+                ent[n] = q
+                nxt[n] = head[iv]
+                head[iv] = n
+                n += 1
+                top = max(top, iv)
+    cur = 0
+    while cur <= top:
+        e = head[cur]
+        if e < 0:
+            cur += 1
+            continue
+        head[cur] = nxt[e]
+        p = ent[e]
+        if done[p] or c[p] < cur:
+            continue  # stale: p was lowered after this entry
+        done[p] = True
+        for u in range(use_ptr[p], use_ptr[p + 1]):
+            a = use_act[u]
+            unsat[a] -= 1
+            if unsat[a] != 0:
+                continue
+            v = c[pre[a, 0]]
+            for j in range(1, w):
+                v = max(v, c[pre[a, j]]) if use_max else v + c[pre[a, j]]
+            v = v + cost[a]
+            ac[a] = v
+            for t in range(add_ptr[a], add_ptr[a + 1]):
+                q = add_idx[t]
+                if v < c[q]:
+                    c[q] = v
+                    iv = int(v)
+                    if iv >= max_value:
+                        return c, ac, False
+                    while iv >= cap:
+                        grown = np.full(2 * cap, -1, dtype=np.int64)
+                        grown[:cap] = head
+                        head = grown
+                        cap *= 2
+                    ent[n] = q
+                    nxt[n] = head[iv]
+                    head[iv] = n
+                    n += 1
+                    top = max(top, iv)
+    return c, ac, True
+
+
+@njit(cache=True, nogil=True)
 def relaxed_plan(c: np.ndarray, ac: np.ndarray, goal: np.ndarray, pre: np.ndarray,
                  ach_ptr: np.ndarray, owners: np.ndarray) -> np.ndarray:
     """The relaxed plan's actions, ascending: the closure of the goal atoms of cost

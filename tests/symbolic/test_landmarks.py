@@ -98,3 +98,69 @@ def test_default_goal_search_uses_both_hands(tmp_path, landmarks, length):
     # h_ff alone carries one ball on some trips (37, as Fast Downward's lazy_greedy([ff]))
     assert len(res.best_skeleton) == length
     assert res.options["lazy"] is True
+
+
+BLOCKS = Path(__file__).resolve().parents[2] / "pddl" / "blocksworld"
+
+
+def _sussman():
+    return load_task(BLOCKS / "domain.pddl", BLOCKS / "blocks-3.pddl")
+
+
+def _name(task, lm, i):
+    F = task.num_atoms
+    return "|".join(task.atom_name(int(a)) for a in lm.atoms[i] if a < F)
+
+
+def test_reasonable_orderings_give_the_tower_order():
+    """Sussman: stacking b2 on b3 needs b2 held, so (on b1 b2) achieved first would
+    be destroyed: (on b2 b3) ->r (on b1 b2), and never the other way."""
+    from hybrid.symbolic.landmarks import find_landmarks
+
+    task = _sussman()
+    lm = find_landmarks(task)
+    r = {(_name(task, lm, a), _name(task, lm, b)) for a, b in lm.reasonable.tolist()}
+    assert ("(on b2 b3)", "(on b1 b2)") in r
+    assert ("(holding b2)", "(on b1 b2)") in r  # holding b2 is mutex with b1 on it
+    assert ("(on b1 b2)", "(on b2 b3)") not in r
+
+
+def test_lmcount_follows_fast_downwards_status_rules():
+    """Hand-computed on Sussman (11 landmarks, 6 true initially). After (unstack b3 b1):
+    (clear b1) is reached, but (handempty) and (clear b3) are false while the
+    landmarks they are greedy-necessary for, (holding b1) and (on b2 b3), are not
+    reached yet: both count again, 6. Along the optimal plan the count ends at 0;
+    stacking b1 on b2 first leaves (on b1 b2) future, as (on b2 b3) is not past."""
+    from hybrid.symbolic.landmarks import LandmarkCount
+
+    task = _sussman()
+
+    def values(plan):
+        h = LandmarkCount(task)
+        s = task.init
+        st = h.accept(None, task.bits(s))
+        out = [h.value(st, task.bits(s))]
+        for a in plan:
+            s = task.successor(s, task.action_index(a))
+            st = h.accept(st, task.bits(s))
+            out.append(h.value(st, task.bits(s)))
+        return out, s
+
+    good, s = values(["(unstack b3 b1)", "(place b3 table)", "(pick b2 table)",
+                      "(stack b2 b3)", "(pick b1 table)", "(stack b1 b2)"])
+    assert task.is_goal(s)
+    assert good == [5.0, 6.0, 4.0, 5.0, 2.0, 1.0, 0.0]
+    bad, _ = values(["(unstack b3 b1)", "(place b3 table)", "(pick b1 table)", "(stack b1 b2)"])
+    # future: (on b1 b2) again, (on b2 b3), (holding b2), and (clear b2) for holding b2
+    assert bad[-1] == 4.0
+
+
+def test_landmark_preferred_operators_are_an_option(tmp_path):
+    from hybrid.search import Limits, SearchProblem, make_strategy
+    from hybrid.search.pddl import validate_plan
+
+    task = _task(tmp_path, 6)
+    strat = make_strategy("best-first", ["landmark_preferred=true"])
+    res = strat.search(SearchProblem(task, None, Limits(time_limit=60)))
+    assert res.found and validate_plan(task, res.best_skeleton).valid
+    assert res.options["landmark_preferred"] is True

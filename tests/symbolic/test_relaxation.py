@@ -184,3 +184,34 @@ def test_unit_costs_count_actions(tmp_path):
     assert H.h_ff(task, task.init, unit=True) == 1.0
     h, helpful = H.h_ff_helpful(task, task.init, unit=True)
     assert h == 1.0 and helpful == {task.action_index("(drive x z)")}
+
+
+def test_bucket_and_heap_kernels_agree(tmp_path):
+    """Whole-number costs go to the bucket-queue kernel, others to the heap one: on
+    the same input both give the same atom and action costs; a value past
+    ``max_value`` makes the bucket kernel decline (the caller then uses the heap)."""
+    from hybrid.symbolic import relaxation as K
+
+    for name, task in _tasks(tmp_path):
+        for unit in (False, True):
+            R = H._relaxed(task, unit)
+            assert R.integral
+            for s in _states(task, 15):
+                for use_max in (False, True):
+                    args = (task.bits(s), R.pre, R.cost, R.unsat, R.free, R.use_ptr,
+                            R.use_act, R.add_ptr, R.add_idx, use_max)
+                    c1, a1 = K.fixpoint(*args)
+                    c2, a2, ok = K.fixpoint_int(*args, 1 << 20)
+                    assert ok and np.array_equal(c1, c2) and np.array_equal(a1, a2), name
+                    if np.isfinite(c1).any() and c1[np.isfinite(c1)].max() >= 1:
+                        assert not K.fixpoint_int(*args, 1)[2]
+
+
+def test_fractional_costs_take_the_heap(tmp_path):
+    (tmp_path / "cd.pddl").write_text(COST_DOMAIN)
+    (tmp_path / "cp.pddl").write_text(COST_PROBLEM.replace("(not (at x))", "(at z)"))
+    task = load_task(tmp_path / "cd.pddl", tmp_path / "cp.pddl")
+    R = H._relaxed(task)
+    task.cache["relaxed"] = type(R)(**{**R.__dict__, "cost": R.cost + 0.5, "integral": False})
+    # drive x z (10.5) against x y z (3.5 + 4.5)
+    assert H.h_ff(task, task.init) == 8.0
