@@ -39,11 +39,10 @@ class _Relaxed:
     owner: np.ndarray  # real ground action of each relaxed action (-1: a derived rule)
     add_ptr: np.ndarray  # (A+1,) CSR of each action's add atoms
     add_idx: np.ndarray
-    use_ptr: np.ndarray  # (F+1,) CSR atom -> actions with it as a precondition
+    use_ptr: np.ndarray  # (F+2,) CSR atom -> actions with it as a precondition (row F: none)
     use_act: np.ndarray
     ach_ptr: np.ndarray  # (F+3,) CSR atom -> its achievers (= owners, grouped by atom)
-    free: np.ndarray  # actions without positive preconditions
-    unsat: np.ndarray  # (A,) positive preconditions per action (F+1, never, counts)
+    unsat: np.ndarray  # (A,) rows of use naming the action (F+1, never, counts: never 0)
     integral: bool  # every cost a whole number: the bucket-queue kernel applies
 
 
@@ -70,20 +69,24 @@ def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
         order = np.argsort(add_idx, kind="stable")
         atoms_sorted = add_idx[order]
         starts = np.flatnonzero(np.r_[True, atoms_sorted[1:] != atoms_sorted[:-1]]) if len(order) else np.zeros(0, np.int64)
+        # atom -> the actions using it, over F+1 rows: row F (the always-true pad)
+        # lists the actions without preconditions, so the kernels start them
+        # by popping F like any true atom
+        free = (pre == F).all(axis=1)
         flat = pre.ravel()
-        users = np.repeat(np.arange(len(pre)), pre.shape[1])
         keep = flat < F
-        uorder = np.argsort(flat[keep], kind="stable")
-        use_atoms = flat[keep][uorder]
+        use_a = np.r_[flat[keep], np.full(int(free.sum()), F)]
+        use_u = np.r_[np.repeat(np.arange(len(pre)), pre.shape[1])[keep], np.flatnonzero(free)]
+        uorder = np.argsort(use_a, kind="stable")
+        use_atoms = use_a[uorder]
         r = _Relaxed(pre, np.ascontiguousarray(cost, dtype=np.float64), owner[order].astype(np.int64),
                      starts, atoms_sorted[starts],
                      np.asarray(g.goal_pos, dtype=np.int64), np.asarray(real, dtype=np.int64),
                      add_ptr, add_idx,
-                     np.searchsorted(use_atoms, np.arange(F + 1)).astype(np.int64),
-                     users[keep][uorder].astype(np.int64),
+                     np.searchsorted(use_atoms, np.arange(F + 2)).astype(np.int64),
+                     use_u[uorder].astype(np.int64),
                      np.searchsorted(atoms_sorted, np.arange(F + 3)).astype(np.int64),
-                     np.flatnonzero((pre == F).all(axis=1)).astype(np.int64),
-                     (pre != F).sum(axis=1).astype(np.int64),
+                     ((pre < F).sum(axis=1) + (pre == F + 1).sum(axis=1) + free).astype(np.int64),
                      bool(np.all(cost == np.floor(cost)) and np.all(cost >= 0)))
         task.cache["relaxed"] = r
     return r
@@ -95,7 +98,7 @@ def _fixpoint(task: Task, state: State, use_max: bool,
     fixpoint (compiled: :mod:`hybrid.symbolic.relaxation`; a bucket queue where
     the costs are whole numbers, a heap otherwise)."""
     R = R if R is not None else _relaxed(task)
-    args = (task.bits(state), R.pre, R.cost, R.unsat, R.free, R.use_ptr, R.use_act,
+    args = (task.bits(state), R.pre, R.cost, R.unsat, R.use_ptr, R.use_act,
             R.add_ptr, R.add_idx, use_max)
     if R.integral:
         c, ac, ok = kernels.fixpoint_int(*args, _MAX_BUCKETS)

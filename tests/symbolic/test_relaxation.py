@@ -198,7 +198,7 @@ def test_bucket_and_heap_kernels_agree(tmp_path):
             assert R.integral
             for s in _states(task, 15):
                 for use_max in (False, True):
-                    args = (task.bits(s), R.pre, R.cost, R.unsat, R.free, R.use_ptr,
+                    args = (task.bits(s), R.pre, R.cost, R.unsat, R.use_ptr,
                             R.use_act, R.add_ptr, R.add_idx, use_max)
                     c1, a1 = K.fixpoint(*args)
                     c2, a2, ok = K.fixpoint_int(*args, 1 << 20)
@@ -215,3 +215,19 @@ def test_fractional_costs_take_the_heap(tmp_path):
     task.cache["relaxed"] = type(R)(**{**R.__dict__, "cost": R.cost + 0.5, "integral": False})
     # drive x z (10.5) against x y z (3.5 + 4.5)
     assert H.h_ff(task, task.init) == 8.0
+
+
+def test_actions_without_preconditions_start_the_fixpoint(tmp_path):
+    (tmp_path / "d.pddl").write_text("""(define (domain free)
+  (:predicates (a) (b) (g))
+  (:action start :parameters () :precondition (and) :effect (a))
+  (:action mid :parameters () :precondition (a) :effect (b))
+  (:action go :parameters () :precondition (and (a) (b)) :effect (g)))""")
+    (tmp_path / "p.pddl").write_text("(define (problem p) (:domain free) (:init) (:goal (g)))")
+    task = load_task(tmp_path / "d.pddl", tmp_path / "p.pddl")
+    # h_add: a 1, b 2, g 1 + 2 + 1 = 4; h_max: g 3; the relaxed plan is all three
+    assert H.h_add(task, task.init) == 4.0
+    assert H.h_max(task, task.init) == 3.0
+    assert H.h_ff(task, task.init) == 3.0
+    h, helpful = H.h_ff_helpful(task, task.init)
+    assert helpful == {task.action_index("(start)")}
