@@ -44,6 +44,28 @@ SELECTION: dict[str, tuple[str, tuple[int, ...]]] = {
     "ipc-2006/domains/rovers-propositional": ("rovers", (2, 8, 14)),
 }
 
+# held out: domains the search was never tuned on, instances 2, 6 and 10 of each
+# (fixed before the first run; grid has five), for measuring on unseen problems
+HELDOUT: dict[str, tuple[str, tuple[int, ...]]] = {
+    f"ipc-{src}": (name, (1, 3, 5) if name == "grid" else (2, 6, 10)) for src, name in (
+        ("2002/domains/driverlog-strips-automatic", "driverlog"),
+        ("2000/domains/freecell-strips-typed", "freecell"),
+        ("2004/domains/pipesworld-no-tankage-nontemporal-strips", "pipesworld"),
+        ("2006/domains/tpp-propositional", "tpp"),
+        ("2006/domains/storage-propositional", "storage"),
+        ("2006/domains/trucks-propositional", "trucks"),
+        ("2008/domains/scanalyzer-3d-sequential-satisficing-strips", "scanalyzer"),
+        ("2008/domains/woodworking-sequential-satisficing-strips", "woodworking"),
+        ("2011/domains/barman-sequential-satisficing", "barman"),
+        ("2011/domains/floor-tile-sequential-satisficing", "floortile"),
+        ("2011/domains/parking-sequential-satisficing", "parking"),
+        ("2011/domains/visit-all-sequential-satisficing", "visitall"),
+        ("2011/domains/no-mystery-sequential-satisficing", "nomystery"),
+        ("1998/domains/grid-round-2-strips", "grid"),
+        ("1998/domains/movie-round-1-strips", "movie"),
+    )}
+SELECTIONS = {"development": SELECTION, "heldout": HELDOUT}
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--git-dir", required=True, metavar="DIR",
@@ -51,6 +73,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="folder to write the set into (created; files are overwritten)")
     parser.add_argument("--commit", default="HEAD", help="commit to read (default HEAD)")
+    parser.add_argument("--selection", choices=sorted(SELECTIONS), default="development",
+                        help="development: the domains the search was tuned on (default); "
+                             "heldout: 15 other domains, for results on unseen problems")
 
 
 def _git(git_dir: Path, *args: str) -> bytes:
@@ -83,12 +108,16 @@ def materialize(git_dir: Path, out: Path, commit: str = "HEAD",
             blob = _git(git_dir, "rev-parse", f"{sha}:{path}").decode().strip()
             (folder / dest).write_bytes(_git(git_dir, "show", f"{sha}:{path}"))
             rows.append({"domain": name, "file": dest, "source": path, "blob": blob})
+    which = next((k for k, v in SELECTIONS.items() if v is sel), None)
+    flag = f" --selection {which}" if which and which != "development" else ""
     manifest = {"repo": REPO, "commit": sha,
-                "rebuild": f"hybrid bench classical-set --git-dir CLONE/.git --out DIR --commit {sha}",
+                "rebuild": f"hybrid bench classical-set --git-dir CLONE/.git --out DIR "
+                           f"--commit {sha}{flag}",
                 "files": rows}
     (out / "MANIFEST.json").write_text(json.dumps(manifest, indent=1) + "\n")
     return rows
 
 
 def run(args: argparse.Namespace) -> list[dict]:
-    return materialize(Path(args.git_dir), Path(args.out), args.commit)
+    return materialize(Path(args.git_dir), Path(args.out), args.commit,
+                       SELECTIONS[args.selection])

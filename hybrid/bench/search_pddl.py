@@ -12,7 +12,8 @@ files with ``--alias lama-first`` (a satisficing configuration; it reads ADL
 and derived predicates itself); its time is the process's wall time, start-up
 included. A summary row per strategy closes the table: problems solved, and on
 the problems both solve the median of our cost / Fast Downward's and of our
-time / Fast Downward's.
+time / Fast Downward's. The compiled kernels are made ready before the first
+timed search (see :func:`_warm_up`).
 """
 
 from __future__ import annotations
@@ -92,6 +93,22 @@ def summary_rows(rows: list[dict]) -> list[dict]:
     return out
 
 
+def _warm_up() -> None:
+    """Compile the numba kernels (or load them from the disk cache) before the first
+    timed search, as Fast Downward's binary is compiled before it runs; the time
+    goes to stderr (seconds right after installing, milliseconds later)."""
+    import sys
+    import time
+
+    from hybrid.symbolic import mutex, relaxation
+
+    t = time.perf_counter()
+    relaxation.warm_up()
+    mutex.warm_up()
+    print(f"search-pddl: compiled kernels ready in {time.perf_counter() - t:.2f} s "
+          "(not counted in time_s)", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> list[dict]:
     from hybrid.errors import InputError
     from hybrid.lgp import SymbolicBackend
@@ -106,6 +123,7 @@ def run(args: argparse.Namespace) -> list[dict]:
     opts = _strategy_options(args.search_opt, names)
     strategies = {n: make_strategy(n, opts[n]) for n in names}  # bad names fail before any work
     use_fd = args.reference == "fast-downward" and not args.no_fd
+    _warm_up()
     rows: list[dict] = []
     for cp in find_problems(root, families=("",)):
         if args.filter and args.filter not in cp.name:

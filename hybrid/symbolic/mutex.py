@@ -189,3 +189,12 @@ def _compute(task: Task, time_budget_s: float) -> Mutexes | None:
         if time.perf_counter() - t0 > time_budget_s:
             return None
     return Mutexes(reach, single)
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) the h^2 kernel, on a one-atom task."""
+    reach = np.zeros((1, 1), dtype=np.uint64)
+    single = np.zeros(1, dtype=bool)
+    idx = np.zeros(1, dtype=np.int64)
+    _h2(reach, single, np.array([[1]], dtype=np.int64), np.array([0, 1], dtype=np.int64), idx,
+        np.array([0, 0], dtype=np.int64), idx[:0], 4)

@@ -230,3 +230,21 @@ def relaxed_plan(c: np.ndarray, ac: np.ndarray, goal: np.ndarray, pre: np.ndarra
             out[k] = a
             k += 1
     return out
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) every kernel of this module, on a
+    one-atom task: for benchmarks, so that compiling is not timed as search."""
+    b = np.array([False, True, False])
+    pre = np.array([[1]], dtype=np.int64)
+    cost = np.ones(1)
+    unsat = np.ones(1, dtype=np.int64)
+    use_ptr = np.array([0, 0, 1], dtype=np.int64)
+    use_act = np.zeros(1, dtype=np.int64)
+    add_ptr = np.array([0, 1], dtype=np.int64)
+    add_idx = np.zeros(1, dtype=np.int64)
+    for use_max in (False, True):
+        fixpoint(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx, use_max)
+        c, ac, _ = fixpoint_int(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx,
+                                use_max, 1 << 20)
+    relaxed_plan(c, ac, add_idx, pre, np.array([0, 1, 1, 1], dtype=np.int64), use_act)
