@@ -67,3 +67,23 @@ def test_the_default_selection_names_the_issue_instances():
     assert {5, 8} <= set(by_name["depots"]) and 20 in by_name["gripper"]
     assert 10 in by_name["transport"]
     assert len(by_name) == 11
+
+
+def test_the_heldout_selection_shares_no_domain_with_development():
+    dev = {src for src in classical_set.SELECTION}
+    dev_names = {name for name, _ in classical_set.SELECTION.values()}
+    held = classical_set.HELDOUT
+    assert len(held) == 15 and not dev & set(held)
+    assert not dev_names & {name for name, _ in held.values()}
+    assert all(nums == (2, 6, 10) or name == "grid" for name, nums in held.values())
+
+
+def test_the_cli_writes_the_heldout_rebuild_line(tmp_path, monkeypatch):
+    git_dir, sha = _repo(tmp_path)
+    monkeypatch.setitem(classical_set.SELECTIONS, "heldout", {"ipc-2000/domains/toy": ("toy", (2,))})
+    from hybrid.cli import main
+
+    assert main(["bench", "classical-set", "--git-dir", str(git_dir), "--out",
+                 str(tmp_path / "h"), "--selection", "heldout"]) == 0
+    manifest = json.loads((tmp_path / "h" / "MANIFEST.json").read_text())
+    assert manifest["rebuild"].endswith(f"--commit {sha} --selection heldout")
