@@ -184,8 +184,8 @@ def _compute(task: Task, time_budget_s: float) -> Mutexes | None:
     dptr = np.asarray(g.del_ptr, dtype=np.int64)
     didx = np.asarray(g.del_idx, dtype=np.int64)
     t0 = time.perf_counter()
-    # a few sweeps at a time, so that the time budget is honoured between them
-    while not _h2(reach, single, pre, add_ptr, add_idx, dptr, didx, 4):
+    # one sweep at a time, so that the time budget is honoured between them
+    while not _h2(reach, single, pre, add_ptr, add_idx, dptr, didx, 1):
         if time.perf_counter() - t0 > time_budget_s:
             return None
     return Mutexes(reach, single)
