@@ -12,7 +12,10 @@ Problems with geometry are refused: Fast Downward knows nothing of level 1.
 
 from __future__ import annotations
 
+import math
+import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -137,6 +140,15 @@ def fast_downward_driver() -> Path | None:
     return None
 
 
+def _kill_group(proc: subprocess.Popen) -> None:
+    """SIGKILL the process group ``proc`` leads (the driver's translator and search)."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
+
+
 _COST_RE = re.compile(r";\s*cost\s*=\s*([\d.]+)")
 
 
@@ -150,13 +162,20 @@ def fast_downward(domain: Path, problem: Path, time_limit: float, alias: str = "
     with tempfile.TemporaryDirectory(prefix="hybrid-fd-") as tmp:
         plan_file = Path(tmp) / "plan"
         t0 = time.perf_counter()
+        # the driver runs the translator and the search as child processes: give
+        # it its own limit, and on our timeout kill its whole process group (a
+        # killed driver alone leaves the search running, unlimited)
+        proc = subprocess.Popen(
+            [sys.executable, str(driver), "--overall-time-limit", f"{max(1, math.ceil(time_limit))}s",
+             "--alias", alias, "--plan-file", str(plan_file), str(domain), str(problem)],
+            cwd=tmp, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL, start_new_session=True)
         try:
-            subprocess.run([sys.executable, str(driver), "--alias", alias,
-                            "--plan-file", str(plan_file), str(domain), str(problem)],
-                           cwd=tmp, capture_output=True, text=True, timeout=time_limit + 5,
-                           check=False)
+            proc.wait(timeout=time_limit + 5)
         except subprocess.TimeoutExpired:
             return None, None, time.perf_counter() - t0
+        finally:  # also on Ctrl-C or an error in this process
+            _kill_group(proc)
         dt = time.perf_counter() - t0
         if not plan_file.is_file():
             return None, None, dt
