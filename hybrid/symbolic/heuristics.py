@@ -101,13 +101,20 @@ def _fixpoint(task: Task, state: State, use_max: bool,
     args = (task.bits(state), R.pre, R.cost, R.unsat, R.use_ptr, R.use_act,
             R.add_ptr, R.add_idx, use_max)
     if R.integral:
-        c, ac, ok = kernels.fixpoint_int(*args, _MAX_BUCKETS)
-        if ok:
-            return c, ac
+        # buckets for values 0 .. n-1, n grown (and kept for the task) when a state
+        # needs more; past _MAX_BUCKETS the heap kernel is used
+        n = task.cache.get("buckets", 256)
+        while n <= _MAX_BUCKETS:
+            c, ac, ok = kernels.fixpoint_int(*args, n)
+            if ok:
+                return c, ac
+            n *= 8
+            task.cache["buckets"] = n
     return kernels.fixpoint(*args)
 
 
-# integral costs beyond this many buckets go to the heap kernel (memory, empty buckets)
+# whole-number costs whose values reach this many buckets go to the heap kernel
+# (memory, and scanning the empty buckets)
 _MAX_BUCKETS = 1 << 20
 
 

@@ -60,7 +60,7 @@ def _pop(hv: np.ndarray, ha: np.ndarray, n: int) -> int:
     return n
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _value(a: int, c: np.ndarray, pre: np.ndarray, cost: np.ndarray, use_max: bool) -> float:
     """The action's relaxed cost: its preconditions' costs summed (or their max) in
     column order, then its own cost (the order Bellman-Ford uses: same bits)."""
@@ -119,12 +119,12 @@ def fixpoint(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarra
 @njit(cache=True, nogil=True)
 def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarray,
                  use_ptr: np.ndarray, use_act: np.ndarray, add_ptr: np.ndarray,
-                 add_idx: np.ndarray, use_max: bool, max_value: int
+                 add_idx: np.ndarray, use_max: bool, buckets: int
                  ) -> tuple[np.ndarray, np.ndarray, bool]:
     """:func:`fixpoint` for whole-number action costs, with a bucket queue (Dial):
     the values are integers, so atoms are popped bucket by bucket in O(1) each,
     without the heap's log factor (30-40% faster on blocks). False (third)
-    when a value reaches ``max_value``: too many buckets, use :func:`fixpoint`."""
+    when a value reaches ``buckets``: the caller retries with more, or the heap."""
     F = b.shape[0] - 2
     c = np.full(F + 2, INF)
     ac = np.full(pre.shape[0], INF)
@@ -133,8 +133,7 @@ def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.nd
     size = F + add_idx.shape[0] + 2
     nxt = np.empty(size, dtype=np.int64)  # entries, a linked list per bucket
     ent = np.empty(size, dtype=np.int64)
-    cap = 64
-    head = np.full(cap, -1, dtype=np.int64)
+    head = np.full(buckets, -1, dtype=np.int64)
     n = 0
     for p in range(F + 1):
         if b[p]:
@@ -166,19 +165,15 @@ def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.nd
                 q = add_idx[t]
                 if v < c[q]:
                     c[q] = v
-                    iv = int(v)
-                    if iv >= max_value:
+                    iv = np.int64(v)
+                    if iv >= buckets:
                         return c, ac, False
-                    while iv >= cap:
-                        grown = np.full(2 * cap, -1, dtype=np.int64)
-                        grown[:cap] = head
-                        head = grown
-                        cap *= 2
                     ent[n] = q
                     nxt[n] = head[iv]
                     head[iv] = n
                     n += 1
-                    top = max(top, iv)
+                    if iv > top:
+                        top = iv
     return c, ac, True
 
 
@@ -246,5 +241,5 @@ def warm_up() -> None:
     for use_max in (False, True):
         fixpoint(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx, use_max)
         c, ac, _ = fixpoint_int(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx,
-                                use_max, 1 << 20)
+                                use_max, 64)
     relaxed_plan(c, ac, add_idx, pre, np.array([0, 1, 1, 1], dtype=np.int64), use_act)

@@ -231,3 +231,13 @@ def test_actions_without_preconditions_start_the_fixpoint(tmp_path):
     assert H.h_ff(task, task.init) == 3.0
     h, helpful = H.h_ff_helpful(task, task.init)
     assert helpful == {task.action_index("(start)")}
+
+
+def test_buckets_grow_when_a_state_needs_more(tmp_path):
+    (tmp_path / "cd.pddl").write_text(COST_DOMAIN)
+    (tmp_path / "cp.pddl").write_text(COST_PROBLEM.replace("(not (at x))", "(at z)"))
+    task = load_task(tmp_path / "cd.pddl", tmp_path / "cp.pddl")
+    task.cache["buckets"] = 2  # fewer than the values 3, 4, 7, 10 need
+    assert H.h_ff(task, task.init) == 7.0
+    assert H.h_add(task, task.init) == pytest.approx(_h_add_ref(task, task.init))
+    assert task.cache["buckets"] == 16
