@@ -103,7 +103,8 @@ def _fixpoint(task: Task, state: State, use_max: bool,
     if R.integral:
         # buckets for values 0 .. n-1, n grown (and kept for the task) when a state
         # needs more; past _MAX_BUCKETS the heap kernel is used
-        n = task.cache.get("buckets", 256)
+        got = task.cache.get("buckets")
+        n = got if isinstance(got, int) else 256
         while n <= _MAX_BUCKETS:
             c, ac, ok = kernels.fixpoint_int(*args, n)
             if ok:

@@ -165,7 +165,7 @@ def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.nd
                 q = add_idx[t]
                 if v < c[q]:
                     c[q] = v
-                    iv = np.int64(v)
+                    iv = int(v)
                     if iv >= buckets:
                         return c, ac, False
                     ent[n] = q
