@@ -44,6 +44,8 @@ class _Relaxed:
     ach_ptr: np.ndarray  # (F+3,) CSR atom -> its achievers (= owners, grouped by atom)
     unsat: np.ndarray  # (A,) rows of use naming the action (F+1, never, counts: never 0)
     integral: bool  # every cost a whole number: the bucket-queue kernel applies
+    goal_mask: np.ndarray  # (F+1,) the positive goal atoms, for the kernels' early stop
+    goals: int  # distinct positive goal atoms; -1: no early stop (an ADL goal formula)
 
 
 def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
@@ -59,47 +61,82 @@ def _relaxed(task: Task, unit: bool = False) -> _Relaxed:
         return u
     r = task.cache.get("relaxed")
     if not isinstance(r, _Relaxed):
-        g = task.grounding
-        F = task.num_atoms
         pre, cost, add_ptr, add_idx, real = task.relaxed_arrays()
         pre = np.ascontiguousarray(pre, dtype=np.int64)
-        add_ptr = np.ascontiguousarray(add_ptr, dtype=np.int64)
-        add_idx = np.ascontiguousarray(add_idx, dtype=np.int64)
-        owner = np.repeat(np.arange(len(cost)), np.diff(add_ptr))
-        order = np.argsort(add_idx, kind="stable")
-        atoms_sorted = add_idx[order]
-        starts = np.flatnonzero(np.r_[True, atoms_sorted[1:] != atoms_sorted[:-1]]) if len(order) else np.zeros(0, np.int64)
-        # atom -> the actions using it, over F+1 rows: row F (the always-true pad)
-        # lists the actions without preconditions, so the kernels start them
-        # by popping F like any true atom
-        free = (pre == F).all(axis=1)
-        flat = pre.ravel()
-        keep = flat < F
-        use_a = np.r_[flat[keep], np.full(int(free.sum()), F)]
-        use_u = np.r_[np.repeat(np.arange(len(pre)), pre.shape[1])[keep], np.flatnonzero(free)]
-        uorder = np.argsort(use_a, kind="stable")
-        use_atoms = use_a[uorder]
-        r = _Relaxed(pre, np.ascontiguousarray(cost, dtype=np.float64), owner[order].astype(np.int64),
-                     starts, atoms_sorted[starts],
-                     np.asarray(g.goal_pos, dtype=np.int64), np.asarray(real, dtype=np.int64),
-                     add_ptr, add_idx,
-                     np.searchsorted(use_atoms, np.arange(F + 2)).astype(np.int64),
-                     use_u[uorder].astype(np.int64),
-                     np.searchsorted(atoms_sorted, np.arange(F + 3)).astype(np.int64),
-                     ((pre < F).sum(axis=1) + (pre == F + 1).sum(axis=1) + free).astype(np.int64),
-                     bool(np.all(cost == np.floor(cost)) and np.all(cost >= 0)))
+        cost = np.ascontiguousarray(cost, dtype=np.float64)
+        r = _build(task, pre, cost, np.asarray(add_ptr, dtype=np.int64),
+                   np.asarray(add_idx, dtype=np.int64), np.asarray(real, dtype=np.int64),
+                   np.ones(len(pre), dtype=bool))
+        # relaxed reachability from the initial state (as Fast Downward's translator
+        # prunes): an action unreachable even ignoring deletes is never applicable in
+        # a reachable state, so it is left out of the kernels' indexes (woodworking:
+        # 8k of 131k ground actions remain)
+        c0, ac0 = _fixpoint(task, task.init, True, r, early=False)
+        keep = np.isfinite(ac0)
+        if not keep.all():
+            r = _build(task, pre, cost, r.add_ptr, r.add_idx, r.owner, keep)
+        task.prune_unreachable(np.isfinite(c0))  # the successor generator's index too
         task.cache["relaxed"] = r
     return r
 
 
+def _build(task: Task, pre: np.ndarray, cost: np.ndarray, add_ptr: np.ndarray,
+           add_idx: np.ndarray, real: np.ndarray, keep: np.ndarray) -> _Relaxed:
+    """The kernels' arrays; actions outside ``keep`` stay in ``pre``/``cost`` (ids
+    are the relaxed rows of ``task.relaxed_arrays()``) but in no index, so they
+    are never evaluated (cost inf) and never supporters."""
+    g = task.grounding
+    F = task.num_atoms
+    n_add = np.diff(add_ptr)
+    owner = np.repeat(np.arange(len(cost)), n_add)
+    kept_pair = np.repeat(keep, n_add)
+    order = np.argsort(add_idx[kept_pair], kind="stable")
+    atoms_sorted = add_idx[kept_pair][order]
+    owners = owner[kept_pair][order]
+    starts = np.flatnonzero(np.r_[True, atoms_sorted[1:] != atoms_sorted[:-1]]) \
+        if len(order) else np.zeros(0, np.int64)
+    # atom -> the actions using it, over F+1 rows: row F (the always-true pad)
+    # lists the actions without preconditions, so the kernels start them by
+    # popping F like any true atom
+    free = (pre == F).all(axis=1) & keep
+    flat = pre.ravel()
+    use = (flat < F) & np.repeat(keep, pre.shape[1])
+    use_a = np.r_[flat[use], np.full(int(free.sum()), F)]
+    use_u = np.r_[np.repeat(np.arange(len(pre)), pre.shape[1])[use], np.flatnonzero(free)]
+    uorder = np.argsort(use_a, kind="stable")
+    return _Relaxed(
+        pre, cost, owners.astype(np.int64), starts, atoms_sorted[starts],
+        np.asarray(g.goal_pos, dtype=np.int64), real, add_ptr, add_idx,
+        np.searchsorted(use_a[uorder], np.arange(F + 2)).astype(np.int64),
+        use_u[uorder].astype(np.int64),
+        np.searchsorted(atoms_sorted, np.arange(F + 3)).astype(np.int64),
+        ((pre < F).sum(axis=1) + (pre == F + 1).sum(axis=1) + free).astype(np.int64),
+        bool(np.all(cost == np.floor(cost)) and np.all(cost >= 0)),
+        *_goal_stop(task))
+
+
+def _goal_stop(task: Task) -> tuple[np.ndarray, int]:
+    """The kernels' early stop: the positive goal atoms, or none (-1) where an ADL
+    goal formula reads atoms beyond them (its cheapest disjunct needs their costs)."""
+    F = task.num_atoms
+    mask = np.zeros(F + 1, dtype=bool)
+    goal = np.asarray(task.grounding.goal_pos, dtype=np.int64)
+    mask[goal] = True
+    if task.grounding.goal_formula is not None:
+        return mask, -1
+    return mask, int(mask.sum())
+
+
 def _fixpoint(task: Task, state: State, use_max: bool,
-              R: _Relaxed | None = None) -> tuple[np.ndarray, np.ndarray]:
+              R: _Relaxed | None = None, early: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Atom costs c (length F+2, pad slot F = 0) and action costs at the least
     fixpoint (compiled: :mod:`hybrid.symbolic.relaxation`; a bucket queue where
-    the costs are whole numbers, a heap otherwise)."""
+    the costs are whole numbers, a heap otherwise). ``early``: stop once the
+    goal atoms and everything as cheap are final (the kernels' early stop):
+    atoms dearer than the dearest goal then hold upper bounds only."""
     R = R if R is not None else _relaxed(task)
     args = (task.bits(state), R.pre, R.cost, R.unsat, R.use_ptr, R.use_act,
-            R.add_ptr, R.add_idx, use_max)
+            R.add_ptr, R.add_idx, use_max, R.goal_mask, R.goals if early else -1)
     if R.integral:
         # buckets for values 0 .. n-1, n grown (and kept for the task) when a state
         # needs more; past _MAX_BUCKETS the heap kernel is used

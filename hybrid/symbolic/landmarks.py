@@ -55,28 +55,29 @@ def find_landmarks(task: Task, max_landmarks: int = 2000, time_budget_s: float =
         return lm
     g = task.grounding
     F = task.num_atoms
-    pre, _, add_ptr, add_idx, _ = task.relaxed_arrays()
-    n_act = len(pre)
-    add_owner = np.repeat(np.arange(n_act), np.diff(add_ptr))
+    from hybrid.symbolic import relaxation as kernels
+    from hybrid.symbolic.heuristics import _relaxed
+
+    R = _relaxed(task, unit=True)
+    pre = R.pre
     b0 = task.bits(task.init)
     pred_of = np.r_[g.atom_pred, -1, -1]
+    never = np.int64(1) << 40
     t0 = time.perf_counter()
 
     def first_achievers(S: frozenset[int]) -> np.ndarray:
-        hits = np.isin(add_idx, np.fromiter(S, dtype=np.int64))
-        allowed = np.ones(n_act, dtype=bool)
-        allowed[add_owner[hits]] = False
-        reached = b0.copy()
-        reached[F + 1] = False
-        done = np.zeros(n_act, dtype=bool)
-        while True:
-            en = allowed & ~done & reached[pre].all(axis=1)
-            if not en.any():
-                break
-            done |= en
-            reached[add_idx[en[add_owner]]] = True
-        ach = np.unique(add_owner[hits])
-        return ach[reached[pre[ach]].all(axis=1)] if len(ach) else ach
+        """The achievers of S reachable in the relaxation without any action adding
+        S: one compiled h_max fixpoint (hybrid.symbolic.relaxation) with those
+        actions barred (their precondition count out of reach)."""
+        ids = np.fromiter(S, dtype=np.int64)
+        ach = np.unique(R.owners[_ranges(R.ach_ptr, ids)])
+        if not len(ach):
+            return ach
+        unsat = R.unsat.copy()
+        unsat[ach] = never
+        c, _, _ = kernels.fixpoint_int(b0, pre, R.cost, unsat, R.use_ptr, R.use_act,
+                                       R.add_ptr, R.add_idx, True, R.goal_mask, -1, F + 2)
+        return ach[np.isfinite(c[pre[ach]]).all(axis=1)]
 
     index: dict[frozenset[int], int] = {}
     order: list[frozenset[int]] = []
@@ -137,46 +138,60 @@ def find_landmarks(task: Task, max_landmarks: int = 2000, time_budget_s: float =
     return lm
 
 
-def _shared_effects(task: Task, atoms: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Per atom: the atoms every one of its achievers adds (besides it), and those
-    every achiever deletes (and does not add back). Achievers: every ground
-    action adding the atom, unconditionally or in a conditional effect; their
-    shared effects are the unconditional ones."""
+def _ranges(ptr: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """Positions ``ptr[i] .. ptr[i+1]-1`` for every i in ``ids``, concatenated."""
+    lo = ptr[ids]
+    n = ptr[ids + 1] - lo
+    total = int(n.sum())
+    if not total:
+        return lo[:0]
+    return np.repeat(lo - n.cumsum() + n, n) + np.arange(total)
+
+
+def _shared_effects(task: Task, atoms: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per atom i of ``atoms``: the atoms every one of its achievers adds (besides
+    it), and those every achiever deletes and does not add back, as flat pairs
+    (i, atom) ``(add_i, add_atom, del_i, del_atom)``. Achievers: the ground
+    actions adding the atom (unconditionally or in a conditional effect) that
+    are reachable in the delete relaxation; their shared effects are the
+    unconditional ones. An atom some derived rule achieves shares none. One
+    pass over all (atom, achiever, effect) triples, counted by ``np.unique``."""
+    from hybrid.symbolic.heuristics import _relaxed
+
     g = task.grounding
-    A = g.num_actions
+    F = task.num_atoms
+    R = _relaxed(task)
+    atoms = np.asarray(atoms, dtype=np.int64)
+    # achievers of each atom: relaxed rows, mapped to their real action (-1: a rule)
+    rows = _ranges(R.ach_ptr, atoms)
+    owner_of = np.repeat(np.arange(len(atoms)), R.ach_ptr[atoms + 1] - R.ach_ptr[atoms])
+    acts = R.owner[R.owners[rows]]
+    ruled = np.zeros(len(atoms), dtype=bool)
+    ruled[owner_of[acts < 0]] = True
+    pair = np.unique(owner_of[acts >= 0] * (g.num_actions + 1) + acts[acts >= 0])
+    pi, pa = pair // (g.num_actions + 1), pair % (g.num_actions + 1)
+    n_ach = np.bincount(pi, minlength=len(atoms))
     add_ptr, add_idx = np.asarray(g.add_ptr), np.asarray(g.add_idx)
     del_ptr, del_idx = np.asarray(g.del_ptr), np.asarray(g.del_idx)
-    owner = np.repeat(np.arange(A), np.diff(add_ptr))
-    by_atom: dict[int, list[int]] = {}
-    want = set(int(a) for a in atoms)
-    for a, q in zip(owner.tolist(), add_idx.tolist()):
-        if q in want:
-            by_atom.setdefault(q, []).append(a)
-    for a, lst in g.cond_effects.items():
-        for c in lst:
-            for q in np.asarray(c.add).tolist():
-                if q in want:
-                    by_atom.setdefault(int(q), []).append(a)
-    adds_of = [add_idx[add_ptr[a]:add_ptr[a + 1]] for a in range(A)] if A else []
-    shared_add: list[np.ndarray] = []
-    shared_del: list[np.ndarray] = []
-    for q in atoms.tolist():
-        ach = sorted(set(by_atom.get(q, ())))
-        if not ach:
-            shared_add.append(np.zeros(0, np.int64))
-            shared_del.append(np.zeros(0, np.int64))
-            continue
-        n = len(ach)
-        ach_a = np.asarray(ach)
-        lo, hi = add_ptr[ach_a], add_ptr[ach_a + 1]
-        adds = np.concatenate([add_idx[x:y] for x, y in zip(lo.tolist(), hi.tolist())])
-        u, k = np.unique(adds, return_counts=True)
-        shared_add.append(u[(k == n) & (u != q)])
-        dels = [np.setdiff1d(del_idx[del_ptr[a]:del_ptr[a + 1]], adds_of[a]) for a in ach]
-        dd = np.concatenate(dels) if dels else np.zeros(0, np.int64)
-        u, k = np.unique(dd, return_counts=True)
-        shared_del.append(u[k == n])
-    return shared_add, shared_del
+    A = g.num_actions
+    # effective deletes of every action: deletes it does not add back
+    d_own = np.repeat(np.arange(A), np.diff(del_ptr))
+    a_own = np.repeat(np.arange(A), np.diff(add_ptr))
+    eff = ~np.isin(d_own * (F + 2) + del_idx, a_own * (F + 2) + add_idx)
+    e_ptr = np.r_[0, np.cumsum(np.bincount(d_own[eff], minlength=A))].astype(np.int64)
+    e_idx = del_idx[eff]
+
+    def shared(ptr: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pos = _ranges(ptr, pa)
+        who = np.repeat(pi, ptr[pa + 1] - ptr[pa])
+        key, cnt = np.unique(who * (F + 2) + idx[pos], return_counts=True)
+        i, atom = key // (F + 2), key % (F + 2)
+        ok = (cnt == n_ach[i]) & ~ruled[i] & (atom != atoms[i])
+        return i[ok], atom[ok]
+
+    ai, aa = shared(np.asarray(add_ptr, dtype=np.int64), add_idx)
+    di, da = shared(e_ptr, e_idx)
+    return ai, aa, di, da
 
 
 def reasonable_orderings(task: Task, lm: Landmarks) -> np.ndarray:
@@ -199,26 +214,19 @@ def reasonable_orderings(task: Task, lm: Landmarks) -> np.ndarray:
     if len(ids) < 2:
         return np.zeros((0, 2), dtype=np.int64)
     atom = lm.atoms[ids].min(axis=1)  # the one real atom (padding is F+1)
-    shared_add, shared_del = _shared_effects(task, atom)
+    e_owner, e_flat, d_owner, d_flat = _shared_effects(task, atom)
     mx = find_mutexes(task)
-    e_owner = np.repeat(np.arange(len(ids)), [len(x) for x in shared_add])
-    e_flat = np.concatenate(shared_add).astype(np.int64) if len(ids) else np.zeros(0, np.int64)
-    deletes_of = [set(x.tolist()) for x in shared_del]
 
     def interferes(cand: np.ndarray, b: int) -> np.ndarray:
         """For candidate positions ``cand`` (into ids): does each interfere with atom b?"""
-        hit = np.array([b in deletes_of[i] for i in cand.tolist()], dtype=bool)
+        hit_any = np.zeros(len(ids), dtype=bool)
+        hit_any[d_owner[d_flat == b]] = True  # every achiever deletes b
         if mx is not None:
             row = mx.row(b)
-            hit |= row[atom[cand]]
-            sel = np.isin(e_owner, cand)
-            if sel.any():
-                eo, ef = e_owner[sel], e_flat[sel]
-                m = row[ef] & (ef != b)
-                any_e = np.zeros(len(ids), dtype=bool)
-                any_e[eo[m]] = True
-                hit |= any_e[cand]
-        return hit
+            hit_any[row[atom]] = True  # mutex with b
+            m = row[e_flat] & (e_flat != b)
+            hit_any[e_owner[m]] = True  # every achiever adds an atom mutex with b
+        return hit_any[cand]
 
     pos = {int(l): i for i, l in enumerate(ids.tolist())}
     parents: list[set[int]] = [set() for _ in range(L)]

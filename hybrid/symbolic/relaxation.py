@@ -73,14 +73,23 @@ def _value(a: int, c: np.ndarray, pre: np.ndarray, cost: np.ndarray, use_max: bo
 @njit(cache=True, nogil=True)
 def fixpoint(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarray,
              use_ptr: np.ndarray, use_act: np.ndarray, add_ptr: np.ndarray,
-             add_idx: np.ndarray, use_max: bool) -> tuple[np.ndarray, np.ndarray]:
+             add_idx: np.ndarray, use_max: bool, goal: np.ndarray, goals: int
+             ) -> tuple[np.ndarray, np.ndarray]:
     """Atom costs ``c`` (F+2: slot F is 0, slot F+1 inf) and action costs ``ac``.
 
     ``b``: the state's bool array (F+2); ``pre`` (A, w) padded with F (free) or
     F+1 (never); CSR ``use``: atom -> the actions with it in ``pre``, over F+1
     rows, row F holding the actions without preconditions; ``unsat0``: how
     many rows of ``use`` name each action. An action is evaluated once, when
-    its last precondition is popped: its value is final then."""
+    its last precondition is popped: its value is final then.
+
+    Early stop (``goals`` >= 0, the number of distinct atoms marked in the
+    bool array ``goal``): once every goal atom is popped, the atoms up to the
+    dearest goal's cost G are finished and the rest left. Every atom of cost
+    <= G and every action of cost <= G is then final, which is all a relaxed
+    plan reads (its atoms cost at most G, and so do their best supporters, ties
+    included), so h_add, h_max, h_ff and the helpful actions are unchanged;
+    atoms dearer than G keep upper bounds. ``goals`` < 0: the whole fixpoint."""
     F = b.shape[0] - 2
     c = np.full(F + 2, INF)
     ac = np.full(pre.shape[0], INF)
@@ -94,13 +103,21 @@ def fixpoint(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarra
         if b[p]:  # b[F] is always true: the free actions' row
             c[p] = 0.0
             n = _push(hv, ha, n, 0.0, p)
+    left = goals
+    stop = 0.0 if goals == 0 else INF  # G, once known
     while n > 0:
         cv = hv[0]
+        if cv > stop:
+            break
         p = ha[0]
         n = _pop(hv, ha, n)
         if done[p] or cv > c[p]:
             continue  # a stale entry: p was lowered after this push
         done[p] = True
+        if left > 0 and goal[p]:
+            left -= 1
+            if left == 0:
+                stop = cv
         for u in range(use_ptr[p], use_ptr[p + 1]):
             a = use_act[u]
             unsat[a] -= 1
@@ -119,12 +136,13 @@ def fixpoint(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarra
 @njit(cache=True, nogil=True)
 def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarray,
                  use_ptr: np.ndarray, use_act: np.ndarray, add_ptr: np.ndarray,
-                 add_idx: np.ndarray, use_max: bool, buckets: int
-                 ) -> tuple[np.ndarray, np.ndarray, bool]:
+                 add_idx: np.ndarray, use_max: bool, goal: np.ndarray, goals: int,
+                 buckets: int) -> tuple[np.ndarray, np.ndarray, bool]:
     """:func:`fixpoint` for whole-number action costs, with a bucket queue (Dial):
     the values are integers, so atoms are popped bucket by bucket in O(1) each,
     without the heap's log factor (30-40% faster on blocks). False (third)
-    when a value reaches ``buckets``: the caller retries with more, or the heap."""
+    when a value reaches ``buckets``: the caller retries with more, or the heap.
+    The early stop is :func:`fixpoint`'s."""
     F = b.shape[0] - 2
     c = np.full(F + 2, INF)
     ac = np.full(pre.shape[0], INF)
@@ -144,7 +162,9 @@ def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.nd
             n += 1
     top = 0  # the highest bucket in use
     cur = 0
-    while cur <= top:
+    left = goals
+    stop = 0.0 if goals == 0 else INF  # G, once known
+    while cur <= top and cur <= stop:
         e = head[cur]
         if e < 0:
             cur += 1
@@ -154,6 +174,10 @@ def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.nd
         if done[p] or c[p] < cur:
             continue  # stale: p was lowered after this entry
         done[p] = True
+        if left > 0 and goal[p]:
+            left -= 1
+            if left == 0:
+                stop = cur
         for u in range(use_ptr[p], use_ptr[p + 1]):
             a = use_act[u]
             unsat[a] -= 1
@@ -165,6 +189,8 @@ def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.nd
                 q = add_idx[t]
                 if v < c[q]:
                     c[q] = v
+                    if v > stop:
+                        continue  # past the early stop: never popped
                     iv = int(v)
                     if iv >= buckets:
                         return c, ac, False
@@ -238,8 +264,9 @@ def warm_up() -> None:
     use_act = np.zeros(1, dtype=np.int64)
     add_ptr = np.array([0, 1], dtype=np.int64)
     add_idx = np.zeros(1, dtype=np.int64)
+    goal = np.array([True, False])
     for use_max in (False, True):
-        fixpoint(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx, use_max)
+        fixpoint(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx, use_max, goal, 1)
         c, ac, _ = fixpoint_int(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx,
-                                use_max, 64)
+                                use_max, goal, 1, 64)
     relaxed_plan(c, ac, add_idx, pre, np.array([0, 1, 1, 1], dtype=np.int64), use_act)

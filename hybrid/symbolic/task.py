@@ -333,14 +333,35 @@ class Task:
         self._pp1 = np.ascontiguousarray(pp[:, 1]) if pp.shape[1] > 1 else None
         self._pn = np.ascontiguousarray(g.pre_neg)
         self._pn0 = np.ascontiguousarray(g.pre_neg[:, 0]) if g.pre_neg.shape[1] == 1 else None
+        self._file_triggers(np.ones(len(pp), dtype=bool))
+        self._add_ptr = g.add_ptr.tolist()
+        self._del_ptr = g.del_ptr.tolist()
+
+    def _file_triggers(self, keep: np.ndarray) -> None:
+        """The trigger index over the actions in ``keep``: each under its first
+        (most selective) positive precondition."""
+        F, pp = self._F, self._pp
         trig = pp[:, 0] if len(pp) else np.zeros(0, np.int64)
-        order = np.argsort(trig, kind="stable")
+        order = np.flatnonzero(keep)[np.argsort(trig[keep], kind="stable")]
         self._trig_act = order.astype(np.int64)
         self._trig_ptr = np.searchsorted(trig[order], np.arange(F + 2)).astype(np.int64)
         self._has_trig = (self._trig_ptr[1:F + 1] - self._trig_ptr[:F]) > 0
         self._free = order[trig[order] == F]  # no positive precondition: always candidates
-        self._add_ptr = g.add_ptr.tolist()
-        self._del_ptr = g.del_ptr.tolist()
+
+    def prune_unreachable(self, reachable: np.ndarray) -> int:
+        """Leave out of the applicable-action index every action with a positive
+        precondition outside ``reachable`` (atoms reachable from the initial state
+        in the delete relaxation, as the heuristics compute them): such an action
+        is applicable in no state reachable from the initial one, and on large
+        tasks most ground actions are of this kind (woodworking: 123k of 131k).
+        After this, :meth:`applicable` is exact for reachable states only (search
+        visits no other). Returns how many actions remain."""
+        ok = np.r_[np.asarray(reachable[: self._F], dtype=bool), True, False]
+        keep = ok[self._pp].all(axis=1) if len(self._pp) else np.zeros(0, dtype=bool)
+        if not keep.all():
+            self._file_triggers(keep)
+        self.cache["pruned_actions"] = int((~keep).sum())
+        return int(keep.sum())
 
     def _applicable_bits(self, b: np.ndarray) -> np.ndarray:
         """Applicable ground actions for a bool state array (not sorted).

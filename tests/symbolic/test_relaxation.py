@@ -188,8 +188,9 @@ def test_unit_costs_count_actions(tmp_path):
 
 def test_bucket_and_heap_kernels_agree(tmp_path):
     """Whole-number costs go to the bucket-queue kernel, others to the heap one: on
-    the same input both give the same atom and action costs; a value past
-    ``max_value`` makes the bucket kernel decline (the caller then uses the heap)."""
+    the same input both give the same atom and action costs, with and without the
+    early stop; a value past ``buckets`` makes the bucket kernel decline (the
+    caller then grows them or uses the heap)."""
     from hybrid.symbolic import relaxation as K
 
     for name, task in _tasks(tmp_path):
@@ -198,13 +199,41 @@ def test_bucket_and_heap_kernels_agree(tmp_path):
             assert R.integral
             for s in _states(task, 15):
                 for use_max in (False, True):
-                    args = (task.bits(s), R.pre, R.cost, R.unsat, R.use_ptr,
-                            R.use_act, R.add_ptr, R.add_idx, use_max)
-                    c1, a1 = K.fixpoint(*args)
-                    c2, a2, ok = K.fixpoint_int(*args, 1 << 20)
-                    assert ok and np.array_equal(c1, c2) and np.array_equal(a1, a2), name
+                    for goals in (R.goals, -1):
+                        args = (task.bits(s), R.pre, R.cost, R.unsat, R.use_ptr, R.use_act,
+                                R.add_ptr, R.add_idx, use_max, R.goal_mask, goals)
+                        c1, a1 = K.fixpoint(*args)
+                        c2, a2, ok = K.fixpoint_int(*args, 1 << 20)
+                        assert ok and np.array_equal(c1, c2) and np.array_equal(a1, a2), name
                     if np.isfinite(c1).any() and c1[np.isfinite(c1)].max() >= 1:
                         assert not K.fixpoint_int(*args, 1)[2]
+
+
+def test_the_early_stop_changes_no_heuristic_value(tmp_path):
+    """Stopped once the goals are final, the fixpoint agrees with the whole one on
+    every atom and action as cheap as the dearest goal, and h_add, h_max, h_ff,
+    the relaxed plan and the helpful actions are the same; it does stop early."""
+    stopped = 0
+    for name, task in _tasks(tmp_path):
+        R = H._relaxed(task, True)
+        for s in _states(task, 20, seed=5):
+            if task.is_goal(s):
+                continue
+            for use_max in (False, True):
+                ce, ae = H._fixpoint(task, s, use_max, R)
+                cf, af = H._fixpoint(task, s, use_max, R, early=False)
+                goal = np.asarray(task.grounding.goal_pos)
+                G = cf[goal].max() if len(goal) else 0.0
+                assert np.array_equal(ce[cf <= G], cf[cf <= G]), name
+                assert np.array_equal(ae[af <= G], af[af <= G]), name
+                assert (ce >= cf).all()
+                stopped += int((ce != cf).any())
+            chosen_e = H._chosen(task, R, *H._fixpoint(task, s, False, R))
+            chosen_f = H._chosen(task, R, *H._fixpoint(task, s, False, R, early=False))
+            assert (chosen_e is None) == (chosen_f is None), name
+            if chosen_e is not None:
+                assert np.array_equal(chosen_e, chosen_f), name
+    assert stopped > 0  # somewhere the stop left atoms unfinished
 
 
 def test_fractional_costs_take_the_heap(tmp_path):
