@@ -183,6 +183,8 @@ def test_a_schema_1_report_still_validates(tmp_path):
                        check=False, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "valid: plan of 6 actions" in r.stdout
+    # the verdict says the path was checked too, and how densely
+    assert "path of " in r.stdout and "(every robot link and object)" in r.stdout
 
 
 def test_a_tampered_schema_1_report_is_still_caught(tmp_path):

@@ -45,8 +45,12 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         atomic_write_json(args.json, res.to_json())
     if res.valid:
+        path = res.checks.get("path") if isinstance(res.checks, dict) else None
         print(f"valid: plan of {len(doc['plan'])} actions"
-              + (", final configuration collision-free and stable" if scene else ""))
+              + (", final configuration collision-free and stable" if scene else "")
+              + (f", path of {path['configurations']} configurations collision-free "
+                 "(every robot link and object)"
+                 if isinstance(path, dict) and "configurations" in path else ""))
         return 0
     print("INVALID:")
     for r in res.reasons:
