@@ -215,6 +215,9 @@ class BestFirst(Strategy[BestFirstOptions]):
             ctx.evaluate_node(root)
             return STOP_GOAL
         nh = 2 if lmc is not None else 1
+        # one list per heuristic, then one preferred-only list per heuristic, in
+        # Fast Downward's order: on equal priority the first wins, so the order
+        # decides ties (it halved parking's states against [ff, ff-pref, lm, lm-pref])
         lists: list[list[tuple[float, int, SearchNode, Sequence[int], int]]] = [
             [] for _ in range(2 * nh)]
         prio = [0] * len(lists)
@@ -243,7 +246,7 @@ class BestFirst(Strategy[BestFirstOptions]):
                     improved = True
             if improved:
                 for k in range(nh):
-                    prio[2 * k + 1] -= o.boost
+                    prio[nh + k] -= o.boost
             return hs, pset
 
         def expand(node: SearchNode, hs: list[float], pref: set[int]) -> None:
@@ -258,9 +261,9 @@ class BestFirst(Strategy[BestFirstOptions]):
             chosen = [i for i, a in enumerate(acts) if a in pref] if pref else []
             for k in range(nh):
                 if len(every):
-                    heapq.heappush(lists[2 * k], (hs[k], counter, node, every, 0))
+                    heapq.heappush(lists[k], (hs[k], counter, node, every, 0))
                 if chosen:
-                    heapq.heappush(lists[2 * k + 1], (hs[k], counter, node, chosen, 0))
+                    heapq.heappush(lists[nh + k], (hs[k], counter, node, chosen, 0))
             ctx.expanded += 1
             if observe:
                 ctx.emit(Expanded(node.skeleton, len(acts), ctx.expanded))
