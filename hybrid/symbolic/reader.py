@@ -500,14 +500,17 @@ def _either_declarations(dom: SourceText, dcode: str) -> str:
 
 
 def read_problem(domain: str | Path, problem: str | Path, reader=None,
-                 info: ReadInfo | None = None):
+                 info: ReadInfo | None = None, fast: bool = True):
     """Parse with unified-planning's PDDLReader; return (up Problem, domain text, problem text).
 
     What unified-planning cannot read is handled around it: ``(:derived ...)``
     sections are cut out of the text it sees (same offsets) and parsed by
     :mod:`hybrid.symbolic.sexpr` into ``info.derived``; names written in two
     cases are lower-cased; lenient inputs are accepted with a line in
-    ``info.warnings`` each."""
+    ``info.warnings`` each. ``fast``: the problem's flat ``:init`` entries and
+    conjunctive goal are read by :mod:`hybrid.symbolic.bulk` and added through
+    unified-planning's API (the same Problem, without its grammar's ~1.3 ms per
+    entry); ``False`` leaves all of it to unified-planning (the tests' reference)."""
     info = info if info is not None else ReadInfo()
     dom = SourceText.read(domain, "domain")
     prob = SourceText.read(problem, "problem")
@@ -537,8 +540,15 @@ def read_problem(domain: str | Path, problem: str | Path, reader=None,
                        flags=re.IGNORECASE)
     if re.search(r"\(\s*either\b", dcode, re.IGNORECASE):
         dcode = _either_declarations(dom, dcode)
+    from hybrid.symbolic.typedecl import merge_duplicates
+
+    dcode = merge_duplicates(dom, dcode, _span, info.warnings)
     reader = reader or make_reader()
     import warnings as _pywarnings
+
+    from hybrid.symbolic import bulk as _bulk
+
+    pcode, taken = _bulk.cut(pcode) if fast else (pcode, _bulk.Bulk())
 
     try:
         with _pywarnings.catch_warnings():  # our own warning lines, not unified-planning's
@@ -546,4 +556,5 @@ def read_problem(domain: str | Path, problem: str | Path, reader=None,
             up_problem = reader.parse_problem_string(dcode, pcode)
     except Exception as exc:  # noqa: BLE001 - the boundary: anything the reader raises
         raise _translate(exc, dom, prob, _domain_fails(dcode)) from None
+    _bulk.restore(up_problem, taken, prob)
     return up_problem, dom, prob
