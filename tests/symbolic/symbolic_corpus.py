@@ -13,17 +13,18 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 PDDL = REPO / "pddl"
 CORPUS = (REPO / ".." / "shared" / "corpus" / "pddl").resolve()
+ADL_CORPUS = (REPO / ".." / "shared" / "corpus" / "pddl-adl").resolve()
 
 
-def corpus_pairs() -> list[tuple[Path, Path]]:
-    """(domain, problem) for every problem file in the corpus.
+def corpus_pairs(root: Path = CORPUS) -> list[tuple[Path, Path]]:
+    """(domain, problem) for every problem file in the corpus (or another folder).
 
     A folder may hold several domains (tmkit): a problem goes with the domain of
     the same name that shares the longest file-name prefix with it."""
-    if not CORPUS.is_dir():
+    if not root.is_dir():
         return []
     pairs = []
-    for d in sorted(p for p in CORPUS.rglob("*") if p.is_dir()):
+    for d in sorted(p for p in root.rglob("*") if p.is_dir()):
         files = sorted(d.glob("*.pddl"))
         doms, probs = [], []
         for f in files:
