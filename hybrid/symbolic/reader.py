@@ -556,5 +556,10 @@ def read_problem(domain: str | Path, problem: str | Path, reader=None,
             up_problem = reader.parse_problem_string(dcode, pcode)
     except Exception as exc:  # noqa: BLE001 - the boundary: anything the reader raises
         raise _translate(exc, dom, prob, _domain_fails(dcode)) from None
-    _bulk.restore(up_problem, taken, prob)
+    try:
+        _bulk.restore(up_problem, taken, prob)
+    except PDDLError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - unified-planning's API refusing what we checked
+        raise _translate(exc, dom, prob, False) from None
     return up_problem, dom, prob
