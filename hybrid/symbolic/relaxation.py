@@ -198,8 +198,7 @@ def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.nd
                     nxt[n] = head[iv]
                     head[iv] = n
                     n += 1
-                    if iv > top:
-                        top = iv
+                    top = max(top, iv)
     return c, ac, True
 
 

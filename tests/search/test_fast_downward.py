@@ -82,7 +82,7 @@ def test_a_timed_out_driver_leaves_no_process(tmp_path, monkeypatch):
 
     monkeypatch.setattr(fd.subprocess, "Popen", spy)
     t0 = time.perf_counter()
-    plan, cost, dt = fd.fast_downward(tmp_path / "d.pddl", tmp_path / "p.pddl", time_limit=0.5)
+    plan, _, dt = fd.fast_downward(tmp_path / "d.pddl", tmp_path / "p.pddl", time_limit=0.5)
     assert plan is None and dt is not None and time.perf_counter() - t0 < 15
     assert groups
     with pytest.raises(ProcessLookupError):

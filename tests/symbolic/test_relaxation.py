@@ -258,7 +258,7 @@ def test_actions_without_preconditions_start_the_fixpoint(tmp_path):
     assert H.h_add(task, task.init) == 4.0
     assert H.h_max(task, task.init) == 3.0
     assert H.h_ff(task, task.init) == 3.0
-    h, helpful = H.h_ff_helpful(task, task.init)
+    _, helpful = H.h_ff_helpful(task, task.init)
     assert helpful == {task.action_index("(start)")}
 
 
