@@ -59,46 +59,41 @@ def test_a_timed_out_driver_leaves_no_process(tmp_path, monkeypatch):
     """The driver runs the translator and the search as children; killing the driver
     alone left them running, unlimited, and the caller waiting on their pipes."""
     import os
-    import subprocess
     import time
 
     from hybrid.search import fast_downward as fd
 
-    n = 400  # gripper with 400 balls: the translator alone takes seconds
-    balls = " ".join(f"b{i}" for i in range(n))
-    (tmp_path / "d.pddl").write_text(GRIPPER)
+    n = 200  # reverse a tower of 200 blocks: the translator alone takes seconds
+    blocks = [f"b{i}" for i in range(n)]
+    tower = " ".join(f"(on {b} {a})" for a, b in zip(["table", *blocks], blocks))
+    goal = " ".join(f"(on {a} {b})" for a, b in zip(blocks, [*blocks[1:], "table"]))
     (tmp_path / "p.pddl").write_text(
-        f"(define (problem g) (:domain gripper-strips) (:objects rooma roomb left right {balls})"
-        " (:init (room rooma) (room roomb) (gripper left) (gripper right) (at-robby rooma)"
-        " (free left) (free right) " + " ".join(f"(ball b{i}) (at b{i} rooma)" for i in range(n))
-        + ") (:goal (and " + " ".join(f"(at b{i} roomb)" for i in range(n)) + ")))")
-    groups: list[int] = []
-    real = subprocess.Popen
+        f"(define (problem rev) (:domain blocksworld) (:objects table - surface "
+        f"{' '.join(blocks)} - block) (:init (handempty) {tower} (clear {blocks[-1]})) "
+        f"(:goal (and {goal})))")
+    work = tmp_path / "fd-work"  # the driver's working folder, known to the test
 
-    def spy(*a, **k):
-        p = real(*a, **k)
-        groups.append(p.pid)
-        return p
+    class Folder:
+        def __init__(self, **_):
+            work.mkdir()
 
-    monkeypatch.setattr(fd.subprocess, "Popen", spy)
+        def __enter__(self):
+            return str(work)
+
+        def __exit__(self, *exc):
+            return False
+
+    monkeypatch.setattr(fd.tempfile, "TemporaryDirectory", Folder)
     t0 = time.perf_counter()
-    plan, _, dt = fd.fast_downward(tmp_path / "d.pddl", tmp_path / "p.pddl", time_limit=0.5)
+    plan, _, dt = fd.fast_downward(BLOCKS / "domain.pddl", tmp_path / "p.pddl", time_limit=0.5)
     assert plan is None and dt is not None and time.perf_counter() - t0 < 15
-    assert groups
-    with pytest.raises(ProcessLookupError):
-        os.killpg(groups[0], 0)  # nothing left in the driver's process group
+    time.sleep(0.5)
+    left = []
+    for proc in Path("/proc").iterdir():
+        try:
+            if proc.name.isdigit() and os.readlink(proc / "cwd").startswith(str(work)):
+                left.append(proc.name)
+        except OSError:
+            continue
+    assert not left  # neither the translator nor the search outlives the call
 
-
-GRIPPER = """(define (domain gripper-strips)
-  (:predicates (room ?r) (ball ?b) (gripper ?g) (at-robby ?r) (at ?b ?r) (free ?g) (carry ?o ?g))
-  (:action move :parameters (?from ?to)
-    :precondition (and (room ?from) (room ?to) (at-robby ?from))
-    :effect (and (at-robby ?to) (not (at-robby ?from))))
-  (:action pick :parameters (?obj ?room ?gripper)
-    :precondition (and (ball ?obj) (room ?room) (gripper ?gripper) (at ?obj ?room)
-                       (at-robby ?room) (free ?gripper))
-    :effect (and (carry ?obj ?gripper) (not (at ?obj ?room)) (not (free ?gripper))))
-  (:action drop :parameters (?obj ?room ?gripper)
-    :precondition (and (ball ?obj) (room ?room) (gripper ?gripper) (carry ?obj ?gripper)
-                       (at-robby ?room))
-    :effect (and (at ?obj ?room) (free ?gripper) (not (carry ?obj ?gripper)))))"""
