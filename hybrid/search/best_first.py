@@ -222,7 +222,7 @@ class BestFirst(Strategy[BestFirstOptions]):
             [] for _ in range(2 * nh)]
         prio = [0] * len(lists)
         best = [math.inf] * nh
-        acc_of: dict[SearchNode, Any] = {}
+        status_of: dict[SearchNode, Any] = {}
         counter = 0
 
         def evaluate(node: SearchNode, parent_status: Any) -> tuple[list[float], set[int]] | None:
@@ -233,8 +233,8 @@ class BestFirst(Strategy[BestFirstOptions]):
             pset = set(pref)
             if lmc is not None:
                 b = task.bits(node.state)
-                status = lmc.accept(parent_status, b)
-                acc_of[node] = status
+                status = lmc.progress(parent_status, b)
+                status_of[node] = status
                 hs.append(lmc.value(status, b))
                 acts = node.actions
                 if acts and o.landmark_preferred:
@@ -306,7 +306,7 @@ class BestFirst(Strategy[BestFirstOptions]):
             if child.is_candidate:
                 ctx.evaluate_node(child)
                 return STOP_GOAL
-            r = evaluate(child, acc_of.get(parent))
+            r = evaluate(child, status_of.get(parent))
             if r is None:
                 if observe:
                     ctx.emit(Pruned(child.skeleton, "dead-end"))

@@ -43,7 +43,7 @@ class _Relaxed:
     use_act: np.ndarray
     ach_ptr: np.ndarray  # (F+3,) CSR atom -> its achievers (= owners, grouped by atom)
     unsat: np.ndarray  # (A,) rows of use naming the action (F+1, never, counts: never 0)
-    integral: bool  # every cost a whole number: the bucket-queue kernel applies
+    integral: bool  # every cost a whole number: the kernel may use its bucket queue
     goal_mask: np.ndarray  # (F+1,) the positive goal atoms, for the kernels' early stop
     goals: int  # distinct positive goal atoms; -1: no early stop (an ADL goal formula)
 
@@ -104,27 +104,24 @@ def _build(task: Task, pre: np.ndarray, cost: np.ndarray, add_ptr: np.ndarray,
     use_a = np.r_[flat[use], np.full(int(free.sum()), F)]
     use_u = np.r_[np.repeat(np.arange(len(pre)), pre.shape[1])[use], np.flatnonzero(free)]
     uorder = np.argsort(use_a, kind="stable")
+    goal = np.asarray(g.goal_pos, dtype=np.int64)
     return _Relaxed(
         pre, cost, owners.astype(np.int64), starts, atoms_sorted[starts],
-        np.asarray(g.goal_pos, dtype=np.int64), real, add_ptr, add_idx,
+        goal, real, add_ptr, add_idx,
         np.searchsorted(use_a[uorder], np.arange(F + 2)).astype(np.int64),
         use_u[uorder].astype(np.int64),
         np.searchsorted(atoms_sorted, np.arange(F + 3)).astype(np.int64),
         ((pre < F).sum(axis=1) + (pre == F + 1).sum(axis=1) + free).astype(np.int64),
         bool(np.all(cost == np.floor(cost)) and np.all(cost >= 0)),
-        *_goal_stop(task))
+        *_goal_stop(task, goal))
 
 
-def _goal_stop(task: Task) -> tuple[np.ndarray, int]:
+def _goal_stop(task: Task, goal: np.ndarray) -> tuple[np.ndarray, int]:
     """The kernels' early stop: the positive goal atoms, or none (-1) where an ADL
     goal formula reads atoms beyond them (its cheapest disjunct needs their costs)."""
-    F = task.num_atoms
-    mask = np.zeros(F + 1, dtype=bool)
-    goal = np.asarray(task.grounding.goal_pos, dtype=np.int64)
+    mask = np.zeros(task.num_atoms + 1, dtype=bool)
     mask[goal] = True
-    if task.grounding.goal_formula is not None:
-        return mask, -1
-    return mask, int(mask.sum())
+    return mask, (-1 if task.grounding.goal_formula is not None else int(mask.sum()))
 
 
 def _fixpoint(task: Task, state: State, use_max: bool,
@@ -139,19 +136,20 @@ def _fixpoint(task: Task, state: State, use_max: bool,
             R.add_ptr, R.add_idx, use_max, R.goal_mask, R.goals if early else -1)
     if R.integral:
         # buckets for values 0 .. n-1, n grown (and kept for the task) when a state
-        # needs more; past _MAX_BUCKETS the heap kernel is used
+        # needs more; past _MAX_BUCKETS the heap is used
         got = task.cache.get("buckets")
         n = got if isinstance(got, int) else 256
         while n <= _MAX_BUCKETS:
-            c, ac, ok = kernels.fixpoint_int(*args, n)
+            c, ac, ok = kernels.fixpoint(*args, n)
             if ok:
                 return c, ac
             n *= 8
             task.cache["buckets"] = n
-    return kernels.fixpoint(*args)
+    c, ac, _ = kernels.fixpoint(*args, 0)
+    return c, ac
 
 
-# whole-number costs whose values reach this many buckets go to the heap kernel
+# whole-number costs whose values reach this many buckets go to the heap
 # (memory, and scanning the empty buckets)
 _MAX_BUCKETS = 1 << 20
 

@@ -75,7 +75,7 @@ def find_landmarks(task: Task, max_landmarks: int = 2000, time_budget_s: float =
             return ach
         unsat = R.unsat.copy()
         unsat[ach] = never
-        c, _, _ = kernels.fixpoint_int(b0, pre, R.cost, unsat, R.use_ptr, R.use_act,
+        c, _, _ = kernels.fixpoint(b0, pre, R.cost, unsat, R.use_ptr, R.use_act,
                                        R.add_ptr, R.add_idx, True, R.goal_mask, -1, F + 2)
         return ach[np.isfinite(c[pre[ach]]).all(axis=1)]
 
@@ -171,7 +171,7 @@ def _shared_effects(task: Task, atoms: np.ndarray) -> tuple[np.ndarray, np.ndarr
     pair = np.unique(owner_of[acts >= 0] * (g.num_actions + 1) + acts[acts >= 0])
     pi, pa = pair // (g.num_actions + 1), pair % (g.num_actions + 1)
     n_ach = np.bincount(pi, minlength=len(atoms))
-    add_ptr, add_idx = np.asarray(g.add_ptr), np.asarray(g.add_idx)
+    add_ptr, add_idx = np.asarray(g.add_ptr, dtype=np.int64), np.asarray(g.add_idx)
     del_ptr, del_idx = np.asarray(g.del_ptr), np.asarray(g.del_idx)
     A = g.num_actions
     # effective deletes of every action: deletes it does not add back
@@ -189,7 +189,7 @@ def _shared_effects(task: Task, atoms: np.ndarray) -> tuple[np.ndarray, np.ndarr
         ok = (cnt == n_ach[i]) & ~ruled[i] & (atom != atoms[i])
         return i[ok], atom[ok]
 
-    ai, aa = shared(np.asarray(add_ptr, dtype=np.int64), add_idx)
+    ai, aa = shared(add_ptr, add_idx)
     di, da = shared(e_ptr, e_idx)
     return ai, aa, di, da
 
@@ -303,7 +303,7 @@ class LandmarkCount:
         has_parent[self._r_head] = True
         self._has_parent = has_parent
 
-    def accept(self, status: np.ndarray | None, b: np.ndarray) -> np.ndarray:
+    def progress(self, status: np.ndarray | None, b: np.ndarray) -> np.ndarray:
         """The status (2, L): row 0 past, row 1 future, of a state with bits ``b``
         reached from a node with ``status`` (None: ``b`` is the initial state)."""
         lm = self.lm
@@ -338,13 +338,11 @@ class LandmarkCount:
         want = np.zeros(self.task.num_atoms + 2, dtype=bool)
         want[lm.atoms[ready].ravel()] = True
         want[self.task.num_atoms + 1] = False
-        lo = self._add_ptr[actions]
-        n = self._add_ptr[actions + 1] - lo
-        if not n.sum():
+        pos = _ranges(self._add_ptr, actions)
+        if not len(pos):
             return actions[:0]
-        pos = np.repeat(lo - n.cumsum() + n, n) + np.arange(int(n.sum()))
         hit = want[self._add_idx[pos]]
-        owner = np.repeat(np.arange(len(actions)), n)
+        owner = np.repeat(np.arange(len(actions)), self._add_ptr[actions + 1] - self._add_ptr[actions])
         sel = np.zeros(len(actions), dtype=bool)
         sel[owner[hit]] = True
         return actions[sel]
@@ -354,7 +352,7 @@ def lm_count(task: Task, state: State) -> float:
     """lmcount of a state as if reached from the initial state in one step (past:
     the landmarks true initially or now): for tests and one-off use."""
     h = LandmarkCount(task)
-    acc = h.accept(None, task.bits(task.init))
+    st = h.progress(None, task.bits(task.init))
     b = task.bits(state)
-    acc = h.accept(acc, b)
-    return h.value(acc, b)
+    st = h.progress(st, b)
+    return h.value(st, b)

@@ -13,7 +13,7 @@ The kernels take flat int arrays only (built once per task by
 textbook Bellman-Ford gives: the same sums in the same order (preconditions in
 column order, then the action's cost), so values are bit-identical.
 Compilation is cached on disk (``cache=True``); the first call in a fresh
-checkout compiles for about a second.
+checkout compiles for a few seconds.
 """
 
 from __future__ import annotations
@@ -73,15 +73,21 @@ def _value(a: int, c: np.ndarray, pre: np.ndarray, cost: np.ndarray, use_max: bo
 @njit(cache=True, nogil=True)
 def fixpoint(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarray,
              use_ptr: np.ndarray, use_act: np.ndarray, add_ptr: np.ndarray,
-             add_idx: np.ndarray, use_max: bool, goal: np.ndarray, goals: int
-             ) -> tuple[np.ndarray, np.ndarray]:
-    """Atom costs ``c`` (F+2: slot F is 0, slot F+1 inf) and action costs ``ac``.
+             add_idx: np.ndarray, use_max: bool, goal: np.ndarray, goals: int,
+             buckets: int) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Atom costs ``c`` (F+2: slot F is 0, slot F+1 inf), action costs ``ac``, and
+    whether the run completed (False only with buckets, see below).
 
     ``b``: the state's bool array (F+2); ``pre`` (A, w) padded with F (free) or
     F+1 (never); CSR ``use``: atom -> the actions with it in ``pre``, over F+1
     rows, row F holding the actions without preconditions; ``unsat0``: how
     many rows of ``use`` name each action. An action is evaluated once, when
     its last precondition is popped: its value is final then.
+
+    The queue: a binary heap (``buckets`` = 0), or for whole-number costs a
+    bucket queue (Dial) over the values 0 .. ``buckets``-1, O(1) a pop, 30-40%
+    faster on blocks; a value past the last bucket ends the run with False
+    (the caller retries with more buckets, or the heap).
 
     Early stop (``goals`` >= 0, the number of distinct atoms marked in the
     bool array ``goal``): once every goal atom is popped, the atoms up to the
@@ -95,22 +101,46 @@ def fixpoint(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarra
     ac = np.full(pre.shape[0], INF)
     unsat = unsat0.copy()
     done = np.zeros(F + 1, dtype=np.bool_)
-    size = F + add_idx.shape[0] + 2
-    hv = np.empty(size)
-    ha = np.empty(size, dtype=np.int64)
-    n = 0
+    size = F + add_idx.shape[0] + 2  # pushes: the true atoms, one per (action, add)
+    heap = buckets == 0
+    hv = np.empty(size if heap else 0)  # heap: values and atoms
+    ha = np.empty(size if heap else 0, dtype=np.int64)
+    nxt = np.empty(0 if heap else size, dtype=np.int64)  # buckets: a linked list each
+    ent = np.empty(0 if heap else size, dtype=np.int64)
+    head = np.full(buckets, -1, dtype=np.int64)
+    n = 0  # heap size, or bucket entries used
     for p in range(F + 1):
         if b[p]:  # b[F] is always true: the free actions' row
             c[p] = 0.0
-            n = _push(hv, ha, n, 0.0, p)
+            if heap:
+                n = _push(hv, ha, n, 0.0, p)
+            else:
+                ent[n] = p
+                nxt[n] = head[0]
+                head[0] = n
+                n += 1
+    top = 0  # buckets: the highest in use, and the one being emptied
+    cur = 0
     left = goals
     stop = 0.0 if goals == 0 else INF  # G, once known
-    while n > 0:
-        cv = hv[0]
+    while True:
+        if heap:
+            if n == 0:
+                break
+            cv = hv[0]
+            p = ha[0]
+            n = _pop(hv, ha, n)
+        else:
+            while cur <= top and head[cur] < 0:
+                cur += 1
+            if cur > top:
+                break
+            e = head[cur]
+            head[cur] = nxt[e]
+            p = ent[e]
+            cv = float(cur)
         if cv > stop:
             break
-        p = ha[0]
-        n = _pop(hv, ha, n)
         if done[p] or cv > c[p]:
             continue  # a stale entry: p was lowered after this push
         done[p] = True
@@ -129,68 +159,11 @@ def fixpoint(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarra
                 q = add_idx[t]
                 if v < c[q]:
                     c[q] = v
-                    n = _push(hv, ha, n, v, q)
-    return c, ac
-
-
-@njit(cache=True, nogil=True)
-def fixpoint_int(b: np.ndarray, pre: np.ndarray, cost: np.ndarray, unsat0: np.ndarray,
-                 use_ptr: np.ndarray, use_act: np.ndarray, add_ptr: np.ndarray,
-                 add_idx: np.ndarray, use_max: bool, goal: np.ndarray, goals: int,
-                 buckets: int) -> tuple[np.ndarray, np.ndarray, bool]:
-    """:func:`fixpoint` for whole-number action costs, with a bucket queue (Dial):
-    the values are integers, so atoms are popped bucket by bucket in O(1) each,
-    without the heap's log factor (30-40% faster on blocks). False (third)
-    when a value reaches ``buckets``: the caller retries with more, or the heap.
-    The early stop is :func:`fixpoint`'s."""
-    F = b.shape[0] - 2
-    c = np.full(F + 2, INF)
-    ac = np.full(pre.shape[0], INF)
-    unsat = unsat0.copy()
-    done = np.zeros(F + 1, dtype=np.bool_)
-    size = F + add_idx.shape[0] + 2
-    nxt = np.empty(size, dtype=np.int64)  # entries, a linked list per bucket
-    ent = np.empty(size, dtype=np.int64)
-    head = np.full(buckets, -1, dtype=np.int64)
-    n = 0
-    for p in range(F + 1):
-        if b[p]:
-            c[p] = 0.0
-            ent[n] = p
-            nxt[n] = head[0]
-            head[0] = n
-            n += 1
-    top = 0  # the highest bucket in use
-    cur = 0
-    left = goals
-    stop = 0.0 if goals == 0 else INF  # G, once known
-    while cur <= top and cur <= stop:
-        e = head[cur]
-        if e < 0:
-            cur += 1
-            continue
-        head[cur] = nxt[e]
-        p = ent[e]
-        if done[p] or c[p] < cur:
-            continue  # stale: p was lowered after this entry
-        done[p] = True
-        if left > 0 and goal[p]:
-            left -= 1
-            if left == 0:
-                stop = cur
-        for u in range(use_ptr[p], use_ptr[p + 1]):
-            a = use_act[u]
-            unsat[a] -= 1
-            if unsat[a] != 0:
-                continue
-            v = _value(a, c, pre, cost, use_max)
-            ac[a] = v
-            for t in range(add_ptr[a], add_ptr[a + 1]):
-                q = add_idx[t]
-                if v < c[q]:
-                    c[q] = v
                     if v > stop:
                         continue  # past the early stop: never popped
+                    if heap:
+                        n = _push(hv, ha, n, v, q)
+                        continue
                     iv = int(v)
                     if iv >= buckets:
                         return c, ac, False
@@ -265,7 +238,7 @@ def warm_up() -> None:
     add_idx = np.zeros(1, dtype=np.int64)
     goal = np.array([True, False])
     for use_max in (False, True):
-        fixpoint(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx, use_max, goal, 1)
-        c, ac, _ = fixpoint_int(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx,
-                                use_max, goal, 1, 64)
+        for buckets in (0, 64):
+            c, ac, _ = fixpoint(b, pre, cost, unsat, use_ptr, use_act, add_ptr, add_idx,
+                                use_max, goal, 1, buckets)
     relaxed_plan(c, ac, add_idx, pre, np.array([0, 1, 1, 1], dtype=np.int64), use_act)

@@ -61,13 +61,13 @@ def test_lmcount_along_a_plan(tmp_path):
     task = _task(tmp_path, 1)
     h = LandmarkCount(task)
     s = task.init
-    acc = h.accept(None, task.bits(s))
-    values = [h.value(acc, task.bits(s))]
+    st = h.progress(None, task.bits(s))
+    values = [h.value(st, task.bits(s))]
     for a in ("(pick ball1 rooma left)", "(move rooma roomb)", "(drop ball1 roomb left)"):
         s = task.successor(s, task.action_index(a))
-        acc = h.accept(acc, task.bits(s))
-        values.append(h.value(acc, task.bits(s)))
-    # 3 landmarks to reach; carry, at-robby roomb, the goal accepted one by one
+        st = h.progress(st, task.bits(s))
+        values.append(h.value(st, task.bits(s)))
+    # 3 landmarks to reach; carry, at-robby roomb, the goal reached one by one
     assert values == [3.0, 2.0, 1.0, 0.0] and task.is_goal(s)
 
 
@@ -77,12 +77,12 @@ def test_lmcount_counts_a_goal_required_again(tmp_path):
     task = _task(tmp_path, 1)
     h = LandmarkCount(task)
     s = task.init
-    acc = h.accept(None, task.bits(s))
+    st = h.progress(None, task.bits(s))
     for a in ("(pick ball1 rooma left)", "(move rooma roomb)", "(drop ball1 roomb left)",
               "(pick ball1 roomb left)"):
         s = task.successor(s, task.action_index(a))
-        acc = h.accept(acc, task.bits(s))
-    assert h.value(acc, task.bits(s)) == 1.0  # every landmark accepted; the goal is false again
+        st = h.progress(st, task.bits(s))
+    assert h.value(st, task.bits(s)) == 1.0  # every landmark reached; the goal is false again
 
 
 @pytest.mark.parametrize("landmarks,length", [(True, 29), (False, 37)])
@@ -138,11 +138,11 @@ def test_lmcount_follows_fast_downwards_status_rules():
     def values(plan):
         h = LandmarkCount(task)
         s = task.init
-        st = h.accept(None, task.bits(s))
+        st = h.progress(None, task.bits(s))
         out = [h.value(st, task.bits(s))]
         for a in plan:
             s = task.successor(s, task.action_index(a))
-            st = h.accept(st, task.bits(s))
+            st = h.progress(st, task.bits(s))
             out.append(h.value(st, task.bits(s)))
         return out, s
 

@@ -187,7 +187,7 @@ def test_unit_costs_count_actions(tmp_path):
 
 
 def test_bucket_and_heap_kernels_agree(tmp_path):
-    """Whole-number costs go to the bucket-queue kernel, others to the heap one: on
+    """Whole-number costs go to the bucket queue, others to the heap: on
     the same input both give the same atom and action costs, with and without the
     early stop; a value past ``buckets`` makes the bucket kernel decline (the
     caller then grows them or uses the heap)."""
@@ -202,11 +202,11 @@ def test_bucket_and_heap_kernels_agree(tmp_path):
                     for goals in (R.goals, -1):
                         args = (task.bits(s), R.pre, R.cost, R.unsat, R.use_ptr, R.use_act,
                                 R.add_ptr, R.add_idx, use_max, R.goal_mask, goals)
-                        c1, a1 = K.fixpoint(*args)
-                        c2, a2, ok = K.fixpoint_int(*args, 1 << 20)
+                        c1, a1, _ = K.fixpoint(*args, 0)
+                        c2, a2, ok = K.fixpoint(*args, 1 << 20)
                         assert ok and np.array_equal(c1, c2) and np.array_equal(a1, a2), name
                     if np.isfinite(c1).any() and c1[np.isfinite(c1)].max() >= 1:
-                        assert not K.fixpoint_int(*args, 1)[2]
+                        assert not K.fixpoint(*args, 1)[2]
 
 
 def test_the_early_stop_changes_no_heuristic_value(tmp_path):
